@@ -1,0 +1,211 @@
+"""The spec as written: frozen pydantic models mirroring the YAML format.
+
+Expressions are kept as their source text here; :mod:`btlang.spec` parses and types them. Both
+front ends (YAML and .bt) produce a :class:`Document`, and both writers print one, so
+``Document`` equality is the round-trip criterion. ``Document.model_json_schema()`` is the JSON
+Schema of the YAML format.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, WithJsonSchema
+
+
+def _expression_text(value: Any) -> Any:
+    """YAML numbers are expressions too; booleans are a mistake worth rejecting."""
+    if isinstance(value, bool):
+        raise ValueError("expected an expression, got a boolean (write `true`/`false` in quotes)")
+    if isinstance(value, int | float):
+        return repr(value) if isinstance(value, float) else str(value)
+    return value
+
+
+ExprText = Annotated[
+    str,
+    BeforeValidator(_expression_text),
+    WithJsonSchema({"type": ["string", "number"], "description": "an expression or predicate"}),
+]
+
+
+class Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class StateDecl(Model):
+    """A state variable. ``angle`` states are periodic (2π); ``cost`` marks the accumulated cost."""
+
+    bounds: tuple[ExprText, ExprText] | None = None
+    angle: bool = False
+    cost: bool = False
+
+
+class InputDecl(Model):
+    bounds: tuple[ExprText, ExprText] | None = None
+
+
+class System(Model):
+    states: dict[str, StateDecl]
+    inputs: dict[str, InputDecl] = Field(default_factory=dict)
+    params: dict[str, ExprText] = Field(default_factory=dict)
+    definitions: dict[str, ExprText] = Field(
+        default_factory=dict, description="named state-dependent expressions"
+    )
+    dynamics: dict[str, ExprText]
+
+
+class MlpController(Model):
+    """A multilayer perceptron whose weights live in an .npz file next to the spec."""
+
+    mlp: str = Field(description="weights file, relative to the spec")
+    inputs: tuple[str, ...]
+    scale: ExprText = "1"
+
+
+class OutputsController(Model):
+    """A controller for a system with several inputs: one expression per input."""
+
+    outputs: dict[str, ExprText]
+
+
+def _controller_tag(value: Any) -> str:
+    if isinstance(value, str | int | float) and not isinstance(value, bool):
+        return "expression"
+    if isinstance(value, dict):
+        return "mlp" if "mlp" in value else "outputs"
+    if isinstance(value, MlpController):
+        return "mlp"
+    if isinstance(value, OutputsController):
+        return "outputs"
+    return "expression"
+
+
+Controller = Annotated[
+    Union[
+        Annotated[ExprText, Tag("expression")],
+        Annotated[MlpController, Tag("mlp")],
+        Annotated[OutputsController, Tag("outputs")],
+    ],
+    Discriminator(_controller_tag),
+]
+
+
+class SwitchingSpec(Model):
+    """Success region with one bit of memory (Theorem 3): inner S', outer S''."""
+
+    inner: ExprText
+    outer: ExprText
+    initial: Literal["inner", "outer", "auto"] = Field(
+        default="inner",
+        description="memory at t=0: 'inner' (S = S'), 'outer' (S = S''), or 'auto' (outer iff x0 in S'')",
+    )
+
+
+class Switching(Model):
+    switching: SwitchingSpec
+
+
+def _region_tag(value: Any) -> str:
+    if isinstance(value, dict | Switching):
+        return "switching"
+    return "predicate"
+
+
+RegionValue = Annotated[
+    Union[Annotated[ExprText, Tag("predicate")], Annotated[Switching, Tag("switching")]],
+    Discriminator(_region_tag),
+]
+
+
+class Action(Model):
+    """A leaf with a controller. Running is what is neither success nor failure."""
+
+    action: str = Field(description="the leaf's name")
+    controller: str
+    success: RegionValue = "false"
+    failure: RegionValue = "false"
+
+
+class Condition(Model):
+    """A leaf without a controller: success where the predicate holds, failure elsewhere."""
+
+    condition: str = Field(description="the leaf's name")
+    success: RegionValue
+
+
+class Sequence(Model):
+    sequence: tuple["Node", ...] = Field(min_length=1)
+    name: str | None = None
+
+
+class Fallback(Model):
+    fallback: tuple["Node", ...] = Field(min_length=1)
+    name: str | None = None
+
+
+NODE_KINDS = ("sequence", "fallback", "action", "condition")
+
+
+def _node_tag(value: Any) -> str | None:
+    if isinstance(value, dict):
+        for kind in NODE_KINDS:
+            if kind in value:
+                return kind
+        return None
+    return {Sequence: "sequence", Fallback: "fallback", Action: "action", Condition: "condition"}.get(
+        type(value)
+    )
+
+
+Node = Annotated[
+    Union[
+        Annotated[Sequence, Tag("sequence")],
+        Annotated[Fallback, Tag("fallback")],
+        Annotated[Action, Tag("action")],
+        Annotated[Condition, Tag("condition")],
+    ],
+    Discriminator(
+        _node_tag,
+        custom_error_type="node_kind",
+        custom_error_message="a tree node needs one of the keys: sequence, fallback, action, condition",
+    ),
+]
+
+
+class Roles(Model):
+    safety: str | None = None
+    high_cost: str | None = None
+    data_driven: str | None = None
+    model_based: str | None = None
+
+
+class Guarantees(Model):
+    """What `btlang check` must establish, and on which bounded domain."""
+
+    theorem: Literal["constant", "switching"] = "switching"
+    unsafe: str | None = None
+    goal: str | None = None
+    high_cost: str | None = None
+    roles: Roles = Field(default_factory=Roles)
+    b5: ExprText | None = Field(default=None, description="where the model-based leaf is FTS")
+    domain: dict[str, tuple[ExprText, ExprText]] = Field(
+        default_factory=dict, description="bounds per state for the checks (default: state bounds)"
+    )
+
+
+class Document(Model):
+    btlang: Literal[1]
+    system: System
+    regions: dict[str, ExprText] = Field(default_factory=dict)
+    controllers: dict[str, Controller] = Field(default_factory=dict)
+    tree: Node
+    guarantees: Guarantees | None = None
+
+
+Sequence.model_rebuild()
+Fallback.model_rebuild()
+Document.model_rebuild()
+
+LeafNode = Action | Condition
+TreeNode = Sequence | Fallback | Action | Condition

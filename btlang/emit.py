@@ -1,0 +1,174 @@
+"""Writers: :class:`~btlang.document.Document` → YAML text or .bt text.
+
+Expression texts are written as the user wrote them, so a round trip keeps their formatting;
+both writers emit every field that differs from its default, so reading the output back gives an
+equal Document.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import yaml
+
+from btlang.document import (
+    Action, Condition, Document, Fallback, Guarantees, MlpController, OutputsController, Sequence,
+    Switching, TreeNode,
+)
+
+
+# --- YAML -------------------------------------------------------------------------------------
+class _Dumper(yaml.SafeDumper):
+    pass
+
+
+def _str_representer(dumper: yaml.SafeDumper, value: str) -> yaml.ScalarNode:
+    return dumper.represent_scalar("tag:yaml.org,2002:str", value, style='"' if "\n" in value else None)
+
+
+_Dumper.add_representer(str, _str_representer)
+
+
+def _region_data(value: str | Switching) -> Any:
+    if isinstance(value, Switching):
+        return {"switching": value.switching.model_dump(exclude_defaults=True)}
+    return value
+
+
+def _node_data(node: TreeNode) -> dict[str, Any]:
+    if isinstance(node, Sequence | Fallback):
+        kind = "sequence" if isinstance(node, Sequence) else "fallback"
+        out: dict[str, Any] = {kind: [_node_data(c) for c in getattr(node, kind)]}
+        if node.name is not None:
+            out["name"] = node.name
+        return out
+    if isinstance(node, Action):
+        out = {"action": node.action, "controller": node.controller}
+        if node.success != "false":
+            out["success"] = _region_data(node.success)
+        if node.failure != "false":
+            out["failure"] = _region_data(node.failure)
+        return out
+    return {"condition": node.condition, "success": _region_data(node.success)}
+
+
+def document_data(doc: Document) -> dict[str, Any]:
+    """The Document as plain YAML-shaped data (defaults left out)."""
+    data = doc.model_dump(mode="json", exclude_defaults=True)
+    data["btlang"] = doc.btlang
+    data["tree"] = _node_data(doc.tree)
+    controllers = {}
+    for name, ctrl in doc.controllers.items():
+        controllers[name] = (
+            ctrl if isinstance(ctrl, str) else ctrl.model_dump(mode="json", exclude_defaults=True)
+        )
+    if controllers:
+        data["controllers"] = controllers
+    order = ["btlang", "system", "regions", "controllers", "tree", "guarantees"]
+    return {key: data[key] for key in order if key in data}
+
+
+def to_yaml(doc: Document) -> str:
+    return yaml.dump(document_data(doc), Dumper=_Dumper, sort_keys=False, allow_unicode=True,
+                     width=100, default_flow_style=None)
+
+
+# --- .bt --------------------------------------------------------------------------------------
+def _one_line(text: str) -> str:
+    """Expression text as written; the .bt grammar ignores newlines, so none need escaping."""
+    return text
+
+
+def _bt_region(value: str | Switching) -> str:
+    if isinstance(value, Switching):
+        sw = value.switching
+        initial = "" if sw.initial == "inner" else f", initial = {sw.initial}"
+        return f"switching(inner = {_one_line(sw.inner)}, outer = {_one_line(sw.outer)}{initial})"
+    return _one_line(value)
+
+
+def _bt_node(node: TreeNode, indent: str) -> list[str]:
+    if isinstance(node, Sequence | Fallback):
+        kind = "sequence" if isinstance(node, Sequence) else "fallback"
+        head = f"{indent}{kind}" + (f" {node.name}" if node.name else "") + " {"
+        lines = [head]
+        for child in getattr(node, kind):
+            lines.extend(_bt_node(child, indent + "  "))
+        lines.append(indent + "}")
+        return lines
+    if isinstance(node, Action):
+        lines = [f"{indent}action {node.action}({node.controller})"]
+        if node.success != "false":
+            lines.append(f"{indent}  success {_bt_region(node.success)}")
+        if node.failure != "false":
+            lines.append(f"{indent}  failure {_bt_region(node.failure)}")
+        return lines
+    assert isinstance(node, Condition)
+    return [f"{indent}condition {node.condition}", f"{indent}  success {_bt_region(node.success)}"]
+
+
+def _bt_guarantees(g: Guarantees) -> list[str]:
+    lines = ["guarantees {"]
+    lines.append(f"  theorem {g.theorem}")
+    for key in ("unsafe", "goal", "high_cost"):
+        value = getattr(g, key)
+        if value is not None:
+            lines.append(f"  {key} {value}")
+    for role, leaf in g.roles.model_dump(exclude_none=True).items():
+        lines.append(f"  role {role} = {leaf}")
+    if g.b5 is not None:
+        lines.append(f"  b5 = {_one_line(g.b5)}")
+    for state, (lo, hi) in g.domain.items():
+        lines.append(f"  domain {state} in [{_one_line(lo)}, {_one_line(hi)}]")
+    lines.append("}")
+    return lines
+
+
+def to_bt(doc: Document) -> str:
+    sys = doc.system
+    out = [f"btlang {doc.btlang}", ""]
+    for name, st in sys.states.items():
+        parts = [f"state {name}"]
+        if st.bounds is not None:
+            parts.append(f"in [{_one_line(st.bounds[0])}, {_one_line(st.bounds[1])}]")
+        if st.angle:
+            parts.append("angle")
+        if st.cost:
+            parts.append("cost")
+        out.append(" ".join(parts))
+    for name, inp in sys.inputs.items():
+        bounds = f" in [{_one_line(inp.bounds[0])}, {_one_line(inp.bounds[1])}]" if inp.bounds else ""
+        out.append(f"input {name}{bounds}")
+    if sys.params:
+        out.append("")
+    for name, text in sys.params.items():
+        out.append(f"param {name} = {_one_line(text)}")
+    if sys.definitions:
+        out.append("")
+    for name, text in sys.definitions.items():
+        out.append(f"define {name} = {_one_line(text)}")
+    out += ["", "dynamics {"]
+    for name, text in sys.dynamics.items():
+        out.append(f"  {name}' = {_one_line(text)}")
+    out.append("}")
+    if doc.regions:
+        out.append("")
+    for name, text in doc.regions.items():
+        out.append(f"region {name} = {_one_line(text)}")
+    if doc.controllers:
+        out.append("")
+    for name, ctrl in doc.controllers.items():
+        if isinstance(ctrl, MlpController):
+            scale = "" if ctrl.scale == "1" else f" scale {_one_line(ctrl.scale)}"
+            out.append(f'controller {name} = mlp "{ctrl.mlp}" inputs [{", ".join(ctrl.inputs)}]{scale}')
+        elif isinstance(ctrl, OutputsController):
+            body = " ".join(f"{k} = {_one_line(v)}" for k, v in ctrl.outputs.items())
+            out.append(f"controller {name} = {{ {body} }}")
+        else:
+            out.append(f"controller {name} = {_one_line(ctrl)}")
+    tree_lines = _bt_node(doc.tree, "")
+    tree_lines[0] = "tree " + tree_lines[0]
+    out += [""] + tree_lines
+    if doc.guarantees is not None:
+        out += [""] + _bt_guarantees(doc.guarantees)
+    return "\n".join(out) + "\n"

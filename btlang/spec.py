@@ -1,0 +1,534 @@
+"""Resolution: :class:`~btlang.document.Document` → :class:`Spec`, a typed, checked model.
+
+Every expression text is parsed into sympy here (through :mod:`btlang.expr`), every name looked up
+in the one namespace of a spec, dependencies followed lazily so cycles are found and reported at
+the reference that closes them, and the tree numbered in pre-order from 0 (the paper's numbering).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import sympy as sp
+
+from btlang import document as d
+from btlang.errors import Location, SpecValidationError, did_you_mean
+from btlang.expr import RESERVED, Typed, build_expression
+from btlang.loader import DataPath, LoadedDocument, SourceMap, load_document
+from btlang.mlp import Mlp, MlpFormatError, load_mlp
+
+NameKind = Literal["state", "input", "param", "definition", "region", "controller"]
+
+
+@dataclass(frozen=True)
+class StateVar:
+    name: str
+    symbol: sp.Symbol
+    bounds: tuple[sp.Expr, sp.Expr] | None
+    angle: bool
+    cost: bool
+
+
+@dataclass(frozen=True)
+class InputVar:
+    name: str
+    symbol: sp.Symbol
+    bounds: tuple[sp.Expr, sp.Expr] | None
+
+
+@dataclass(frozen=True)
+class Region:
+    """A leaf's success or failure region: a predicate, named when the spec names it."""
+
+    predicate: Any
+    name: str | None = None
+
+
+@dataclass(frozen=True)
+class SwitchingRegion:
+    """Success region with memory (DESIGN §1.4): S = outer if the bit is set, else inner."""
+
+    inner: Region
+    outer: Region
+    initial: Literal["inner", "outer", "auto"]
+    memory: sp.Symbol
+
+    def predicate_with(self, bit: Any) -> Any:
+        return sp.Or(sp.And(bit, self.outer.predicate), sp.And(sp.Not(bit), self.inner.predicate))
+
+
+@dataclass(frozen=True)
+class ExpressionController:
+    name: str
+    outputs: dict[str, sp.Expr]
+
+
+@dataclass(frozen=True)
+class MlpControllerSpec:
+    name: str
+    path: Path
+    inputs: tuple[sp.Expr, ...]
+    input_names: tuple[str, ...]
+    output: str
+    mlp: Mlp
+
+
+ControllerSpec = ExpressionController | MlpControllerSpec
+
+
+@dataclass(eq=False)
+class TreeNode:
+    """A node of the resolved tree. ``id`` is its pre-order number; ``path`` its data path."""
+
+    id: int
+    kind: Literal["sequence", "fallback", "action", "condition"]
+    name: str
+    path: DataPath
+    children: list["TreeNode"] = field(default_factory=list)
+    controller: str | None = None
+    success: Region | SwitchingRegion | None = None
+    failure: Region | None = None
+
+    @property
+    def is_leaf(self) -> bool:
+        return self.kind in ("action", "condition")
+
+    def walk(self) -> Iterator["TreeNode"]:
+        """Pre-order traversal (iterative: deep trees must not hit the recursion limit)."""
+        stack = [self]
+        while stack:
+            node = stack.pop()
+            yield node
+            stack.extend(reversed(node.children))
+
+
+@dataclass(frozen=True)
+class ResolvedGuarantees:
+    theorem: Literal["constant", "switching"]
+    unsafe: str | None
+    goal: str | None
+    high_cost: str | None
+    roles: dict[str, str]
+    b5: Any | None
+
+
+@dataclass
+class Spec:
+    """A validated spec: symbols, exact constants, sympy expressions and the numbered tree."""
+
+    source: LoadedDocument
+    states: dict[str, StateVar]
+    inputs: dict[str, InputVar]
+    params: dict[str, sp.Expr]
+    definitions: dict[str, sp.Expr]
+    dynamics: dict[str, sp.Expr]
+    regions: dict[str, Any]
+    controllers: dict[str, ControllerSpec]
+    root: TreeNode
+    guarantees: ResolvedGuarantees | None
+    domain: dict[str, tuple[sp.Expr, sp.Expr] | None]
+
+    @property
+    def document(self) -> d.Document:
+        return self.source.document
+
+    @property
+    def nodes(self) -> list[TreeNode]:
+        return list(self.root.walk())
+
+    @property
+    def leaves(self) -> list[TreeNode]:
+        return [n for n in self.root.walk() if n.is_leaf]
+
+    def node(self, name: str) -> TreeNode:
+        for n in self.root.walk():
+            if n.name == name:
+                return n
+        raise KeyError(name)
+
+    @property
+    def state_symbols(self) -> list[sp.Symbol]:
+        return [s.symbol for s in self.states.values()]
+
+    @property
+    def memory_symbols(self) -> list[sp.Symbol]:
+        return [n.success.memory for n in self.leaves if isinstance(n.success, SwitchingRegion)]
+
+
+class _Resolver:
+    """Resolves one document. Names are looked up lazily so definition order does not matter."""
+
+    def __init__(self, loaded: LoadedDocument):
+        self.loaded = loaded
+        self.doc = loaded.document
+        self.smap: SourceMap = loaded.source_map
+        self.kinds: dict[str, NameKind] = {}
+        self.paths: dict[str, DataPath] = {}
+        self.symbols: dict[str, sp.Symbol] = {}
+        self.done: dict[str, Typed] = {}
+        self.stack: list[str] = []
+        self._declare_names()
+
+    # --- names -------------------------------------------------------------------------------
+    def _declare(self, name: str, kind: NameKind, path: DataPath) -> None:
+        loc = self.smap.location(path, key=True)
+        if name in RESERVED:
+            raise SpecValidationError(
+                f"'{name}' is a reserved word and cannot name a {kind}", loc, "choose another name"
+            )
+        if name in self.kinds:
+            first = self.smap.location(self.paths[name], key=True)
+            raise SpecValidationError(
+                f"'{name}' is already defined as a {self.kinds[name]} (line {first.line})", loc,
+                "names of states, inputs, params, definitions, regions and controllers share "
+                "one namespace",
+            )
+        self.kinds[name] = kind
+        self.paths[name] = path
+
+    def _declare_names(self) -> None:
+        sys = self.doc.system
+        for name in sys.states:
+            self._declare(name, "state", ("system", "states", name))
+            self.symbols[name] = sp.Symbol(name, real=True)
+        for name in sys.inputs:
+            self._declare(name, "input", ("system", "inputs", name))
+            self.symbols[name] = sp.Symbol(name, real=True)
+        for name in sys.params:
+            self._declare(name, "param", ("system", "params", name))
+        for name in sys.definitions:
+            self._declare(name, "definition", ("system", "definitions", name))
+        for name in self.doc.regions:
+            self._declare(name, "region", ("regions", name))
+        for name in self.doc.controllers:
+            self._declare(name, "controller", ("controllers", name))
+
+    def _text_path(self, name: str) -> DataPath:
+        return self.paths[name]
+
+    def _resolver(self, allowed: set[NameKind], context: str) -> Callable[[str, Location], Typed]:
+        def resolve(name: str, loc: Location) -> Typed:
+            kind = self.kinds.get(name)
+            if kind is None:
+                candidates = [n for n, k in self.kinds.items() if k in allowed] + ["pi"]
+                raise SpecValidationError(
+                    f"unknown name '{name}'", loc, did_you_mean(name, candidates)
+                    or f"{context} may use: {', '.join(sorted(allowed))}s",
+                )
+            if kind not in allowed:
+                raise SpecValidationError(
+                    f"'{name}' is a {kind}, which cannot be used in {context}", loc,
+                    f"{context} may use: {', '.join(sorted(allowed))}s",
+                )
+            if kind in ("state", "input"):
+                return Typed(self.symbols[name], False)
+            return self._named(name, loc)
+
+        return resolve
+
+    def _named(self, name: str, loc: Location) -> Typed:
+        if name in self.done:
+            return self.done[name]
+        if name in self.stack:
+            cycle = " -> ".join(self.stack[self.stack.index(name):] + [name])
+            raise SpecValidationError(
+                f"cyclic definition: {cycle}", loc, "break the cycle; a name cannot depend on itself"
+            )
+        self.stack.append(name)
+        try:
+            kind = self.kinds[name]
+            if kind == "param":
+                value = self.expression(("system", "params", name),
+                                        self.doc.system.params[name], {"param"}, "a param")
+                if value.free_symbols:  # pragma: no cover - params only see params
+                    raise SpecValidationError("params must be constants", self._loc(name))
+                typed = Typed(value, False)
+            elif kind == "definition":
+                typed = Typed(self.expression(("system", "definitions", name),
+                                              self.doc.system.definitions[name],
+                                              {"state", "param", "definition"}, "a definition"), False)
+            elif kind == "region":
+                typed = Typed(self.predicate(("regions", name), self.doc.regions[name], "a region"),
+                              True)
+            else:
+                ctrl = self.doc.controllers[name]
+                if not isinstance(ctrl, str):
+                    raise SpecValidationError(
+                        f"controller '{name}' is not an expression and cannot be used inside one",
+                        self.smap.location(self.stack_location()),
+                    )
+                typed = Typed(self.expression(("controllers", name), ctrl, _CONTROLLER_NAMES,
+                                              "a controller"), False)
+            self.done[name] = typed
+            return typed
+        finally:
+            self.stack.pop()
+
+    def stack_location(self) -> DataPath:
+        return self.paths[self.stack[-1]] if self.stack else ()
+
+    def _loc(self, name: str) -> Location:
+        return self.smap.location(self.paths[name], key=True)
+
+    # --- expressions -------------------------------------------------------------------------
+    def _build(self, path: DataPath, text: str, allowed: set[NameKind], context: str) -> Typed:
+        base = self.smap.expression_base(path)
+        return build_expression(text, base, self._resolver(allowed, context))
+
+    def expression(self, path: DataPath, text: str, allowed: set[NameKind], context: str) -> sp.Expr:
+        typed = self._build(path, text, allowed, context)
+        if typed.is_predicate:
+            raise SpecValidationError(
+                f"{context} must be an expression, but this is a predicate",
+                self.smap.expression_base(path),
+                "a predicate (comparison, and/or/not) belongs in regions and success/failure",
+            )
+        return typed.value
+
+    def predicate(self, path: DataPath, text: str, context: str) -> Any:
+        typed = self._build(path, text, _PREDICATE_NAMES, context)
+        if not typed.is_predicate:
+            raise SpecValidationError(
+                f"{context} must be a predicate, but this is an expression",
+                self.smap.expression_base(path),
+                "compare it with something, e.g. `abs(y) <= 1`, or name a region",
+            )
+        return typed.value
+
+    def constant(self, path: DataPath, text: str, context: str) -> sp.Expr:
+        return self.expression(path, text, {"param"}, context)
+
+    # --- sections ----------------------------------------------------------------------------
+    def resolve(self) -> Spec:
+        sys = self.doc.system
+        if not sys.states:
+            raise SpecValidationError("a system needs at least one state",
+                                      self.smap.location(("system", "states"), key=True))
+        states = {}
+        for name, decl in sys.states.items():
+            bounds = self._bounds(("system", "states", name, "bounds"), decl.bounds, f"state {name}")
+            states[name] = StateVar(name, self.symbols[name], bounds, decl.angle, decl.cost)
+        inputs = {}
+        for name, inp in sys.inputs.items():
+            bounds = self._bounds(("system", "inputs", name, "bounds"), inp.bounds, f"input {name}")
+            inputs[name] = InputVar(name, self.symbols[name], bounds)
+        params = {n: self._named(n, self._loc(n)).value for n in sys.params}
+        definitions = {n: self._named(n, self._loc(n)).value for n in sys.definitions}
+        dynamics = {}
+        for name, text in sys.dynamics.items():
+            if self.kinds.get(name) != "state":
+                hint = did_you_mean(name, list(sys.states)) or "give one equation per state"
+                raise SpecValidationError(
+                    f"dynamics given for '{name}', which is not a state",
+                    self.smap.location(("system", "dynamics", name), key=True), hint,
+                )
+            dynamics[name] = self.expression(("system", "dynamics", name), text,
+                                             {"state", "input", "param", "definition"}, "dynamics")
+        for name in sys.states:
+            if name not in dynamics:
+                raise SpecValidationError(
+                    f"state '{name}' has no dynamics", self.smap.location(("system", "states", name),
+                                                                          key=True),
+                    f"add an equation for {name} under dynamics",
+                )
+        regions = {n: self._named(n, self._loc(n)).value for n in self.doc.regions}
+        controllers = {n: self._controller(n, c) for n, c in self.doc.controllers.items()}
+        counter = [0]
+        leaf_names: dict[str, DataPath] = {}
+        root = self._node(self.doc.tree, ("tree",), counter, leaf_names)
+        guarantees = self._guarantees(leaf_names)
+        domain = self._domain(states)
+        return Spec(self.loaded, states, inputs, params, definitions, dynamics, regions,
+                    controllers, root, guarantees, domain)
+
+    def _bounds(self, path: DataPath, bounds: tuple[str, str] | None, what: str
+                ) -> tuple[sp.Expr, sp.Expr] | None:
+        if bounds is None:
+            return None
+        lo = self.constant(path + (0,), bounds[0], f"the bounds of {what}")
+        hi = self.constant(path + (1,), bounds[1], f"the bounds of {what}")
+        if bool(lo > hi):
+            raise SpecValidationError(
+                f"empty bounds for {what}: {lo} > {hi}", self.smap.location(path),
+                "write [lower, upper]",
+            )
+        return lo, hi
+
+    def _controller(self, name: str, ctrl: Any) -> ControllerSpec:
+        inputs = list(self.doc.system.inputs)
+        path: DataPath = ("controllers", name)
+        if isinstance(ctrl, str):
+            if len(inputs) != 1:
+                raise SpecValidationError(
+                    f"controller '{name}' gives one expression but the system has "
+                    f"{len(inputs)} inputs", self.smap.location(path),
+                    "write `outputs: {input: expression, ...}`",
+                )
+            return ExpressionController(name, {inputs[0]: self._named(name, self._loc(name)).value})
+        if isinstance(ctrl, d.OutputsController):
+            outputs = {}
+            for inp, text in ctrl.outputs.items():
+                if inp not in self.doc.system.inputs:
+                    raise SpecValidationError(
+                        f"'{inp}' is not an input", self.smap.location(path + ("outputs", inp),
+                                                                        key=True),
+                        did_you_mean(inp, inputs),
+                    )
+                outputs[inp] = self.expression(path + ("outputs", inp), text, _CONTROLLER_NAMES,
+                                               "a controller")
+            missing = [i for i in inputs if i not in outputs]
+            if missing:
+                raise SpecValidationError(f"controller '{name}' gives no value for {missing[0]}",
+                                          self.smap.location(path))
+            return ExpressionController(name, outputs)
+        assert isinstance(ctrl, d.MlpController)
+        if len(inputs) != 1:
+            raise SpecValidationError(f"an mlp controller drives one input; the system has "
+                                      f"{len(inputs)}", self.smap.location(path))
+        base = self.loaded.path.parent if self.loaded.path is not None else Path.cwd()
+        weights_path = (base / ctrl.mlp).resolve()
+        try:
+            mlp = load_mlp(weights_path)
+        except MlpFormatError as err:
+            raise SpecValidationError(str(err), self.smap.location(path + ("mlp",)),
+                                      "the path is relative to the spec file; regenerate the "
+                                      "weights with `btlang train`") from None
+        features = []
+        for i, feature in enumerate(ctrl.inputs):
+            features.append(self.expression(path + ("inputs", i), feature,
+                                            {"state", "param", "definition"}, "an mlp input"))
+        if len(features) != mlp.n_inputs or mlp.n_outputs != 1:
+            raise SpecValidationError(
+                f"the network in '{ctrl.mlp}' maps {mlp.n_inputs} inputs to {mlp.n_outputs} "
+                f"outputs, but the spec lists {len(features)} inputs for one output",
+                self.smap.location(path + ("inputs",)),
+            )
+        scale = self.constant(path + ("scale",), ctrl.scale, "an mlp scale")
+        return MlpControllerSpec(name, weights_path, tuple(features), tuple(ctrl.inputs),
+                                 inputs[0], mlp.with_scale(float(scale)))
+
+    def _region(self, path: DataPath, value: Any, leaf: str) -> Region | SwitchingRegion:
+        if isinstance(value, d.Switching):
+            sw = value.switching
+            inner = self._region(path + ("switching", "inner"), sw.inner, leaf)
+            outer = self._region(path + ("switching", "outer"), sw.outer, leaf)
+            assert isinstance(inner, Region) and isinstance(outer, Region)
+            return SwitchingRegion(inner, outer, sw.initial, sp.Symbol(f"m_{leaf}"))
+        text = str(value).strip()
+        predicate = self.predicate(path, value, f"the regions of leaf '{leaf}'")
+        return Region(predicate, text if self.kinds.get(text) == "region" else None)
+
+    def _node(self, node: Any, path: DataPath, counter: list[int],
+              names: dict[str, DataPath]) -> TreeNode:
+        node_id = counter[0]
+        counter[0] += 1
+        if isinstance(node, d.Sequence | d.Fallback):
+            kind: Literal["sequence", "fallback"] = (
+                "sequence" if isinstance(node, d.Sequence) else "fallback"
+            )
+            name = node.name or f"{kind}{node_id}"
+            self._leaf_name(name, path, names, key="name" if node.name else None)
+            out = TreeNode(node_id, kind, name, path)
+            for i, child in enumerate(getattr(node, kind)):
+                out.children.append(self._node(child, path + (kind, i), counter, names))
+            return out
+        if isinstance(node, d.Action):
+            self._leaf_name(node.action, path, names, key="action")
+            if node.controller not in self.doc.controllers:
+                raise SpecValidationError(
+                    f"unknown controller '{node.controller}'",
+                    self.smap.location(path + ("controller",)),
+                    did_you_mean(node.controller, self.doc.controllers)
+                    or "define it under controllers",
+                )
+            success = self._region(path + ("success",), node.success, node.action)
+            failure = self._region(path + ("failure",), node.failure, node.action)
+            if isinstance(failure, SwitchingRegion):
+                raise SpecValidationError("only success regions may switch",
+                                          self.smap.location(path + ("failure",)))
+            return TreeNode(node_id, "action", node.action, path, controller=node.controller,
+                            success=success, failure=failure)
+        assert isinstance(node, d.Condition)
+        self._leaf_name(node.condition, path, names, key="condition")
+        success = self._region(path + ("success",), node.success, node.condition)
+        if isinstance(success, SwitchingRegion):
+            raise SpecValidationError("a condition's success region cannot switch",
+                                      self.smap.location(path + ("success",)))
+        return TreeNode(node_id, "condition", node.condition, path, success=success,
+                        failure=Region(sp.Not(success.predicate)))
+
+    def _leaf_name(self, name: str, path: DataPath, names: dict[str, DataPath],
+                   key: str | None) -> None:
+        loc = self.smap.location(path + (key,) if key else path)
+        if name in names:
+            first = self.smap.location(names[name])
+            raise SpecValidationError(
+                f"duplicate node name '{name}' (first at line {first.line})", loc,
+                "every node of the tree needs its own name",
+            )
+        names[name] = path + (key,) if key else path
+
+    def _guarantees(self, leaves: dict[str, DataPath]) -> ResolvedGuarantees | None:
+        g = self.doc.guarantees
+        if g is None:
+            return None
+        base: DataPath = ("guarantees",)
+        for key in ("unsafe", "goal", "high_cost"):
+            value = getattr(g, key)
+            if value is not None and self.kinds.get(value) != "region":
+                raise SpecValidationError(
+                    f"guarantees.{key}: '{value}' is not a region", self.smap.location(base + (key,)),
+                    did_you_mean(value, [n for n, k in self.kinds.items() if k == "region"])
+                    or "name a region defined under regions",
+                )
+        roles = g.roles.model_dump(exclude_none=True)
+        for role, leaf in roles.items():
+            if leaf not in leaves:
+                raise SpecValidationError(
+                    f"role {role}: no node named '{leaf}'", self.smap.location(base + ("roles", role)),
+                    did_you_mean(leaf, leaves),
+                )
+        b5 = None
+        if g.b5 is not None:
+            b5 = self.predicate(base + ("b5",), g.b5, "B5")
+        for state in g.domain:
+            if state not in self.doc.system.states:
+                raise SpecValidationError(
+                    f"domain bound for '{state}', which is not a state",
+                    self.smap.location(base + ("domain", state), key=True),
+                    did_you_mean(state, self.doc.system.states),
+                )
+        return ResolvedGuarantees(g.theorem, g.unsafe, g.goal, g.high_cost, roles, b5)
+
+    def _domain(self, states: dict[str, StateVar]) -> dict[str, tuple[sp.Expr, sp.Expr] | None]:
+        g = self.doc.guarantees
+        given = g.domain if g is not None else {}
+        domain: dict[str, tuple[sp.Expr, sp.Expr] | None] = {}
+        for name, st in states.items():
+            if name in given:
+                domain[name] = self._bounds(("guarantees", "domain", name), given[name],
+                                            f"the domain of {name}")
+            elif st.bounds is not None:
+                domain[name] = st.bounds
+            elif st.angle:
+                domain[name] = (-sp.pi, sp.pi)
+            else:
+                domain[name] = None
+        return domain
+
+
+_PREDICATE_NAMES: set[NameKind] = {"state", "param", "definition", "region"}
+_CONTROLLER_NAMES: set[NameKind] = {"state", "param", "definition", "region", "controller"}
+
+
+def resolve(loaded: LoadedDocument) -> Spec:
+    """Resolve a loaded document into a :class:`Spec`; errors point into the source."""
+    return _Resolver(loaded).resolve()
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read, validate and resolve a spec file (.yaml/.yml or .bt)."""
+    return resolve(load_document(path))

@@ -1,0 +1,1 @@
+"""region_checker: sound claims about regions and vector fields over boxes."""
