@@ -19,6 +19,10 @@ def _expression_text(value: Any) -> Any:
         raise ValueError("expected an expression, got a boolean (write `true`/`false` in quotes)")
     if isinstance(value, int | float):
         return repr(value) if isinstance(value, float) else str(value)
+    if isinstance(value, str):
+        # Whitespace is insignificant in the expression grammar; one canonical spacing makes the
+        # same spec written in YAML and in .bt compare equal.
+        return " ".join(value.split())
     return value
 
 

@@ -7,6 +7,7 @@ Each error carries where it happened (file, line, column) and the source line, s
 from __future__ import annotations
 
 import difflib
+import linecache
 from dataclasses import dataclass
 from collections.abc import Iterable
 
@@ -59,9 +60,11 @@ class BtlangError(Exception):
             prefix += ": "
         out = [f"{prefix}{self.kind}: {self.message}"]
         line_text = loc.source_line
-        if line_text is None and source_lines is not None and loc.line is not None:
-            if 1 <= loc.line <= len(source_lines):
+        if line_text is None and loc.line is not None:
+            if source_lines is not None and 1 <= loc.line <= len(source_lines):
                 line_text = source_lines[loc.line - 1]
+            elif loc.file is not None:
+                line_text = linecache.getline(loc.file, loc.line) or None
         if line_text is not None and loc.line is not None:
             shown = line_text.rstrip("\n")
             if len(shown) > 200:

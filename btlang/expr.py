@@ -363,8 +363,12 @@ class ExpressionBuilder:
                 self.at(else_node),
             )
         if then_t.is_predicate:
-            return Typed(sp.Or(sp.And(cond, then_t.value), sp.And(sp.Not(cond), else_t.value)), True)
-        return self.checked(sp.Piecewise((then_t.value, cond), (else_t.value, True)), node)
+            return Typed(sp.ITE(cond, then_t.value, else_t.value), True)
+        # Unevaluated: sympy would fold nested conditionals into ITE conditions the user never
+        # wrote, and the printed form would no longer parse back to the same object.
+        return self.checked(
+            sp.Piecewise((then_t.value, cond), (else_t.value, True), evaluate=False), node
+        )
 
 
 def _relation(op: str, lhs: sp.Expr, rhs: sp.Expr) -> Any:

@@ -35,7 +35,7 @@ class SourceMap:
     lines: list[str]
     values: dict[DataPath, Location] = field(default_factory=dict)
     keys: dict[DataPath, Location] = field(default_factory=dict)
-    quoted: dict[DataPath, int] = field(default_factory=dict)
+    texts: dict[DataPath, str] = field(default_factory=dict)
 
     def location(self, path: DataPath, key: bool = False) -> Location:
         """The location of ``path`` or, failing that, of its nearest located ancestor."""
@@ -51,8 +51,12 @@ class SourceMap:
 
     def expression_base(self, path: DataPath) -> Location:
         """The location of the first character of the expression text at ``path``."""
-        loc = self.location(path)
-        return loc
+        return self.location(path)
+
+    def original_text(self, path: DataPath, normalized: str) -> str:
+        """The text as written (the Document keeps it with normalized spacing)."""
+        text = self.texts.get(path)
+        return text if text is not None and " ".join(text.split()) == normalized else normalized
 
 
 @dataclass(frozen=True)
@@ -123,7 +127,10 @@ def _yaml_to_data(node: yaml.Node, path: DataPath, smap: SourceMap) -> Any:
         if node.style in ("|", ">"):
             smap.values[path] = Location(smap.file, line + 1, col, _line(smap.lines, line + 1))
         # YAML's resolver gives plain scalars their types (numbers, booleans, null).
-        return _CONSTRUCTOR.construct_object(node, deep=True)
+        value = _CONSTRUCTOR.construct_object(node, deep=True)
+        if isinstance(value, str) and node.style not in ("|", ">") and "\n" not in value:
+            smap.texts[path] = value
+        return value
     smap.values[path] = Location(smap.file, line, col, _line(smap.lines, line))
     if isinstance(node, yaml.SequenceNode):
         return [_yaml_to_data(child, path + (i,), smap) for i, child in enumerate(node.value)]
@@ -418,9 +425,11 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
 
 
 def _strip_locations(data: Any, path: DataPath, smap: SourceMap) -> Any:
-    """Move the positions carried by :class:`_Located` strings into the source map."""
+    """Move the positions carried by :class:`_Located` strings into the source map; a mapping or
+    list is located where its first located element is."""
     if isinstance(data, _Located):
         smap.values[path] = data.location
+        smap.texts[path] = str(data)
         return str(data)
     if isinstance(data, dict):
         out = {}
@@ -429,10 +438,17 @@ def _strip_locations(data: Any, path: DataPath, smap: SourceMap) -> Any:
                 smap.keys[path + (str(key),)] = key.location
                 smap.values.setdefault(path + (str(key),), key.location)
             out[str(key)] = _strip_locations(value, path + (str(key),), smap)
-        return out
-    if isinstance(data, list | tuple):
-        return [_strip_locations(v, path + (i,), smap) for i, v in enumerate(data)]
-    return data
+        children = [path + (str(k),) for k in data]
+    elif isinstance(data, list | tuple):
+        out = [_strip_locations(v, path + (i,), smap) for i, v in enumerate(data)]  # type: ignore[assignment]
+        children = [path + (i,) for i in range(len(data))]
+    else:
+        return data
+    if path not in smap.values:
+        located = [smap.values[c] for c in children if c in smap.values]
+        if located:
+            smap.values[path] = located[0]
+    return out
 
 
 def parse_bt(text: str, file: str) -> tuple[Any, SourceMap]:
@@ -464,28 +480,40 @@ _KNOWN_KEYS = sorted(
 )
 
 
+_UNION_TAGS = {"expression", "mlp", "outputs", "predicate", "switching",
+               "sequence", "fallback", "action", "condition"}
+
+
 def _data_path(data: Any, loc: tuple[Any, ...]) -> DataPath:
-    """Map a pydantic error ``loc`` (which includes union tags) onto a path in the data."""
+    """Map a pydantic error ``loc`` (which includes union tags) onto a path in the data.
+
+    A tag can also be a real key (``sequence``, ``action``, ``mlp``), so an element is taken as a
+    tag when the element after it is what applies to the current mapping.
+    """
     path: list[str | int] = []
     current = data
-    for element in loc:
+    for i, element in enumerate(loc):
+        following = loc[i + 1] if i + 1 < len(loc) else None
+        if (element in _UNION_TAGS and isinstance(current, dict) and following is not None
+                and (following in current or (
+                    i + 1 == len(loc) - 1 and isinstance(following, str)))):
+            continue
         if isinstance(current, dict) and element in current:
             path.append(element)
             current = current[element]
         elif isinstance(current, list) and isinstance(element, int) and element < len(current):
             path.append(element)
             current = current[element]
-        elif isinstance(current, dict | list) and element not in (
-            "expression", "mlp", "outputs", "predicate", "switching", *(
-                "sequence", "fallback", "action", "condition")
-        ):
-            path.append(element)  # a missing or extra key: point at its parent mapping
+        elif isinstance(current, dict | list) and element not in _UNION_TAGS:
+            path.append(element)  # a missing or extra key: located through its parent
             break
     return tuple(path)
 
 
 def _validation_error(err: ValidationError, data: Any, smap: SourceMap) -> SpecValidationError:
-    first = err.errors()[0]
+    # An unknown key usually explains the "missing key" next to it (a typo), so report it first.
+    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    first = errors[0]
     loc = tuple(first["loc"])
     path = _data_path(data, loc)
     kind = first["type"]

@@ -63,43 +63,47 @@ class Mlp:
         np.savez(path, **arrays)
 
 
-def load_mlp(path: str | Path) -> Mlp:
-    """Load and validate a weights file; every problem is an :class:`MlpFormatError`."""
+def load_mlp(path: str | Path, display: str | None = None) -> Mlp:
+    """Load and validate a weights file; every problem is an :class:`MlpFormatError`.
+
+    ``display`` is how messages name the file (the path as the spec wrote it).
+    """
     p = Path(path)
     if not p.is_file():
-        raise MlpFormatError(f"weights file '{p}' does not exist")
+        raise MlpFormatError(f"weights file '{display or p}' does not exist (looked for {p})")
+    p_shown = display or str(p)
     try:
         with np.load(p, allow_pickle=False) as data:
             arrays = {k: np.asarray(data[k]) for k in data.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
-        raise MlpFormatError(f"weights file '{p}' is not a readable .npz file ({err})") from None
+        raise MlpFormatError(f"weights file '{p_shown}' is not a readable .npz file ({err})") from None
     layers = 0
     while f"W{layers}" in arrays:
         layers += 1
     if layers == 0:
-        raise MlpFormatError(f"weights file '{p}' has no layer arrays W0, b0, ...")
+        raise MlpFormatError(f"weights file '{p_shown}' has no layer arrays W0, b0, ...")
     weights, biases = [], []
     for i in range(layers):
         if f"b{i}" not in arrays:
-            raise MlpFormatError(f"weights file '{p}': W{i} has no bias b{i}")
+            raise MlpFormatError(f"weights file '{p_shown}': W{i} has no bias b{i}")
         w, b = arrays[f"W{i}"], arrays[f"b{i}"]
         if w.ndim != 2 or b.ndim != 1 or b.shape[0] != w.shape[1]:
             raise MlpFormatError(
-                f"weights file '{p}': layer {i} has W{i} {w.shape} and b{i} {b.shape}; "
+                f"weights file '{p_shown}': layer {i} has W{i} {w.shape} and b{i} {b.shape}; "
                 "expected W (n_in, n_out) and b (n_out,)"
             )
         if i > 0 and w.shape[0] != weights[-1].shape[1]:
             raise MlpFormatError(
-                f"weights file '{p}': W{i} takes {w.shape[0]} inputs but layer {i - 1} gives "
+                f"weights file '{p_shown}': W{i} takes {w.shape[0]} inputs but layer {i - 1} gives "
                 f"{weights[-1].shape[1]}"
             )
         if not (np.issubdtype(w.dtype, np.floating) and np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
-            raise MlpFormatError(f"weights file '{p}': layer {i} has non-finite or non-float values")
+            raise MlpFormatError(f"weights file '{p_shown}': layer {i} has non-finite or non-float values")
         weights.append(w.astype(np.float64))
         biases.append(b.astype(np.float64))
     n_in = weights[0].shape[0]
     mean = arrays.get("input_mean", np.zeros(n_in)).astype(np.float64)
     std = arrays.get("input_std", np.ones(n_in)).astype(np.float64)
     if mean.shape != (n_in,) or std.shape != (n_in,) or np.any(std <= 0):
-        raise MlpFormatError(f"weights file '{p}': input_mean/input_std must be ({n_in},), std > 0")
+        raise MlpFormatError(f"weights file '{p_shown}': input_mean/input_std must be ({n_in},), std > 0")
     return Mlp(tuple(weights), tuple(biases), mean, std)

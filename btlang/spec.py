@@ -216,12 +216,13 @@ class _Resolver:
                 candidates = [n for n, k in self.kinds.items() if k in allowed] + ["pi"]
                 raise SpecValidationError(
                     f"unknown name '{name}'", loc, did_you_mean(name, candidates)
-                    or f"{context} may use: {', '.join(sorted(allowed))}s",
+                    or f"{context} may use {_kinds_text(allowed)}",
                 )
             if kind not in allowed:
+                article = "an" if kind[0] in "aeiou" else "a"
                 raise SpecValidationError(
-                    f"'{name}' is a {kind}, which cannot be used in {context}", loc,
-                    f"{context} may use: {', '.join(sorted(allowed))}s",
+                    f"'{name}' is {article} {kind}, which cannot be used in {context}", loc,
+                    f"{context} may use {_kinds_text(allowed)}",
                 )
             if kind in ("state", "input"):
                 return Typed(self.symbols[name], False)
@@ -276,7 +277,8 @@ class _Resolver:
     # --- expressions -------------------------------------------------------------------------
     def _build(self, path: DataPath, text: str, allowed: set[NameKind], context: str) -> Typed:
         base = self.smap.expression_base(path)
-        return build_expression(text, base, self._resolver(allowed, context))
+        original = self.smap.original_text(path, text)
+        return build_expression(original, base, self._resolver(allowed, context))
 
     def expression(self, path: DataPath, text: str, allowed: set[NameKind], context: str) -> sp.Expr:
         typed = self._build(path, text, allowed, context)
@@ -391,7 +393,7 @@ class _Resolver:
         base = self.loaded.path.parent if self.loaded.path is not None else Path.cwd()
         weights_path = (base / ctrl.mlp).resolve()
         try:
-            mlp = load_mlp(weights_path)
+            mlp = load_mlp(weights_path, display=ctrl.mlp)
         except MlpFormatError as err:
             raise SpecValidationError(str(err), self.smap.location(path + ("mlp",)),
                                       "the path is relative to the spec file; regenerate the "
@@ -518,6 +520,12 @@ class _Resolver:
             else:
                 domain[name] = None
         return domain
+
+
+def _kinds_text(kinds: set[NameKind]) -> str:
+    order = ["state", "input", "param", "definition", "region", "controller"]
+    names = [k + "s" for k in order if k in kinds]
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
 
 
 _PREDICATE_NAMES: set[NameKind] = {"state", "param", "definition", "region"}

@@ -1,0 +1,93 @@
+"""Region compiler and dispatcher benchmarks, measured side by side in one run.
+
+    python benchmarks/bench_regions.py
+
+1. Dispatcher vs reference tick walker on the pendulum tree, N = 10 000 states (goal ≥ 100×).
+2. Compile time and dispatch cost for random trees of 10, 50 and 200 nodes (goal: ≤ 2 s to
+   compile 200 nodes; dispatch cost about linear in the number of leaves).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+
+from btlang.dispatch import Dispatcher  # noqa: E402
+from btlang.regions import compile_tree  # noqa: E402
+from btlang.semantics import TickWalker  # noqa: E402
+from btlang.spec import load_spec  # noqa: E402
+from helpers import spec_from_data, system  # noqa: E402
+
+
+def best_of(fn, repeat: int = 5) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def pendulum() -> None:
+    spec = load_spec(ROOT / "specs" / "pendulum_paper.yaml")
+    compiled = compile_tree(spec)
+    dispatcher, walker = Dispatcher(compiled), TickWalker(spec)
+    rng = np.random.default_rng(0)
+    n = 10_000
+    X = np.column_stack([rng.uniform(-60, 60, n), rng.uniform(-25, 25, n), rng.uniform(-np.pi, np.pi, n),
+                         rng.uniform(-10, 10, n), rng.uniform(0, 60, n)])
+    M = rng.random((n, 1)) < 0.5
+    bit = spec.memory_symbols[0]
+    t_dispatch = best_of(lambda: dispatcher.active(X, M), repeat=20)
+    t_walk = best_of(lambda: [walker.tick(X[i], {bit: bool(M[i, 0])}) for i in range(n)], repeat=2)
+    print("pendulum tree, N = 10 000 states")
+    print(f"  dispatcher   {n / t_dispatch:14,.0f} states/s")
+    print(f"  tick walker  {n / t_walk:14,.0f} states/s")
+    print(f"  ratio        {t_walk / t_dispatch:14,.0f} x   (goal >= 100x)")
+
+
+def random_tree(target_nodes: int, rng: np.random.Generator) -> dict:
+    counter = [0]
+
+    def node(depth: int, budget: int) -> dict:
+        counter[0] += 1
+        if budget <= 1 or depth >= 6:
+            k = counter[0]
+            return {"action": f"a{k}", "controller": "c", "success": f"x1 + {rng.integers(-3, 4)}*x2 > {rng.integers(-2, 3)}",
+                    "failure": f"x1 - x2 < {rng.integers(-9, -4)}"}
+        kids = int(rng.integers(2, 5))
+        share = max(1, (budget - 1) // kids)
+        kind = "sequence" if depth % 2 == 0 else "fallback"
+        return {kind: [node(depth + 1, share) for _ in range(kids)]}
+
+    return node(0, target_nodes)
+
+
+def scaling() -> None:
+    rng = np.random.default_rng(1)
+    X = rng.uniform(-5, 5, (10_000, 2))
+    print("random trees: compile and dispatch (N = 10 000 states)")
+    print(f"  {'nodes':>6} {'leaves':>7} {'compile s':>10} {'dispatch ms':>12} {'us per leaf':>12}")
+    for target in (10, 50, 200):
+        data = {"btlang": 1, "system": system({"x1": {}, "x2": {}}), "controllers": {"c": "0"},
+                "tree": random_tree(target, rng)}
+        spec = spec_from_data(data)
+        start = time.perf_counter()
+        compiled = compile_tree(spec)
+        t_compile = time.perf_counter() - start
+        dispatcher = Dispatcher(compiled)
+        t_dispatch = best_of(lambda: dispatcher.active(X), repeat=5)
+        leaves = len(spec.leaves)
+        print(f"  {len(spec.nodes):>6} {leaves:>7} {t_compile:>10.3f} {t_dispatch * 1e3:>12.2f} "
+              f"{t_dispatch * 1e6 / leaves:>12.1f}")
+
+
+if __name__ == "__main__":
+    pendulum()
+    scaling()

@@ -1,0 +1,5 @@
+"""``python -m btlang``."""
+
+from btlang.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,139 @@
+"""The vectorized dispatcher: active leaf per state for a whole batch, from the compiled Ω's.
+
+Each abstract atom (a named region, a leaf's own predicate, a switching region with its memory
+bit) is evaluated once over the batch with numpy; each leaf's operating region Ω_i is then a
+boolean formula over those atom masks, evaluated with shared sub-formulas cached. The cost grows
+with the number of atoms and leaves, not with the tree's depth, and no Python loop runs per state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import sympy as sp
+from numpy.typing import NDArray
+
+from btlang.regions import CompiledTree
+from btlang.spec import SwitchingRegion
+
+BoolArray = NDArray[np.bool_]
+
+
+def vectorize_predicate(symbols: list[sp.Symbol], predicate: Any) -> Callable[..., Any]:
+    """A numpy function of the symbols' columns (scalars broadcast); repeated sub-expressions
+    (``wrap(theta)`` in a quadratic form, say) are computed once."""
+    return sp.lambdify(symbols, predicate, modules="numpy", cse=True)
+
+
+class Dispatcher:
+    """``active(X, M)`` → the pre-order id of the active leaf for each row of ``X``."""
+
+    def __init__(self, compiled: CompiledTree):
+        spec = compiled.spec
+        self.compiled = compiled
+        self.state_symbols = spec.state_symbols
+        self.memory_symbols = spec.memory_symbols
+        self.leaves = compiled.partition
+        self.leaf_ids = np.array([r.id for r in self.leaves], dtype=np.int64)
+        symbols = self.state_symbols + self.memory_symbols
+        # Regions of large trees may stay at the metadata level (R_i, S_i, F_i): those symbols
+        # are evaluated from the abstract atoms they stand for.
+        metadata = compiled._metadata_map
+        self._metadata = {}
+        used: set[sp.Symbol] = set()
+        for r in self.leaves:
+            for sym in r.omega.atoms(sp.Symbol):
+                if sym in compiled.atoms:
+                    used.add(sym)
+                elif sym in metadata:
+                    self._metadata[sym] = metadata[sym]
+                    used |= metadata[sym].atoms(sp.Symbol)
+        self._atoms = {a: vectorize_predicate(symbols, compiled.atoms[a]) for a in sorted(used, key=str)}
+        self._switching = []
+        for leaf in spec.leaves:
+            if isinstance(leaf.success, SwitchingRegion):
+                sw = leaf.success
+                self._switching.append((
+                    self.memory_symbols.index(sw.memory), sw.initial,
+                    vectorize_predicate(symbols, sw.inner.predicate),
+                    vectorize_predicate(symbols, sw.outer.predicate),
+                ))
+
+    def _columns(self, X: NDArray[np.float64], M: BoolArray | None) -> list[Any]:
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        cols: list[Any] = [X[:, j] for j in range(X.shape[1])]
+        if self.memory_symbols:
+            if M is None:
+                M = np.zeros((X.shape[0], len(self.memory_symbols)), dtype=bool)
+            cols += [M[:, k] for k in range(M.shape[1])]
+        return cols
+
+    def atom_masks(self, X: NDArray[np.float64], M: BoolArray | None = None) -> dict[sp.Symbol, BoolArray]:
+        cols = self._columns(X, M)
+        n = len(cols[0])
+        masks = {a: np.broadcast_to(np.asarray(f(*cols), dtype=bool), (n,)) for a, f in self._atoms.items()}
+        cache: dict[Any, BoolArray] = {}
+        for sym, expr in self._metadata.items():
+            masks[sym] = _evaluate(expr, masks, cache, n)
+        return masks
+
+    def omega_masks(self, X: NDArray[np.float64], M: BoolArray | None = None) -> BoolArray:
+        """Boolean matrix (N, number of partition leaves): membership in each Ω_i."""
+        atoms = self.atom_masks(X, M)
+        n = np.atleast_2d(X).shape[0]
+        cache: dict[Any, BoolArray] = {}
+        return np.stack([_evaluate(r.omega, atoms, cache, n) for r in self.leaves], axis=1)
+
+    def active(self, X: NDArray[np.float64], M: BoolArray | None = None) -> NDArray[np.int64]:
+        """Pre-order id of the active leaf per state (the Ω's partition the state space)."""
+        masks = self.omega_masks(X, M)
+        ids: NDArray[np.int64] = self.leaf_ids[np.argmax(masks, axis=1)]
+        return ids
+
+    def initial_memory(self, X: NDArray[np.float64]) -> BoolArray:
+        """Memory bits at t = 0 (True: outer region in force), per each region's `initial`."""
+        X = np.atleast_2d(X)
+        M = np.zeros((X.shape[0], len(self.memory_symbols)), dtype=bool)
+        cols = self._columns(X, M)
+        for k, initial, _inner, outer in self._switching:
+            if initial == "outer":
+                M[:, k] = True
+            elif initial == "auto":
+                M[:, k] = np.broadcast_to(np.asarray(outer(*cols), dtype=bool), (X.shape[0],))
+        return M
+
+    def update_memory(self, X: NDArray[np.float64], M: BoolArray) -> BoolArray:
+        """Latch to outer where x ∈ inner, drop to inner where x ∉ outer (DESIGN §1.4)."""
+        M = M.copy()
+        cols = self._columns(X, M)
+        n = M.shape[0]
+        for k, _initial, inner, outer in self._switching:
+            in_inner = np.broadcast_to(np.asarray(inner(*cols), dtype=bool), (n,))
+            in_outer = np.broadcast_to(np.asarray(outer(*cols), dtype=bool), (n,))
+            M[:, k] = np.where(in_inner, True, np.where(in_outer, M[:, k], False))
+        return M
+
+
+def _evaluate(expr: Any, atoms: dict[sp.Symbol, BoolArray], cache: dict[Any, BoolArray], n: int) -> BoolArray:
+    """Evaluate an abstract boolean formula over atom masks, sharing sub-formulas."""
+    hit = cache.get(expr)
+    if hit is not None:
+        return hit
+    if expr is sp.true:
+        out = np.ones(n, dtype=bool)
+    elif expr is sp.false:
+        out = np.zeros(n, dtype=bool)
+    elif isinstance(expr, sp.Symbol):
+        out = atoms[expr]
+    elif isinstance(expr, sp.Not):
+        out = ~_evaluate(expr.args[0], atoms, cache, n)
+    elif isinstance(expr, sp.And):
+        out = np.logical_and.reduce([_evaluate(a, atoms, cache, n) for a in expr.args])
+    elif isinstance(expr, sp.Or):
+        out = np.logical_or.reduce([_evaluate(a, atoms, cache, n) for a in expr.args])
+    else:  # pragma: no cover - abstract regions contain only the above
+        raise TypeError(f"not an abstract region: {expr!r}")
+    cache[expr] = out
+    return out

@@ -1,0 +1,215 @@
+"""Rendering compiled regions for people and machines: text tables, LaTeX, JSON, DOT, Mermaid."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import sympy as sp
+
+from btlang.errors import Location
+from btlang.expr import Typed, build_expression
+from btlang.printer import to_latex, to_set_notation, to_source
+from btlang.regions import CompiledTree, NodeRegions
+from btlang.spec import Region, SwitchingRegion, TreeNode
+
+LEVELS = ("metadata", "abstract", "concrete")
+
+
+def _region_of(r: NodeRegions, compiled: CompiledTree, level: str, which: str) -> Any:
+    if which == "influence":
+        expr = {"metadata": r.influence, "abstract": r.influence_abstract}.get(level, r.influence_abstract)
+    else:
+        expr = {"metadata": r.omega_metadata, "abstract": r.omega}.get(level, r.omega)
+    return compiled.concrete(expr) if level == "concrete" else expr
+
+
+def atom_descriptions(compiled: CompiledTree) -> dict[str, str]:
+    """What each abstract atom stands for, in words."""
+    out: dict[str, str] = {}
+    for leaf in compiled.spec.leaves:
+        la = compiled.leaf_atoms[leaf.id]
+        for atom, region, role in ((la.success, leaf.success, "success"),
+                                   (la.failure, leaf.failure, "failure")):
+            if not isinstance(atom, sp.Symbol) or atom.name in out:
+                continue
+            if isinstance(region, SwitchingRegion):
+                out[atom.name] = (f"{role} region of {leaf.name}: switching between "
+                                  f"{_region_name(region.inner)} and {_region_name(region.outer)}")
+            elif isinstance(region, Region) and region.name == atom.name:
+                out[atom.name] = f"region {atom.name}"
+            else:
+                out[atom.name] = f"{role} region of {leaf.name}"
+    return out
+
+
+def _region_name(region: Region) -> str:
+    return region.name if region.name else to_source(region.predicate)
+
+
+def _pathway_text(ids: list[int]) -> str:
+    return "{" + ", ".join(map(str, ids)) + "}"
+
+
+def regions_text(compiled: CompiledTree, level: str = "abstract") -> str:
+    show = (lambda e: to_source(e)) if level == "concrete" else (lambda e: to_set_notation(e))
+    rows = [("id", "node", "kind", "𝔖", "𝔉", "influence I", "operating region Ω")]
+    for r in compiled.nodes:
+        n = r.node
+        rows.append((str(n.id), "  " * _depth(compiled, n) + n.name, n.kind,
+                     "✓" if r.in_success_pathway else "·", "✓" if r.in_failure_pathway else "·",
+                     show(_region_of(r, compiled, level, "influence")),
+                     show(_region_of(r, compiled, level, "omega"))))
+    widths = [max(len(row[i]) for row in rows) for i in range(5)]
+    lines = []
+    for row in rows:
+        head = "  ".join(cell.ljust(w) for cell, w in zip(row[:5], widths))
+        if level == "concrete":
+            lines.append(head)
+            lines.append(f"      I = {row[5]}")
+            lines.append(f"      Ω = {row[6]}")
+        else:
+            lines.append(f"{head}  {row[5]:<28}  {row[6]}")
+    if level == "concrete":
+        lines = lines[3:]
+    lines.append("")
+    lines.append(f"success pathway 𝔖 = {_pathway_text(compiled.success_pathway)}, "
+                 f"failure pathway 𝔉 = {_pathway_text(compiled.failure_pathway)}")
+    lines.append("partition P = " + _pathway_text([r.id for r in compiled.partition]) +
+                 "  (leaves with a non-empty operating region)")
+    if level != "concrete":
+        lines.append("atoms:")
+        for name, text in atom_descriptions(compiled).items():
+            lines.append(f"  {name}: {text}")
+    if any(not r.simplified for r in compiled.nodes):
+        lines.append("note: some regions have too many atoms to minimise and are shown as derived")
+    for w in compiled.warnings:
+        lines.append(f"warning: {w}")
+    return "\n".join(lines) + "\n"
+
+
+def _depth(compiled: CompiledTree, node: TreeNode) -> int:
+    return len([p for p in node.path if isinstance(p, int)])
+
+
+def tree_path(node: TreeNode, compiled: CompiledTree) -> str:
+    """Slash-separated names from the root, e.g. ``/sequence0/fallback2/data_driven``."""
+    names = []
+    target = node
+    chain = {c.id: n for n in compiled.spec.nodes for c in n.children}
+    while True:
+        names.append(target.name)
+        if target.id not in chain:
+            break
+        target = chain[target.id]
+    return "/" + "/".join(reversed(names))
+
+
+def regions_latex(compiled: CompiledTree, level: str = "abstract") -> str:
+    lines = [r"\begin{array}{rllll}", r"i & \text{node} & I_i & \Omega_i \\ \hline"]
+    for r in compiled.nodes:
+        infl = _region_of(r, compiled, level, "influence")
+        om = _region_of(r, compiled, level, "omega")
+        render = sp.latex if level == "concrete" else to_latex
+        name = r.node.name.replace("_", r"\_")
+        lines.append(rf"{r.id} & \text{{{name}}} & {render(infl)} & {render(om)} \\")
+    lines.append(r"\end{array}")
+    lines.append(rf"\mathfrak{{S}} = \{{{', '.join(map(str, compiled.success_pathway))}\}}, \quad "
+                 rf"\mathfrak{{F}} = \{{{', '.join(map(str, compiled.failure_pathway))}\}}")
+    return "\n".join(lines) + "\n"
+
+
+def regions_json(compiled: CompiledTree) -> dict[str, Any]:
+    nodes = []
+    for r in compiled.nodes:
+        n = r.node
+        nodes.append({
+            "id": n.id, "name": n.name, "kind": n.kind, "path": tree_path(n, compiled),
+            "in_success_pathway": r.in_success_pathway, "in_failure_pathway": r.in_failure_pathway,
+            "influence": {lvl: to_source(_region_of(r, compiled, lvl, "influence")) for lvl in LEVELS},
+            "omega": {lvl: to_source(_region_of(r, compiled, lvl, "omega")) for lvl in LEVELS},
+            "composite": {k: to_source(getattr(r, k)) for k in ("R", "S", "F")},
+            "controller": n.controller,
+        })
+    return {
+        "nodes": nodes,
+        "success_pathway": compiled.success_pathway,
+        "failure_pathway": compiled.failure_pathway,
+        "partition": [r.id for r in compiled.partition],
+        "atoms": {str(a): to_source(p) for a, p in compiled.atoms.items()},
+        "memory_bits": [str(m) for m in compiled.spec.memory_symbols],
+        "warnings": compiled.warnings,
+    }
+
+
+def parse_region(compiled: CompiledTree, text: str) -> Any:
+    """Parse a region string printed by :func:`regions_json` back into sympy.
+
+    Names are the spec's states, the abstract atoms and the memory bits; params and definitions
+    are already substituted in printed regions.
+    """
+    spec = compiled.spec
+    known: dict[str, Typed] = {s.name: Typed(s.symbol, False) for s in spec.states.values()}
+    for atom in compiled.atoms:
+        known[str(atom)] = Typed(atom, True)
+    for la in compiled.leaf_atoms.values():
+        for sym in (la.R, la.S, la.F):
+            known[str(sym)] = Typed(sym, True)
+    for m in spec.memory_symbols:
+        known[str(m)] = Typed(m, True)
+
+    def resolve(name: str, loc: Location) -> Typed:
+        from btlang.errors import SpecValidationError, did_you_mean
+
+        if name not in known:
+            raise SpecValidationError(f"unknown name '{name}'", loc, did_you_mean(name, known))
+        return known[name]
+
+    return build_expression(text, Location("<region>", 1, 1, text), resolve).value
+
+
+def _label_region(r: NodeRegions) -> str:
+    return to_set_notation(r.omega)
+
+
+def graph_dot(compiled: CompiledTree) -> str:
+    lines = ["digraph btlang {", '  node [fontname="Helvetica"];']
+    for r in compiled.nodes:
+        n = r.node
+        if n.kind == "sequence":
+            label, shape = f"{n.id}: →\\n{n.name}", "box"
+        elif n.kind == "fallback":
+            label, shape = f"{n.id}: ?\\n{n.name}", "box"
+        elif n.kind == "action":
+            label, shape = f"{n.id}: {n.name}\\nu = {n.controller}\\nΩ = {_label_region(r)}", "box"
+        else:
+            label, shape = f"{n.id}: {n.name}\\nΩ = {_label_region(r)}", "ellipse"
+        style = ', style="rounded"' if n.kind == "action" else ""
+        style += ', color="gray"' if n.is_leaf and r.omega is sp.false else ""
+        lines.append(f'  n{n.id} [label="{label}", shape={shape}{style}];')
+    for n in compiled.spec.nodes:
+        for c in n.children:
+            lines.append(f"  n{n.id} -> n{c.id};")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def graph_mermaid(compiled: CompiledTree) -> str:
+    lines = ["flowchart TD"]
+    for r in compiled.nodes:
+        n = r.node
+        if n.kind in ("sequence", "fallback"):
+            sym = "→" if n.kind == "sequence" else "?"
+            lines.append(f'  n{n.id}["{n.id}: {sym} {n.name}"]')
+        elif n.kind == "action":
+            lines.append(f'  n{n.id}("{n.id}: {n.name}<br/>u = {n.controller}<br/>Ω = {_label_region(r)}")')
+        else:
+            lines.append(f'  n{n.id}(["{n.id}: {n.name}<br/>Ω = {_label_region(r)}"])')
+    for n in compiled.spec.nodes:
+        for c in n.children:
+            lines.append(f"  n{n.id} --> n{c.id}")
+    return "\n".join(lines) + "\n"
+
+
+def dumps(data: Any) -> str:
+    return json.dumps(data, indent=2, ensure_ascii=False) + "\n"

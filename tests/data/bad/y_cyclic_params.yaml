@@ -1,0 +1,21 @@
+# expect: 10:8 invalid spec: cyclic definition: k -> q -> k
+btlang: 1
+system:
+  states:
+    x: {bounds: [-1, 1]}
+  inputs:
+    u: {bounds: [-1, 1]}
+  params:
+    k: 2*q
+    q: k + 1
+  dynamics:
+    x: u
+regions:
+  G: abs(x) <= 0.1
+controllers:
+  c: -k*x
+tree:
+  sequence:
+    - action: go
+      controller: c
+      success: G

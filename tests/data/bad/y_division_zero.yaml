@@ -1,0 +1,20 @@
+# expect: 15:11 invalid spec: division by zero
+btlang: 1
+system:
+  states:
+    x: {bounds: [-1, 1]}
+  inputs:
+    u: {bounds: [-1, 1]}
+  params:
+    k: 2
+  dynamics:
+    x: u
+regions:
+  G: abs(x) <= 0.1
+controllers:
+  c: -k*x/(k - 2)
+tree:
+  sequence:
+    - action: go
+      controller: c
+      success: G

@@ -1,0 +1,21 @@
+# expect: 6:5 invalid spec: state 'z' has no dynamics
+btlang: 1
+system:
+  states:
+    x: {bounds: [-1, 1]}
+    z: {bounds: [0, 1]}
+  inputs:
+    u: {bounds: [-1, 1]}
+  params:
+    k: 2
+  dynamics:
+    x: u
+regions:
+  G: abs(x) <= 0.1
+controllers:
+  c: -k*x
+tree:
+  sequence:
+    - action: go
+      controller: c
+      success: G

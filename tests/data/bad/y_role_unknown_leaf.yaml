@@ -1,0 +1,22 @@
+# expect: 22:19 invalid spec: role safety: no node named 'saftey'
+btlang: 1
+system:
+  states:
+    x: {bounds: [-1, 1]}
+  inputs:
+    u: {bounds: [-1, 1]}
+  params:
+    k: 2
+  dynamics:
+    x: u
+regions:
+  G: abs(x) <= 0.1
+controllers:
+  c: -k*x
+tree:
+  sequence:
+    - action: go
+      controller: c
+      success: G
+guarantees:
+  roles: {safety: saftey}

@@ -1,0 +1,20 @@
+# expect: 9:10 invalid spec: unknown name 'gain'
+btlang: 1
+system:
+  states:
+    x: {bounds: [-1, 1]}
+  inputs:
+    u: {bounds: [-1, 1]}
+  params:
+    k: 2*gain
+  dynamics:
+    x: u
+regions:
+  G: abs(x) <= 0.1
+controllers:
+  c: -k*x
+tree:
+  sequence:
+    - action: go
+      controller: c
+      success: G

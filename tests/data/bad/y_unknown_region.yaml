@@ -1,0 +1,20 @@
+# expect: 20:16 invalid spec: unknown name 'G2'
+btlang: 1
+system:
+  states:
+    x: {bounds: [-1, 1]}
+  inputs:
+    u: {bounds: [-1, 1]}
+  params:
+    k: 2
+  dynamics:
+    x: u
+regions:
+  G: abs(x) <= 0.1
+controllers:
+  c: -k*x
+tree:
+  sequence:
+    - action: go
+      controller: c
+      success: G2

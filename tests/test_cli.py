@@ -1,0 +1,101 @@
+"""End-to-end: the `btlang` command on the shipped specs."""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from btlang.cli import main
+from btlang.document import Document
+from btlang.loader import load_document, load_text
+
+from conftest import SPECS
+
+
+def run(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    code = main(list(argv), stdout=out, stderr=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_fmt_from_another_directory_uses_the_packaged_grammar(tmp_path: Path) -> None:
+    spec = SPECS / "pendulum_paper.bt"
+    result = subprocess.run([sys.executable, "-m", "btlang", "fmt", str(spec), "--to", "yaml"],
+                            cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    doc = load_text(result.stdout, "out.yaml", "yaml", spec).document
+    assert doc == load_document(spec).document
+
+
+def test_fmt_to_bt_writes_a_file(tmp_path: Path) -> None:
+    target = tmp_path / "paper.bt"
+    code, out, err = run("fmt", str(SPECS / "pendulum_paper.yaml"), "--to", "bt", "-o", str(target))
+    assert code == 0 and out == "" and err == ""
+    assert target.read_text().startswith("btlang 1")
+
+
+def test_schema_validates_the_shipped_yaml() -> None:
+    code, out, _ = run("schema")
+    assert code == 0
+    schema = json.loads(out)
+    assert schema["title"] == "btlang spec (YAML)"
+    assert set(schema["required"]) == {"btlang", "system", "tree"}
+    assert schema == json.loads(json.dumps(Document.model_json_schema() | {
+        "$schema": schema["$schema"], "title": schema["title"]}))
+    jsonschema = pytest.importorskip("jsonschema")
+    data = yaml.safe_load((SPECS / "pendulum_paper.yaml").read_text())
+    jsonschema.validate(data, schema)
+
+
+def test_regions_text_shows_the_paper_result() -> None:
+    code, out, _ = run("regions", str(SPECS / "pendulum_paper.yaml"))
+    assert code == 0
+    assert "S1 ∩ (C ∪ G)ᶜ" in out and "S1 ∩ (C ∪ G)" in out and "S1ᶜ" in out
+    assert "𝔖 = {0, 5}" in out and "𝔉 = {0, 1, 2, 4, 5}" in out
+    assert "leaf high_cost never executes its controller" in out
+
+
+@pytest.mark.parametrize("fmt", ["latex", "json"])
+def test_regions_other_formats(fmt: str) -> None:
+    code, out, _ = run("regions", str(SPECS / "pendulum_paper.bt"), "--format", fmt)
+    assert code == 0 and out
+    if fmt == "json":
+        assert json.loads(out)["partition"] == [1, 4, 5]
+
+
+@pytest.mark.parametrize("level", ["--concrete", "--metadata", "--abstract"])
+def test_regions_levels(level: str) -> None:
+    code, out, _ = run("regions", str(SPECS / "pendulum_paper.yaml"), level)
+    assert code == 0
+    if level == "--concrete":
+        assert "abs(y) <=" in out and "m_safety" in out
+
+
+@pytest.mark.parametrize("fmt", ["dot", "mermaid"])
+def test_graph(fmt: str) -> None:
+    code, out, _ = run("graph", str(SPECS / "pendulum_paper.yaml"), "--format", fmt)
+    assert code == 0
+    assert ("digraph" in out) if fmt == "dot" else out.startswith("flowchart TD")
+    assert "model_based" in out and "u_MB" in out
+
+
+def test_usage_errors_exit_2() -> None:
+    assert run("fmt")[0] == 2
+    assert run("nonsense")[0] == 2
+    code, _, err = run("regions", "missing.yaml")
+    assert code == 2 and "cannot read spec" in err and "Traceback" not in err
+    code, _, err = run("regions", "spec.txt")
+    assert code == 2 and "cannot tell the format" in err
+
+
+def test_huge_spec_is_refused(tmp_path: Path) -> None:
+    big = tmp_path / "big.yaml"
+    big.write_text("btlang: 1\nregions:\n  G: \"" + "x" * 10_000_000 + "\"\n")
+    code, _, err = run("regions", str(big))
+    assert code == 2 and "limit" in err

@@ -1,0 +1,260 @@
+"""The region compiler against the paper's derivation and against ticking, for any tree."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from btlang.dispatch import Dispatcher, _evaluate
+from btlang.regions import compile_tree
+from btlang.render import parse_region, regions_json
+from btlang.semantics import Status, TickWalker, tick
+from btlang.spec import load_spec
+
+from conftest import DATA, SPECS
+from helpers import spec_from_data, system
+
+S1, C, G, O = sp.symbols("S1 C G O")
+R1, F1, R3, S3, F3, S4, R4, F4 = sp.symbols("R1 F1 R3 S3 F3 S4 R4 F4")
+
+
+@pytest.fixture(params=["pendulum_paper.yaml", "pendulum_paper.bt"], scope="module")
+def paper(request):
+    return compile_tree(load_spec(SPECS / request.param))
+
+
+def test_paper_numbering(paper) -> None:
+    assert [(r.id, r.node.name) for r in paper.nodes] == [
+        (0, "sequence0"), (1, "safety"), (2, "fallback2"), (3, "high_cost"), (4, "data_driven"),
+        (5, "model_based")]
+
+
+def test_paper_influence_regions(paper) -> None:
+    infl = {r.id: r.influence for r in paper.nodes}
+    assert infl[0] == sp.true and infl[1] == sp.true
+    assert infl[2] == S1 and infl[3] == S1
+    assert infl[4] == sp.And(S1, F3)
+    assert infl[5] == sp.And(S1, sp.Or(S3, sp.And(F3, S4)))
+
+
+def test_paper_pathways(paper) -> None:
+    assert paper.success_pathway == [0, 5]
+    assert paper.failure_pathway == [0, 1, 2, 4, 5]
+
+
+def test_paper_operating_regions_before_simplification(paper) -> None:
+    om = {r.id: r.omega_metadata for r in paper.leaves}
+    assert om[1] == sp.Or(R1, F1)
+    assert om[3] == sp.And(S1, R3)
+    assert om[4] == sp.And(S1, F3, sp.Or(R4, F4))
+    assert om[5] == sp.And(S1, sp.Or(S3, sp.And(F3, S4)))
+
+
+def test_paper_operating_regions_final(paper) -> None:
+    om = {r.id: r.omega for r in paper.leaves}
+    assert om[1] == sp.Not(S1)                          # Ω1 = S1ᶜ
+    assert om[4] == sp.And(S1, sp.Not(C), sp.Not(G))    # Ω4 = S1 ∩ (C ∪ G)ᶜ (De Morgan form)
+    assert om[5] == sp.And(S1, sp.Or(C, G))             # Ω5 = S1 ∩ (C ∪ G)
+    assert om[3] == sp.false                            # Ω3 = ∅
+    assert [r.id for r in paper.partition] == [1, 4, 5]
+    assert any("leaf high_cost never executes its controller" in w for w in paper.warnings)
+
+
+def test_paper_regions_golden(paper) -> None:
+    golden = json.loads((DATA / "golden" / "pendulum_paper.regions.json").read_text())
+    assert regions_json(paper) == golden
+
+
+def test_json_regions_parse_back(paper_compiled) -> None:
+    data = regions_json(paper_compiled)
+    for node in data["nodes"]:
+        r = paper_compiled.by_id(node["id"])
+        assert parse_region(paper_compiled, node["omega"]["abstract"]) == r.omega
+        assert parse_region(paper_compiled, node["omega"]["metadata"]) == r.omega_metadata
+        concrete = parse_region(paper_compiled, node["omega"]["concrete"])
+        assert concrete == paper_compiled.concrete(r.omega)
+
+
+# --- any tree: abstract statuses -------------------------------------------------------------
+@st.composite
+def trees(draw: st.DrawFn, predicates: st.SearchStrategy[str], max_depth: int = 5) -> dict:
+    counter = [0]
+
+    def node(depth: int) -> dict:
+        counter[0] += 1
+        name = f"n{counter[0]}"
+        leaf_only = depth >= max_depth or counter[0] > 40
+        kind = draw(st.sampled_from(["action", "condition"] if leaf_only else
+                                    ["action", "condition", "sequence", "fallback", "sequence", "fallback"]))
+        if kind in ("sequence", "fallback"):
+            return {kind: [node(depth + 1) for _ in range(draw(st.integers(1, 5)))]}
+        if kind == "condition":
+            return {"condition": name, "success": draw(predicates)}
+        out = {"action": name, "controller": "c", "success": draw(predicates)}
+        if draw(st.booleans()):
+            out["failure"] = draw(predicates)
+        return out
+
+    return node(0)
+
+
+def _leaf_choices(spec) -> list[tuple]:
+    choices = []
+    for leaf in spec.leaves:
+        if leaf.kind == "condition":
+            choices.append((Status.SUCCESS, Status.FAILURE))
+        elif leaf.failure.predicate is sp.false:
+            choices.append((Status.RUNNING, Status.SUCCESS))
+        else:
+            choices.append((Status.RUNNING, Status.SUCCESS, Status.FAILURE))
+    return choices
+
+
+@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(trees(st.just("x > 0")), st.integers(0, 2**32 - 1))
+def test_ticking_picks_the_unique_leaf_whose_omega_holds(tree: dict, seed: int) -> None:
+    # Every leaf predicate is inline, so every leaf has atoms of its own (S_i, F_i).
+    spec = spec_from_data({"btlang": 1, "system": system({"x": {}}), "controllers": {"c": "0"},
+                           "tree": tree})
+    compiled = compile_tree(spec)
+    rng = np.random.default_rng(seed)
+    points = 64
+    choices = _leaf_choices(spec)
+    statuses = [[c[k] for k in rng.integers(0, len(c), points)] for c in choices]
+    masks: dict[sp.Symbol, np.ndarray] = {}
+    meta: dict[sp.Symbol, np.ndarray] = {}
+    for leaf, column in zip(spec.leaves, statuses):
+        la = compiled.leaf_atoms[leaf.id]
+        col = np.array([s.value for s in column])
+        meta[la.R], meta[la.S], meta[la.F] = col == "R", col == "S", col == "F"
+        if isinstance(la.success, sp.Symbol):
+            masks[la.success] = col == "S"
+        if isinstance(la.failure, sp.Symbol):
+            masks[la.failure] = col == "F"
+    masks.update(meta)  # large trees keep some regions at the metadata level
+    cache: dict = {}
+    meta_cache: dict = {}
+    omega = {r.id: _evaluate(r.omega, masks, cache, points) for r in compiled.nodes}
+    omega_meta = {r.id: _evaluate(r.omega_metadata, meta, meta_cache, points) for r in compiled.nodes}
+    leaf_ids = [leaf.id for leaf in spec.leaves]
+    stacked = np.stack([omega[i] for i in leaf_ids], axis=1)
+    assert (stacked.sum(axis=1) == 1).all(), "leaf Ω's must be pairwise disjoint and cover"
+    for p in range(points):
+        by_leaf = {leaf.id: statuses[k][p] for k, leaf in enumerate(spec.leaves)}
+        _, active = tick(spec.root, lambda leaf: by_leaf[leaf.id])
+        assert omega[active.id][p] and omega_meta[active.id][p]
+    for r in compiled.nodes:
+        if not r.node.is_leaf:
+            union = np.logical_or.reduce([omega[c.id] for c in r.node.children])
+            assert (omega[r.id] == union).all()
+
+
+# --- any tree: concrete predicates over a 2-D state space --------------------------------------
+_half_planes = st.tuples(st.integers(-3, 3), st.integers(-3, 3), st.integers(-2, 2)).map(
+    lambda t: f"{t[0]}*x1 + {t[1]}*x2 > {t[2]}/2")
+
+
+@st.composite
+def disjoint_trees(draw: st.DrawFn) -> dict:
+    tree = draw(trees(_half_planes, max_depth=4))
+
+    def fix(node: dict) -> None:
+        # Make each action's failure region disjoint from its success region.
+        for kind in ("sequence", "fallback"):
+            for child in node.get(kind, []):
+                fix(child)
+        if "action" in node and "failure" in node:
+            node["failure"] = f"not ({node['success']}) and ({node['failure']})"
+
+    fix(tree)
+    if draw(st.booleans()):
+        tree = {"sequence": [{"action": "guard", "controller": "c", "failure": "x1 > 1.5",
+                              "success": {"switching": {"inner": "x1**2 + x2**2 <= 0.25",
+                                                        "outer": "x1**2 + x2**2 <= 1"}}}, tree]}
+    return tree
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(disjoint_trees(), st.integers(0, 2**32 - 1))
+def test_dispatcher_agrees_with_ticking_on_states(tree: dict, seed: int) -> None:
+    spec = spec_from_data({"btlang": 1, "system": system({"x1": {"bounds": [-2, 2]}, "x2": {"bounds": [-2, 2]}}),
+                           "controllers": {"c": "0"}, "tree": tree})
+    compiled = compile_tree(spec)
+    dispatcher = Dispatcher(compiled)
+    walker = TickWalker(spec)
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-2, 2, (150, 2))
+    M = rng.random((150, len(spec.memory_symbols))) < 0.5
+    masks = dispatcher.omega_masks(X, M)
+    assert (masks.sum(axis=1) == 1).all()
+    active = dispatcher.active(X, M)
+    for i in range(len(X)):
+        memory = {m: bool(M[i, k]) for k, m in enumerate(spec.memory_symbols)}
+        assert walker.tick(X[i], memory)[1].id == active[i]
+
+
+# --- the pendulum: dispatcher = tick walker on 100 000 states ----------------------------------
+def _pendulum_states(n: int, rng: np.random.Generator) -> np.ndarray:
+    scale = rng.choice([1.0, 0.05, 0.005], size=(n, 1))
+    X = np.column_stack([rng.uniform(-60, 60, n), rng.uniform(-25, 25, n), rng.uniform(-np.pi, np.pi, n),
+                         rng.uniform(-10, 10, n), rng.uniform(0, 60, n)])
+    X[:, [0, 1, 3]] *= scale
+    X[: n // 50] = [0.0, 0.0, np.pi, 0.0, 0.0]  # exactly downright rest: the point S1'
+    X[: n // 100, 4] = 45.0
+    return X
+
+
+def test_dispatcher_agrees_with_walker_on_pendulum(paper_spec, paper_compiled) -> None:
+    rng = np.random.default_rng(20261214)
+    n = 100_000
+    X = _pendulum_states(n, rng)
+    dispatcher = Dispatcher(paper_compiled)
+    walker = TickWalker(paper_spec)
+    bit = paper_spec.memory_symbols[0]
+    for value in (False, True):
+        M = np.full((n, 1), value)
+        active = dispatcher.active(X, M)
+        expected = np.array([walker.tick(x, {bit: value})[1].id for x in X])
+        np.testing.assert_array_equal(active, expected)
+        assert set(np.unique(active)) == {1, 4, 5}
+
+
+def test_memory_latches_and_drops(paper_spec, paper_compiled) -> None:
+    d = Dispatcher(paper_compiled)
+    walker = TickWalker(paper_spec)
+    bit = paper_spec.memory_symbols[0]
+    rest = np.array([[0.0, 0.0, np.pi, 0.0, 0.0]])        # in S1' → latch to outer
+    far = np.array([[55.0, 0.0, np.pi, 0.0, 0.0]])        # outside S1'' → drop to inner
+    middle = np.array([[1.0, 0.0, np.pi, 0.0, 0.0]])      # in S1'' \ S1' → keep
+    M = d.initial_memory(rest)
+    assert not M[0, 0]
+    M = d.update_memory(rest, M)
+    assert M[0, 0] and walker.update_memory(rest[0], {bit: False})[bit]
+    assert d.update_memory(middle, M)[0, 0] and not d.update_memory(middle, ~M)[0, 0]
+    assert not d.update_memory(far, M)[0, 0] and not walker.update_memory(far[0], {bit: True})[bit]
+
+
+def test_large_tree_compiles_without_simplifying_everything() -> None:
+    rng = np.random.default_rng(3)
+    counter = [0]
+
+    def node(depth: int) -> dict:
+        counter[0] += 1
+        if depth >= 4 or counter[0] > 150:
+            return {"action": f"a{counter[0]}", "controller": "c", "success": f"x > {rng.integers(-3, 3)}",
+                    "failure": f"x < {rng.integers(-9, -4)}"}
+        kind = "sequence" if depth % 2 == 0 else "fallback"
+        return {kind: [node(depth + 1) for _ in range(4)]}
+
+    spec = spec_from_data({"btlang": 1, "system": system({"x": {}}), "controllers": {"c": "0"},
+                           "tree": node(0)})
+    compiled = compile_tree(spec)
+    assert len(compiled.nodes) > 150
+    X = np.linspace(-10, 10, 2001)[:, None]
+    masks = Dispatcher(compiled).omega_masks(X)
+    assert (masks.sum(axis=1) == 1).all()
