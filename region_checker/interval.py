@@ -1,0 +1,225 @@
+"""Vectorized interval arithmetic with outward rounding.
+
+An interval array is a pair ``(lo, hi)`` of float64 arrays; element k encloses one quantity on
+box k. Every operation rounds outward: the result encloses the exact real result for every point
+of the operands. IEEE-754 +, −, ×, ÷ and sqrt are correctly rounded, so one ulp outward
+(``np.nextafter``) is enough for them. The libm transcendental functions are not correctly
+rounded; they are widened by :data:`TRANSCENDENTAL_ULPS` ulps, far more than their documented
+errors (≤ 1–2 ulp for glibc's sin, cos, exp, log, atan, tan).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+Interval = tuple[Array, Array]
+
+TRANSCENDENTAL_ULPS = 4
+INF = np.inf
+PI_LO = np.nextafter(math.pi, -INF)
+PI_HI = np.nextafter(math.pi, INF)
+TWO_PI_LO = np.nextafter(2 * math.pi, -INF)
+TWO_PI_HI = np.nextafter(2 * math.pi, INF)
+
+
+def down(x: Array) -> Array:
+    return np.nextafter(x, -INF)
+
+
+def up(x: Array) -> Array:
+    return np.nextafter(x, INF)
+
+
+def widen(lo: Array, hi: Array, ulps: int = TRANSCENDENTAL_ULPS) -> Interval:
+    """Widen by ``ulps`` units in the last place (and at least the smallest subnormal)."""
+    tiny = np.float64(5e-324)
+    # Infinite bounds stay as they are (np.spacing(inf) is NaN, which would lose the bound).
+    with np.errstate(invalid="ignore"):
+        lo = lo - np.where(np.isfinite(lo), ulps * np.abs(np.spacing(lo)) + tiny, 0.0)
+        hi = hi + np.where(np.isfinite(hi), ulps * np.abs(np.spacing(hi)) + tiny, 0.0)
+    return clean(lo, hi)
+
+
+def clean(lo: Array, hi: Array) -> Interval:
+    """NaN bounds (0·∞, ∞−∞) mean nothing is known: widen them to the whole line."""
+    lo = np.where(np.isnan(lo), -INF, lo)
+    hi = np.where(np.isnan(hi), INF, hi)
+    return lo, hi
+
+
+def const(lo: float, hi: float, n: int) -> Interval:
+    return np.full(n, lo, dtype=np.float64), np.full(n, hi, dtype=np.float64)
+
+
+def add(a: Interval, b: Interval) -> Interval:
+    return clean(down(a[0] + b[0]), up(a[1] + b[1]))
+
+
+def sub(a: Interval, b: Interval) -> Interval:
+    return clean(down(a[0] - b[1]), up(a[1] - b[0]))
+
+
+def neg(a: Interval) -> Interval:
+    return -a[1], -a[0]
+
+
+def mul(a: Interval, b: Interval) -> Interval:
+    with np.errstate(invalid="ignore"):
+        products = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
+    # 0·∞ is NaN in IEEE but 0 for intervals whose one factor is exactly {0}.
+    products = np.where(np.isnan(products), 0.0, products)
+    return clean(down(products.min(axis=0)), up(products.max(axis=0)))
+
+
+def reciprocal(a: Interval) -> Interval:
+    lo, hi = a
+    contains_zero = (lo <= 0) & (hi >= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rlo, rhi = down(1.0 / hi), up(1.0 / lo)
+    rlo = np.where(contains_zero, -INF, rlo)
+    rhi = np.where(contains_zero, INF, rhi)
+    return clean(rlo, rhi)
+
+
+def div(a: Interval, b: Interval) -> Interval:
+    return mul(a, reciprocal(b))
+
+
+def ipow(a: Interval, n: int) -> Interval:
+    """Integer power: exact monotonicity pieces, one rounding per multiplication."""
+    if n == 0:
+        ones = np.ones_like(a[0])
+        return ones, ones
+    if n < 0:
+        return reciprocal(ipow(a, -n))
+    lo, hi = a
+    with np.errstate(over="ignore"):
+        plo, phi = np.power(lo, n), np.power(hi, n)
+    # np.power for integer exponents multiplies repeatedly: allow one ulp per multiplication.
+    ulps = max(1, int(math.ceil(math.log2(n))) * 2)
+    if n % 2 == 1:
+        return widen(plo, phi, ulps)
+    alo = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(plo, phi))
+    ahi = np.maximum(plo, phi)
+    wlo, whi = widen(alo, ahi, ulps)
+    return np.maximum(wlo, 0.0), whi
+
+
+def sqrt(a: Interval) -> Interval:
+    lo = np.maximum(a[0], 0.0)
+    hi = np.where(a[1] < 0, np.nan, a[1])
+    out_lo, out_hi = down(np.sqrt(lo)), up(np.sqrt(hi))
+    return np.maximum(out_lo, 0.0), out_hi
+
+
+def exp(a: Interval) -> Interval:
+    with np.errstate(over="ignore"):
+        lo, hi = widen(np.exp(a[0]), np.exp(a[1]))
+    return np.maximum(lo, 0.0), hi
+
+
+def log(a: Interval) -> Interval:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo = np.where(a[0] <= 0, -INF, np.log(np.maximum(a[0], 5e-324)))
+        hi = np.where(a[1] <= 0, np.nan, np.log(np.maximum(a[1], 5e-324)))
+    lo, hi = widen(lo, hi)
+    return clean(lo, hi)
+
+
+def atan(a: Interval) -> Interval:
+    lo, hi = widen(np.arctan(a[0]), np.arctan(a[1]))
+    return np.maximum(lo, -PI_HI / 2), np.minimum(hi, PI_HI / 2)
+
+
+def _contains_point(lo: Array, hi: Array, offset: float, period: float) -> NDArray[np.bool_]:
+    """Does [lo, hi] contain offset + k·period for some integer k? Errs towards yes."""
+    k = np.ceil((lo - offset) / period - 1e-9)
+    point = offset + k * period
+    slack = 1e-9 * (1.0 + np.abs(point))
+    return point <= hi + slack
+
+
+def cos(a: Interval) -> Interval:
+    lo, hi = a
+    full = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo >= TWO_PI_LO)
+    with np.errstate(invalid="ignore"):
+        clo, chi = np.cos(lo), np.cos(hi)
+    rlo, rhi = widen(np.minimum(clo, chi), np.maximum(clo, chi))
+    has_max = _contains_point(lo, hi, 0.0, 2 * math.pi)
+    has_min = _contains_point(lo, hi, math.pi, 2 * math.pi)
+    rhi = np.where(has_max | full, 1.0, np.minimum(rhi, 1.0))
+    rlo = np.where(has_min | full, -1.0, np.maximum(rlo, -1.0))
+    return rlo, rhi
+
+
+def sin(a: Interval) -> Interval:
+    lo, hi = a
+    full = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo >= TWO_PI_LO)
+    with np.errstate(invalid="ignore"):
+        slo, shi = np.sin(lo), np.sin(hi)
+    rlo, rhi = widen(np.minimum(slo, shi), np.maximum(slo, shi))
+    has_max = _contains_point(lo, hi, math.pi / 2, 2 * math.pi)
+    has_min = _contains_point(lo, hi, -math.pi / 2, 2 * math.pi)
+    rhi = np.where(has_max | full, 1.0, np.minimum(rhi, 1.0))
+    rlo = np.where(has_min | full, -1.0, np.maximum(rlo, -1.0))
+    return rlo, rhi
+
+
+def tan(a: Interval) -> Interval:
+    lo, hi = a
+    pole = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo >= PI_LO) | _contains_point(lo, hi, math.pi / 2, math.pi)
+    with np.errstate(invalid="ignore"):
+        rlo, rhi = widen(np.tan(lo), np.tan(hi))
+    return np.where(pole, -INF, rlo), np.where(pole, INF, rhi)
+
+
+def wrap(a: Interval) -> Interval:
+    """atan2(sin u, cos u): u − 2πk when one window ((2k−1)π, (2k+1)π) holds the whole interval."""
+    lo, hi = a
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    k = np.where(finite, np.round((np.where(finite, lo, 0) + np.where(finite, hi, 0)) / 2 / (2 * math.pi)), 0.0)
+    shift = mul((k, k), const(TWO_PI_LO, TWO_PI_HI, len(k)))
+    slo, shi = sub(a, shift)
+    inside = finite & (slo > -PI_LO) & (shi < PI_LO)
+    return np.where(inside, slo, -PI_HI), np.where(inside, shi, PI_HI)
+
+
+def atan2(y: Interval, x: Interval) -> Interval:
+    """Extremes over a box are at its corners unless it meets the origin or the cut x ≤ 0, y = 0."""
+    ylo, yhi = y
+    xlo, xhi = x
+    cut = (xlo <= 0) & (ylo <= 0) & (yhi >= 0)
+    corners = np.stack([np.arctan2(ylo, xlo), np.arctan2(ylo, xhi), np.arctan2(yhi, xlo), np.arctan2(yhi, xhi)])
+    rlo, rhi = widen(corners.min(axis=0), corners.max(axis=0))
+    finite = np.isfinite(ylo) & np.isfinite(yhi) & np.isfinite(xlo) & np.isfinite(xhi)
+    bad = cut | ~finite
+    return np.where(bad, -PI_HI, np.maximum(rlo, -PI_HI)), np.where(bad, PI_HI, np.minimum(rhi, PI_HI))
+
+
+def iabs(a: Interval) -> Interval:
+    lo, hi = a
+    alo = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(np.abs(lo), np.abs(hi)))
+    return alo, np.maximum(np.abs(lo), np.abs(hi))
+
+
+def sign(a: Interval) -> Interval:
+    lo, hi = a
+    slo = np.where(lo > 0, 1.0, np.where(lo == 0, 0.0, -1.0))
+    shi = np.where(hi < 0, -1.0, np.where(hi == 0, 0.0, 1.0))
+    return slo, shi
+
+
+def imin(*args: Interval) -> Interval:
+    return np.minimum.reduce([a[0] for a in args]), np.minimum.reduce([a[1] for a in args])
+
+
+def imax(*args: Interval) -> Interval:
+    return np.maximum.reduce([a[0] for a in args]), np.maximum.reduce([a[1] for a in args])
+
+
+def hull(a: Interval, b: Interval) -> Interval:
+    return np.minimum(a[0], b[0]), np.maximum(a[1], b[1])

@@ -1,0 +1,372 @@
+"""Deciding whether a predicate has a point in a box domain: falsify first, then prove.
+
+:func:`find_point` returns a verified witness, a proof of emptiness (every box of a finite
+cover certainly violates the predicate, by outward-rounded interval arithmetic), or the
+undecided remainder. A witness is reported only after it re-evaluates as true exactly (sympy) or
+with mpmath at 50 digits; float evaluation only proposes candidates.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any, Literal
+
+import numpy as np
+import sympy as sp
+from numpy.typing import NDArray
+from scipy.stats import qmc
+from sympy.core.relational import Relational
+
+from region_checker.evaluate import (UnsupportedExpression, constant_interval, exact_truth,
+                                     float_function, interval_truth)
+
+
+def _number(value: Any) -> Any:
+    """Bounds as exact sympy numbers (a float is taken at its exact binary value)."""
+    if isinstance(value, sp.Basic):
+        return value
+    if isinstance(value, bool):
+        raise TypeError("a bound must be a number")
+    return sp.Integer(value) if isinstance(value, int) else sp.Rational(float(value))
+
+
+@dataclass(frozen=True)
+class Domain:
+    """A box D = Π [lo_i, hi_i]; ``periodic`` marks angle coordinates (their box is one period)."""
+
+    symbols: tuple[sp.Symbol, ...]
+    lower: tuple[Any, ...]
+    upper: tuple[Any, ...]
+    periodic: tuple[bool, ...] = ()
+
+    @staticmethod
+    def of(bounds: dict[sp.Symbol, tuple[Any, Any]], periodic: set[sp.Symbol] | None = None) -> "Domain":
+        syms = tuple(bounds)
+        per = periodic or set()
+        return Domain(syms, tuple(_number(bounds[s][0]) for s in syms),
+                      tuple(_number(bounds[s][1]) for s in syms), tuple(s in per for s in syms))
+
+    @property
+    def float_box(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Float box enclosing D (outward)."""
+        lo = np.array([constant_interval(b)[0] for b in self.lower])
+        hi = np.array([constant_interval(b)[1] for b in self.upper])
+        return lo, hi
+
+    def names(self) -> list[str]:
+        return [s.name for s in self.symbols]
+
+    def restrict(self, symbols: list[sp.Symbol]) -> "Domain":
+        idx = [self.symbols.index(s) for s in symbols]
+        return Domain(tuple(symbols), tuple(self.lower[i] for i in idx), tuple(self.upper[i] for i in idx),
+                      tuple(self.periodic[i] for i in idx) if self.periodic else ())
+
+
+@dataclass
+class SearchOutcome:
+    status: Literal["empty", "witness", "unknown"]
+    witness: dict[str, Any] | None = None
+    boxes: int = 0
+    depth: int = 0
+    undecided_fraction: float = 0.0
+    samples: int = 0
+    method: str = ""
+    seconds: float = 0.0
+    frontier: tuple[NDArray[np.float64], NDArray[np.float64]] | None = field(default=None, repr=False)
+
+
+# --- symbolic stage -----------------------------------------------------------------------------
+SYMBOLIC_OPS_LIMIT = 60
+
+
+def symbolic_stage(p: Any) -> Any:
+    """Decide relations whose two sides differ by a constant (sin²+cos² ≤ 1 + ε, say)."""
+    if isinstance(p, sp.And | sp.Or | sp.Not):
+        return type(p)(*[symbolic_stage(a) for a in p.args])
+    if isinstance(p, Relational) and not isinstance(p, sp.Eq | sp.Ne):
+        difference = p.lhs - p.rhs
+        if 0 < sp.count_ops(difference) <= SYMBOLIC_OPS_LIMIT and difference.free_symbols:
+            simplified = sp.trigsimp(sp.simplify(difference))
+            if simplified.is_number and simplified.is_real:
+                decided = type(p)(simplified, 0)
+                if decided is sp.true or decided is sp.false:
+                    return decided
+    return p
+
+
+# --- witnesses ----------------------------------------------------------------------------------
+def _exact_near(value: float) -> list[Any]:
+    """Exact numbers near a float, most structured first: 0, multiples of π/4, small rationals."""
+    out: list[Any] = []
+    if abs(value) < 1e-7:
+        out.append(sp.Integer(0))
+    quarter = round(value / (math.pi / 4))
+    if quarter != 0 and abs(value - quarter * math.pi / 4) < 1e-6 * (1 + abs(value)):
+        out.append(sp.Rational(quarter, 4) * sp.pi)
+    frac = Fraction(value).limit_denominator(1000)
+    if abs(float(frac) - value) < 1e-9 * (1 + abs(value)):
+        out.append(sp.Rational(frac.numerator, frac.denominator))
+    return out
+
+
+def verify_point(p: Any, symbols: tuple[sp.Symbol, ...], x: NDArray[np.float64]) -> dict[str, Any] | None:
+    """A verified point satisfying ``p`` near ``x`` (exact snapped values tried too), or None."""
+    floats = [float(v) for v in x]
+    near = [_exact_near(v) for v in floats]
+    candidates = [
+        floats,
+        [opts[0] if opts else v for opts, v in zip(near, floats)],
+        [opts[-1] if opts else v for opts, v in zip(near, floats)],
+    ]
+    seen = set()
+    for cand in candidates:
+        key = tuple(map(str, cand))
+        if key in seen:
+            continue
+        seen.add(key)
+        if exact_truth(p, symbols, cand) is True:
+            return {s.name: v for s, v in zip(symbols, cand)}
+    return None
+
+
+def _simplest_in(lo: float, hi: float) -> Any:
+    """The simplest exact number in [lo, hi]: 0, then k·π/4 with smallest |k|, then a rational."""
+    if lo <= 0 <= hi:
+        return sp.Integer(0)
+    n_lo, n_hi = math.ceil(lo), math.floor(hi)
+    if n_lo <= n_hi:
+        return sp.Integer(n_lo if abs(n_lo) <= abs(n_hi) else n_hi)
+    step = math.pi / 4
+    k_lo, k_hi = math.ceil(lo / step), math.floor(hi / step)
+    if k_lo <= k_hi:
+        k = k_lo if abs(k_lo) <= abs(k_hi) else k_hi
+        if lo < k * step < hi:  # strictly inside, so float error in k·π/4 cannot matter
+            return sp.Rational(k, 4) * sp.pi
+    mid = Fraction((lo + hi) / 2)
+    for denominator in (1, 2, 4, 10, 100, 1000, 10**6):
+        frac = mid.limit_denominator(denominator)
+        if lo <= frac <= hi:
+            return sp.Rational(frac.numerator, frac.denominator)
+    return (lo + hi) / 2
+
+
+def verify_box(p: Any, symbols: tuple[sp.Symbol, ...], lo: NDArray[np.float64],
+               hi: NDArray[np.float64]) -> dict[str, Any] | None:
+    """A verified point of ``p`` inside the box: its simplest exact point, or its midpoint."""
+    cand = [_simplest_in(float(a), float(b)) for a, b in zip(lo, hi)]
+    if exact_truth(p, symbols, cand) is True:
+        return {s.name: v for s, v in zip(symbols, cand)}
+    return verify_point(p, symbols, (lo + hi) / 2)
+
+
+def _sample_points(lo: NDArray[np.float64], hi: NDArray[np.float64], n: int, seed: int) -> NDArray[np.float64]:
+    d = len(lo)
+    sobol = qmc.Sobol(d, scramble=True, seed=seed).random(n // 2)
+    rand = np.random.default_rng(seed).random((n - n // 2, d))
+    unit = np.vstack([sobol, rand])
+    finite_lo = np.where(np.isfinite(lo), lo, -1e6)
+    finite_hi = np.where(np.isfinite(hi), hi, 1e6)
+    return finite_lo + unit * (finite_hi - finite_lo)
+
+
+def falsify(p: Any, domain: Domain, samples: int = 4096, seed: int = 0,
+            max_verify: int = 20) -> tuple[dict[str, Any] | None, int]:
+    """Look for a point of ``p`` by sampling; verify candidates exactly. (witness, samples)."""
+    lo, hi = domain.float_box
+    points = _sample_points(lo, hi, samples, seed)
+    try:
+        f = float_function(domain.symbols, p)
+        with np.errstate(all="ignore"):
+            hits = np.broadcast_to(np.asarray(f(*points.T), dtype=bool), (len(points),))
+    except (TypeError, ValueError, NameError, ZeroDivisionError):
+        return None, 0
+    for i in np.flatnonzero(hits)[:max_verify]:
+        w = verify_point(p, domain.symbols, points[i])
+        if w is not None:
+            return w, samples
+    return None, samples
+
+
+def _apply_discharge(discharge: Discharger, lo: NDArray[np.float64], hi: NDArray[np.float64]
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    done = np.asarray(discharge(lo, hi), dtype=bool)
+    return lo[~done], hi[~done]
+
+
+# --- branch and bound ---------------------------------------------------------------------------
+Discharger = Any  # callable (lo, hi) -> bool mask of boxes proved to hold no point of p
+
+
+def _simple_bounds(p: Any, domain: Domain) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]] | None:
+    """Boxes covering D ∩ {the conjunct bounds of p of the form x ⋈ c or |x| ⋈ c} (None: D)."""
+    lo, hi = domain.float_box
+    boxes = [(lo.copy(), hi.copy())]
+    conjuncts = p.args if isinstance(p, sp.And) else (p,)
+    changed = False
+    for c in conjuncts:
+        if not isinstance(c, Relational) or isinstance(c, sp.Eq | sp.Ne):
+            continue
+        lhs, rhs = (c.lhs, c.rhs) if isinstance(c, sp.Gt | sp.Ge) else (c.rhs, c.lhs)  # lhs ≥ rhs
+        for term, bound, sense in ((lhs, rhs, 1), (rhs, lhs, -1)):  # term ≥ bound or term ≤ bound
+            base = term.args[0] if isinstance(term, sp.Abs) else term
+            if not (isinstance(base, sp.Symbol) and base in domain.symbols and bound.is_number):
+                continue
+            j = domain.symbols.index(base)
+            blo, bhi = constant_interval(bound)
+            new = []
+            for lo_k, hi_k in boxes:
+                if isinstance(term, sp.Abs) and sense == 1:  # |x| ≥ b: two pieces
+                    for piece_lo, piece_hi in ((max(lo_k[j], blo), hi_k[j]), (lo_k[j], min(hi_k[j], -blo))):
+                        if piece_lo <= piece_hi:
+                            a, b = lo_k.copy(), hi_k.copy()
+                            a[j], b[j] = piece_lo, piece_hi
+                            new.append((a, b))
+                elif isinstance(term, sp.Abs):  # |x| ≤ b
+                    a, b = lo_k.copy(), hi_k.copy()
+                    a[j], b[j] = max(lo_k[j], -bhi), min(hi_k[j], bhi)
+                    if a[j] <= b[j]:
+                        new.append((a, b))
+                elif sense == 1:  # x ≥ b
+                    a, b = lo_k.copy(), hi_k.copy()
+                    a[j] = max(lo_k[j], blo)
+                    if a[j] <= b[j]:
+                        new.append((a, b))
+                else:  # x ≤ b
+                    a, b = lo_k.copy(), hi_k.copy()
+                    b[j] = min(hi_k[j], bhi)
+                    if a[j] <= b[j]:
+                        new.append((a, b))
+            boxes = new
+            changed = True
+            break
+    return boxes if changed else None
+
+
+def find_point(p: Any, domain: Domain, **options: Any) -> SearchOutcome:
+    """Is there x ∈ D with p(x)? Proves emptiness, finds a verified witness, or gives up.
+
+    A top-level disjunction is searched branch by branch, and simple bounds in a branch
+    (x ≥ c, |x| ≥ c, ...) shrink its starting box.
+    """
+    start = time.perf_counter()
+    p = symbolic_stage(p)
+    branches = list(sp.to_dnf(p, simplify=False).args) if isinstance(p, sp.And | sp.Or) and sp.count_ops(p) < 400 else [p]
+    if not (isinstance(sp.to_dnf(p, simplify=False), sp.Or)) or len(branches) > 16:
+        branches = [p]
+    total = SearchOutcome("empty", method="interval branch-and-bound (outward rounding)")
+    undecided = 0.0
+    for branch in branches:
+        starts = _simple_bounds(branch, domain) or [domain.float_box]
+        for lo_k, hi_k in starts:
+            outcome = _find_point(branch, domain, lo_k, hi_k, **options)
+            total.boxes += outcome.boxes
+            total.depth = max(total.depth, outcome.depth)
+            total.samples += outcome.samples
+            if outcome.status == "witness":
+                outcome.boxes, outcome.seconds = total.boxes, time.perf_counter() - start
+                return outcome
+            if outcome.status == "unknown":
+                total.status = "unknown"
+                total.method = outcome.method
+                undecided += outcome.undecided_fraction * float(np.prod(
+                    np.where(domain.float_box[1] > domain.float_box[0],
+                             (hi_k - lo_k) / (domain.float_box[1] - domain.float_box[0]), 1.0)))
+            elif outcome.method == "symbolic" and total.boxes == 0:
+                total.method = "symbolic"
+    total.undecided_fraction = min(undecided, 1.0)
+    total.seconds = time.perf_counter() - start
+    return total
+
+
+def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDArray[np.float64], *, max_boxes: int = 400_000, max_depth: int = 60,
+               frontier_cap: int = 65_536, falsify_samples: int = 4096, seed: int = 0,
+               deadline: float | None = None, discharge: Discharger | None = None) -> SearchOutcome:
+    """Is there x ∈ D with p(x)? Proves emptiness, finds a verified witness, or gives up."""
+    start = time.perf_counter()
+    p = symbolic_stage(p)
+    if p is sp.false:
+        return SearchOutcome("empty", method="symbolic", seconds=time.perf_counter() - start)
+    first = verify_box(p, domain.symbols, box_lo, box_hi)  # the box's simplest exact point
+    if first is not None:
+        return SearchOutcome("witness", first, method="simplest point of the domain, verified exactly",
+                             seconds=time.perf_counter() - start)
+    sub = Domain(domain.symbols, tuple(sp.Rational(float(b)) for b in box_lo),
+                 tuple(sp.Rational(float(b)) for b in box_hi), domain.periodic)
+    witness, samples = falsify(p, sub, falsify_samples, seed) if falsify_samples else (None, 0)
+    if witness is not None:
+        return SearchOutcome("witness", witness, samples=samples, method="sampling, verified exactly",
+                             seconds=time.perf_counter() - start)
+    lo0, hi0 = box_lo, box_hi
+    dlo, dhi = domain.float_box
+    widths0 = np.where(dhi > dlo, dhi - dlo, 1.0)
+    free = p.free_symbols
+    used = np.array([s in free for s in domain.symbols]) if free else np.ones(len(domain.symbols), bool)
+    total_volume = float(np.prod(np.where(dhi > dlo, (hi0 - lo0) / widths0, 1.0))) or 1.0
+    lo, hi = lo0[None, :].copy(), hi0[None, :].copy()
+    explored = 0
+    depth = 0
+    verified_tries = 0
+    while True:
+        try:
+            certainly_true, certainly_false = interval_truth(p, domain.symbols, lo, hi)
+        except UnsupportedExpression as err:
+            return SearchOutcome("unknown", boxes=explored, method=f"interval arithmetic: {err}",
+                                 undecided_fraction=1.0, seconds=time.perf_counter() - start)
+        explored += len(lo)
+        if certainly_true.any() and verified_tries < 50:
+            for k in np.flatnonzero(certainly_true)[:5]:
+                verified_tries += 1
+                w = verify_box(p, domain.symbols, lo[k], hi[k])
+                if w is not None:
+                    return SearchOutcome("witness", w, boxes=explored, depth=depth, samples=samples,
+                                         method="interval branch-and-bound, verified exactly",
+                                         seconds=time.perf_counter() - start)
+        keep = ~certainly_false
+        lo, hi = lo[keep], hi[keep]
+        if discharge is not None and len(lo):
+            lo, hi = _apply_discharge(discharge, lo, hi)
+        if len(lo) == 0:
+            return SearchOutcome("empty", boxes=explored, depth=depth, samples=samples,
+                                 method="interval branch-and-bound (outward rounding)",
+                                 seconds=time.perf_counter() - start)
+        # Midpoints of undecided boxes are natural candidates (they converge on thin sets).
+        if verified_tries < 200 and depth % 4 == 3:
+            mids = (lo + hi) / 2
+            try:
+                f = float_function(domain.symbols, p)
+                with np.errstate(all="ignore"):
+                    hits = np.broadcast_to(np.asarray(f(*mids.T), dtype=bool), (len(mids),))
+            except (TypeError, ValueError, NameError, ZeroDivisionError):
+                hits = np.zeros(len(mids), bool)
+            # Thin sets (equalities such as cos θ = -1) never give float hits: try the snapped
+            # midpoints of a small frontier directly.
+            tries = list(np.flatnonzero(hits)[:3]) + (list(range(min(3, len(mids)))) if len(mids) <= 64 else [])
+            for k in tries:
+                verified_tries += 1
+                w = verify_box(p, domain.symbols, lo[k], hi[k])
+                if w is not None:
+                    return SearchOutcome("witness", w, boxes=explored, depth=depth, samples=samples,
+                                         method="interval branch-and-bound, verified exactly",
+                                         seconds=time.perf_counter() - start)
+        out_of_time = deadline is not None and time.perf_counter() - start > deadline
+        if depth >= max_depth or explored + 2 * len(lo) > max_boxes or 2 * len(lo) > frontier_cap or out_of_time:
+            volume = float(np.prod((hi - lo) / widths0, axis=1).sum()) / total_volume
+            return SearchOutcome("unknown", boxes=explored, depth=depth, samples=samples,
+                                 undecided_fraction=min(volume, 1.0),
+                                 method="interval branch-and-bound (budget exhausted)",
+                                 seconds=time.perf_counter() - start, frontier=(lo, hi))
+        # Split every undecided box in half along its widest coordinate (relative to D).
+        rel = np.where(used[None, :], (hi - lo) / widths0, -1.0)
+        axis = np.argmax(rel, axis=1)
+        rows = np.arange(len(lo))
+        mid = (lo[rows, axis] + hi[rows, axis]) / 2
+        left_hi = hi.copy()
+        left_hi[rows, axis] = mid
+        right_lo = lo.copy()
+        right_lo[rows, axis] = mid
+        lo = np.vstack([lo, right_lo])
+        hi = np.vstack([left_hi, hi])
+        depth += 1

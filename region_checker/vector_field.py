@@ -1,0 +1,337 @@
+"""Claims about ẋ = f(x): positive invariance, Lyapunov decrease, exponential stability.
+
+* :func:`invariant` — A = {h_i ≥ 0} is positively invariant if every h_i satisfies the barrier
+  condition ḣ_i ≥ −γ·h_i on all of A ∩ D (then h_i(x(t)) ≥ h_i(x(0))·e^{−γt} ≥ 0 while the state
+  is in D; assumes solutions exist and stay in D, stated in the evidence). When the barrier
+  condition fails, a boundary state where the field points out of A is sought and *certified*
+  with intervals: on a box B around x0, ḣ_i ≤ −c and |f| ≤ M, so the state leaves A before it
+  can leave B.
+* :func:`lyapunov_decrease` — V̇ ≤ −ε·V on {V ≤ c} ∩ D by branch-and-bound, with a second-order
+  certificate at the equilibrium where intervals alone cannot decide (V̇ + εV vanishes there).
+* :func:`exp_stable` — the Jacobian at the equilibrium is Hurwitz (exact Routh–Hurwitz with
+  sympy); for C¹ fields this is equivalent to local exponential stability.
+"""
+
+from __future__ import annotations
+
+import time
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+import sympy as sp
+from numpy.typing import NDArray
+
+from region_checker import interval as iv
+from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, _is_wrap,
+                                     exact_truth, float_function, interval_value)
+from region_checker.search import Domain, find_point, verify_point
+from region_checker.smooth import prove_nonpositive
+from region_checker.verdict import Result, Verdict
+
+Field = dict[sp.Symbol, Any]
+
+
+def lie_derivative(h: Any, f: Field) -> Any:
+    """ḣ = ∇h · f."""
+    return sp.Add(*[sp.diff(h, x) * fx for x, fx in f.items()])
+
+
+# --- specialisation: resolve branches that are certain on a box ---------------------------------
+class _Undecided(Exception):
+    pass
+
+
+def specialize(e: Any, boxes: dict[sp.Symbol, tuple[float, float]]) -> Any:
+    """``e`` with every Min/Max/Abs/sign/Piecewise/wrap replaced by the branch that holds on the
+    whole box; raises _Undecided if some branch is not determined."""
+    ev = IntervalEvaluator({s: (np.array([lo]), np.array([hi])) for s, (lo, hi) in boxes.items()}, 1)
+
+    def rec(x: Any) -> Any:
+        if not isinstance(x, sp.Basic) or x.is_Atom:
+            return x
+        if isinstance(x, sp.Min | sp.Max):
+            args = [rec(a) for a in x.args]
+            vals = [ev.value(a) for a in args]
+            for i, (lo_i, hi_i) in enumerate(vals):
+                others = [v for j, v in enumerate(vals) if j != i]
+                if isinstance(x, sp.Min) and all(hi_i[0] <= v[0][0] for v in others):
+                    return args[i]
+                if isinstance(x, sp.Max) and all(lo_i[0] >= v[1][0] for v in others):
+                    return args[i]
+            raise _Undecided(str(x))
+        if isinstance(x, sp.Abs):
+            a = rec(x.args[0])
+            lo, hi = ev.value(a)
+            if lo[0] >= 0:
+                return a
+            if hi[0] <= 0:
+                return -a
+            raise _Undecided(str(x))
+        if isinstance(x, sp.sign):
+            lo, hi = ev.value(x.args[0])
+            if lo[0] > 0:
+                return sp.Integer(1)
+            if hi[0] < 0:
+                return sp.Integer(-1)
+            raise _Undecided(str(x))
+        if isinstance(x, sp.Piecewise):
+            for value, cond in x.args:
+                t, f = ev.truth(cond)
+                if t[0]:
+                    return rec(value)
+                if not f[0]:
+                    raise _Undecided(str(x))
+            raise _Undecided(str(x))
+        if _is_wrap(x):
+            u = rec(x.args[0].args[0])
+            lo, hi = ev.value(u)
+            k = round((lo[0] + hi[0]) / 2 / (2 * np.pi))
+            wlo, whi = iv.wrap((lo, hi))
+            if wlo[0] > -np.pi + 1e-12 and whi[0] < np.pi - 1e-12:
+                return u - 2 * k * sp.pi
+            raise _Undecided(str(x))
+        return x.func(*[rec(a) for a in x.args])
+
+    return rec(e)
+
+
+# --- exact algebra --------------------------------------------------------------------------------
+def _fraction(x: float) -> Fraction:
+    return Fraction(float(x))
+
+
+def negative_definite_hull(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> bool:
+    """Is every symmetric matrix with entries in [lo, hi] negative definite? Exact rationals.
+
+    With H = C + E (C the midpoint, |E_ij| ≤ R_ij): λ_max(H) ≤ λ_max(C) + ‖R‖_F, so −C − s·I
+    positive definite with s ≥ ‖R‖_F suffices; that is decided by an exact LDLᵀ.
+    """
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        return False
+    n = lo.shape[0]
+    lo = np.minimum(lo, lo.T)  # symmetrise outward
+    hi = np.maximum(hi, hi.T)
+    C = [[(_fraction(lo[i, j]) + _fraction(hi[i, j])) / 2 for j in range(n)] for i in range(n)]
+    R2 = sum(((_fraction(hi[i, j]) - _fraction(lo[i, j])) / 2) ** 2 for i in range(n) for j in range(n))
+    s = Fraction(float(np.nextafter(np.sqrt(float(R2)), np.inf)))
+    while s * s < R2:
+        s *= Fraction(1001, 1000)
+    M = [[-C[i][j] - (s if i == j else 0) for j in range(n)] for i in range(n)]
+    # LDLᵀ: M is positive definite iff every pivot is positive.
+    for k in range(n):
+        pivot = M[k][k]
+        if pivot <= 0:
+            return False
+        for i in range(k + 1, n):
+            factor = M[i][k] / pivot
+            for j in range(k, n):
+                M[i][j] -= factor * M[k][j]
+    return True
+
+
+def hurwitz(poly: sp.Poly) -> tuple[bool | None, list[Any]]:
+    """Routh–Hurwitz: are all roots in the open left half-plane? Exact (sympy), None if undecided."""
+    coeffs = poly.all_coeffs()
+    if coeffs[0] < 0:
+        coeffs = [-c for c in coeffs]
+    n = len(coeffs) - 1
+    a = lambda k: coeffs[k] if 0 <= k <= n else 0  # noqa: E731
+    H = sp.Matrix(n, n, lambda i, j: a(2 * j - i + 1))
+    minors = [sp.nsimplify(H[:k, :k].det()) if H[:k, :k].det().is_Rational else sp.simplify(H[:k, :k].det())
+              for k in range(1, n + 1)]
+    signs = [m.is_positive for m in minors]
+    if all(s is True for s in signs) and coeffs[0] > 0:
+        return True, minors
+    if any(s is False for s in signs):
+        return False, minors
+    return None, minors
+
+
+def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equilibrium exponentially stable"
+               ) -> Result:
+    """Local exponential stability of ``equilibrium`` for ẋ = f(x) (the coordinates of ``f``)."""
+    start = time.perf_counter()
+    xs = list(f)
+    radius = 1e-9
+    box = {}
+    for x in xs:
+        c = float(sp.N(equilibrium[x], 20))
+        box[x] = (c - radius * (1 + abs(c)), c + radius * (1 + abs(c)))
+    try:
+        smooth = {x: specialize(fx, box) for x, fx in f.items()}
+    except _Undecided as err:
+        return Result(claim, Verdict.UNKNOWN, "linearization",
+                      detail=f"the field is not smooth at the equilibrium ({err})", seconds=time.perf_counter() - start)
+    at_eq = {x: sp.nsimplify(equilibrium[x]) if isinstance(equilibrium[x], float) else equilibrium[x] for x in xs}
+    residual = [sp.simplify(fx.subs(at_eq)) for fx in smooth.values()]
+    if any(r != 0 for r in residual):
+        nonzero = {x.name: str(r) for x, r in zip(xs, residual) if r != 0}
+        return Result(claim, Verdict.REFUTED, "exact evaluation", detail=f"not an equilibrium: f = {nonzero}",
+                      counterexample={k.name: str(v) for k, v in at_eq.items()}, seconds=time.perf_counter() - start)
+    J = sp.Matrix([[sp.diff(fx, x) for x in xs] for fx in smooth.values()]).subs(at_eq)
+    J = J.applyfunc(sp.nsimplify)
+    s = sp.Symbol("s")
+    poly = sp.Poly(J.charpoly(s).as_expr(), s)
+    ok, minors = hurwitz(poly)
+    eig = np.linalg.eigvals(np.array(J.evalf(30).tolist(), dtype=float))
+    eig_text = ", ".join(f"{e.real:.4g}{e.imag:+.4g}j" for e in sorted(eig, key=lambda e: (e.real, e.imag)))
+    extra = {"eigenvalues": [[float(e.real), float(e.imag)] for e in eig]}
+    if ok is True:
+        return Result(claim, Verdict.PROVED, "exact Routh–Hurwitz on the Jacobian",
+                      detail=f"eigenvalues ≈ {eig_text}", seconds=time.perf_counter() - start, extra=extra)
+    if ok is False:
+        return Result(claim, Verdict.REFUTED, "exact Routh–Hurwitz on the Jacobian",
+                      detail=f"the Jacobian is not Hurwitz: eigenvalues ≈ {eig_text} (a root with Re ≥ 0)",
+                      counterexample={"eigenvalues": eig_text}, seconds=time.perf_counter() - start, extra=extra)
+    return Result(claim, Verdict.UNKNOWN, "Routh–Hurwitz", detail=f"sign of a Hurwitz minor undecided; eigenvalues ≈ {eig_text}",
+                  seconds=time.perf_counter() - start, extra=extra)
+
+
+# --- positive invariance ------------------------------------------------------------------------------
+def _certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0: NDArray[np.float64]
+                  ) -> dict[str, Any] | None:
+    """Prove with intervals that the trajectory from x0 ∈ A leaves A through {h_i = 0}."""
+    symbols = domain.symbols
+    inside = verify_point(sp.And(*[hj >= 0 for hj in h]), symbols, x0)
+    if inside is None:
+        return None
+    h0 = float(sp.N(h[i].subs({s: sp.Rational(float(v)) for s, v in zip(symbols, x0)}), 30))
+    fs = [f.get(s, sp.Integer(0)) for s in symbols]
+    for radius in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
+        r = radius * (1 + np.abs(x0))
+        lo, hi = (x0 - r)[None, :], (x0 + r)[None, :]
+        try:
+            dlo, dhi = interval_value(hdot, symbols, lo, hi)
+            speeds = [interval_value(fx, symbols, lo, hi) for fx in fs]
+        except UnsupportedExpression:
+            return None
+        c = -dhi[0]
+        if not c > 0:
+            continue
+        M = np.array([max(abs(a[0][0]), abs(a[1][0])) for a in speeds])
+        with np.errstate(divide="ignore"):
+            t_box = float(np.min(np.where(M > 0, r / M, np.inf)))
+        if h0 < c * t_box:
+            return {"state": {s.name: float(v) for s, v in zip(symbols, x0)},
+                    "h": h0, "outward_rate": -float(dhi[0]), "exit_within_s": h0 / c}
+    return None
+
+
+def _exit_candidates(h: list[Any], i: int, hdot: Any, domain: Domain, n: int, seed: int) -> NDArray[np.float64]:
+    """Points on {h_i = 0} (Newton projection) inside the other constraints, most outward first."""
+    lo, hi = domain.float_box
+    rng = np.random.default_rng(seed)
+    X = lo + rng.random((n, len(lo))) * (hi - lo)
+    symbols = domain.symbols
+    hf = float_function(symbols, h[i])
+    grad = [float_function(symbols, sp.diff(h[i], s)) for s in symbols]
+    with np.errstate(all="ignore"):
+        for _ in range(8):
+            value = np.broadcast_to(np.asarray(hf(*X.T), dtype=float), (n,))
+            G = np.column_stack([np.broadcast_to(np.asarray(g(*X.T), dtype=float), (n,)) for g in grad])
+            norm2 = np.maximum((G * G).sum(axis=1), 1e-300)
+            X = X - (value / norm2)[:, None] * G
+        value = np.broadcast_to(np.asarray(hf(*X.T), dtype=float), (n,))
+        G = np.column_stack([np.broadcast_to(np.asarray(g(*X.T), dtype=float), (n,)) for g in grad])
+        # Step just inside A along the gradient of h_i so the start state is in A.
+        X = X + (1e-9 * (1 + np.abs(X).max(axis=1)) / np.sqrt(np.maximum((G * G).sum(axis=1), 1e-300)))[:, None] * G
+        ok = np.all((X >= lo) & (X <= hi), axis=1) & np.isfinite(X).all(axis=1)
+        for j, hj in enumerate(h):
+            hv = np.broadcast_to(np.asarray(float_function(symbols, hj)(*X.T), dtype=float), (n,))
+            ok &= hv >= 0
+        rate = np.broadcast_to(np.asarray(float_function(symbols, hdot)(*X.T), dtype=float), (n,))
+    ok &= rate < 0
+    order = np.argsort(rate[ok])
+    return X[ok][order]
+
+
+def invariant(h: list[Any], f: Field, domain: Domain, gamma: Any = 1, claim: str = "A positively invariant",
+              seed: int = 0, **budget: Any) -> Result:
+    """Positive invariance of A = {h_i ≥ 0 for all i} on D under ẋ = f(x)."""
+    start = time.perf_counter()
+    A = sp.And(*[hi_ >= 0 for hi_ in h])
+    boxes = 0
+    for i, hi_ in enumerate(h):
+        hdot = lie_derivative(hi_, f)
+        outcome = find_point(sp.And(A, hdot + gamma * hi_ < 0), domain, seed=seed, **budget)
+        boxes += outcome.boxes
+        if outcome.status == "empty":
+            continue
+        # The barrier condition fails or is undecided: look for a certified exit through h_i = 0.
+        for x0 in _exit_candidates(h, i, hdot, domain, 4000, seed)[:20]:
+            exit_ = _certify_exit(h, i, hdot, f, domain, x0)
+            if exit_ is not None:
+                return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",
+                              detail=(f"at the boundary of {sp.sstr(hi_)} >= 0 the state leaves at rate "
+                                      f"{exit_['outward_rate']:.4g} (within {exit_['exit_within_s']:.2g} s)"),
+                              counterexample=exit_["state"], boxes=boxes, seconds=time.perf_counter() - start,
+                              extra={"outward_rate": exit_["outward_rate"], "constraint": sp.sstr(hi_)})
+        if outcome.status == "witness":
+            detail = (f"the barrier condition d/dt({sp.sstr(hi_)}) >= -{gamma}*({sp.sstr(hi_)}) fails at a "
+                      f"verified state, and no exit through the boundary was certified")
+        else:
+            detail = f"barrier condition for {sp.sstr(hi_)} >= 0 undecided (volume {outcome.undecided_fraction:.2e})"
+        return Result(claim, Verdict.UNKNOWN, "barrier condition (interval branch-and-bound)", detail=detail,
+                      counterexample=outcome.witness, boxes=boxes, undecided_fraction=outcome.undecided_fraction,
+                      seconds=time.perf_counter() - start)
+    return Result(claim, Verdict.PROVED, f"barrier condition dh/dt >= -{gamma}*h on all of A (interval branch-and-bound)",
+                  detail="valid while solutions exist and stay in the domain", boxes=boxes,
+                  seconds=time.perf_counter() - start)
+
+
+# --- Lyapunov decrease ----------------------------------------------------------------------------------
+def _second_order_discharger(g: Any, symbols: tuple[sp.Symbol, ...], equilibrium: dict[sp.Symbol, Any]):  # type: ignore[no-untyped-def]
+    """Boxes around the equilibrium where g ≤ 0 follows from g(x*) = 0, ∇g(x*) = 0 (exact) and an
+    interval Hessian that is negative definite on the box (Taylor with the mean-value Hessian)."""
+    center = np.array([float(sp.N(equilibrium.get(s, 0), 20)) for s in symbols])
+
+    def discharge(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.bool_]:
+        done = prove_nonpositive(g, symbols, lo, hi)
+        holds = np.flatnonzero(np.all((lo <= center) & (center <= hi), axis=1) & ~done)
+        for k in holds[:8]:
+            box = {s: (float(lo[k, j]), float(hi[k, j])) for j, s in enumerate(symbols)}
+            try:
+                smooth = specialize(g, box)
+            except _Undecided:
+                continue
+            at = {s: equilibrium.get(s, 0) for s in symbols}
+            if sp.simplify(smooth.subs(at)) != 0:
+                continue
+            grad = [sp.diff(smooth, s) for s in symbols]
+            if any(sp.simplify(gr.subs(at)) != 0 for gr in grad):
+                continue
+            n = len(symbols)
+            Hlo, Hhi = np.zeros((n, n)), np.zeros((n, n))
+            try:
+                for i in range(n):
+                    for j in range(i, n):
+                        a, b = interval_value(sp.diff(grad[i], symbols[j]), symbols, lo[k:k + 1], hi[k:k + 1])
+                        Hlo[i, j] = Hlo[j, i] = a[0]
+                        Hhi[i, j] = Hhi[j, i] = b[0]
+            except UnsupportedExpression:
+                continue
+            done[k] = negative_definite_hull(Hlo, Hhi)
+        return done
+
+    return discharge
+
+
+def lyapunov_decrease(V: Any, f: Field, level: Any, epsilon: Any, domain: Domain,
+                      equilibrium: dict[sp.Symbol, Any], claim: str = "V decreases exponentially on {V <= c}",
+                      **budget: Any) -> Result:
+    """V̇ ≤ −ε·V on {V ≤ c} ∩ D: the sublevel set is positively invariant and V decays at rate ε."""
+    start = time.perf_counter()
+    g = lie_derivative(V, f) + epsilon * V
+    outcome = find_point(sp.And(V <= level, g > 0), domain,
+                         discharge=_second_order_discharger(g, domain.symbols, equilibrium), **budget)
+    base = "interval branch-and-bound + second-order certificate at the equilibrium"
+    if outcome.status == "empty":
+        return Result(claim, Verdict.PROVED, base, boxes=outcome.boxes, depth=outcome.depth,
+                      seconds=time.perf_counter() - start)
+    if outcome.status == "witness":
+        return Result(claim, Verdict.REFUTED, outcome.method, counterexample=outcome.witness,
+                      detail="V̇ + εV > 0 at a verified state of the sublevel set", boxes=outcome.boxes,
+                      seconds=time.perf_counter() - start)
+    return Result(claim, Verdict.UNKNOWN, base, boxes=outcome.boxes, depth=outcome.depth,
+                  undecided_fraction=outcome.undecided_fraction, seconds=time.perf_counter() - start)

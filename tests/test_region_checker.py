@@ -1,0 +1,223 @@
+"""region_checker: soundness (proved ⇒ no counterexample; counterexamples are real) and the
+pendulum claims."""
+
+from __future__ import annotations
+
+import mpmath
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from region_checker import (Domain, Verdict, covers, disjoint, equal, exp_stable, invariant, is_empty,
+                            lyapunov_decrease, nonempty, subset)
+from region_checker.evaluate import exact_truth, float_function, interval_value
+from region_checker.vector_field import negative_definite_hull
+
+x, y = sp.symbols("x y", real=True)
+R = sp.Rational
+
+# --- interval enclosures ------------------------------------------------------------------------
+_leaf = st.sampled_from([x, y, sp.Integer(2), R(1, 3), sp.pi, R(-5, 2)])
+
+
+def _build(draw_tree):  # helper for readability
+    return draw_tree
+
+
+_unary = [sp.sin, sp.cos, sp.atan, sp.Abs, sp.sign, sp.exp, lambda a: sp.atan2(sp.sin(a), sp.cos(a)),
+          lambda a: sp.tan(a), lambda a: sp.sqrt(sp.Abs(a)), lambda a: sp.log(1 + sp.Abs(a))]
+_binary = [lambda a, b: a + b, lambda a, b: a - b, lambda a, b: a * b, lambda a, b: a / (2 + sp.Abs(b)),
+           lambda a, b: sp.Min(a, b), lambda a, b: sp.Max(a, b), lambda a, b: sp.atan2(a, b),
+           lambda a, b: sp.Piecewise((a, b > 0), (b, True)), lambda a, b: a**2 - b**3]
+expressions = st.recursive(
+    _leaf,
+    lambda inner: st.one_of(
+        st.tuples(st.sampled_from(_unary), inner).map(lambda t: t[0](t[1])),
+        st.tuples(st.sampled_from(_binary), inner, inner).map(lambda t: t[0](t[1], t[2])),
+    ),
+    max_leaves=6,
+)
+boxes = st.tuples(st.floats(-6, 6), st.floats(0, 4), st.floats(-6, 6), st.floats(0, 4))
+
+
+def _mp(e, px, py):
+    try:
+        with mpmath.workdps(40):
+            return sp.N(e.xreplace({x: sp.Rational(px), y: sp.Rational(py)}), 40)
+    except (TypeError, ValueError):
+        return sp.nan  # undefined at this point (atan2(0, 0) inside min, say)
+
+
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(expressions, boxes, st.integers(0, 2**31))
+def test_interval_enclosure_contains_exact_values(e, box, seed) -> None:
+    x0, wx, y0, wy = box
+    lo = np.array([[x0, y0]])
+    hi = np.array([[x0 + wx, y0 + wy]])
+    elo, ehi = interval_value(e, (x, y), lo, hi)
+    rng = np.random.default_rng(seed)
+    for px, py in zip(rng.uniform(x0, x0 + wx, 6), rng.uniform(y0, y0 + wy, 6)):
+        value = _mp(e, float(px), float(py))
+        if value is sp.nan or not (value.is_real and value.is_finite):
+            continue
+        assert elo[0] <= float(value) <= ehi[0] or abs(float(value)) < 1e-300, (e, px, py, value, elo, ehi)
+
+
+# --- soundness of claims ------------------------------------------------------------------------
+relations = st.tuples(expressions, st.sampled_from([sp.Lt, sp.Le, sp.Gt, sp.Ge]), st.sampled_from(
+    [sp.Integer(0), R(1, 2), sp.Integer(-1), sp.Integer(3)])).map(lambda t: t[1](t[0], t[2]))
+predicates = st.recursive(relations, lambda inner: st.one_of(
+    st.tuples(inner, inner).map(lambda t: sp.And(*t)), st.tuples(inner, inner).map(lambda t: sp.Or(*t)),
+    inner.map(sp.Not)), max_leaves=3)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(predicates, boxes)
+def test_proved_empty_has_no_dense_counterexample(p, box) -> None:
+    x0, wx, y0, wy = box
+    D = Domain.of({x: (R(x0), R(x0 + wx)), y: (R(y0), R(y0 + wy))})
+    result = is_empty(p, D, max_boxes=20_000, falsify_samples=512)
+    if result.verdict is Verdict.PROVED:
+        rng = np.random.default_rng(1)
+        pts = np.column_stack([rng.uniform(x0, x0 + wx, 100_000), rng.uniform(y0, y0 + wy, 100_000)])
+        with np.errstate(all="ignore"):
+            hits = np.broadcast_to(np.asarray(float_function((x, y), p)(pts[:, 0], pts[:, 1]), bool), (len(pts),))
+        for k in np.flatnonzero(hits)[:5]:
+            # a float hit must be float noise at a boundary, never a real point of p
+            assert exact_truth(p, (x, y), [float(pts[k, 0]), float(pts[k, 1])]) is not True, (p, pts[k])
+    elif result.verdict is Verdict.REFUTED:
+        point = [result.counterexample["x"], result.counterexample["y"]]
+        assert exact_truth(p, (x, y), point) is True
+
+
+def test_trigonometric_truths_are_proved_and_near_misses_refuted() -> None:
+    t = sp.Symbol("t", real=True)
+    for lo, hi in [(-1, 1), (-1000, 1000), (3, 3.5), (R(1, 10**6), R(2, 10**6))]:
+        D = Domain.of({t: (R(lo), R(hi))})
+        assert subset(sp.true, sp.sin(t) ** 2 + sp.cos(t) ** 2 <= 1 + R(1, 10**9), D).verdict is Verdict.PROVED
+        assert subset(sp.true, sp.cos(t) <= 1, D).verdict is Verdict.PROVED
+    D = Domain.of({t: (-4, 4)})
+    miss = subset(sp.true, sp.sin(t) ** 2 + sp.cos(t) ** 2 <= 1 - R(1, 10**9), D)
+    assert miss.verdict is Verdict.REFUTED
+    assert subset(sp.true, sp.sin(t) <= R(999, 1000), D).verdict is Verdict.REFUTED
+    assert subset(sp.true, sp.sin(t) <= R(1001, 1000), D).verdict is Verdict.PROVED
+
+
+def test_sets_with_empty_interior_are_handled_soundly() -> None:
+    t = sp.Symbol("t", real=True)
+    D = Domain.of({t: (-10, 10), x: (-2, 2)})
+    point = sp.And(sp.Eq(sp.cos(t), -1), sp.Eq(x, 0))
+    found = nonempty(point, D)
+    assert found.verdict is Verdict.PROVED
+    assert exact_truth(point, (t, x), [found.witness["t"], found.witness["x"]]) is True
+    assert subset(point, sp.And(sp.Abs(x) <= 1, sp.cos(t) < 0), D).verdict is Verdict.PROVED
+    assert subset(point, sp.sin(t) > 0, D).verdict is Verdict.REFUTED
+    assert nonempty(sp.And(sp.Eq(x, 3), sp.true), D).verdict is Verdict.REFUTED  # outside D: proved empty
+
+
+def test_other_set_claims() -> None:
+    D = Domain.of({x: (-2, 2), y: (-2, 2)})
+    assert disjoint(x > 1, x < 0, D).verdict is Verdict.PROVED
+    assert disjoint(x > 1, x < 2, D).verdict is Verdict.REFUTED
+    assert covers([x >= 0, x <= R(1, 10)], D).verdict is Verdict.PROVED
+    assert covers([x >= 1, x <= 0], D).verdict is Verdict.REFUTED
+    assert equal(sp.And(x >= 0, x <= 1), sp.Abs(x - R(1, 2)) <= R(1, 2), D).verdict is not Verdict.REFUTED
+
+
+def test_negative_definite_hull_is_exact() -> None:
+    A = -np.eye(3)
+    assert negative_definite_hull(A - 0.1, A + 0.1)
+    assert not negative_definite_hull(A - 0.1, A + 0.6)
+    assert not negative_definite_hull(np.zeros((2, 2)), np.zeros((2, 2)))
+
+
+# --- the pendulum claims (PROTOTYPE.md design) ----------------------------------------------------
+yy, v, th, om, J = sp.symbols("y v theta omega J", real=True)
+U_M = 2
+Y_M = sp.pi**2 * (sp.pi + U_M)
+V_O = sp.sqrt(U_M * Y_M)
+WRAP = sp.atan2(sp.sin(th), sp.cos(th))
+P = [[R("4.0729"), R("7.7943"), R("8.2668"), R("8.7943")], [R("7.7943"), R("23.4787"), R("24.8756"), R("27.5516")],
+     [R("8.2668"), R("24.8756"), R("36.8822"), R("33.6699")], [R("8.7943"), R("27.5516"), R("33.6699"), R("35.8184")]]
+XT = [yy, v, WRAP, om]
+V = sum(P[i][j] * XT[i] * XT[j] for i in range(4) for j in range(4))
+G = V <= 1
+O = sp.Or(sp.Abs(yy) > Y_M, sp.Abs(v) > V_O)
+C = J >= 30
+DOMAIN5 = Domain.of({yy: (-60, 60), v: (-25, 25), th: (-sp.pi, sp.pi), om: (-10, 10), J: (0, 200)})
+LQR = sp.Min(sp.Max(yy + R("4.0729") * v + R("8.7943") * WRAP + R("8.2668") * om, -U_M), U_M)
+
+
+def _cart_pole(u):
+    return {yy: v, v: u, th: om, om: sp.sin(th) - u * sp.cos(th)}
+
+
+def test_pendulum_O_and_G_are_disjoint() -> None:
+    result = disjoint(O, G, DOMAIN5)
+    assert result.verdict is Verdict.PROVED
+
+
+def test_pendulum_C_meets_G_with_a_witness() -> None:
+    result = nonempty(sp.And(C, G), DOMAIN5)
+    assert result.verdict is Verdict.PROVED
+    w = result.witness
+    assert exact_truth(sp.And(C, G), DOMAIN5.symbols, [w[s.name] for s in DOMAIN5.symbols]) is True
+
+
+def test_pendulum_track_box_is_not_invariant() -> None:
+    D = Domain.of({yy: (-Y_M, Y_M), v: (-21, 21), th: (-sp.pi, sp.pi), om: (-10, 10)})
+    box = [Y_M - yy, Y_M + yy, V_O - v, V_O + v]
+    result = invariant(box, _cart_pole(-U_M * sp.sign(yy)), D)
+    assert result.verdict is Verdict.REFUTED
+    state = result.counterexample
+    assert abs(abs(state["y"]) - float(Y_M)) < 1e-6 and result.extra["outward_rate"] > 0
+
+
+def test_upright_exponentially_stable_under_lqr() -> None:
+    result = exp_stable(_cart_pole(LQR), {yy: 0, v: 0, th: 0, om: 0})
+    assert result.verdict is Verdict.PROVED
+    assert max(re for re, _ in result.extra["eigenvalues"]) < -0.4
+
+
+def test_downright_not_exponentially_stable_under_paper_pd_law() -> None:
+    u = -yy - 2 * v
+    result = exp_stable(_cart_pole(u), {yy: 0, v: 0, th: sp.pi, om: 0})
+    assert result.verdict is Verdict.REFUTED
+    assert min(abs(re) for re, _ in result.extra["eigenvalues"]) < 1e-9  # eigenvalues on the imaginary axis
+
+
+def test_downright_exponentially_stable_under_damping_safety_law() -> None:
+    E = om**2 / 2 + sp.cos(th) - 1
+    u = sp.Min(sp.Max(-R(1, 10) * yy - R(6, 10) * v + R(1, 4) * sp.sin(th) + (1 + (E + 2)) * om * sp.cos(th), -2), 2)
+    result = exp_stable(_cart_pole(u), {yy: 0, v: 0, th: sp.pi, om: 0})
+    assert result.verdict is Verdict.PROVED
+
+
+def test_lyapunov_claim_is_never_falsely_decided() -> None:
+    # V̇ ≤ -0.15 V on G has a thin margin (the slowest decay rate is 0.169): interval
+    # branch-and-bound with the mean-value form does not close it within a test budget, and must
+    # then say unknown, never proved wrongly or refuted without a real counterexample.
+    D = Domain.of({yy: (R("-0.85"), R("0.85")), v: (R("-0.82"), R("0.82")), th: (R("-0.47"), R("0.47")),
+                   om: (R("-0.82"), R("0.82"))})
+    result = lyapunov_decrease(V, _cart_pole(LQR), 1, R(15, 100), D, {yy: 0, v: 0, th: 0, om: 0},
+                               max_boxes=20_000)
+    assert result.verdict in (Verdict.PROVED, Verdict.UNKNOWN)
+    wrong = lyapunov_decrease(V, _cart_pole(LQR), 1, R(1, 2), D, {yy: 0, v: 0, th: 0, om: 0}, max_boxes=20_000)
+    assert wrong.verdict is Verdict.REFUTED  # decay rate 0.5 is more than the loop achieves
+
+
+def test_lyapunov_decrease_proved_on_a_linear_system() -> None:
+    f = {x: -x + y / 2, y: -y}
+    D = Domain.of({x: (-1, 1), y: (-1, 1)})
+    result = lyapunov_decrease(x**2 + y**2, f, 1, R(1, 2), D, {x: 0, y: 0})
+    assert result.verdict is Verdict.PROVED
+    assert lyapunov_decrease(x**2 + y**2, f, 1, 3, D, {x: 0, y: 0}).verdict is Verdict.REFUTED
+
+
+def test_barrier_invariance_proved() -> None:
+    f = {x: -x, y: x - y}
+    D = Domain.of({x: (-2, 2), y: (-2, 2)})
+    result = invariant([1 - x**2 - y**2], f, D, gamma=2)
+    assert result.verdict is Verdict.PROVED
