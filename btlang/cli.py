@@ -99,6 +99,284 @@ def _cmd_graph(args: argparse.Namespace, stdout: TextIO) -> int:
     return EXIT_OK
 
 
+def _format_counterexample(ce: dict[str, object] | None) -> str:
+    if not ce:
+        return ""
+    parts = []
+    for k, v in ce.items():
+        parts.append(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}")
+    return ", ".join(parts)
+
+
+def check_text(report) -> str:  # type: ignore[no-untyped-def]
+    lines = [f"btlang check: {report.spec.source.source_map.file}"]
+    if report.roles:
+        lines.append("roles: " + ", ".join(f"{k} = {v}" for k, v in report.roles.items()))
+    lines.append("")
+    width = max(len(c.title) for c in report.checks) if report.checks else 10
+    width = min(width, 70)
+    for c in report.checks:
+        mark = {"proved": "✓", "tested": "~", "refuted": "✗", "unknown": "?", "assumed": "·"}[c.verdict.value]
+        lines.append(f"{mark} {c.verdict.value:<8} {c.title[:width]:<{width}}  [{c.reference}]")
+        lines.append(f"      {c.result.evidence()}")
+        ce = c.result.counterexample or (c.result.witness if c.verdict.value == "proved" else None)
+        if ce:
+            label = "counterexample" if c.verdict.value == "refuted" else "witness"
+            lines.append(f"      {label}: {_format_counterexample(ce)}")
+    counts: dict[str, int] = {}
+    for c in report.checks:
+        counts[c.verdict.value] = counts.get(c.verdict.value, 0) + 1
+    lines.append("")
+    lines.append("summary: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) +
+                 f" ({report.seconds:.1f} s)")
+    if report.bounds:
+        lines.append("bounds: " + ", ".join(f"{k} = {v:.1f} s" for k, v in report.bounds.items()))
+    for w in report.warnings:
+        lines.append(f"warning: {w}")
+    if report.holds:
+        lines.append("guarantees hold: every check proved or tested (tested means sampled, not proved)")
+    else:
+        lines.append("guarantees do NOT hold: a check is refuted or unknown")
+    return "\n".join(lines) + "\n"
+
+
+def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
+    return {
+        "spec": report.spec.source.source_map.file, "holds": report.holds, "roles": report.roles,
+        "checks": [{"key": c.key, "title": c.title, "reference": c.reference, **c.result.as_dict()}
+                   for c in report.checks],
+        "bounds": report.bounds, "warnings": report.warnings, "seconds": round(report.seconds, 3),
+    }
+
+
+def _cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:
+    from btlang.check import check
+    from btlang.spec import load_spec
+
+    report = check(load_spec(args.spec), seed=args.seed, samples=args.samples)
+    text = json.dumps(check_json(report), indent=2, ensure_ascii=False) + "\n" if args.format == "json" \
+        else check_text(report)
+    _write_output(text, args.out, stdout)
+    return report.exit_code
+
+
+def _parse_x0(text: str, spec) -> "list[float]":  # type: ignore[no-untyped-def]
+    """--x0 'y=0,v=0,theta=pi,omega=0,J=0' (missing states are 0); values are expressions."""
+    from btlang.errors import Location, SpecValidationError
+    from btlang.expr import Typed, build_expression
+
+    values = {name: 0.0 for name in spec.states}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, _, expr = part.partition("=")
+        name = name.strip()
+        if name not in spec.states:
+            raise SpecValidationError(f"--x0: '{name}' is not a state", Location("--x0"))
+
+        def resolve(n: str, loc: Location) -> Typed:
+            raise SpecValidationError(f"--x0: '{n}' is not a constant", loc)
+
+        value = build_expression(expr.strip(), Location("--x0", 1, 1, expr), resolve).value
+        values[name] = float(value)
+    return [values[n] for n in spec.states]
+
+
+def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
+    import numpy as np
+
+    from btlang.check import Checker
+    from btlang.regions import compile_tree
+    from btlang.simulate import Simulator
+    from btlang.spec import load_spec
+
+    spec = load_spec(args.spec)
+    compiled = compile_tree(spec)
+    checker = Checker(spec, compiled, seed=args.seed, samples=args.check_samples)
+    report = checker.run()
+    refuted = [c for c in report.checks if c.verdict.value == "refuted"]
+    label = ""
+    if refuted:
+        if not args.force:
+            args.stderr.write(f"btlang: {len(refuted)} check(s) refuted (e.g. {refuted[0].title}); "
+                             "run `btlang check` to see them, or pass --force to simulate anyway\n")
+            return EXIT_FAILED
+        label = "GUARANTEES DO NOT HOLD: "
+    sim = Simulator(compiled)
+    names = list(spec.states)
+    if args.samples:
+        g = spec.guarantees
+        where = spec.regions[args.starts] if args.starts else (~spec.regions[g.unsafe] if g and g.unsafe else None)
+        if where is None:
+            raise BtlangError("--samples needs guarantees.unsafe or --starts REGION")
+        X0 = checker.sample(where, args.samples, args.seed + 17)
+        runs = {"tree": None}
+        if args.compare:
+            roles = report.roles
+            for role in ("data_driven", "model_based"):
+                if role in roles:
+                    runs[f"{role} alone"] = spec.node(roles[role]).controller
+        lines = [f"{label}Monte Carlo: {len(X0)} starts in {args.starts or 'B1 = complement of O'}, "
+                 f"t_max = {args.t_max:g} s, dt = {args.dt:g} s, seed {args.seed}"]
+        header = f"{'run':<22}{'reached G':>10}{'in G at end':>12}{'t_G mean':>10}{'t_G max':>9}{'entered O':>10}{'final J':>9}"
+        lines.append(header)
+        summary = {}
+        for run_name, only in runs.items():
+            res = sim.run(X0, args.t_max, args.dt, only=only)
+            reached = ~np.isnan(res.time_to_goal)
+            jcol = [i for i, st in enumerate(spec.states.values()) if st.cost]
+            final_j = float(np.mean(res.final[:, jcol[0]])) if jcol else float("nan")
+            tg = res.time_to_goal[reached]
+            row = {"reached_goal": int(reached.sum()), "in_goal_at_end": int(res.in_goal_at_end.sum()),
+                   "time_to_goal_mean": float(tg.mean()) if len(tg) else None,
+                   "time_to_goal_max": float(tg.max()) if len(tg) else None,
+                   "entered_unsafe": int(res.entered_unsafe.sum()), "final_cost_mean": final_j,
+                   "switches_median": float(np.median(res.switches)) if only is None else None,
+                   "max_switches_per_second": int(res.max_switches_per_second.max()) if only is None else None}
+            summary[run_name] = row
+            mean = f"{row['time_to_goal_mean']:.1f}" if tg.size else "—"
+            mx = f"{row['time_to_goal_max']:.1f}" if tg.size else "—"
+            lines.append(f"{run_name:<22}{row['reached_goal']:>6}/{len(X0):<3}{row['in_goal_at_end']:>8}/{len(X0):<3}"
+                         f"{mean:>10}{mx:>9}{row['entered_unsafe']:>10}{final_j:>9.1f}")
+        text = json.dumps({"label": label.strip(), "starts": len(X0), "runs": summary}, indent=2) + "\n" \
+            if args.format == "json" else "\n".join(lines) + "\n"
+        _write_output(text, args.out, stdout)
+        return EXIT_OK
+    x0 = np.array([_parse_x0(args.x0, spec)]) if args.x0 else None
+    if x0 is None:
+        g = spec.guarantees
+        x0 = np.array([[float(g.safety_equilibrium.get(n, 0)) if g and g.safety_equilibrium else 0.0 for n in names]])
+    res = sim.run(x0, args.t_max, args.dt, record=True)
+    trace = res.trace
+    leaf_names = {leaf.id: leaf.name for leaf in spec.leaves}
+    reached = not np.isnan(res.time_to_goal[0])
+    lines = [f"{label}simulation of {args.spec} from " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, x0[0])),
+             f"  reached G: {'yes, at t = %.2f s' % res.time_to_goal[0] if reached else 'no'}"
+             f"; in G at the end: {'yes' if res.in_goal_at_end[0] else 'no'}",
+             f"  entered O: {'YES' if res.entered_unsafe[0] else 'no'}",
+             "  max |state|: " + ", ".join(f"{n} {res.max_abs[n][0]:.3g}" for n in names),
+             "  time per leaf: " + ", ".join(f"{n} {t[0]:.1f} s" for n, t in res.leaf_time.items() if t[0] > 0),
+             f"  switches: {int(res.switches[0])} (max {int(res.max_switches_per_second[0])} in any 1 s)",
+             f"  final state: " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, res.final[0]))]
+    if res.max_switches_per_second[0] >= 20:
+        lines.append("  warning: chattering (20 or more switches within 1 s): a sliding mode at a region boundary")
+    if args.trace:
+        _write_trace(Path(args.trace), trace, names, spec, leaf_names, label)
+        lines.append(f"  trace written to {args.trace}")
+    if args.plot:
+        _plot(Path(args.plot), trace, names, leaf_names, label)
+        lines.append(f"  figure written to {args.plot}")
+    summary = {"label": label.strip(), "x0": dict(zip(names, x0[0].tolist())), "reached_goal": bool(reached),
+               "time_to_goal": float(res.time_to_goal[0]) if reached else None,
+               "entered_unsafe": bool(res.entered_unsafe[0]), "switches": int(res.switches[0]),
+               "time_per_leaf": {n: float(t[0]) for n, t in res.leaf_time.items()},
+               "max_abs": {n: float(v[0]) for n, v in res.max_abs.items()},
+               "final": dict(zip(names, res.final[0].tolist()))}
+    text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    _write_output(text, args.out, stdout)
+    return EXIT_OK
+
+
+def _write_trace(path: Path, trace, names, spec, leaf_names, label) -> None:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    t, x, u, leaf = trace["t"], trace["x"][:, 0, :], trace["u"][:, 0, :], trace["leaf"][:, 0]
+    mem = trace["memory"][:, 0, :] if trace["memory"].size else np.zeros((len(t), 0))
+    inputs = list(spec.inputs)
+    bits = [str(m) for m in spec.memory_symbols]
+    if path.suffix == ".npz":
+        np.savez(path, t=t, x=x, u=u, leaf=leaf, memory=mem, states=np.array(names), inputs=np.array(inputs))
+        return
+    if path.suffix == ".json":
+        rows = [{"t": float(t[k]), **dict(zip(names, x[k].tolist())), **dict(zip(inputs, u[k].tolist())),
+                 "leaf": leaf_names.get(int(leaf[k]), ""), **{b: bool(mem[k, j]) for j, b in enumerate(bits)}}
+                for k in range(len(t))]
+        _write_output(json.dumps({"label": label.strip(), "trace": rows}) + "\n", str(path), sys.stdout)
+        return
+    header = ",".join(["t", *names, *inputs, "leaf", *bits])
+    body = "\n".join(",".join([f"{t[k]:.4f}", *(f"{v:.8g}" for v in x[k]), *(f"{v:.8g}" for v in u[k]),
+                                leaf_names.get(int(leaf[k]), ""), *(str(int(b)) for b in mem[k])])
+                      for k in range(len(t)))
+    prefix = f"# {label.strip()}\n" if label else ""
+    _write_output(prefix + header + "\n" + body + "\n", str(path), sys.stdout)
+
+
+def _plot(path: Path, trace, names, leaf_names, label) -> None:  # type: ignore[no-untyped-def]
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise BtlangError("--plot needs matplotlib: pip install 'btlang[plot]'") from None
+    import numpy as np
+
+    t, x, u, leaf = trace["t"], trace["x"][:, 0, :], trace["u"][:, 0, :], trace["leaf"][:, 0]
+    fig, axes = plt.subplots(len(names) + 1, 1, figsize=(9, 1.6 * (len(names) + 1)), sharex=True)
+    colors = {lid: plt.cm.tab10(i) for i, lid in enumerate(sorted(leaf_names))}
+    for ax, (j, name) in zip(axes, enumerate(names + ["u"])):
+        series = x[:, j] if name != "u" else u[:, 0]
+        ax.plot(t, series, color="black", lw=1)
+        ax.set_ylabel(name)
+        changes = np.flatnonzero(np.diff(leaf)) + 1
+        bounds = [0, *changes, len(t) - 1]
+        for a, b in zip(bounds, bounds[1:]):
+            ax.axvspan(t[a], t[b], color=colors.get(int(leaf[a]), "white"), alpha=0.15, lw=0)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c, alpha=0.3) for c in colors.values()]
+    axes[0].legend(handles, [leaf_names[k] for k in colors], loc="upper right", fontsize=7, ncol=3)
+    axes[0].set_title((label + "states against time, shaded by the active leaf").strip())
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
+    import numpy as np
+    import sympy as sp
+
+    from btlang.errors import SpecValidationError
+    from btlang.loader import load_document
+    from btlang.spec import MlpControllerSpec, resolve
+    from btlang.train import run_pipeline
+
+    spec = resolve(load_document(args.spec), load_weights=False)
+    mlps = {n: c for n, c in spec.controllers.items() if isinstance(c, MlpControllerSpec)}
+    if args.controller is not None and args.controller not in mlps:
+        raise SpecValidationError(f"no mlp controller named '{args.controller}' in the spec")
+    if not mlps:
+        raise SpecValidationError("the spec has no mlp controller to train")
+    name = args.controller or next(iter(mlps))
+    ctrl = mlps[name]
+    needed = ["y", "v", "theta", "omega"]
+    if any(s not in spec.states for s in needed):
+        raise SpecValidationError("training data come from the cart-pole: the spec needs states "
+                                  "y, v, theta, omega")
+    symbols = [spec.states[s].symbol for s in needed]
+    feature_fn = sp.lambdify(symbols, list(ctrl.inputs), modules="numpy")
+
+    def features(states: np.ndarray) -> np.ndarray:
+        cols = feature_fn(*states.T)
+        return np.column_stack([np.broadcast_to(np.asarray(c, dtype=float), (len(states),)) for c in cols])
+
+    scale = float(ctrl.scale)
+    quick = args.quick
+    trajectories = args.trajectories or (4 if quick else 348)
+    iterations = args.iterations or (300 if quick else 354_918)
+    out = Path(args.out) if args.out else ctrl.path
+    command = "btlang train " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["train"] else "btlang train"
+
+    def progress(message: str) -> None:
+        sys.stderr.write(f"[train] {message}\n")
+
+    provenance = run_pipeline(features=features, scale=scale, out=out, trajectories=trajectories,
+                              iterations=iterations, seed=args.seed, workers=args.workers,
+                              command=command, progress=None if args.quiet else progress)
+    stdout.write(f"wrote {out} and {out.with_suffix('.provenance.json').name}: {provenance['trajectories']} "
+                 f"trajectories, {provenance['pairs']} pairs, train MSE {provenance['train_mse']:.4e}, "
+                 f"test MSE {provenance['test_mse']:.4e} (paper: 2.1445e-03 / 2.2745e-03), "
+                 f"{provenance['wall_seconds']:.0f} s\n")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="btlang", description="Continuous-time behavior trees with guarantees.")
     p.add_argument("--version", action="version", version=f"btlang {__version__}")
@@ -133,6 +411,42 @@ def build_parser() -> argparse.ArgumentParser:
     graph.add_argument("--format", choices=["dot", "mermaid"], default="dot")
     graph.add_argument("-o", "--out")
     graph.set_defaults(run=_cmd_graph)
+    chk = sub.add_parser("check", help="establish the paper's assumptions and theorems for a spec")
+    chk.add_argument("spec")
+    chk.add_argument("--format", choices=["text", "json"], default="text")
+    chk.add_argument("--samples", type=int, help="samples/simulations for tested checks (default: the spec's)")
+    chk.add_argument("--seed", type=int, default=0)
+    chk.add_argument("-o", "--out")
+    chk.set_defaults(run=_cmd_check)
+
+    sim = sub.add_parser("simulate", help="execute the tree on the plant (single run or Monte Carlo)")
+    sim.add_argument("spec")
+    sim.add_argument("--x0", help="start state, e.g. 'theta=pi' (other states 0; default: the safety equilibrium)")
+    sim.add_argument("--t-max", type=float, default=150.0)
+    sim.add_argument("--dt", type=float, default=0.01, help="BT tick period and RK4 step (zero-order hold)")
+    sim.add_argument("--samples", type=int, help="Monte Carlo: number of random starts")
+    sim.add_argument("--starts", help="Monte Carlo: a region to draw starts from (default: outside O)")
+    sim.add_argument("--compare", action="store_true", help="also run each controller alone from the same starts")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--check-samples", type=int, default=40, help="samples for the checks run first")
+    sim.add_argument("--force", action="store_true", help="simulate even if a check is refuted")
+    sim.add_argument("--trace", help="write the trace (.csv, .npz or .json)")
+    sim.add_argument("--plot", help="write a figure (.png; needs the plot extra)")
+    sim.add_argument("--format", choices=["text", "json"], default="text")
+    sim.add_argument("-o", "--out")
+    sim.set_defaults(run=_cmd_simulate)
+
+    train = sub.add_parser("train", help="train a spec's mlp controller from optimal trajectories")
+    train.add_argument("spec")
+    train.add_argument("--controller", help="which mlp controller (default: the first)")
+    train.add_argument("--quick", action="store_true", help="a few trajectories and iterations (smoke run)")
+    train.add_argument("--trajectories", type=int, help="optimal trajectories to generate (default 348)")
+    train.add_argument("--iterations", type=int, help="Adam iterations (default 354918, the paper's)")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--workers", type=int, default=2)
+    train.add_argument("--out", help="weights file (default: the path the spec names)")
+    train.add_argument("--quiet", action="store_true")
+    train.set_defaults(run=_cmd_train)
     return p
 
 
@@ -145,6 +459,7 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
         args = parser.parse_args(argv)
     except SystemExit as exc:
         return int(exc.code) if isinstance(exc.code, int) else EXIT_INVALID
+    args.stderr = err
     try:
         code: int = args.run(args, out)
         return code

@@ -63,7 +63,7 @@ class MlpController(Model):
     """A multilayer perceptron whose weights live in an .npz file next to the spec."""
 
     mlp: str = Field(description="weights file, relative to the spec")
-    inputs: tuple[str, ...]
+    inputs: tuple[ExprText, ...] = Field(description="the network's input features, as expressions")
     scale: ExprText = "1"
 
 
@@ -196,6 +196,12 @@ class Guarantees(Model):
     domain: dict[str, tuple[ExprText, ExprText]] = Field(
         default_factory=dict, description="bounds per state for the checks (default: state bounds)"
     )
+    safety_equilibrium: dict[str, ExprText] | None = Field(
+        default=None, description="rest state of the safety leaf inside S1 (Lemma 1)")
+    goal_equilibrium: dict[str, ExprText] | None = Field(
+        default=None, description="rest state of the model-based leaf inside G")
+    samples: int = Field(default=200, ge=1, description="samples/simulations for tested checks")
+    horizon: ExprText = Field(default="120", description="simulation horizon (s) for tested checks")
 
 
 class Document(Model):

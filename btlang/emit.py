@@ -120,6 +120,15 @@ def _bt_guarantees(g: Guarantees) -> list[str]:
         lines.append(f"  b5 = {_one_line(g.b5)}")
     for state, (lo, hi) in g.domain.items():
         lines.append(f"  domain {state} in [{_one_line(lo)}, {_one_line(hi)}]")
+    for which in ("safety", "goal"):
+        eq = getattr(g, f"{which}_equilibrium")
+        if eq is not None:
+            body = ", ".join(f"{k} = {_one_line(v)}" for k, v in eq.items())
+            lines.append(f"  equilibrium {which}({body})")
+    if g.samples != 200:
+        lines.append(f"  samples {g.samples}")
+    if g.horizon != "120":
+        lines.append(f"  horizon {_one_line(g.horizon)}")
     lines.append("}")
     return lines
 

@@ -267,7 +267,7 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
         return children[0]
 
     def mlp_inputs(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
-        return ("inputs", [self._tok(t) for t in children])
+        return ("inputs", list(children))
 
     def mlp_scale(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("scale", children[0])
@@ -366,6 +366,23 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
 
     def g_domain(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("domain", (self._tok(children[0]), children[1]))
+
+    def g_equilibrium(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        which, *eqs = children
+        if str(which) not in ("safety", "goal"):
+            raise SpecValidationError(f"unknown equilibrium '{which}'", self._tok(which).location,
+                                      "write `equilibrium safety(...)` or `equilibrium goal(...)`")
+        values: dict[Any, Any] = {}
+        for name, value in eqs:
+            self._dup(values, name, "coordinate")
+            values[name] = value
+        return (f"{which}_equilibrium", values)
+
+    def g_samples(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        return ("samples", int(children[0]))
+
+    def g_horizon(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        return ("horizon", children[0])
 
     def guarantees_decl(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         out: dict[str, Any] = {}

@@ -73,7 +73,8 @@ class MlpControllerSpec:
     inputs: tuple[sp.Expr, ...]
     input_names: tuple[str, ...]
     output: str
-    mlp: Mlp
+    scale: sp.Expr
+    mlp: Mlp | None  # None only when resolved for training (the weights do not exist yet)
 
 
 ControllerSpec = ExpressionController | MlpControllerSpec
@@ -113,6 +114,10 @@ class ResolvedGuarantees:
     high_cost: str | None
     roles: dict[str, str]
     b5: Any | None
+    safety_equilibrium: dict[str, sp.Expr] | None = None
+    goal_equilibrium: dict[str, sp.Expr] | None = None
+    samples: int = 200
+    horizon: float = 120.0
 
 
 @dataclass
@@ -161,8 +166,9 @@ class Spec:
 class _Resolver:
     """Resolves one document. Names are looked up lazily so definition order does not matter."""
 
-    def __init__(self, loaded: LoadedDocument):
+    def __init__(self, loaded: LoadedDocument, load_weights: bool = True):
         self.loaded = loaded
+        self.load_weights = load_weights
         self.doc = loaded.document
         self.smap: SourceMap = loaded.source_map
         self.kinds: dict[str, NameKind] = {}
@@ -392,25 +398,28 @@ class _Resolver:
                                       f"{len(inputs)}", self.smap.location(path))
         base = self.loaded.path.parent if self.loaded.path is not None else Path.cwd()
         weights_path = (base / ctrl.mlp).resolve()
+        features = []
+        for i, feature in enumerate(ctrl.inputs):
+            features.append(self.expression(path + ("inputs", i), feature,
+                                            {"state", "param", "definition"}, "an mlp input"))
+        scale = self.constant(path + ("scale",), ctrl.scale, "an mlp scale")
+        if not self.load_weights:
+            return MlpControllerSpec(name, weights_path, tuple(features), tuple(ctrl.inputs), inputs[0],
+                                     scale, None)
         try:
             mlp = load_mlp(weights_path, display=ctrl.mlp)
         except MlpFormatError as err:
             raise SpecValidationError(str(err), self.smap.location(path + ("mlp",)),
                                       "the path is relative to the spec file; regenerate the "
                                       "weights with `btlang train`") from None
-        features = []
-        for i, feature in enumerate(ctrl.inputs):
-            features.append(self.expression(path + ("inputs", i), feature,
-                                            {"state", "param", "definition"}, "an mlp input"))
         if len(features) != mlp.n_inputs or mlp.n_outputs != 1:
             raise SpecValidationError(
                 f"the network in '{ctrl.mlp}' maps {mlp.n_inputs} inputs to {mlp.n_outputs} "
                 f"outputs, but the spec lists {len(features)} inputs for one output",
                 self.smap.location(path + ("inputs",)),
             )
-        scale = self.constant(path + ("scale",), ctrl.scale, "an mlp scale")
         return MlpControllerSpec(name, weights_path, tuple(features), tuple(ctrl.inputs),
-                                 inputs[0], mlp.with_scale(float(scale)))
+                                 inputs[0], scale, mlp.with_scale(float(scale)))
 
     def _region(self, path: DataPath, value: Any, leaf: str) -> Region | SwitchingRegion:
         if isinstance(value, d.Switching):
@@ -503,7 +512,23 @@ class _Resolver:
                     self.smap.location(base + ("domain", state), key=True),
                     did_you_mean(state, self.doc.system.states),
                 )
-        return ResolvedGuarantees(g.theorem, g.unsafe, g.goal, g.high_cost, roles, b5)
+        equilibria = {}
+        for which in ("safety", "goal"):
+            given = getattr(g, f"{which}_equilibrium")
+            if given is None:
+                equilibria[which] = None
+                continue
+            point = {}
+            for state, text in given.items():
+                where = base + (f"{which}_equilibrium", state)
+                if state not in self.doc.system.states:
+                    raise SpecValidationError(f"'{state}' is not a state", self.smap.location(where, key=True),
+                                              did_you_mean(state, self.doc.system.states))
+                point[state] = self.constant(where, text, "an equilibrium")
+            equilibria[which] = point
+        horizon = float(self.constant(base + ("horizon",), g.horizon, "the horizon"))
+        return ResolvedGuarantees(g.theorem, g.unsafe, g.goal, g.high_cost, roles, b5,
+                                  equilibria["safety"], equilibria["goal"], g.samples, horizon)
 
     def _domain(self, states: dict[str, StateVar]) -> dict[str, tuple[sp.Expr, sp.Expr] | None]:
         g = self.doc.guarantees
@@ -532,9 +557,12 @@ _PREDICATE_NAMES: set[NameKind] = {"state", "param", "definition", "region"}
 _CONTROLLER_NAMES: set[NameKind] = {"state", "param", "definition", "region", "controller"}
 
 
-def resolve(loaded: LoadedDocument) -> Spec:
-    """Resolve a loaded document into a :class:`Spec`; errors point into the source."""
-    return _Resolver(loaded).resolve()
+def resolve(loaded: LoadedDocument, load_weights: bool = True) -> Spec:
+    """Resolve a loaded document into a :class:`Spec`; errors point into the source.
+
+    ``load_weights=False`` leaves mlp weights unloaded (for `btlang train`, which writes them).
+    """
+    return _Resolver(loaded, load_weights).resolve()
 
 
 def load_spec(path: str | Path) -> Spec:

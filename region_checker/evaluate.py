@@ -145,6 +145,12 @@ class IntervalEvaluator:
         self.cache[e] = out
         return out
 
+    def square(self, e: Any) -> iv.Interval:
+        """e², sharp for wrap(u) at the jump (|wrap| near π there, not near 0)."""
+        if _is_wrap(e):
+            return iv.ipow(iv.abs_wrap(self.value(e.args[0].args[0])), 2)
+        return iv.ipow(self.value(e), 2)
+
     def _value(self, e: Any) -> iv.Interval:
         n = self.n
         if isinstance(e, sp.Symbol):
@@ -164,7 +170,7 @@ class IntervalEvaluator:
                 atoms, mu = form
                 squares = iv.const(0.0, 0.0, n)
                 for a in atoms:
-                    squares = iv.add(squares, iv.ipow(self.value(a), 2))
+                    squares = iv.add(squares, self.square(a))
                 lower = iv.down(squares[0] * mu) if mu >= 0 else -np.inf
                 out = (np.maximum(out[0], lower), out[1])
             return out
@@ -175,6 +181,8 @@ class IntervalEvaluator:
             return out
         if isinstance(e, sp.Pow):
             base, exponent = e.args
+            if exponent == 2:
+                return self.square(base)
             if exponent.is_Integer:
                 return iv.ipow(self.value(base), int(exponent))
             if exponent == sp.Rational(1, 2):
@@ -204,6 +212,8 @@ class IntervalEvaluator:
                 return iv.wrap(iv.add(self.value(shifted), iv.const(float(iv.PI_LO), float(iv.PI_HI), n)))
             return iv.atan2(self.value(e.args[0]), self.value(e.args[1]))
         if isinstance(e, sp.Abs):
+            if _is_wrap(e.args[0]):
+                return iv.abs_wrap(self.value(e.args[0].args[0].args[0]))
             return iv.iabs(self.value(e.args[0]))
         if isinstance(e, sp.sign):
             return iv.sign(self.value(e.args[0]))

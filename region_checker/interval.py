@@ -78,7 +78,7 @@ def mul(a: Interval, b: Interval) -> Interval:
 def reciprocal(a: Interval) -> Interval:
     lo, hi = a
     contains_zero = (lo <= 0) & (hi >= 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         rlo, rhi = down(1.0 / hi), up(1.0 / lo)
     rlo = np.where(contains_zero, -INF, rlo)
     rhi = np.where(contains_zero, INF, rhi)
@@ -186,6 +186,20 @@ def wrap(a: Interval) -> Interval:
     slo, shi = sub(a, shift)
     inside = finite & (slo > -PI_LO) & (shi < PI_LO)
     return np.where(inside, slo, -PI_HI), np.where(inside, shi, PI_HI)
+
+
+def abs_wrap(a: Interval) -> Interval:
+    """|atan2(sin u, cos u)|: also sharp where u straddles an odd multiple of π (the jump)."""
+    lo, hi = a
+    wlo, whi = wrap(a)
+    inside_lo, inside_hi = iabs((wlo, whi))
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    k = np.where(finite, np.round(((np.where(finite, lo, 0) + np.where(finite, hi, 0)) / 2 - math.pi) / (2 * math.pi)), 0.0)
+    p_lo, p_hi = mul((2 * k + 1, 2 * k + 1), const(PI_LO, PI_HI, len(lo)))  # the odd multiple of π
+    reach = np.maximum(up(p_hi - lo), up(hi - p_lo))   # how far u gets from it
+    straddles = finite & (lo <= p_hi) & (hi >= p_lo) & (reach < PI_LO) & ~((wlo > -PI_LO) & (whi < PI_LO))
+    jump_lo = np.maximum(down(PI_LO - reach), 0.0)
+    return np.where(straddles, jump_lo, inside_lo), np.where(straddles, PI_HI, inside_hi)
 
 
 def atan2(y: Interval, x: Interval) -> Interval:

@@ -82,18 +82,67 @@ class SearchOutcome:
 SYMBOLIC_OPS_LIMIT = 60
 
 
+def _contradictory_bounds(conjuncts: tuple[Any, ...]) -> bool:
+    """Do two conjuncts bound the same expression from both sides with an empty gap?"""
+    lower: dict[Any, list[tuple[Any, bool]]] = {}
+    upper: dict[Any, list[tuple[Any, bool]]] = {}
+    for c in conjuncts:
+        if not isinstance(c, Relational) or isinstance(c, sp.Eq | sp.Ne):
+            continue
+        for expr, bound, is_lower in ((c.lhs, c.rhs, isinstance(c, sp.Gt | sp.Ge)),
+                                      (c.rhs, c.lhs, isinstance(c, sp.Lt | sp.Le))):
+            if bound.is_number and not expr.is_number:
+                strict = isinstance(c, sp.Gt | sp.Lt)
+                (lower if is_lower else upper).setdefault(expr, []).append((bound, strict))
+    for expr, lows in lower.items():
+        for lo, lo_strict in lows:
+            for hi, hi_strict in upper.get(expr, []):
+                gap = hi - lo
+                if gap.is_negative or (gap.is_zero and (lo_strict or hi_strict)):
+                    return True
+    return False
+
+
+_DECIDED: dict[Any, Any] = {}
+_TRIG = (sp.sin, sp.cos, sp.tan)
+
+
+def _decide_relation(p: Any) -> Any:
+    """A relation whose sides differ by a constant, decided; otherwise the relation itself.
+
+    Cheap first (expand), trigonometric identities only where there are trigonometric functions;
+    cached, because the same relations recur across claims.
+    """
+    hit = _DECIDED.get(p)
+    if hit is not None:
+        return hit
+    out = p
+    difference = p.lhs - p.rhs
+    if difference.free_symbols and 0 < sp.count_ops(difference) <= SYMBOLIC_OPS_LIMIT:
+        reduced = sp.expand(difference)
+        if not reduced.is_number and reduced.has(*_TRIG) and sp.count_ops(reduced) <= 30:
+            reduced = sp.trigsimp(reduced)
+        if reduced.is_number and reduced.is_real:
+            decided = type(p)(reduced, 0)
+            if decided is sp.true or decided is sp.false:
+                out = decided
+    _DECIDED[p] = out
+    return out
+
+
 def symbolic_stage(p: Any) -> Any:
-    """Decide relations whose two sides differ by a constant (sin²+cos² ≤ 1 + ε, say)."""
-    if isinstance(p, sp.And | sp.Or | sp.Not):
+    """Decide relations whose two sides differ by a constant (sin²+cos² ≤ 1 + ε, say), and
+    conjunctions that bound one expression from both sides with nothing in between."""
+    if isinstance(p, sp.And):
+        args = [symbolic_stage(a) for a in p.args]
+        out = sp.And(*args)
+        if isinstance(out, sp.And) and _contradictory_bounds(out.args):
+            return sp.false
+        return out
+    if isinstance(p, sp.Or | sp.Not):
         return type(p)(*[symbolic_stage(a) for a in p.args])
     if isinstance(p, Relational) and not isinstance(p, sp.Eq | sp.Ne):
-        difference = p.lhs - p.rhs
-        if 0 < sp.count_ops(difference) <= SYMBOLIC_OPS_LIMIT and difference.free_symbols:
-            simplified = sp.trigsimp(sp.simplify(difference))
-            if simplified.is_number and simplified.is_real:
-                decided = type(p)(simplified, 0)
-                if decided is sp.true or decided is sp.false:
-                    return decided
+        return _decide_relation(p)
     return p
 
 
@@ -253,12 +302,16 @@ def find_point(p: Any, domain: Domain, **options: Any) -> SearchOutcome:
     """
     start = time.perf_counter()
     p = symbolic_stage(p)
-    branches = list(sp.to_dnf(p, simplify=False).args) if isinstance(p, sp.And | sp.Or) and sp.count_ops(p) < 400 else [p]
-    if not (isinstance(sp.to_dnf(p, simplify=False), sp.Or)) or len(branches) > 16:
-        branches = [p]
+    dnf = sp.to_dnf(p, simplify=False) if isinstance(p, sp.And | sp.Or) and sp.count_ops(p) < 400 else p
+    if dnf is sp.false:
+        return SearchOutcome("empty", method="symbolic (boolean algebra)", seconds=time.perf_counter() - start)
+    branches = list(dnf.args) if isinstance(dnf, sp.Or) and len(dnf.args) <= 16 else [p]
     total = SearchOutcome("empty", method="interval branch-and-bound (outward rounding)")
     undecided = 0.0
     for branch in branches:
+        branch = symbolic_stage(branch)
+        if branch is sp.false:
+            continue
         starts = _simple_bounds(branch, domain) or [domain.float_box]
         for lo_k, hi_k in starts:
             outcome = _find_point(branch, domain, lo_k, hi_k, **options)
@@ -370,3 +423,53 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
         lo = np.vstack([lo, right_lo])
         hi = np.vstack([left_hi, hi])
         depth += 1
+
+
+def cover(p: Any, domain: Domain, max_boxes: int = 4096, max_depth: int = 40) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Boxes whose union contains p ∩ D: split, dropping boxes where p is certainly false.
+
+    For sampling small regions (a goal ellipsoid inside a large domain); not a proof of anything.
+    """
+    starts = _simple_bounds(p, domain) or [domain.float_box]
+    lo = np.array([s[0] for s in starts])
+    hi = np.array([s[1] for s in starts])
+    free = p.free_symbols
+    used = np.array([s in free for s in domain.symbols])
+    dlo, dhi = domain.float_box
+    widths0 = np.where(dhi > dlo, dhi - dlo, 1.0)
+    for _ in range(max_depth):
+        _, certainly_false = interval_truth(p, domain.symbols, lo, hi)
+        lo, hi = lo[~certainly_false], hi[~certainly_false]
+        if len(lo) == 0 or 2 * len(lo) > max_boxes:
+            break
+        rel = np.where(used[None, :], (hi - lo) / widths0, -1.0)
+        axis = np.argmax(rel, axis=1)
+        rows = np.arange(len(lo))
+        mid = (lo[rows, axis] + hi[rows, axis]) / 2
+        left_hi, right_lo = hi.copy(), lo.copy()
+        left_hi[rows, axis] = mid
+        right_lo[rows, axis] = mid
+        lo, hi = np.vstack([lo, right_lo]), np.vstack([left_hi, hi])
+    return lo, hi
+
+
+def sample_region(p: Any, domain: Domain, n: int, seed: int, attempts: int = 40) -> NDArray[np.float64]:
+    """Up to n points of p ∩ D, uniform within a box cover (rejection on the predicate)."""
+    lo, hi = cover(p, domain)
+    if len(lo) == 0:
+        return np.zeros((0, len(domain.symbols)))
+    volume = np.prod(np.where(hi > lo, hi - lo, 1e-300), axis=1)
+    weights = volume / volume.sum()
+    fn = float_function(domain.symbols, p)
+    rng = np.random.default_rng(seed)
+    found, total = [], 0
+    for _ in range(attempts):
+        k = rng.choice(len(lo), size=20_000, p=weights)
+        X = lo[k] + rng.random((20_000, lo.shape[1])) * (hi[k] - lo[k])
+        with np.errstate(all="ignore"):
+            ok = np.broadcast_to(np.asarray(fn(*X.T), dtype=bool), (len(X),))
+        found.append(X[ok])
+        total += int(ok.sum())
+        if total >= n:
+            break
+    return np.concatenate(found)[:n]

@@ -51,14 +51,15 @@ def specialize(e: Any, boxes: dict[sp.Symbol, tuple[float, float]]) -> Any:
         if not isinstance(x, sp.Basic) or x.is_Atom:
             return x
         if isinstance(x, sp.Min | sp.Max):
-            args = [rec(a) for a in x.args]
-            vals = [ev.value(a) for a in args]
+            # Choose the branch first, then smooth only that branch: a kink inside a branch that
+            # is inactive on the box does not matter.
+            vals = [ev.value(a) for a in x.args]
             for i, (lo_i, hi_i) in enumerate(vals):
                 others = [v for j, v in enumerate(vals) if j != i]
                 if isinstance(x, sp.Min) and all(hi_i[0] <= v[0][0] for v in others):
-                    return args[i]
+                    return rec(x.args[i])
                 if isinstance(x, sp.Max) and all(lo_i[0] >= v[1][0] for v in others):
-                    return args[i]
+                    return rec(x.args[i])
             raise _Undecided(str(x))
         if isinstance(x, sp.Abs):
             a = rec(x.args[0])
@@ -160,6 +161,8 @@ def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equili
         box[x] = (c - radius * (1 + abs(c)), c + radius * (1 + abs(c)))
     try:
         smooth = {x: specialize(fx, box) for x, fx in f.items()}
+    except UnsupportedExpression as err:
+        return Result(claim, Verdict.UNKNOWN, "linearization", detail=str(err), seconds=time.perf_counter() - start)
     except _Undecided as err:
         return Result(claim, Verdict.UNKNOWN, "linearization",
                       detail=f"the field is not smooth at the equilibrium ({err})", seconds=time.perf_counter() - start)
@@ -216,6 +219,22 @@ def _certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0:
             return {"state": {s.name: float(v) for s, v in zip(symbols, x0)},
                     "h": h0, "outward_rate": -float(dhi[0]), "exit_within_s": h0 / c}
     return None
+
+
+def project_to_boundary(h: Any, symbols: tuple[sp.Symbol, ...], x: NDArray[np.float64],
+                        inward: float = 1e-9) -> NDArray[np.float64]:
+    """Newton steps along ∇h onto {h = 0}, then a step of ``inward`` (relative) back into h > 0."""
+    hf = float_function(symbols, h)
+    grad = [float_function(symbols, sp.diff(h, s)) for s in symbols]
+    X = np.array(x, dtype=float)[None, :]
+    with np.errstate(all="ignore"):
+        for _ in range(12):
+            value = float(np.asarray(hf(*X.T)).ravel()[0])
+            G = np.array([float(np.asarray(g(*X.T)).ravel()[0]) for g in grad])
+            X = X - (value / max(float(G @ G), 1e-300)) * G[None, :]
+        G = np.array([float(np.asarray(g(*X.T)).ravel()[0]) for g in grad])
+        X = X + inward * (1 + np.abs(X).max()) * G[None, :] / max(float(np.sqrt(G @ G)), 1e-300)
+    return X[0]
 
 
 def _exit_candidates(h: list[Any], i: int, hdot: Any, domain: Domain, n: int, seed: int) -> NDArray[np.float64]:

@@ -54,8 +54,10 @@ controllers:
   u_S: if S1_out then -k_y*y - k_v*v else -u_m*sign(y)
   # Srinivasan et al. (2002), reconstruction of DESIGN.md §2.
   u_MB: sat((sin(theta) + mb_kth*th_up + mb_kom*omega + mb_kth*atan(mb_kx*y + mb_kv*v))/cos(theta), u_m)
-  # Implementation 4: MLP 3 x 50 softplus, output u_m*tanh, trained from optimal trajectories.
-  u_DD: {mlp: pendulum/mlp.npz, inputs: [y, v, theta, omega], scale: u_m}
+  # Implementation 4: MLP 3 x 50 softplus, output u_m*tanh, trained from optimal trajectories
+  # (`btlang train specs/pendulum_paper.yaml`). The angle enters as sin and cos: a raw angle is
+  # ambiguous on the circle and the swing-up data start exactly at theta = pi.
+  u_DD: {mlp: pendulum/mlp.npz, inputs: [y, v, sin(theta), cos(theta), omega], scale: u_m}
 tree:
   sequence:
     - action: safety
@@ -77,4 +79,6 @@ guarantees:
   goal: G
   high_cost: C
   roles: {safety: safety, high_cost: high_cost, data_driven: data_driven, model_based: model_based}
+  safety_equilibrium: {y: 0, v: 0, theta: pi, omega: 0}   # the paper's S1': downright rest
+  goal_equilibrium: {y: 0, v: 0, theta: 0, omega: 0}      # upright rest
   # B5 (where the model-based leaf is FTS) is not given in the paper.

@@ -1,0 +1,262 @@
+"""Behavioral cloning of optimal swing-up trajectories: data by Pontryagin, an MLP by Adam, in numpy.
+
+The pipeline (``btlang train SPEC``):
+
+1. **Data**: warm-started random walks of start states from downright rest, one per worker
+   process, each start solved by indirect shooting (:mod:`btlang.optimal`) and kept only if its
+   terminal residual is below 1e-8; states and optimal controls sampled every 0.01 s. Seeded.
+2. **Features**: the spec's own ``mlp`` input expressions evaluated on the data states.
+3. **Training**: MLP (3 × 50 softplus, output ``scale·tanh``), Adam, learning rate 1e-3,
+   mini-batches, 90/10 split of the pairs, seeded; train and test MSE reported.
+4. **Artifacts**: the weights ``.npz`` where the spec points, and ``<weights>.provenance.json``
+   with seed, data size, errors, wall time and the command that regenerates them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing as mp
+import platform
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from btlang.mlp import Mlp
+from btlang.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
+
+Array = NDArray[np.float64]
+
+
+# --- data -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class WalkSettings:
+    trajectories: int
+    seed: int
+    u_max: float = 2.0
+    alpha: float = 0.0
+    step: float = 0.25
+    y_bound: float = 25.0      # y_m / 2 for u_m = 2
+    v_bound: float = 10.0      # sqrt(u_m y_m)
+    omega_bound: float = 3.0
+
+
+def _walk(settings: WalkSettings) -> tuple[list[dict[str, Any]], int]:
+    """One random walk of start states; returns accepted trajectories and the number of solves."""
+    rng = np.random.default_rng(settings.seed)
+    problem = Problem(u_max=settings.u_max, alpha=settings.alpha)
+    x, lam = NOMINAL_START.copy(), NOMINAL_COSTATE.copy()
+    first = solve(problem, x, lam)
+    out: list[dict[str, Any]] = []
+    attempts = 1
+    if first is not None:
+        lam = first.costate0
+        out.append(_record(first))
+    scale = np.array([1.0, 1.0, 1.0, 1.0]) * settings.step
+    bounds = np.array([settings.y_bound, settings.v_bound, np.inf, settings.omega_bound])
+    while len(out) < settings.trajectories and attempts < 6 * settings.trajectories + 10:
+        proposal = np.clip(x + rng.normal(0.0, 1.0, 4) * scale, -bounds, bounds)
+        # Continuation: on failure, retry closer to the last solved start.
+        for fraction in (1.0, 0.5, 0.25):
+            attempts += 1
+            candidate = x + fraction * (proposal - x)
+            traj = solve(problem, candidate, lam)
+            if traj is not None:
+                x, lam = candidate, traj.costate0
+                out.append(_record(traj))
+                break
+    return out, attempts
+
+
+def _record(traj: Any) -> dict[str, Any]:
+    return {"states": traj.states, "controls": traj.controls, "residual": traj.residual,
+            "hamiltonian_spread": traj.hamiltonian_spread, "x0": traj.x0}
+
+
+def generate_dataset(trajectories: int, seed: int, workers: int = 2, u_max: float = 2.0,
+                     alpha: float = 0.0, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """State–control pairs from optimal trajectories, in parallel random walks."""
+    per = [trajectories // workers + (1 if k < trajectories % workers else 0) for k in range(workers)]
+    settings = [WalkSettings(n, seed * 1000 + k, u_max=u_max, alpha=alpha) for k, n in enumerate(per) if n > 0]
+    start = time.perf_counter()
+    if len(settings) == 1:
+        results = [_walk(settings[0])]
+    else:
+        with mp.get_context("spawn").Pool(len(settings)) as pool:
+            results = []
+            for r in pool.imap(_walk, settings):
+                results.append(r)
+                if progress:
+                    progress(f"walk {len(results)}/{len(settings)} done, {sum(len(x[0]) for x in results)} trajectories")
+    trajs = [t for walk, _ in results for t in walk]
+    solves = sum(a for _, a in results)
+    states = np.concatenate([t["states"] for t in trajs])
+    controls = np.concatenate([t["controls"] for t in trajs])
+    return {
+        "states": states, "controls": controls,
+        "trajectory_index": np.concatenate([np.full(len(t["controls"]), i) for i, t in enumerate(trajs)]),
+        "starts": np.array([t["x0"] for t in trajs]),
+        "trajectories": len(trajs), "solves": solves,
+        "max_residual": float(max(t["residual"] for t in trajs)),
+        "max_hamiltonian_spread": float(max(t["hamiltonian_spread"] for t in trajs)),
+        "seconds": time.perf_counter() - start,
+    }
+
+
+# --- the network: forward, backward, Adam ----------------------------------------------------------
+def init_params(sizes: list[int], rng: np.random.Generator) -> list[Array]:
+    params: list[Array] = []
+    for n_in, n_out in zip(sizes, sizes[1:]):
+        limit = math.sqrt(6.0 / (n_in + n_out))  # Glorot uniform
+        params += [rng.uniform(-limit, limit, (n_in, n_out)), np.zeros(n_out)]
+    return params
+
+
+def forward(params: list[Array], x: Array, scale: float) -> tuple[Array, list[tuple[Array, Array]]]:
+    """Output and, per layer, (input activation, softplus'(pre-activation)) for the gradient."""
+    h = x
+    cache = []
+    layers = len(params) // 2
+    for k in range(layers):
+        z = h @ params[2 * k] + params[2 * k + 1]
+        if k < layers - 1:
+            e = np.exp(-np.abs(z))  # shared by softplus and its derivative
+            slope = np.where(z >= 0, 1.0, e) / (1.0 + e)
+            cache.append((h, slope))
+            h = np.maximum(z, 0.0) + np.log1p(e)
+        else:
+            t = np.tanh(z)
+            cache.append((h, t))
+            h = scale * t
+    return h[:, 0], cache
+
+
+def loss_and_grad(params: list[Array], x: Array, target: Array, scale: float) -> tuple[float, list[Array]]:
+    """Mean squared error and its gradient with respect to every parameter."""
+    out, cache = forward(params, x, scale)
+    n = len(target)
+    err = out - target
+    loss = float(np.mean(err**2))
+    layers = len(params) // 2
+    grads: list[Array] = [np.empty(0)] * len(params)
+    t = cache[-1][1]
+    delta = (2.0 / n) * err[:, None] * scale * (1.0 - t * t)
+    for k in range(layers - 1, -1, -1):
+        h_in, _ = cache[k]
+        grads[2 * k] = h_in.T @ delta
+        grads[2 * k + 1] = delta.sum(axis=0)
+        if k > 0:
+            delta = (delta @ params[2 * k].T) * cache[k - 1][1]
+    return loss, grads
+
+
+@dataclass
+class TrainResult:
+    params: list[Array]
+    mean: Array
+    std: Array
+    train_mse: float
+    test_mse: float
+    iterations: int
+    seconds: float
+
+
+def train(features: Array, targets: Array, scale: float, *, iterations: int, seed: int,
+          batch: int = 256, learning_rate: float = 1e-3, hidden: tuple[int, ...] = (50, 50, 50),
+          progress: Callable[[str], None] | None = None) -> TrainResult:
+    """Adam on mini-batches; 90 % of the pairs train, 10 % test (split by a seeded permutation)."""
+    start = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(len(targets))
+    n_train = int(0.9 * len(targets))
+    tr, te = order[:n_train], order[n_train:]
+    mean = features[tr].mean(axis=0)
+    std = features[tr].std(axis=0)
+    std = np.where(std > 1e-12, std, 1.0)
+    X = (features - mean) / std
+    shapes = [p.shape for p in init_params([features.shape[1], *hidden, 1], np.random.default_rng(0))]
+    flat = np.concatenate([p.ravel() for p in init_params([features.shape[1], *hidden, 1], rng)])
+    # One flat vector with views per layer: Adam is a handful of vector operations per step.
+    params, offset = [], 0
+    for shape in shapes:
+        size = int(np.prod(shape))
+        params.append(flat[offset:offset + size].reshape(shape))
+        offset += size
+    m, v = np.zeros_like(flat), np.zeros_like(flat)
+    b1, b2, eps = 0.9, 0.999, 1e-8
+    for it in range(1, iterations + 1):
+        idx = tr[rng.integers(0, n_train, batch)]
+        loss, grads = loss_and_grad(params, X[idx], targets[idx], scale)
+        g = np.concatenate([gk.ravel() for gk in grads])
+        m *= b1
+        m += (1 - b1) * g
+        v *= b2
+        v += (1 - b2) * g * g
+        step = learning_rate * math.sqrt(1 - b2**it) / (1 - b1**it)
+        flat -= step * m / (np.sqrt(v) + eps)
+        if progress and it % max(1, iterations // 20) == 0:
+            progress(f"iteration {it}/{iterations}, batch MSE {loss:.3e}")
+
+    def mse(rows: NDArray[np.int64]) -> float:
+        out, _ = forward(params, X[rows], scale)
+        return float(np.mean((out - targets[rows]) ** 2))
+
+    return TrainResult([p.copy() for p in params], mean, std, mse(tr), mse(te) if len(te) else float("nan"),
+                       iterations, time.perf_counter() - start)
+
+
+def to_mlp(result: TrainResult, scale: float) -> Mlp:
+    weights = tuple(result.params[0::2])
+    biases = tuple(result.params[1::2])
+    return Mlp(weights, biases, result.mean, result.std, scale)
+
+
+# --- the pipeline ----------------------------------------------------------------------------------
+PAPER = {"pairs": 354_918, "train_mse": 2.1445e-3, "test_mse": 2.2745e-3}
+
+
+def mirror(states: Array, controls: Array) -> tuple[Array, Array]:
+    """The cart-pole is symmetric under (y, v, θ, ω, u) → −(y, v, θ, ω, u): double the data."""
+    return np.concatenate([states, -states]), np.concatenate([controls, -controls])
+
+
+def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path, trajectories: int,
+                 iterations: int, seed: int, workers: int, command: str,
+                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    wall = time.perf_counter()
+    data = generate_dataset(trajectories, seed, workers, u_max=scale, progress=progress)
+    states, controls = mirror(data["states"], data["controls"])
+    X = features(states)
+    if progress:
+        progress(f"{data['trajectories']} trajectories ({data['solves']} solves), {len(controls)} pairs "
+                 f"with mirror images, in {data['seconds']:.1f} s; training")
+    result = train(X, controls, scale, iterations=iterations, seed=seed, progress=progress)
+    mlp = to_mlp(result, scale)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp.npz")
+    mlp.save(tmp)
+    tmp.replace(out)
+    provenance = {
+        "command": command, "seed": seed, "workers": workers,
+        "trajectories": data["trajectories"], "solves": data["solves"],
+        "pairs": int(len(controls)), "pairs_before_mirroring": int(len(data["controls"])),
+        "sampling_interval_s": 0.01, "horizon_s": float(Problem().horizon), "alpha": 0.0, "u_max": scale,
+        "max_terminal_residual": data["max_residual"],
+        "max_hamiltonian_spread": data["max_hamiltonian_spread"],
+        "architecture": {"inputs": int(X.shape[1]), "hidden": [50, 50, 50], "activation": "softplus",
+                         "output": f"{scale} * tanh"},
+        "optimizer": {"name": "adam", "learning_rate": 1e-3, "batch": 256, "iterations": iterations},
+        "split": "90/10 of the pairs (seeded permutation)",
+        "train_mse": result.train_mse, "test_mse": result.test_mse, "paper": PAPER,
+        "data_seconds": round(data["seconds"], 1), "train_seconds": round(result.seconds, 1),
+        "wall_seconds": round(time.perf_counter() - wall, 1),
+        "python": sys.version.split()[0], "numpy": np.__version__, "machine": platform.machine(),
+    }
+    out.with_suffix(".provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
+    return provenance

@@ -1,0 +1,160 @@
+"""`btlang check`: verdicts on the shipped specs, and mutants of the repaired spec."""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from btlang.check import check
+from btlang.cli import main
+from btlang.loader import load_text
+from btlang.spec import load_spec, resolve
+from region_checker import Verdict
+
+from conftest import SPECS
+
+SAMPLES = 40  # simulations per tested check in the default run (the CLI uses the spec's 200)
+
+
+def verdicts(report) -> dict[str, Verdict]:
+    return {c.key: c.verdict for c in report.checks}
+
+
+@pytest.fixture(scope="module")
+def repaired():
+    return check(load_spec(SPECS / "pendulum.yaml"), samples=SAMPLES)
+
+
+@pytest.fixture(scope="module")
+def literal():
+    return check(load_spec(SPECS / "pendulum_paper.yaml"), samples=SAMPLES)
+
+
+def test_double_integrator_passes_every_check() -> None:
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["check", str(SPECS / "double_integrator.yaml"), "--samples", "60"], stdout=out, stderr=err)
+    assert code == 0, out.getvalue()
+    assert "guarantees hold" in out.getvalue()
+
+
+def test_repaired_pendulum_passes_every_check(repaired) -> None:
+    bad = {c.key: (c.verdict, c.result.evidence()) for c in repaired.checks if not c.verdict.passes}
+    assert not bad
+    assert repaired.exit_code == 0
+    v = verdicts(repaired)
+    for key in ("assumption1", "F1=O", "S3=C", "C⊂Oc", "G⊂Oc", "C∩G", "MB-exp", "lemma1", "partition"):
+        assert v[key] is Verdict.PROVED, key
+    assert "tau0" in repaired.bounds
+
+
+def test_literal_paper_example_fails_where_the_errata_say(literal) -> None:
+    v = verdicts(literal)
+    assert literal.exit_code == 1
+    # Erratum 4: S1' is a point and the PD safety law leaves the pendulum undamped.
+    assert v["lemma1"] is Verdict.REFUTED
+    # Erratum 5: the (y, v) box is not invariant under the paper's safety law.
+    assert v["B1-invariant"] is Verdict.REFUTED
+    # Erratum 7: C = {J >= T} reaches into O.
+    assert v["C⊂Oc"] is Verdict.REFUTED
+    for key in ("assumption1", "F1=O", "S3=C", "G⊂Oc"):
+        assert v[key] is Verdict.PROVED
+
+
+def test_counterexamples_are_real(literal) -> None:
+    from region_checker.evaluate import exact_truth
+
+    spec = literal.spec
+    c = next(c for c in literal.checks if c.key == "C⊂Oc")
+    point = [c.result.counterexample[s] for s in spec.states]
+    pred = spec.regions["C"] & spec.regions["O"]
+    assert exact_truth(pred, spec.state_symbols, point) is True
+
+
+def test_check_json_and_exit_codes(tmp_path: Path) -> None:
+    out = io.StringIO()
+    code = main(["check", str(SPECS / "pendulum_paper.yaml"), "--format", "json", "--samples", "20"],
+                stdout=out, stderr=io.StringIO())
+    assert code == 1
+    data = json.loads(out.getvalue())
+    assert data["holds"] is False
+    assert {"key", "verdict", "evidence", "counterexample"} <= set(data["checks"][0])
+    assert main(["check", str(tmp_path / "missing.yaml")], stdout=io.StringIO(), stderr=io.StringIO()) == 2
+
+
+# --- mutants of the repaired spec --------------------------------------------------------------
+REPAIRED = (SPECS / "pendulum.yaml").read_text()
+
+
+def mutate(old: str, new: str, count: int = 1) -> str:
+    assert REPAIRED.count(old) >= 1, old
+    return REPAIRED.replace(old, new, count)
+
+
+MUTANTS = {
+    # name: (text, the check that must catch it, the verdict it must get)
+    "swap safety and model-based": (
+        mutate("      controller: u_S\n", "      controller: u_MB\n"), "lemma1", Verdict.REFUTED),
+    "data-driven leaf can fail": (
+        mutate("          controller: u_DD\n          success: G", "          controller: u_DD\n          success: G\n          failure: abs(y) > 40"),
+        "F4 = ∅", Verdict.REFUTED),
+    "C overlaps O": (mutate("  C: J >= T and K", "  C: J >= T"), "C⊂Oc", Verdict.REFUTED),
+    "G leaves the safe set": (mutate("  G: V <= 1 ", "  G: V <= 1 or abs(y) >= 55 "), "G⊂Oc", Verdict.REFUTED),
+    "S1' not inside S1''": (mutate("  S1_in: abs(y) <= 0.5", "  S1_in: abs(y) <= 40"), "S1'⊂S1''", Verdict.REFUTED),
+    "safety law does not brake": (
+        mutate("  u_S: sat(clip(u_nom, u_lo, u_hi), u_m)", "  u_S: sat(u_nom + 0.5*v, u_m)"),
+        "B1-invariant", Verdict.REFUTED),
+    "u_m too small for the braking set": (mutate("    u_m: 2\n", "    u_m: 2\n    u_b: 0.5\n").replace(
+        "    u: {bounds: [-u_m, u_m]}", "    u: {bounds: [-u_b, u_b]}"), "B1-invariant", Verdict.REFUTED),
+    "running cost can be 0": (mutate("    alpha: 1 ", "    alpha: 0 "), "L>=c", Verdict.REFUTED),
+    "sign error in u_MB": (mutate("sat(y + 4.0729*v + 8.7943*th_up + 8.2668*omega, u_m)",
+                                  "sat(-y - 4.0729*v - 8.7943*th_up - 8.2668*omega, u_m)"), "MB-exp", Verdict.REFUTED),
+    "fallback turned into a sequence": (mutate("    - fallback:\n", "    - sequence:\n"), "assumption1", Verdict.REFUTED),
+    "high-cost leaf tests the wrong region": (
+        mutate("        - condition: high_cost\n          success: C", "        - condition: high_cost\n          success: G"),
+        "S3=C", Verdict.REFUTED),
+    "safety fails outside O only partly": (
+        mutate("      failure: O\n", "      failure: abs(y) > y_m\n"), "F1=O", Verdict.REFUTED),
+    "goal region leaves S1''": (mutate("  S1_out: >-\n    K and ", "  S1_out: >-\n    K and abs(y) >= 0.5 and "),
+                                "G⊂S1''", Verdict.REFUTED),
+}
+
+
+def _check_text(text: str):
+    loaded = load_text(text, str(SPECS / "pendulum.yaml"), "yaml", SPECS / "pendulum.yaml")
+    return check(resolve(loaded), samples=SAMPLES)
+
+
+@pytest.mark.parametrize("name", list(MUTANTS))
+def test_mutant_is_caught(name: str, repaired) -> None:
+    text, key, expected = MUTANTS[name]
+    report = _check_text(text)
+    got = verdicts(report)
+    assert got.get(key) is expected, (name, got.get(key), [c.result.evidence() for c in report.checks if c.key == key])
+    assert report.exit_code == 1
+    # Every other check keeps its verdict class (pass stays pass), except the ones the mutation
+    # necessarily touches.
+    base = verdicts(repaired)
+    touched = {key} | AFFECTED.get(name, set())
+    changed = {k for k, v in got.items() if k in base and k not in touched and v.passes != base[k].passes}
+    assert not changed, (name, changed)
+
+
+AFFECTED = {
+    "swap safety and model-based": {"B1-invariant", "safety-FTS", "S1⊂B1:S1_in", "S1⊂B1:S1_out"},
+    "data-driven leaf can fail": {"disjoint:data_driven:G", "partition", "nonempty:K"},
+    "C overlaps O": {"C∩G"},
+    "G leaves the safe set": {"G-invariant", "MB-FTS", "G⊂S1''", "C∩G", "MB-exp", "S1'⊂S1''", "S1⊂B1:S1_out"},
+    "S1' not inside S1''": {"safety-FTS", "MB-FTS", "lemma1", "S1⊂B1:S1_in"},
+    "safety law does not brake": {"safety-FTS", "lemma1"},
+    "u_m too small for the braking set": {"safety-FTS", "MB-FTS", "lemma1", "G-invariant", "MB-exp"},
+    "running cost can be 0": {"C∩G"},
+    "sign error in u_MB": {"MB-FTS", "G-invariant"},
+    "fallback turned into a sequence": set(),
+    "high-cost leaf tests the wrong region": {"partition"},
+    "safety fails outside O only partly": {"disjoint:safety:S1_in", "disjoint:safety:S1_out", "partition"},
+    "goal region leaves S1''": {"MB-FTS", "S1⊂B1:S1_out", "S1'⊂S1''"},
+}

@@ -1,0 +1,88 @@
+"""`btlang simulate` and the interpreter behind it."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from btlang.cli import main
+from btlang.errors import SimulationError
+from btlang.regions import compile_tree
+from btlang.semantics import TickWalker
+from btlang.simulate import Simulator
+from btlang.spec import load_spec
+
+from conftest import SPECS
+from helpers import spec_from_data, system
+
+
+def run(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    return main(list(argv), stdout=out, stderr=err), out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def repaired_sim():
+    return Simulator(compile_tree(load_spec(SPECS / "pendulum.yaml")))
+
+
+def test_from_downright_rest_the_tree_reaches_the_goal_safely() -> None:
+    code, out, err = run("simulate", str(SPECS / "pendulum.yaml"), "--x0", "theta=pi", "--t-max", "150",
+                         "--format", "json")
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["reached_goal"] and not summary["entered_unsafe"]
+    assert summary["time_to_goal"] < 150
+
+
+def test_monte_carlo_200_starts_all_reach_goal_none_enter_unsafe() -> None:
+    code, out, err = run("simulate", str(SPECS / "pendulum.yaml"), "--samples", "200", "--t-max", "150",
+                         "--format", "json", "--seed", "1")
+    assert code == 0, err
+    tree = json.loads(out)["runs"]["tree"]
+    assert tree["entered_unsafe"] == 0
+    assert tree["reached_goal"] == 200 and tree["in_goal_at_end"] == 200
+
+
+def test_interpreter_follows_the_tick_walker(repaired_sim) -> None:
+    spec = repaired_sim.spec
+    walker = TickWalker(spec)
+    X0 = np.array([[0.0, 0.0, np.pi, 0.0, 0.0], [3.0, -1.0, 2.0, 0.5, 0.0], [0.1, 0.0, 0.05, 0.0, 0.0]])
+    res = repaired_sim.run(X0, 5.0, 0.01, record=True)
+    bit = spec.memory_symbols[0]
+    for k in range(0, len(res.trace["t"]), 50):
+        for i in range(len(X0)):
+            x = res.trace["x"][k, i]
+            m = bool(res.trace["memory"][k, i, 0])
+            assert walker.tick(x, {bit: m})[1].id == res.trace["leaf"][k, i]
+
+
+def test_trace_outputs(tmp_path: Path) -> None:
+    for suffix in (".csv", ".npz", ".json"):
+        target = tmp_path / f"trace{suffix}"
+        code, out, err = run("simulate", str(SPECS / "double_integrator.yaml"), "--x0", "x=5", "--t-max", "5",
+                             "--trace", str(target))
+        assert code == 0, err
+        assert target.exists() and target.stat().st_size > 100
+    header = (tmp_path / "trace.csv").read_text().splitlines()[0]
+    assert header == "t,x,v,J,u,leaf,m_safety"
+
+
+def test_refuted_checks_block_simulation_unless_forced() -> None:
+    code, _, err = run("simulate", str(SPECS / "pendulum_paper.yaml"), "--t-max", "1")
+    assert code == 1 and "refuted" in err
+    code, out, _ = run("simulate", str(SPECS / "pendulum_paper.yaml"), "--t-max", "1", "--force")
+    assert code == 0 and out.startswith("GUARANTEES DO NOT HOLD")
+
+
+def test_nan_in_a_controller_stops_with_a_clear_error() -> None:
+    spec = spec_from_data({"btlang": 1, "system": system({"x": {"bounds": [-2, 2]}}),
+                           "controllers": {"c": "log(x - 1)"},
+                           "tree": {"action": "broken", "controller": "c", "success": "x > 5"}})
+    sim = Simulator(compile_tree(spec))
+    with pytest.raises(SimulationError, match="broken"):
+        sim.run(np.array([[0.0]]), 1.0, 0.01)

@@ -1,0 +1,124 @@
+"""Optimal trajectories (Pontryagin), behavioral cloning and the weights files."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from btlang.cli import main
+from btlang.mlp import Mlp, MlpFormatError, load_mlp
+from btlang.optimal import NOMINAL_COSTATE, NOMINAL_START, NOMINAL_T, Problem, solve
+from btlang.train import generate_dataset, init_params, loss_and_grad
+
+from conftest import SPECS
+
+
+def test_nominal_trajectory_is_reproduced() -> None:
+    problem = Problem()
+    assert problem.horizon == pytest.approx(NOMINAL_T, abs=1e-9)
+    traj = solve(problem, NOMINAL_START, NOMINAL_COSTATE)
+    assert traj is not None
+    np.testing.assert_allclose(traj.costate0, NOMINAL_COSTATE, atol=1e-6)
+    assert traj.residual < 1e-6
+    assert np.max(np.abs(traj.controls)) == pytest.approx(0.875, abs=2e-3)
+
+
+@pytest.fixture(scope="module")
+def small_dataset():
+    return generate_dataset(4, seed=3, workers=2)
+
+
+def test_pontryagin_conditions_hold_along_generated_trajectories(small_dataset) -> None:
+    assert small_dataset["trajectories"] == 4
+    assert small_dataset["max_residual"] < 1e-8
+    assert small_dataset["max_hamiltonian_spread"] < 1e-6  # H is constant along each trajectory
+    problem = Problem()
+    traj = solve(problem, small_dataset["starts"][-1], NOMINAL_COSTATE)
+    assert traj is not None
+    sol = problem.integrate(traj.x0, traj.costate0, dense=True)
+    z = sol.sol(np.linspace(0, problem.horizon, 50))
+    u_star = problem.control(z)
+    grid = np.linspace(-problem.u_max, problem.u_max, 401)
+    for k in range(z.shape[1]):
+        zk = z[:, k]
+        # H as a function of u with everything else fixed: u* must minimise it on [-u_m, u_m].
+        H = lambda u: u**2 + zk[4] * zk[1] + zk[5] * u + zk[6] * zk[3] + zk[7] * (np.sin(zk[2]) - u * np.cos(zk[2]))  # noqa: E731
+        assert H(u_star[k]) <= H(grid).min() + 1e-9
+
+
+def test_mlp_gradient_matches_finite_differences() -> None:
+    rng = np.random.default_rng(0)
+    params = init_params([5, 7, 6, 1], rng)
+    x = rng.normal(size=(13, 5))
+    t = rng.normal(size=13)
+    _, grads = loss_and_grad(params, x, t, 2.0)
+    eps = 1e-6
+    for k, p in enumerate(params):
+        for idx in [tuple(rng.integers(0, s) for s in p.shape) for _ in range(4)]:
+            old = p[idx]
+            p[idx] = old + eps
+            up, _ = loss_and_grad(params, x, t, 2.0)
+            p[idx] = old - eps
+            down, _ = loss_and_grad(params, x, t, 2.0)
+            p[idx] = old
+            assert grads[k][idx] == pytest.approx((up - down) / (2 * eps), rel=1e-5, abs=1e-9)
+
+
+def test_bad_weights_files_give_clear_errors(tmp_path: Path) -> None:
+    with pytest.raises(MlpFormatError, match="does not exist"):
+        load_mlp(tmp_path / "none.npz")
+    garbage = tmp_path / "garbage.npz"
+    garbage.write_bytes(b"not a zip file at all")
+    with pytest.raises(MlpFormatError, match="not a readable"):
+        load_mlp(garbage)
+    shaped = tmp_path / "shaped.npz"
+    np.savez(shaped, W0=np.zeros((4, 3)), b0=np.zeros(3), W1=np.zeros((2, 1)), b1=np.zeros(1))
+    with pytest.raises(MlpFormatError, match="W1 takes 2 inputs but layer 0 gives 3"):
+        load_mlp(shaped)
+    nan = tmp_path / "nan.npz"
+    np.savez(nan, W0=np.full((2, 1), np.nan), b0=np.zeros(1))
+    with pytest.raises(MlpFormatError, match="non-finite"):
+        load_mlp(nan)
+    nobias = tmp_path / "nobias.npz"
+    np.savez(nobias, W0=np.zeros((2, 1)))
+    with pytest.raises(MlpFormatError, match="has no bias"):
+        load_mlp(nobias)
+
+
+def test_mlp_round_trip(tmp_path: Path) -> None:
+    rng = np.random.default_rng(1)
+    params = init_params([5, 4, 1], rng)
+    mlp = Mlp(tuple(params[0::2]), tuple(params[1::2]), np.zeros(5), np.ones(5), 2.0)
+    mlp.save(tmp_path / "m.npz")
+    back = load_mlp(tmp_path / "m.npz").with_scale(2.0)
+    x = rng.normal(size=(9, 5))
+    np.testing.assert_allclose(back(x), mlp(x), rtol=0, atol=0)
+    assert np.all(np.abs(back(x)) <= 2.0)
+
+
+def test_quick_training_pipeline_end_to_end(tmp_path: Path) -> None:
+    out = tmp_path / "mlp.npz"
+    stdout, stderr = io.StringIO(), io.StringIO()
+    code = main(["train", str(SPECS / "pendulum_paper.yaml"), "--quick", "--quiet", "--out", str(out)],
+                stdout=stdout, stderr=stderr)
+    assert code == 0, stderr.getvalue()
+    provenance = json.loads(out.with_suffix(".provenance.json").read_text())
+    assert provenance["trajectories"] == 4 and provenance["seed"] == 0
+    assert provenance["max_terminal_residual"] < 1e-8
+    assert provenance["test_mse"] < 0.2
+    mlp = load_mlp(out)
+    assert mlp.n_inputs == 5 and mlp.hidden_sizes == (50, 50, 50)
+
+
+def test_shipped_weights_have_provenance() -> None:
+    weights = SPECS / "pendulum" / "mlp.npz"
+    provenance = json.loads(weights.with_suffix(".provenance.json").read_text())
+    assert provenance["seed"] == 0
+    assert provenance["command"].startswith("btlang train")
+    mlp = load_mlp(weights)
+    assert mlp.n_inputs == provenance["architecture"]["inputs"]
+    assert provenance["max_terminal_residual"] < 1e-8
