@@ -31,20 +31,27 @@ def starts(sim: Simulator, n: int) -> np.ndarray:
     return X
 
 
-def batch_rate(sim: Simulator, n: int, steps: int) -> tuple[float, float]:
+def batch_rate(sim: Simulator, n: int, steps: int) -> tuple[float, dict[str, float]]:
     X = starts(sim, n)
     M = sim.dispatcher.initial_memory(X)
-    in_controllers = 0.0
+    parts = {"memory": 0.0, "dispatch": 0.0, "controllers": 0.0, "plant": 0.0}
     start = time.perf_counter()
     for _ in range(steps):
-        M = sim.dispatcher.update_memory(X, M)
-        active = sim.dispatcher.active(X, M)
         t0 = time.perf_counter()
+        M = sim.dispatcher.update_memory(X, M)
+        t1 = time.perf_counter()
+        active = sim.dispatcher.active(X, M)
+        t2 = time.perf_counter()
         U = sim.inputs(X, active)
-        in_controllers += time.perf_counter() - t0
+        t3 = time.perf_counter()
         X = sim._rk4(X, U, 0.01, active, None)
+        t4 = time.perf_counter()
+        parts["memory"] += t1 - t0
+        parts["dispatch"] += t2 - t1
+        parts["controllers"] += t3 - t2
+        parts["plant"] += t4 - t3
     total = time.perf_counter() - start
-    return n * steps / total, in_controllers / total
+    return n * steps / total, {k: v / total for k, v in parts.items()}
 
 
 def walker_rate(sim: Simulator, n: int, steps: int) -> float:
@@ -114,7 +121,10 @@ def main() -> None:
     for n, steps in ((1, 400), (100, 200), (10_000, 30)):
         rate, share = batch_rate(sim, n, steps)
         rates[n] = rate
-        print(f"  btlang batch   N = {n:>6}: {rate:14,.0f} state-steps/s  (controllers: {share:5.1%} of step time)")
+        machinery = share["memory"] + share["dispatch"]
+        print(f"  btlang batch   N = {n:>6}: {rate:14,.0f} state-steps/s  (controllers {share['controllers']:5.1%}, "
+              f"tree machinery {machinery:5.1%} [memory {share['memory']:.1%}, dispatch {share['dispatch']:.1%}], "
+              f"plant RK4 {share['plant']:5.1%})")
     w = walker_rate(sim, 50, 20)
     print(f"  tick walker per state  (N = 50): {w:10,.0f} state-steps/s")
     p = py_trees_rate(sim, 50, 20)

@@ -26,6 +26,18 @@ from region_checker.search import _simple_bounds, sample_region
 ROLES = ("safety", "high_cost", "data_driven", "model_based")
 
 
+def _timed(method):  # type: ignore[no-untyped-def]
+    """Record the wall time of a check that computes its Result in a helper (simulations)."""
+    def wrapper(*args, **kwargs):  # type: ignore[no-untyped-def]
+        start = time.perf_counter()
+        result = method(*args, **kwargs)
+        if isinstance(result, Result) and not result.seconds:
+            result.seconds = time.perf_counter() - start
+        return result
+
+    return wrapper
+
+
 @dataclass
 class Check:
     key: str
@@ -177,6 +189,7 @@ class Checker:
         rep.add("partition", "operating regions partition the state space", "Thm. (operating regions)",
                 self._partition())
 
+    @_timed
     def _partition(self) -> Result:
         """Leaf Ω's pairwise disjoint and covering, as boolean formulas over the atoms (exact)."""
         from btlang.dispatch import _evaluate
@@ -372,6 +385,7 @@ class Checker:
         result = self._reach(starts, safety.controller, inner.predicate, g.horizon, "safety reaches S1' from B1")
         rep.add("safety-FTS", "safety action reaches S1 from B1 in finite time τ1", "Lemma 1 / Assumption 3", result)
 
+    @_timed
     def _exp_stable(self, f: dict[sp.Symbol, Any], eq: dict[sp.Symbol, Any], claim: str) -> Result:
         """Exponential stability; the cost state, which has no equilibrium (J̇ > 0), enters the
         field only as a parameter: it is fixed at each end of its domain and both must agree."""
@@ -392,6 +406,7 @@ class Checker:
             return first
         return Result(claim, Verdict.UNKNOWN, "linearization", detail=f"verdict depends on the cost state ({names})")
 
+    @_timed
     def _tested_invariance(self, inside: Any, controller: str | None, unknown: Result,
                            constraints: list[Any] | None = None, f: dict[sp.Symbol, Any] | None = None) -> Result:
         """Simulate the controller from sampled states of the set. An exit is reported as refuted
@@ -448,6 +463,7 @@ class Checker:
                               "against invariance, not certified)"),
                       counterexample={s.name: float(v) for s, v in zip(self.domain.symbols, starts[k])})
 
+    @_timed
     def _reach(self, starts: NDArray[np.float64], controller: str | None, target: Any, horizon: float,
                claim: str, stay_in: Any = None) -> Result:
         if len(starts) == 0:
@@ -531,6 +547,7 @@ class Checker:
         if result.verdict is Verdict.TESTED:
             self.report.bounds["tau5"] = result.extra["worst_time"]
 
+    @_timed
     def _sampled_decrease(self, V: Any, f: dict[sp.Symbol, Any], c: Any, D: Domain, unknown: Result) -> Result:
         from region_checker.vector_field import lie_derivative
 

@@ -121,7 +121,7 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
         lines.append(f"      {c.result.evidence()}")
         ce = c.result.counterexample or (c.result.witness if c.verdict.value == "proved" else None)
         if ce:
-            label = "counterexample" if c.verdict.value == "refuted" else "witness"
+            label = {"refuted": "counterexample", "proved": "witness"}.get(c.verdict.value, "evidence state")
             lines.append(f"      {label}: {_format_counterexample(ce)}")
     counts: dict[str, int] = {}
     for c in report.checks:
@@ -244,8 +244,12 @@ def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     if x0 is None:
         g = spec.guarantees
         x0 = np.array([[float(g.safety_equilibrium.get(n, 0)) if g and g.safety_equilibrium else 0.0 for n in names]])
-    res = sim.run(x0, args.t_max, args.dt, record=True)
+    if args.only is not None and args.only not in spec.controllers:
+        raise BtlangError(f"--only: no controller named '{args.only}'")
+    res = sim.run(x0, args.t_max, args.dt, record=True, only=args.only)
     trace = res.trace
+    if args.only is not None:
+        label = f"{label}controller {args.only} alone (no tree): "
     leaf_names = {leaf.id: leaf.name for leaf in spec.leaves}
     reached = not np.isnan(res.time_to_goal[0])
     lines = [f"{label}simulation of {args.spec} from " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, x0[0])),
@@ -367,9 +371,12 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     def progress(message: str) -> None:
         sys.stderr.write(f"[train] {message}\n")
 
+    data_path = Path(args.data) if args.data else None
     provenance = run_pipeline(features=features, scale=scale, out=out, trajectories=trajectories,
                               iterations=iterations, seed=args.seed, workers=args.workers,
-                              command=command, progress=None if args.quiet else progress)
+                              command=command, data_path=data_path,
+                              final_learning_rate=1e-5 if args.lr_decay else None,
+                              progress=None if args.quiet else progress)
     stdout.write(f"wrote {out} and {out.with_suffix('.provenance.json').name}: {provenance['trajectories']} "
                  f"trajectories, {provenance['pairs']} pairs, train MSE {provenance['train_mse']:.4e}, "
                  f"test MSE {provenance['test_mse']:.4e} (paper: 2.1445e-03 / 2.2745e-03), "
@@ -427,6 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--samples", type=int, help="Monte Carlo: number of random starts")
     sim.add_argument("--starts", help="Monte Carlo: a region to draw starts from (default: outside O)")
     sim.add_argument("--compare", action="store_true", help="also run each controller alone from the same starts")
+    sim.add_argument("--only", help="single run: drive the plant with this controller alone (no tree)")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--check-samples", type=int, default=40, help="samples for the checks run first")
     sim.add_argument("--force", action="store_true", help="simulate even if a check is refuted")
@@ -445,6 +453,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--workers", type=int, default=2)
     train.add_argument("--out", help="weights file (default: the path the spec names)")
+    train.add_argument("--data", help="dataset .npz: reused if it exists, written otherwise")
+    train.add_argument("--lr-decay", action="store_true",
+                       help="cosine decay of the learning rate to 1e-5 (default: constant 1e-3, the paper's)")
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(run=_cmd_train)
     return p
@@ -468,6 +479,9 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
         return EXIT_INVALID
     except RecursionError:
         err.write("btlang: error: the spec is nested too deeply to process\n")
+        return EXIT_INVALID
+    except OSError as exc:  # an output path that cannot be written, say
+        err.write(f"btlang: error: {exc.strerror or exc}: {exc.filename or ''}\n")
         return EXIT_INVALID
 
 

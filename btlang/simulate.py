@@ -130,13 +130,18 @@ class Simulator:
                 if leaf.controller is None:
                     continue  # a condition returned: no controller runs (u = 0)
                 U[rows] = self.controllers(leaf.controller, X[rows])
-        bad = ~np.all(np.isfinite(U), axis=1)
+        self._require_finite(U, X, active, only, "the controller of leaf '{who}' gave {value}")
+        return self.plant.saturate(U)
+
+    def _require_finite(self, values: Array, X: Array, active: NDArray[np.int64], only: str | None,
+                        message: str) -> None:
+        """Stop with an error naming the leaf and the state where ``values`` is NaN or infinite."""
+        bad = ~np.all(np.isfinite(values), axis=1)
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
             who = only or self.leaves[int(active[k])].name
-            raise SimulationError(f"controller of leaf '{who}' gave {U[k].tolist()} at state "
-                                  f"{dict(zip(self.plant.states, X[k].round(6).tolist()))}")
-        return self.plant.saturate(U)
+            state = dict(zip(self.plant.states, X[k].round(6).tolist()))
+            raise SimulationError(message.format(who=who, value=values[k].tolist()) + f" at state {state}")
 
     def run(self, X0: Array, t_max: float, dt: float = 0.01, only: str | None = None,
             record: bool = False, stop_in_goal: bool = False) -> BatchResult:
@@ -201,10 +206,5 @@ class Simulator:
         k3 = f(X + 0.5 * dt * k2, U)
         k4 = f(X + dt * k3, U)
         out = X + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-        bad = ~np.all(np.isfinite(out), axis=1)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            who = only or self.leaves[int(active[k])].name
-            raise SimulationError(f"the dynamics became non-finite under leaf '{who}' from state "
-                                  f"{dict(zip(f.states, X[k].round(6).tolist()))}")
+        self._require_finite(out, X, active, only, "the dynamics became non-finite under leaf '{who}'")
         return out

@@ -169,8 +169,13 @@ class TrainResult:
 
 def train(features: Array, targets: Array, scale: float, *, iterations: int, seed: int,
           batch: int = 256, learning_rate: float = 1e-3, hidden: tuple[int, ...] = (50, 50, 50),
+          final_learning_rate: float | None = None,
           progress: Callable[[str], None] | None = None) -> TrainResult:
-    """Adam on mini-batches; 90 % of the pairs train, 10 % test (split by a seeded permutation)."""
+    """Adam on mini-batches; 90 % of the pairs train, 10 % test (split by a seeded permutation).
+
+    With ``final_learning_rate`` the rate decays from ``learning_rate`` along a cosine (a constant
+    rate leaves the loss at Adam's noise floor).
+    """
     start = time.perf_counter()
     rng = np.random.default_rng(seed)
     order = rng.permutation(len(targets))
@@ -198,7 +203,11 @@ def train(features: Array, targets: Array, scale: float, *, iterations: int, see
         m += (1 - b1) * g
         v *= b2
         v += (1 - b2) * g * g
-        step = learning_rate * math.sqrt(1 - b2**it) / (1 - b1**it)
+        rate = learning_rate
+        if final_learning_rate is not None:
+            rate = final_learning_rate + 0.5 * (learning_rate - final_learning_rate) * (
+                1 + math.cos(math.pi * it / iterations))
+        step = rate * math.sqrt(1 - b2**it) / (1 - b1**it)
         flat -= step * m / (np.sqrt(v) + eps)
         if progress and it % max(1, iterations // 20) == 0:
             progress(f"iteration {it}/{iterations}, batch MSE {loss:.3e}")
@@ -226,17 +235,45 @@ def mirror(states: Array, controls: Array) -> tuple[Array, Array]:
     return np.concatenate([states, -states]), np.concatenate([controls, -controls])
 
 
+def save_dataset(path: Path, data: dict[str, Any]) -> None:
+    arrays = {k: np.asarray(v) for k, v in data.items()}
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(path)
+
+
+def load_dataset(path: Path) -> dict[str, Any]:
+    with np.load(path, allow_pickle=False) as d:
+        data: dict[str, Any] = {k: d[k] for k in d.files}
+    for key in ("trajectories", "solves"):
+        data[key] = int(data[key])
+    for key in ("max_residual", "max_hamiltonian_spread", "seconds"):
+        data[key] = float(data[key])
+    return data
+
+
 def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path, trajectories: int,
-                 iterations: int, seed: int, workers: int, command: str,
+                 iterations: int, seed: int, workers: int, command: str, data_path: Path | None = None,
+                 final_learning_rate: float | None = None,
                  progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     wall = time.perf_counter()
-    data = generate_dataset(trajectories, seed, workers, u_max=scale, progress=progress)
+    reused = data_path is not None and data_path.exists()
+    if reused:
+        assert data_path is not None
+        data = load_dataset(data_path)
+        if progress:
+            progress(f"reusing the dataset {data_path}")
+    else:
+        data = generate_dataset(trajectories, seed, workers, u_max=scale, progress=progress)
+        if data_path is not None:
+            save_dataset(data_path, data)
     states, controls = mirror(data["states"], data["controls"])
     X = features(states)
     if progress:
         progress(f"{data['trajectories']} trajectories ({data['solves']} solves), {len(controls)} pairs "
                  f"with mirror images, in {data['seconds']:.1f} s; training")
-    result = train(X, controls, scale, iterations=iterations, seed=seed, progress=progress)
+    result = train(X, controls, scale, iterations=iterations, seed=seed,
+                   final_learning_rate=final_learning_rate, progress=progress)
     mlp = to_mlp(result, scale)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".tmp.npz")
@@ -251,7 +288,10 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
         "max_hamiltonian_spread": data["max_hamiltonian_spread"],
         "architecture": {"inputs": int(X.shape[1]), "hidden": [50, 50, 50], "activation": "softplus",
                          "output": f"{scale} * tanh"},
-        "optimizer": {"name": "adam", "learning_rate": 1e-3, "batch": 256, "iterations": iterations},
+        "optimizer": {"name": "adam", "learning_rate": 1e-3, "final_learning_rate": final_learning_rate,
+                      "schedule": "cosine" if final_learning_rate is not None else "constant",
+                      "batch": 256, "iterations": iterations},
+        "dataset": str(data_path) if data_path is not None else None, "dataset_reused": reused,
         "split": "90/10 of the pairs (seeded permutation)",
         "train_mse": result.train_mse, "test_mse": result.test_mse, "paper": PAPER,
         "data_seconds": round(data["seconds"], 1), "train_seconds": round(result.seconds, 1),

@@ -369,14 +369,22 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
             return SearchOutcome("unknown", boxes=explored, method=f"interval arithmetic: {err}",
                                  undecided_fraction=1.0, seconds=time.perf_counter() - start)
         explored += len(lo)
-        if certainly_true.any() and verified_tries < 50:
-            for k in np.flatnonzero(certainly_true)[:5]:
+
+        def witness_among(rows: list[int]) -> SearchOutcome | None:
+            nonlocal verified_tries
+            for k in rows:
                 verified_tries += 1
                 w = verify_box(p, domain.symbols, lo[k], hi[k])
                 if w is not None:
                     return SearchOutcome("witness", w, boxes=explored, depth=depth, samples=samples,
                                          method="interval branch-and-bound, verified exactly",
                                          seconds=time.perf_counter() - start)
+            return None
+
+        if certainly_true.any() and verified_tries < 50:
+            found = witness_among(list(np.flatnonzero(certainly_true)[:5]))
+            if found is not None:
+                return found
         keep = ~certainly_false
         lo, hi = lo[keep], hi[keep]
         if discharge is not None and len(lo):
@@ -397,13 +405,9 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
             # Thin sets (equalities such as cos θ = -1) never give float hits: try the snapped
             # midpoints of a small frontier directly.
             tries = list(np.flatnonzero(hits)[:3]) + (list(range(min(3, len(mids)))) if len(mids) <= 64 else [])
-            for k in tries:
-                verified_tries += 1
-                w = verify_box(p, domain.symbols, lo[k], hi[k])
-                if w is not None:
-                    return SearchOutcome("witness", w, boxes=explored, depth=depth, samples=samples,
-                                         method="interval branch-and-bound, verified exactly",
-                                         seconds=time.perf_counter() - start)
+            found = witness_among(tries)
+            if found is not None:
+                return found
         out_of_time = deadline is not None and time.perf_counter() - start > deadline
         if depth >= max_depth or explored + 2 * len(lo) > max_boxes or 2 * len(lo) > frontier_cap or out_of_time:
             volume = float(np.prod((hi - lo) / widths0, axis=1).sum()) / total_volume
