@@ -375,12 +375,14 @@ class Checker:
             point = [eq.get(s, sp.Integer(0)) for s in self.domain.symbols]
             from region_checker.evaluate import exact_truth
 
+            assert isinstance(inner, Region)
             inside = exact_truth(inner.predicate, self.domain.symbols, point)
             if result.verdict is Verdict.PROVED and inside is not True:
                 result = Result(result.claim, Verdict.REFUTED if inside is False else Verdict.UNKNOWN,
                                 "exact evaluation", detail="the equilibrium is not inside S1'")
             rep.add("lemma1", "exponentially stable equilibrium of the safety law inside S1", "Lemma 1", result)
         # FTS of the safety leaf: reaches S1' from B1 — tested by simulating the safety law alone.
+        assert isinstance(inner, Region)
         starts = self.sample(not_O, self.samples, self.seed + 1)
         result = self._reach(starts, safety.controller, inner.predicate, g.horizon, "safety reaches S1' from B1")
         rep.add("safety-FTS", "safety action reaches S1 from B1 in finite time τ1", "Lemma 1 / Assumption 3", result)

@@ -201,45 +201,73 @@ def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
             return EXIT_FAILED
         label = "GUARANTEES DO NOT HOLD: "
     sim = Simulator(compiled)
-    names = list(spec.states)
     if args.samples:
-        g = spec.guarantees
-        where = spec.regions[args.starts] if args.starts else (~spec.regions[g.unsafe] if g and g.unsafe else None)
-        if where is None:
-            raise BtlangError("--samples needs guarantees.unsafe or --starts REGION")
-        X0 = checker.sample(where, args.samples, args.seed + 17)
-        runs = {"tree": None}
-        if args.compare:
-            roles = report.roles
-            for role in ("data_driven", "model_based"):
-                if role in roles:
-                    runs[f"{role} alone"] = spec.node(roles[role]).controller
-        lines = [f"{label}Monte Carlo: {len(X0)} starts in {args.starts or 'B1 = complement of O'}, "
-                 f"t_max = {args.t_max:g} s, dt = {args.dt:g} s, seed {args.seed}"]
-        header = f"{'run':<22}{'reached G':>10}{'in G at end':>12}{'t_G mean':>10}{'t_G max':>9}{'entered O':>10}{'final J':>9}"
-        lines.append(header)
-        summary = {}
-        for run_name, only in runs.items():
-            res = sim.run(X0, args.t_max, args.dt, only=only)
-            reached = ~np.isnan(res.time_to_goal)
-            jcol = [i for i, st in enumerate(spec.states.values()) if st.cost]
-            final_j = float(np.mean(res.final[:, jcol[0]])) if jcol else float("nan")
-            tg = res.time_to_goal[reached]
-            row = {"reached_goal": int(reached.sum()), "in_goal_at_end": int(res.in_goal_at_end.sum()),
-                   "time_to_goal_mean": float(tg.mean()) if len(tg) else None,
-                   "time_to_goal_max": float(tg.max()) if len(tg) else None,
-                   "entered_unsafe": int(res.entered_unsafe.sum()), "final_cost_mean": final_j,
-                   "switches_median": float(np.median(res.switches)) if only is None else None,
-                   "max_switches_per_second": int(res.max_switches_per_second.max()) if only is None else None}
-            summary[run_name] = row
-            mean = f"{row['time_to_goal_mean']:.1f}" if tg.size else "—"
-            mx = f"{row['time_to_goal_max']:.1f}" if tg.size else "—"
-            lines.append(f"{run_name:<22}{row['reached_goal']:>6}/{len(X0):<3}{row['in_goal_at_end']:>8}/{len(X0):<3}"
-                         f"{mean:>10}{mx:>9}{row['entered_unsafe']:>10}{final_j:>9.1f}")
-        text = json.dumps({"label": label.strip(), "starts": len(X0), "runs": summary}, indent=2) + "\n" \
-            if args.format == "json" else "\n".join(lines) + "\n"
-        _write_output(text, args.out, stdout)
-        return EXIT_OK
+        return _monte_carlo(args, stdout, spec, sim, checker, report, label)
+    return _single_run(args, stdout, spec, sim, label)
+
+
+def _monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, sim, checker, report, label: str) -> int:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    g = spec.guarantees
+    where = spec.regions[args.starts] if args.starts else (~spec.regions[g.unsafe] if g and g.unsafe else None)
+    if where is None:
+        raise BtlangError("--samples needs guarantees.unsafe or --starts REGION")
+    X0 = checker.sample(where, args.samples, args.seed + 17)
+    runs: dict[str, str | None] = {"tree": None}
+    if args.compare:
+        roles = report.roles
+        for role in ("data_driven", "model_based"):
+            if role in roles:
+                runs[f"{role} alone"] = spec.node(roles[role]).controller
+    lines = [f"{label}Monte Carlo: {len(X0)} starts in {args.starts or 'B1 = complement of O'}, "
+             f"t_max = {args.t_max:g} s, dt = {args.dt:g} s, seed {args.seed}"]
+    header = (f"{'run':<22}{'reached G':>10}{'in G at end':>12}{'t_G mean':>10}{'t_G p90':>9}{'t_G max':>9}"
+              f"{'entered O':>10}{'min margin':>11}")
+    lines.append(header)
+    summary = {}
+    for run_name, only in runs.items():
+        def progress(fraction: float, run_name: str = run_name) -> None:
+            args.stderr.write(f"\r[simulate] {run_name}: {fraction:4.0%}")
+            if fraction >= 1.0:
+                args.stderr.write("\n")
+            args.stderr.flush()
+
+        long = len(X0) * args.t_max / args.dt > 5e6 and not args.quiet
+        res = sim.run(X0, args.t_max, args.dt, only=only, progress=progress if long else None)
+        if long:
+            args.stderr.write("\n")
+        reached = ~np.isnan(res.time_to_goal)
+        jcol = [i for i, st in enumerate(spec.states.values()) if st.cost]
+        final_j = float(np.mean(res.final[:, jcol[0]])) if jcol else float("nan")
+        tg = res.time_to_goal[reached]
+        row = {"reached_goal": int(reached.sum()), "in_goal_at_end": int(res.in_goal_at_end.sum()),
+               "time_to_goal_mean": float(tg.mean()) if len(tg) else None,
+               "time_to_goal_max": float(tg.max()) if len(tg) else None,
+               "entered_unsafe": int(res.entered_unsafe.sum()), "final_cost_mean": final_j,
+               "time_to_goal_percentiles": ({p: float(np.percentile(tg, p)) for p in (10, 50, 90)}
+                                            if len(tg) else None),
+               "smallest_margin_to_unsafe": float(np.nanmin(res.min_margin)) if np.isfinite(res.min_margin).any() else None,
+               "switches_median": float(np.median(res.switches)) if only is None else None,
+               "max_switches_per_second": int(res.max_switches_per_second.max()) if only is None else None}
+        summary[run_name] = row
+        mean = f"{row['time_to_goal_mean']:.1f}" if tg.size else "—"
+        mx = f"{row['time_to_goal_max']:.1f}" if tg.size else "—"
+        p90 = f"{np.percentile(tg, 90):.1f}" if tg.size else "—"
+        margin = row["smallest_margin_to_unsafe"]
+        margin_text = f"{margin:.3g}" if margin is not None else "—"
+        lines.append(f"{run_name:<22}{row['reached_goal']:>6}/{len(X0):<3}{row['in_goal_at_end']:>8}/{len(X0):<3}"
+                     f"{mean:>10}{p90:>9}{mx:>9}{row['entered_unsafe']:>10}{margin_text:>11}")
+    text = json.dumps({"label": label.strip(), "starts": len(X0), "runs": summary}, indent=2) + "\n" \
+        if args.format == "json" else "\n".join(lines) + "\n"
+    _write_output(text, args.out, stdout)
+    return EXIT_OK
+
+
+def _single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) -> int:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    names = list(spec.states)
     x0 = np.array([_parse_x0(args.x0, spec)]) if args.x0 else None
     if x0 is None:
         g = spec.guarantees
@@ -255,7 +283,8 @@ def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     lines = [f"{label}simulation of {args.spec} from " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, x0[0])),
              f"  reached G: {'yes, at t = %.2f s' % res.time_to_goal[0] if reached else 'no'}"
              f"; in G at the end: {'yes' if res.in_goal_at_end[0] else 'no'}",
-             f"  entered O: {'YES' if res.entered_unsafe[0] else 'no'}",
+             f"  entered O: {'YES' if res.entered_unsafe[0] else 'no'}"
+             + (f"; smallest margin to O: {res.min_margin[0]:.4g}" if np.isfinite(res.min_margin[0]) else ""),
              "  max |state|: " + ", ".join(f"{n} {res.max_abs[n][0]:.3g}" for n in names),
              "  time per leaf: " + ", ".join(f"{n} {t[0]:.1f} s" for n, t in res.leaf_time.items() if t[0] > 0),
              f"  switches: {int(res.switches[0])} (max {int(res.max_switches_per_second[0])} in any 1 s)",
@@ -266,11 +295,13 @@ def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
         _write_trace(Path(args.trace), trace, names, spec, leaf_names, label)
         lines.append(f"  trace written to {args.trace}")
     if args.plot:
-        _plot(Path(args.plot), trace, names, leaf_names, label)
-        lines.append(f"  figure written to {args.plot}")
+        written = _plot(Path(args.plot), trace, names, leaf_names, label, sim, x0[0])
+        lines.append(f"  figures written to {', '.join(str(w) for w in written)}")
     summary = {"label": label.strip(), "x0": dict(zip(names, x0[0].tolist())), "reached_goal": bool(reached),
                "time_to_goal": float(res.time_to_goal[0]) if reached else None,
                "entered_unsafe": bool(res.entered_unsafe[0]), "switches": int(res.switches[0]),
+               "smallest_margin_to_unsafe": float(res.min_margin[0]) if np.isfinite(res.min_margin[0]) else None,
+               "final_cost": {n: float(res.final[0, j]) for j, (n, st) in enumerate(spec.states.items()) if st.cost},
                "time_per_leaf": {n: float(t[0]) for n, t in res.leaf_time.items()},
                "max_abs": {n: float(v[0]) for n, v in res.max_abs.items()},
                "final": dict(zip(names, res.final[0].tolist()))}
@@ -303,7 +334,7 @@ def _write_trace(path: Path, trace, names, spec, leaf_names, label) -> None:  # 
     _write_output(prefix + header + "\n" + body + "\n", str(path), sys.stdout)
 
 
-def _plot(path: Path, trace, names, leaf_names, label) -> None:  # type: ignore[no-untyped-def]
+def _plot(path: Path, trace, names, leaf_names, label, sim=None, x0=None) -> list[Path]:  # type: ignore[no-untyped-def]
     try:
         import matplotlib
 
@@ -331,6 +362,53 @@ def _plot(path: Path, trace, names, leaf_names, label) -> None:  # type: ignore[
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    written = [path]
+    spec = sim.spec if sim is not None else None
+    angle = next((n for n, st in spec.states.items() if st.angle), None) if spec else None
+    if spec is None or angle is None:
+        return written
+    # The angle's rate: the state its dynamics is (θ' = ω).
+    rate = next((n for n in spec.states if spec.dynamics[angle] == spec.states[n].symbol), None)
+    if rate is None:
+        return written
+    ia, ir = names.index(angle), names.index(rate)
+    wrapped = np.arctan2(np.sin(x[:, ia]), np.cos(x[:, ia]))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    for lid in sorted(set(leaf.tolist())):
+        rows = leaf == lid
+        ax1.scatter(wrapped[rows], x[rows, ir], s=2, color=colors.get(int(lid), "gray"),
+                    label=leaf_names.get(int(lid), "?"))
+    ax1.set_xlabel(f"wrap({angle})")
+    ax1.set_ylabel(rate)
+    ax1.set_title(f"{angle}–{rate} phase portrait, by active leaf")
+    ax1.legend(fontsize=7, markerscale=4)
+    # A 2-D slice of the operating regions: the other states fixed at x(0), memory bits set.
+    grid_a = np.linspace(-np.pi, np.pi, 241)
+    lo_r, hi_r = (float(b) for b in spec.domain[rate]) if spec.domain.get(rate) else (-10.0, 10.0)
+    grid_r = np.linspace(lo_r, hi_r, 201)
+    A, Rr = np.meshgrid(grid_a, grid_r)
+    X = np.tile(np.asarray(x0, dtype=float), (A.size, 1))
+    X[:, ia], X[:, ir] = A.ravel(), Rr.ravel()
+    M = np.ones((len(X), len(spec.memory_symbols)), dtype=bool)
+    active = sim.dispatcher.active(X, M).reshape(A.shape)
+    ids = sorted(leaf_names)
+    index = np.vectorize(lambda v: ids.index(v))(active)
+    cmap = matplotlib.colors.ListedColormap([colors[i] for i in ids])
+    ax2.pcolormesh(grid_a, grid_r, index, cmap=cmap, vmin=-0.5, vmax=len(ids) - 0.5, shading="auto", alpha=0.6)
+    ax2.set_xlabel(angle)
+    ax2.set_ylabel(rate)
+    others = ", ".join(f"{n}={v:.3g}" for n, v in zip(names, x0) if n not in (angle, rate))
+    ax2.set_title(f"operating regions at {others} (memory: outer)", fontsize=9)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=colors[i], alpha=0.6) for i in ids]
+    ax2.legend(handles, [leaf_names[i] for i in ids], fontsize=7, loc="upper right")
+    fig.tight_layout()
+    extra = path.with_name(path.stem + "-phase" + path.suffix)
+    fig.savefig(extra, dpi=110)
+    plt.close(fig)
+    written.append(extra)
+    return written
+
+
 
 
 def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
@@ -441,6 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--trace", help="write the trace (.csv, .npz or .json)")
     sim.add_argument("--plot", help="write a figure (.png; needs the plot extra)")
     sim.add_argument("--format", choices=["text", "json"], default="text")
+    sim.add_argument("--quiet", action="store_true", help="no progress output")
     sim.add_argument("-o", "--out")
     sim.set_defaults(run=_cmd_simulate)
 

@@ -157,9 +157,8 @@ def _node_tag(value: Any) -> str | None:
             if kind in value:
                 return kind
         return None
-    return {Sequence: "sequence", Fallback: "fallback", Action: "action", Condition: "condition"}.get(
-        type(value)
-    )
+    kinds: dict[type, str] = {Sequence: "sequence", Fallback: "fallback", Action: "action", Condition: "condition"}
+    return kinds.get(type(value))
 
 
 Node = Annotated[

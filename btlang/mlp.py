@@ -19,7 +19,7 @@ class MlpFormatError(ValueError):
     """The weights file is missing, unreadable or has inconsistent shapes."""
 
 
-def softplus(z: NDArray[np.floating]) -> NDArray[np.floating]:
+def softplus(z: NDArray[np.float64]) -> NDArray[np.float64]:
     """log(1 + e^z), computed without overflow (3× faster than ``np.logaddexp(0, z)``)."""
     return np.maximum(z, 0.0) + np.log1p(np.exp(-np.abs(z)))
 
@@ -46,7 +46,7 @@ class Mlp:
 
     def __call__(self, x: NDArray[np.floating]) -> NDArray[np.float64]:
         """Outputs for a batch ``x`` of shape (N, n_inputs): shape (N, n_outputs)."""
-        h = (np.asarray(x, dtype=np.float64) - self.input_mean) / self.input_std
+        h: NDArray[np.float64] = (np.asarray(x, dtype=np.float64) - self.input_mean) / self.input_std
         for w, b in zip(self.weights[:-1], self.biases[:-1]):
             h = softplus(h @ w + b)
         out: NDArray[np.float64] = self.scale * np.tanh(h @ self.weights[-1] + self.biases[-1])
@@ -60,7 +60,7 @@ class Mlp:
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
             arrays[f"W{i}"], arrays[f"b{i}"] = w, b
         arrays["input_mean"], arrays["input_std"] = self.input_mean, self.input_std
-        np.savez(path, **arrays)
+        np.savez(path, **arrays)  # type: ignore[arg-type]
 
 
 def load_mlp(path: str | Path, display: str | None = None) -> Mlp:
@@ -82,7 +82,8 @@ def load_mlp(path: str | Path, display: str | None = None) -> Mlp:
         layers += 1
     if layers == 0:
         raise MlpFormatError(f"weights file '{p_shown}' has no layer arrays W0, b0, ...")
-    weights, biases = [], []
+    weights: list[NDArray[np.float64]] = []
+    biases: list[NDArray[np.float64]] = []
     for i in range(layers):
         if f"b{i}" not in arrays:
             raise MlpFormatError(f"weights file '{p_shown}': W{i} has no bias b{i}")

@@ -53,6 +53,14 @@ class Plant:
         return np.clip(U, self.u_lo, self.u_hi)
 
 
+def _expression_controller(fn: Callable[..., Any]) -> Callable[[Array], Array]:
+    return lambda X: _columns(fn, X, len(X))
+
+
+def _mlp_controller(features: Callable[..., Any], mlp: Any) -> Callable[[Array], Array]:
+    return lambda X: mlp(_columns(features, X, len(X)))
+
+
 class ControllerBank:
     """Each controller as a vectorized function of the state."""
 
@@ -64,12 +72,12 @@ class ControllerBank:
         for name, ctrl in spec.controllers.items():
             if isinstance(ctrl, ExpressionController):
                 fn = sp.lambdify(symbols, [ctrl.outputs[i] for i in inputs], modules="numpy", cse=True)
-                self._fns[name] = (lambda X, fn=fn: _columns(fn, X, len(X)))
+                self._fns[name] = _expression_controller(fn)
             else:
                 assert isinstance(ctrl, MlpControllerSpec) and ctrl.mlp is not None
                 feats = sp.lambdify(symbols, list(ctrl.inputs), modules="numpy", cse=True)
                 mlp = ctrl.mlp
-                self._fns[name] = (lambda X, feats=feats, mlp=mlp: mlp(_columns(feats, X, len(X))))
+                self._fns[name] = _mlp_controller(feats, mlp)
 
     def __call__(self, name: str, X: Array) -> Array:
         return self._fns[name](X)
@@ -112,7 +120,21 @@ class Simulator:
         symbols = spec.state_symbols
         self._goal = vectorize_predicate(symbols, spec.regions[goal]) if goal else None
         self._unsafe = vectorize_predicate(symbols, spec.regions[unsafe]) if unsafe else None
+        # Margin to O: min_i h_i(x) when the safe set is a conjunction {h_i >= 0} (> 0 inside).
+        self._margin = None
+        if unsafe:
+            from btlang.check import _as_constraints
+
+            h = _as_constraints(sp.to_nnf(sp.Not(spec.regions[unsafe])))
+            if h:
+                self._margin = sp.lambdify(symbols, h, modules="numpy", cse=True)
         self.leaves = {leaf.id: leaf for leaf in spec.leaves}
+
+    def margin(self, X: Array) -> Array:
+        """Smallest constraint value of the safe set per row (negative: inside O); NaN if unknown."""
+        if self._margin is None:
+            return np.full(len(X), np.nan)
+        return np.min(_columns(self._margin, X, len(X)), axis=1)
 
     def _mask(self, fn: Callable[..., Any] | None, X: Array) -> NDArray[np.bool_]:
         if fn is None:
@@ -144,7 +166,8 @@ class Simulator:
             raise SimulationError(message.format(who=who, value=values[k].tolist()) + f" at state {state}")
 
     def run(self, X0: Array, t_max: float, dt: float = 0.01, only: str | None = None,
-            record: bool = False, stop_in_goal: bool = False) -> BatchResult:
+            record: bool = False, stop_in_goal: bool = False,
+            progress: Callable[[float], None] | None = None) -> BatchResult:
         """Integrate every row of X0 for ``t_max`` seconds (RK4, zero-order hold at period dt)."""
         X = np.array(X0, dtype=float, copy=True)
         n = len(X)
@@ -161,8 +184,12 @@ class Simulator:
         previous = None
         trace_t, trace_x, trace_u, trace_leaf, trace_m = [], [], [], [], []
         done = np.zeros(n, dtype=bool)
+        min_margin = self.margin(X)
+        report_every = max(1, steps // 20)
         for step in range(steps + 1):
             t = step * dt
+            if progress is not None and step % report_every == 0:
+                progress(step / max(steps, 1))
             in_goal = self._mask(self._goal, X)
             newly = in_goal & np.isnan(time_to_goal)
             time_to_goal[newly] = t
@@ -190,13 +217,14 @@ class Simulator:
                 trace_leaf.append(active.copy())
                 trace_m.append(M.copy())
             X = self._rk4(X, U, dt, active, only)
+            np.fmin(min_margin, self.margin(X), out=min_margin)
             for j, s in enumerate(self.plant.states):
                 np.maximum(max_abs[s], np.abs(X[:, j]), out=max_abs[s])
         trace = {}
         if record:
             trace = {"t": np.array(trace_t), "x": np.array(trace_x), "u": np.array(trace_u),
                      "leaf": np.array(trace_leaf), "memory": np.array(trace_m)}
-        return BatchResult(t_max, dt, X, time_to_goal, entered, np.full(n, np.nan), switches, max_rate,
+        return BatchResult(t_max, dt, X, time_to_goal, entered, min_margin, switches, max_rate,
                            leaf_time, self._mask(self._goal, X), max_abs, trace)
 
     def _rk4(self, X: Array, U: Array, dt: float, active: NDArray[np.int64], only: str | None) -> Array:

@@ -512,7 +512,7 @@ class _Resolver:
                     self.smap.location(base + ("domain", state), key=True),
                     did_you_mean(state, self.doc.system.states),
                 )
-        equilibria = {}
+        equilibria: dict[str, dict[str, sp.Expr] | None] = {}
         for which in ("safety", "goal"):
             given = getattr(g, f"{which}_equilibrium")
             if given is None:

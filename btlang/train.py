@@ -238,7 +238,7 @@ def mirror(states: Array, controls: Array) -> tuple[Array, Array]:
 def save_dataset(path: Path, data: dict[str, Any]) -> None:
     arrays = {k: np.asarray(v) for k, v in data.items()}
     tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **arrays)
+    np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
     tmp.replace(path)
 
 

@@ -87,12 +87,13 @@ def variants_per_box(e: Any, symbols: tuple[sp.Symbol, ...], lo: NDArray[np.floa
     cache: dict[tuple[Any, ...], tuple[Any, ...] | None] = {}
     out: list[tuple[Any, ...] | None] = []
     for k in range(len(lo)):
-        options = []
+        options: list[tuple[Any, ...]] | None = []
         for node in nodes:
             opts = _options(node, ev, k)
             if not opts:
                 options = None
                 break
+            assert options is not None
             options.append(tuple(opts))
         if options is None:
             out.append(None)

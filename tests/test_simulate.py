@@ -86,3 +86,31 @@ def test_nan_in_a_controller_stops_with_a_clear_error() -> None:
     sim = Simulator(compile_tree(spec))
     with pytest.raises(SimulationError, match="broken"):
         sim.run(np.array([[0.0]]), 1.0, 0.01)
+
+
+def test_single_run_reports_margin_cost_and_only(tmp_path: Path) -> None:
+    code, out, err = run("simulate", str(SPECS / "double_integrator.yaml"), "--x0", "x=7, v=2", "--t-max", "30",
+                         "--format", "json")
+    assert code == 0, err
+    summary = json.loads(out)
+    assert 0 < summary["smallest_margin_to_unsafe"] < 10  # approached the wall, never crossed
+    assert summary["final_cost"]["J"] == pytest.approx(30.0, abs=0.02)
+    code, out, err = run("simulate", str(SPECS / "double_integrator.yaml"), "--x0", "x=7, v=2", "--t-max", "30",
+                         "--only", "u_DD")
+    assert code == 0 and out.startswith("controller u_DD alone") and "entered O: YES" in out
+    assert run("simulate", str(SPECS / "double_integrator.yaml"), "--only", "nope")[0] == 2
+
+
+def test_plots_states_phase_portrait_and_region_slice(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    target = tmp_path / "fig.png"
+    code, out, err = run("simulate", str(SPECS / "pendulum.yaml"), "--x0", "theta=pi", "--t-max", "20",
+                         "--plot", str(target))
+    assert code == 0, err
+    assert target.stat().st_size > 10_000 and (tmp_path / "fig-phase.png").stat().st_size > 10_000
+
+
+def test_monte_carlo_reports_progress_on_long_campaigns() -> None:
+    code, out, err = run("simulate", str(SPECS / "double_integrator.yaml"), "--samples", "2000", "--t-max", "30")
+    assert code == 0
+    assert "[simulate] tree: 100%" in err and "min margin" in out
