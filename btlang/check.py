@@ -18,10 +18,10 @@ from numpy.typing import NDArray
 
 from btlang.regions import CompiledTree, compile_tree
 from btlang.spec import Region, Spec, SwitchingRegion, TreeNode
-from region_checker import (Domain, Result, Verdict, confidence_bound, disjoint, equal, exp_stable,
+from region_checker import (Domain, Result, Verdict, disjoint, equal, exp_stable,
                             invariant, is_empty, lyapunov_decrease, nonempty, subset)
 from region_checker.evaluate import float_function, interval_value
-from region_checker.search import _simple_bounds, sample_region
+from region_checker.search import sample_region
 
 ROLES = ("safety", "high_cost", "data_driven", "model_based")
 
@@ -396,17 +396,22 @@ class Checker:
         if not costs:
             return exp_stable(f, eq, claim)
         assert self.domain is not None
-        results = []
+        ranges = {st.symbol: tuple(float(b) for b in self.spec.domain[st.name]) for st in costs}  # type: ignore[union-attr]
+        names = ", ".join(f"{st.name} in [{ranges[st.symbol][0]:g}, {ranges[st.symbol][1]:g}]" for st in costs)
+        whole = exp_stable(f, eq, claim, parameters=ranges)  # type: ignore[arg-type]
+        if whole.verdict is not Verdict.UNKNOWN:
+            whole.detail = f"{whole.detail}; for every value of the cost parameter ({names})"
+            return whole
+        # Undecided over the whole range: a refutation at either end is still a real one.
         for end in (0, 1):
             values = {st.symbol: self.spec.domain[st.name][end] for st in costs}  # type: ignore[index]
-            results.append(exp_stable({x: fx.xreplace(values) for x, fx in f.items()}, eq, claim))
-        names = ", ".join(f"{st.name} = {self.spec.domain[st.name][0]} and {self.spec.domain[st.name][1]}"  # type: ignore[index]
-                          for st in costs)
-        first = results[0]
-        if all(r.verdict is first.verdict for r in results):
-            first.detail = f"{first.detail}; the cost state is a parameter here, checked at {names}"
-            return first
-        return Result(claim, Verdict.UNKNOWN, "linearization", detail=f"verdict depends on the cost state ({names})")
+            at_end = exp_stable({x: fx.xreplace(values) for x, fx in f.items()}, eq, claim)
+            if at_end.verdict is Verdict.REFUTED:
+                at_end.detail = (f"{at_end.detail}; with the cost state as a parameter fixed at "
+                                 + ", ".join(f"{st.name} = {values[st.symbol]}" for st in costs))
+                return at_end
+        return Result(claim, Verdict.UNKNOWN, "linearization",
+                      detail=f"not decided for every value of the cost parameter ({names}): {whole.detail}")
 
     @_timed
     def _tested_invariance(self, inside: Any, controller: str | None, unknown: Result,
@@ -522,7 +527,6 @@ class Checker:
             V, c = G.lhs, G.rhs
             eq = {spec.states[k].symbol: v for k, v in g.goal_equilibrium.items()}
             D4 = self.state_domain()
-            box = _simple_bounds(G, D4)
             result = lyapunov_decrease(V, f, c, sp.Rational(1, 100), D4, eq, "V̇ ≤ -0.01 V on G",
                                        max_boxes=20_000)
             if result.verdict is Verdict.UNKNOWN:

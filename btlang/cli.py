@@ -181,7 +181,6 @@ def _parse_x0(text: str, spec) -> "list[float]":  # type: ignore[no-untyped-def]
 
 
 def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
-    import numpy as np
 
     from btlang.check import Checker
     from btlang.regions import compile_tree
@@ -288,7 +287,7 @@ def _single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str)
              "  max |state|: " + ", ".join(f"{n} {res.max_abs[n][0]:.3g}" for n in names),
              "  time per leaf: " + ", ".join(f"{n} {t[0]:.1f} s" for n, t in res.leaf_time.items() if t[0] > 0),
              f"  switches: {int(res.switches[0])} (max {int(res.max_switches_per_second[0])} in any 1 s)",
-             f"  final state: " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, res.final[0]))]
+             "  final state: " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, res.final[0]))]
     if res.max_switches_per_second[0] >= 20:
         lines.append("  warning: chattering (20 or more switches within 1 s): a sliding mode at a region boundary")
     if args.trace:

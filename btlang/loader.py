@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from lark import Token, Tree, v_args
+from lark import Token, v_args
 from lark.exceptions import UnexpectedInput, VisitError
 from lark.visitors import Transformer
 from pydantic import ValidationError

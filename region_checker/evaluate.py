@@ -7,7 +7,6 @@ point satisfying the predicate.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from typing import Any
 

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from region_checker import interval as iv
 from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, _is_wrap,
-                                     exact_truth, float_function, interval_value)
+                                     float_function, interval_value)
 from region_checker.search import Domain, find_point, verify_point
 from region_checker.smooth import prove_nonpositive
 from region_checker.verdict import Result, Verdict
@@ -149,13 +149,17 @@ def hurwitz(poly: sp.Poly) -> tuple[bool | None, list[Any]]:
     return None, minors
 
 
-def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equilibrium exponentially stable"
-               ) -> Result:
-    """Local exponential stability of ``equilibrium`` for ẋ = f(x) (the coordinates of ``f``)."""
+def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equilibrium exponentially stable",
+               parameters: dict[sp.Symbol, tuple[float, float]] | None = None) -> Result:
+    """Local exponential stability of ``equilibrium`` for ẋ = f(x) (the coordinates of ``f``).
+
+    ``parameters`` are other symbols of f with their ranges: the verdict holds for all of them
+    (branches must be decided over the whole range, and the Hurwitz test is exact in them).
+    """
     start = time.perf_counter()
     xs = list(f)
     radius = 1e-9
-    box = {}
+    box = dict(parameters or {})
     for x in xs:
         c = float(sp.N(equilibrium[x], 20))
         box[x] = (c - radius * (1 + abs(c)), c + radius * (1 + abs(c)))
@@ -177,9 +181,13 @@ def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equili
     s = sp.Symbol("s")
     poly = sp.Poly(J.charpoly(s).as_expr(), s)
     ok, minors = hurwitz(poly)
-    eig = np.linalg.eigvals(np.array(J.evalf(30).tolist(), dtype=float))
-    eig_text = ", ".join(f"{e.real:.4g}{e.imag:+.4g}j" for e in sorted(eig, key=lambda e: (e.real, e.imag)))
-    extra = {"eigenvalues": [[float(e.real), float(e.imag)] for e in eig]}
+    if J.free_symbols:  # parameters left in the Jacobian: the exact test decides, no numbers to show
+        eig_text = f"depending on {', '.join(sorted(str(s) for s in J.free_symbols))}"
+        extra: dict[str, Any] = {}
+    else:
+        eig = np.linalg.eigvals(np.array(J.evalf(30).tolist(), dtype=float))
+        eig_text = ", ".join(f"{e.real:.4g}{e.imag:+.4g}j" for e in sorted(eig, key=lambda e: (e.real, e.imag)))
+        extra = {"eigenvalues": [[float(e.real), float(e.imag)] for e in eig]}
     if ok is True:
         return Result(claim, Verdict.PROVED, "exact Routh–Hurwitz on the Jacobian",
                       detail=f"eigenvalues ≈ {eig_text}", seconds=time.perf_counter() - start, extra=extra)

@@ -9,7 +9,7 @@ import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from btlang.errors import BtlangError, Location, SpecSyntaxError, SpecValidationError
+from btlang.errors import BtlangError, Location, SpecValidationError
 from btlang.expr import Typed, build_expression
 from btlang.printer import to_source
 
@@ -166,3 +166,19 @@ def test_printer_round_trip(text: str) -> None:
         for point in rng.uniform(-3, 3, (25, 3)):
             a, b = np.asarray(f(*point), dtype=float), np.asarray(g(*point), dtype=float)
             assert np.allclose(a, b, rtol=1e-9, atol=1e-12, equal_nan=True), (text, value, back)
+
+
+def test_no_spec_text_reaches_eval_sympify_or_parse_expr() -> None:
+    """The rule, checked on the source: nothing in the packages calls these."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    pattern = re.compile(r"\b(sympify|parse_expr|eval|exec)\s*\(|\bS\(\s*['\"]")
+    offenders = []
+    for package in ("btlang", "region_checker", "grammars"):
+        for path in (root / package).rglob("*.py"):
+            for number, line in enumerate(path.read_text().splitlines(), 1):
+                if pattern.search(line.split("#")[0]):
+                    offenders.append(f"{path.name}:{number}: {line.strip()}")
+    assert not offenders

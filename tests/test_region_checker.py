@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import mpmath
 import numpy as np
-import pytest
 import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -221,3 +220,12 @@ def test_barrier_invariance_proved() -> None:
     D = Domain.of({x: (-2, 2), y: (-2, 2)})
     result = invariant([1 - x**2 - y**2], f, D, gamma=2)
     assert result.verdict is Verdict.PROVED
+
+
+def test_exp_stable_over_a_parameter_range_is_sound() -> None:
+    p = sp.Symbol("p", real=True)
+    # Stable at every p in [0.5, 2], but the exact test in p cannot say so: unknown, never a
+    # proof from the two ends alone.
+    assert exp_stable({x: -p * x}, {x: 0}, parameters={p: (0.5, 2.0)}).verdict is Verdict.UNKNOWN
+    assert exp_stable({x: -p * x}, {x: 0}, parameters={p: (-1.0, 1.0)}).verdict is not Verdict.PROVED
+    assert exp_stable({x: -x - p * 0}, {x: 0}, parameters={p: (-1.0, 1.0)}).verdict is Verdict.PROVED
