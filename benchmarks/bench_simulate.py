@@ -38,10 +38,8 @@ def batch_rate(sim: Simulator, n: int, steps: int) -> tuple[float, dict[str, flo
     start = time.perf_counter()
     for _ in range(steps):
         t0 = time.perf_counter()
-        M = sim.dispatcher.update_memory(X, M)
-        t1 = time.perf_counter()
-        active = sim.dispatcher.active(X, M)
-        t2 = time.perf_counter()
+        M, active = sim.dispatcher.step(X, M)  # memory update and dispatch, one fused pass
+        t1 = t2 = time.perf_counter()
         U = sim.inputs(X, active)
         t3 = time.perf_counter()
         X = sim._rk4(X, U, 0.01, active, None)
@@ -123,8 +121,7 @@ def main() -> None:
         rates[n] = rate
         machinery = share["memory"] + share["dispatch"]
         print(f"  btlang batch   N = {n:>6}: {rate:14,.0f} state-steps/s  (controllers {share['controllers']:5.1%}, "
-              f"tree machinery {machinery:5.1%} [memory {share['memory']:.1%}, dispatch {share['dispatch']:.1%}], "
-              f"plant RK4 {share['plant']:5.1%})")
+              f"tree machinery (memory + dispatch) {machinery:5.1%}, plant RK4 {share['plant']:5.1%})")
     w = walker_rate(sim, 50, 20)
     print(f"  tick walker per state  (N = 50): {w:10,.0f} state-steps/s")
     p = py_trees_rate(sim, 50, 20)

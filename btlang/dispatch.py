@@ -51,7 +51,8 @@ class Dispatcher:
                     self._metadata[sym] = metadata[sym]
                     used |= metadata[sym].atoms(sp.Symbol)
         self._atoms = {a: vectorize_predicate(symbols, compiled.atoms[a]) for a in sorted(used, key=str)}
-        self._switching = []
+        self._switching: list[tuple[int, str, Any, Any]] = []
+        switching_regions = []
         for leaf in spec.leaves:
             if isinstance(leaf.success, SwitchingRegion):
                 sw = leaf.success
@@ -60,6 +61,23 @@ class Dispatcher:
                     vectorize_predicate(symbols, sw.inner.predicate),
                     vectorize_predicate(symbols, sw.outer.predicate),
                 ))
+                switching_regions.append(sw)
+        # One pass per tick for `step`: the switching regions' inner and outer predicates and
+        # every other atom, with common subexpressions shared across all of them (S1'' contains G
+        # and C, say). A switching atom is then where(bit, outer, inner), not recomputed.
+        self._switch_atoms: dict[sp.Symbol, int] = {}
+        plain = []
+        for a in sorted(used, key=str):
+            hit = next((k for k, sw in enumerate(switching_regions)
+                        if compiled.atoms[a] == sw.predicate_with(sw.memory)), None)
+            if hit is not None:
+                self._switch_atoms[a] = hit
+            else:
+                plain.append(a)
+        self._plain_atoms = plain
+        fused = [p for sw in switching_regions for p in (sw.inner.predicate, sw.outer.predicate)]
+        fused += [compiled.atoms[a] for a in plain]
+        self._fused = sp.lambdify(symbols, fused, modules="numpy", cse=True) if fused else None
 
     def _columns(self, X: NDArray[np.float64], M: BoolArray | None) -> list[Any]:
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
@@ -91,6 +109,30 @@ class Dispatcher:
         masks = self.omega_masks(X, M)
         ids: NDArray[np.int64] = self.leaf_ids[np.argmax(masks, axis=1)]
         return ids
+
+    def step(self, X: NDArray[np.float64], M: BoolArray) -> tuple[BoolArray, NDArray[np.int64]]:
+        """One BT tick: update the memory bits, then the active leaf per state (one fused pass)."""
+        cols = self._columns(X, M)
+        n = len(cols[0])
+        values = [np.broadcast_to(np.asarray(v, dtype=bool), (n,)) for v in self._fused(*cols)] \
+            if self._fused is not None else []
+        M = M.copy()
+        masks: dict[Any, BoolArray] = {}
+        regions = len(self._switching)
+        for k, (bit, _initial, _inner, _outer) in enumerate(self._switching):
+            inner, outer = values[2 * k], values[2 * k + 1]
+            M[:, bit] = np.where(inner, True, np.where(outer, M[:, bit], False))
+        for a, k in self._switch_atoms.items():
+            bit = self._switching[k][0]
+            masks[a] = np.where(M[:, bit], values[2 * k + 1], values[2 * k])
+        for j, a in enumerate(self._plain_atoms):
+            masks[a] = values[2 * regions + j]
+        cache: dict[Any, BoolArray] = {}
+        for sym, expr in self._metadata.items():
+            masks[sym] = _evaluate(expr, masks, cache, n)
+        omega = np.stack([_evaluate(r.omega, masks, cache, n) for r in self.leaves], axis=1)
+        active: NDArray[np.int64] = self.leaf_ids[np.argmax(omega, axis=1)]
+        return M, active
 
     def initial_memory(self, X: NDArray[np.float64]) -> BoolArray:
         """Memory bits at t = 0 (True: outer region in force), per each region's `initial`."""

@@ -198,8 +198,11 @@ class Simulator:
                 done |= in_goal
             if step == steps or (stop_in_goal and done.all()):
                 break
-            M = self.dispatcher.update_memory(X, M)
-            active = self.dispatcher.active(X, M) if only is None else np.full(n, -1)
+            if only is None:
+                M, active = self.dispatcher.step(X, M)
+            else:
+                M = self.dispatcher.update_memory(X, M)
+                active = np.full(n, -1)
             if only is None:
                 if previous is not None:
                     changed = active != previous

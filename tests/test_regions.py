@@ -258,3 +258,15 @@ def test_large_tree_compiles_without_simplifying_everything() -> None:
     X = np.linspace(-10, 10, 2001)[:, None]
     masks = Dispatcher(compiled).omega_masks(X)
     assert (masks.sum(axis=1) == 1).all()
+
+
+def test_fused_step_equals_update_then_dispatch(paper_spec, paper_compiled) -> None:
+    rng = np.random.default_rng(5)
+    X = _pendulum_states(20_000, rng)
+    d = Dispatcher(paper_compiled)
+    for value in (False, True):
+        M = np.full((len(X), 1), value)
+        M_fused, active = d.step(X, M)
+        M_ref = d.update_memory(X, M)
+        np.testing.assert_array_equal(M_fused, M_ref)
+        np.testing.assert_array_equal(active, d.active(X, M_ref))
