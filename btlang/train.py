@@ -18,6 +18,7 @@ import json
 import math
 import multiprocessing as mp
 import platform
+import queue as queue_module
 import sys
 import time
 from collections.abc import Callable
@@ -47,8 +48,11 @@ class WalkSettings:
     omega_bound: float = 3.0
 
 
-def _walk(settings: WalkSettings) -> tuple[list[dict[str, Any]], int]:
-    """One random walk of start states; returns accepted trajectories and the number of solves."""
+def _walk(settings: WalkSettings, queue: Any = None) -> tuple[list[dict[str, Any]], int]:
+    """One random walk of start states; returns accepted trajectories and the number of solves.
+
+    ``queue`` (optional) receives a 1 per accepted trajectory, for the progress display.
+    """
     rng = np.random.default_rng(settings.seed)
     problem = Problem(u_max=settings.u_max, alpha=settings.alpha)
     x, lam = NOMINAL_START.copy(), NOMINAL_COSTATE.copy()
@@ -58,6 +62,8 @@ def _walk(settings: WalkSettings) -> tuple[list[dict[str, Any]], int]:
     if first is not None:
         lam = first.costate0
         out.append(_record(first))
+        if queue is not None:
+            queue.put(1)
     scale = np.array([1.0, 1.0, 1.0, 1.0]) * settings.step
     bounds = np.array([settings.y_bound, settings.v_bound, np.inf, settings.omega_bound])
     while len(out) < settings.trajectories and attempts < 6 * settings.trajectories + 10:
@@ -70,6 +76,8 @@ def _walk(settings: WalkSettings) -> tuple[list[dict[str, Any]], int]:
             if traj is not None:
                 x, lam = candidate, traj.costate0
                 out.append(_record(traj))
+                if queue is not None:
+                    queue.put(1)
                 break
     return out, attempts
 
@@ -88,12 +96,19 @@ def generate_dataset(trajectories: int, seed: int, workers: int = 2, u_max: floa
     if len(settings) == 1:
         results = [_walk(settings[0])]
     else:
-        with mp.get_context("spawn").Pool(len(settings)) as pool:
-            results = []
-            for r in pool.imap(_walk, settings):
-                results.append(r)
-                if progress:
-                    progress(f"walk {len(results)}/{len(settings)} done, {sum(len(x[0]) for x in results)} trajectories")
+        ctx = mp.get_context("spawn")
+        with ctx.Manager() as manager, ctx.Pool(len(settings)) as pool:
+            queue = manager.Queue()
+            pending = [pool.apply_async(_walk, (s, queue)) for s in settings]
+            done = 0
+            while not all(r.ready() for r in pending):
+                try:
+                    done += queue.get(timeout=0.5)
+                except queue_module.Empty:  # nothing new in the last half second
+                    continue
+                if progress and (done % 10 == 0 or done == trajectories):
+                    progress(f"{done}/{trajectories} optimal trajectories")
+            results = [r.get() for r in pending]
     trajs = [t for walk, _ in results for t in walk]
     solves = sum(a for _, a in results)
     states = np.concatenate([t["states"] for t in trajs])
