@@ -38,10 +38,6 @@ class Typed:
 Resolver = Callable[[str, Location], Typed]
 
 
-def _fold_min_max(kind: type, args: list[sp.Expr]) -> sp.Expr:
-    return kind(*args)
-
-
 def _sat(args: list[sp.Expr]) -> sp.Expr:
     if len(args) == 2:
         x, m = args
@@ -67,8 +63,8 @@ FUNCTIONS: dict[str, tuple[tuple[int, ...] | None, Callable[[list[sp.Expr]], sp.
     "sqrt": ((1,), lambda a: sp.sqrt(a[0])),
     "abs": ((1,), lambda a: sp.Abs(a[0])),
     "sign": ((1,), lambda a: sp.sign(a[0])),
-    "min": (None, lambda a: _fold_min_max(sp.Min, a)),
-    "max": (None, lambda a: _fold_min_max(sp.Max, a)),
+    "min": (None, lambda a: sp.Min(*a)),
+    "max": (None, lambda a: sp.Max(*a)),
     "sat": ((2, 3), _sat),
     "clip": ((3,), _sat),
     "wrap": ((1,), _wrap),

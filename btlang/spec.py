@@ -212,9 +212,6 @@ class _Resolver:
         for name in self.doc.controllers:
             self._declare(name, "controller", ("controllers", name))
 
-    def _text_path(self, name: str) -> DataPath:
-        return self.paths[name]
-
     def _resolver(self, allowed: set[NameKind], context: str) -> Callable[[str, Location], Typed]:
         def resolve(name: str, loc: Location) -> Typed:
             kind = self.kinds.get(name)
