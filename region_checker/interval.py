@@ -11,6 +11,7 @@ errors (≤ 1–2 ulp for glibc's sin, cos, exp, log, atan, tan).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -143,30 +144,27 @@ def _contains_point(lo: Array, hi: Array, offset: float, period: float) -> NDArr
     return point <= hi + slack
 
 
-def cos(a: Interval) -> Interval:
+def _periodic(a: Interval, fn: Callable[[Array], Array], peak: float, trough: float) -> Interval:
+    """Enclosure of sin or cos: the endpoint values, widened, plus ±1 where the interval holds a
+    peak (peak + 2kπ) or a trough (trough + 2kπ); the whole [-1, 1] once it spans a period."""
     lo, hi = a
     full = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo >= TWO_PI_LO)
     with np.errstate(invalid="ignore"):
-        clo, chi = np.cos(lo), np.cos(hi)
-    rlo, rhi = widen(np.minimum(clo, chi), np.maximum(clo, chi))
-    has_max = _contains_point(lo, hi, 0.0, 2 * math.pi)
-    has_min = _contains_point(lo, hi, math.pi, 2 * math.pi)
+        flo, fhi = fn(lo), fn(hi)
+    rlo, rhi = widen(np.minimum(flo, fhi), np.maximum(flo, fhi))
+    has_max = _contains_point(lo, hi, peak, 2 * math.pi)
+    has_min = _contains_point(lo, hi, trough, 2 * math.pi)
     rhi = np.where(has_max | full, 1.0, np.minimum(rhi, 1.0))
     rlo = np.where(has_min | full, -1.0, np.maximum(rlo, -1.0))
     return rlo, rhi
+
+
+def cos(a: Interval) -> Interval:
+    return _periodic(a, np.cos, 0.0, math.pi)
 
 
 def sin(a: Interval) -> Interval:
-    lo, hi = a
-    full = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo >= TWO_PI_LO)
-    with np.errstate(invalid="ignore"):
-        slo, shi = np.sin(lo), np.sin(hi)
-    rlo, rhi = widen(np.minimum(slo, shi), np.maximum(slo, shi))
-    has_max = _contains_point(lo, hi, math.pi / 2, 2 * math.pi)
-    has_min = _contains_point(lo, hi, -math.pi / 2, 2 * math.pi)
-    rhi = np.where(has_max | full, 1.0, np.minimum(rhi, 1.0))
-    rlo = np.where(has_min | full, -1.0, np.maximum(rlo, -1.0))
-    return rlo, rhi
+    return _periodic(a, np.sin, math.pi / 2, -math.pi / 2)
 
 
 def tan(a: Interval) -> Interval:
