@@ -7,6 +7,8 @@ point satisfying the predicate.
 
 from __future__ import annotations
 
+import functools
+
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -303,6 +305,11 @@ def interval_value(e: Any, symbols: Sequence[sp.Symbol], lo: NDArray[np.float64]
 
 def float_function(symbols: Sequence[sp.Symbol], e: Any) -> Callable[..., Any]:
     """Fast numpy evaluation at points (for falsification only; never for proofs)."""
+    return _lambdified(tuple(symbols), e)
+
+
+@functools.lru_cache(maxsize=1024)
+def _lambdified(symbols: tuple[sp.Symbol, ...], e: Any) -> Callable[..., Any]:
     return sp.lambdify(list(symbols), e, modules="numpy", cse=True)
 
 

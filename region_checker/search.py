@@ -336,7 +336,8 @@ def find_point(p: Any, domain: Domain, **options: Any) -> SearchOutcome:
 
 def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDArray[np.float64], *, max_boxes: int = 400_000, max_depth: int = 60,
                frontier_cap: int = 65_536, falsify_samples: int = 4096, seed: int = 0,
-               deadline: float | None = None, discharge: Discharger | None = None) -> SearchOutcome:
+               deadline: float | None = None, discharge: Discharger | None = None,
+               split_weights: dict[sp.Symbol, float] | None = None) -> SearchOutcome:
     """Is there x ∈ D with p(x)? Proves emptiness, finds a verified witness, or gives up."""
     start = time.perf_counter()
     p = symbolic_stage(p)
@@ -357,6 +358,8 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
     widths0 = np.where(dhi > dlo, dhi - dlo, 1.0)
     free = p.free_symbols
     used = np.array([s in free for s in domain.symbols]) if free else np.ones(len(domain.symbols), bool)
+    # Relative split priority per coordinate (a discharger may only need some of them split).
+    weights = np.array([(split_weights or {}).get(s, 1.0) for s in domain.symbols])
     total_volume = float(np.prod(np.where(dhi > dlo, (hi0 - lo0) / widths0, 1.0))) or 1.0
     lo, hi = lo0[None, :].copy(), hi0[None, :].copy()
     explored = 0
@@ -416,7 +419,7 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
                                  method="interval branch-and-bound (budget exhausted)",
                                  seconds=time.perf_counter() - start, frontier=(lo, hi))
         # Split every undecided box in half along its widest coordinate (relative to D).
-        rel = np.where(used[None, :], (hi - lo) / widths0, -1.0)
+        rel = np.where(used[None, :], (hi - lo) / widths0 * weights[None, :], -1.0)
         axis = np.argmax(rel, axis=1)
         rows = np.arange(len(lo))
         mid = (lo[rows, axis] + hi[rows, axis]) / 2

@@ -1,13 +1,16 @@
 """Claims about ẋ = f(x): positive invariance, Lyapunov decrease, exponential stability.
 
-* :func:`invariant` — A = {h_i ≥ 0} is positively invariant if every h_i satisfies the barrier
-  condition ḣ_i ≥ −γ·h_i on all of A ∩ D (then h_i(x(t)) ≥ h_i(x(0))·e^{−γt} ≥ 0 while the state
-  is in D; assumes solutions exist and stay in D, stated in the evidence). When the barrier
-  condition fails, a boundary state where the field points out of A is sought and *certified*
-  with intervals: on a box B around x0, ḣ_i ≤ −c and |f| ≤ M, so the state leaves A before it
-  can leave B.
-* :func:`lyapunov_decrease` — V̇ ≤ −ε·V on {V ≤ c} ∩ D by branch-and-bound, with a second-order
-  certificate at the equilibrium where intervals alone cannot decide (V̇ + εV vanishes there).
+* :func:`invariant` — A = {h_i ≥ 0} is positively invariant if, for each i, ḣ_i ≥ 0 on the
+  exterior shell −δ ≤ h_i < 0 where the other constraints (nearly) hold: then no constraint can
+  be the first to turn negative (see the function for the argument). Tight shells — a safety
+  filter that enforces its barrier with equality, full braking that keeps the braking point
+  fixed — are decided by the case analysis of :mod:`region_checker.cases`. Refutations: a
+  boundary state where the field points out of A, *certified* with intervals: on a box B around
+  x0, ḣ_i ≤ −c and |f| ≤ M, so the state leaves A before it can leave B.
+* :func:`lyapunov_decrease` — V̇ ≤ −ε·V on {V ≤ c} ∩ D: first by a parameter-dependent quadratic
+  certificate when V is a quadratic form and f is linear up to sector nonlinearities
+  (:mod:`region_checker.quadratic`), else by branch-and-bound with a second-order certificate at
+  the equilibrium where intervals alone cannot decide (V̇ + εV vanishes there).
 * :func:`exp_stable` — the Jacobian at the equilibrium is Hurwitz (exact Routh–Hurwitz with
   sympy); for C¹ fields this is equivalent to local exponential stability.
 """
@@ -23,8 +26,10 @@ import sympy as sp
 from numpy.typing import NDArray
 
 from region_checker import interval as iv
+from region_checker.cases import Atom, prove_nonnegative
 from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, _is_wrap,
                                      float_function, interval_value)
+from region_checker.quadratic import NotApplicable, sector_lyapunov
 from region_checker.search import Domain, find_point, verify_point
 from region_checker.smooth import prove_nonpositive
 from region_checker.verdict import Result, Verdict
@@ -273,37 +278,86 @@ def _exit_candidates(h: list[Any], i: int, hdot: Any, domain: Domain, n: int, se
     return X[ok][order]
 
 
+SHELL_DEPTH = sp.Rational(1, 1000)
+
+
+def _shell_condition(h: list[Any], i: int, established: list[int], f: Field, domain: Domain, seed: int,
+                     **budget: Any) -> Any:
+    """Search for a state of the exterior shell of h_i where ḣ_i < 0 (empty: the face holds)."""
+    delta = SHELL_DEPTH
+    hdot = lie_derivative(h[i], f)
+    atoms = [Atom(h[i] + delta), Atom(-h[i], strict=True)]
+    atoms += [Atom(h[j]) if j in established else Atom(h[j] + delta) for j in range(len(h)) if j != i]
+    region = sp.And(*[a.expr > 0 if a.strict else a.expr >= 0 for a in atoms])
+    symbols = domain.symbols
+    # Split the coordinates of the constraint first: the case analysis usually needs only
+    # those narrow (the control law's other inputs drop out of its envelopes).
+    weights = {s: 1.0 if s in h[i].free_symbols else 0.02 for s in symbols}
+    return find_point(sp.And(region, hdot < 0), domain, seed=seed, split_weights=weights,
+                      discharge=lambda lo, hi: prove_nonnegative(hdot, atoms, symbols, lo, hi), **budget)
+
+
 def invariant(h: list[Any], f: Field, domain: Domain, gamma: Any = 1, claim: str = "A positively invariant",
               seed: int = 0, **budget: Any) -> Result:
-    """Positive invariance of A = {h_i ≥ 0 for all i} on D under ẋ = f(x)."""
+    """Positive invariance of A = {h_i ≥ 0 for all i} on D under ẋ = f(x).
+
+    Proof (an exterior-shell form of Nagumo's condition, sound for continuous f and C¹ h_i, with
+    no regularity or uniqueness assumption): for each i, ḣ_i ≥ 0 wherever −δ ≤ h_i < 0 and the
+    other constraints hold — exactly (h_j ≥ 0) for those already established, up to δ for the
+    rest. Then no constraint can be the first to turn negative: just after the first exit time
+    every h_j ≥ −δ, the established ones stay ≥ 0 by induction, and a violated h_i would have to
+    decrease somewhere on its shell. Established constraints are fixed in order, which lets a
+    constraint rely on the others (|y| ≤ y_m on the braking constraint |s| ≤ y_m).
+
+    ``gamma`` is used to look for refutations: when a face fails, a boundary state where the
+    field points out of A is sought and certified with intervals.
+    """
     start = time.perf_counter()
-    A = sp.And(*[hi_ >= 0 for hi_ in h])
-    boxes = 0
+    # A certified exit refutes at once, and is cheap to look for: try that first.
     for i, hi_ in enumerate(h):
         hdot = lie_derivative(hi_, f)
-        outcome = find_point(sp.And(A, hdot + gamma * hi_ < 0), domain, seed=seed, **budget)
-        boxes += outcome.boxes
-        if outcome.status == "empty":
-            continue
-        # The barrier condition fails or is undecided: look for a certified exit through h_i = 0.
         for x0 in _exit_candidates(h, i, hdot, domain, 4000, seed)[:20]:
             exit_ = _certify_exit(h, i, hdot, f, domain, x0)
             if exit_ is not None:
                 return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",
                               detail=(f"at the boundary of {sp.sstr(hi_)} >= 0 the state leaves at rate "
                                       f"{exit_['outward_rate']:.4g} (within {exit_['exit_within_s']:.2g} s)"),
-                              counterexample=exit_["state"], boxes=boxes, seconds=time.perf_counter() - start,
+                              counterexample=exit_["state"], seconds=time.perf_counter() - start,
                               extra={"outward_rate": exit_["outward_rate"], "constraint": sp.sstr(hi_)})
-        if outcome.status == "witness":
-            detail = (f"the barrier condition d/dt({sp.sstr(hi_)}) >= -{gamma}*({sp.sstr(hi_)}) fails at a "
-                      f"verified state, and no exit through the boundary was certified")
-        else:
-            detail = f"barrier condition for {sp.sstr(hi_)} >= 0 undecided (volume {outcome.undecided_fraction:.2e})"
-        return Result(claim, Verdict.UNKNOWN, "barrier condition (interval branch-and-bound)", detail=detail,
-                      counterexample=outcome.witness, boxes=boxes, undecided_fraction=outcome.undecided_fraction,
-                      seconds=time.perf_counter() - start)
-    return Result(claim, Verdict.PROVED, f"barrier condition dh/dt >= -{gamma}*h on all of A (interval branch-and-bound)",
-                  detail="valid while solutions exist and stay in the domain", boxes=boxes,
+    budget.setdefault("deadline", 30.0)
+    boxes = 0
+    established: list[int] = []
+    outcomes: dict[int, Any] = {}
+    progress = True
+    while progress and len(established) < len(h):
+        progress = False
+        for i in range(len(h)):
+            if i in established:
+                continue
+            outcome = _shell_condition(h, i, established, f, domain, seed, **budget)
+            boxes += outcome.boxes
+            outcomes[i] = outcome
+            if outcome.status == "empty":
+                established.append(i)
+                progress = True
+    if len(established) == len(h):
+        order = ", ".join(f"{sp.sstr(h[i])} >= 0" for i in established)
+        return Result(claim, Verdict.PROVED,
+                      "exterior-shell condition dh_i/dt >= 0 where -δ <= h_i < 0 (interval branch-and-bound with "
+                      "case analysis)",
+                      detail=f"δ = {SHELL_DEPTH}; constraints established in the order {order}; holds for every "
+                             "absolutely continuous solution while it stays in the domain",
+                      boxes=boxes, seconds=time.perf_counter() - start)
+    failing = [i for i in range(len(h)) if i not in established]
+    i = failing[0]
+    outcome = outcomes[i]
+    if outcome.status == "witness":
+        detail = (f"d/dt({sp.sstr(h[i])}) < 0 at a verified state just outside {sp.sstr(h[i])} >= 0, and no "
+                  f"exit through the boundary was certified")
+    else:
+        detail = f"the shell condition for {sp.sstr(h[i])} >= 0 is undecided (volume {outcome.undecided_fraction:.2e})"
+    return Result(claim, Verdict.UNKNOWN, "exterior-shell condition (interval branch-and-bound)", detail=detail,
+                  counterexample=outcome.witness, boxes=boxes, undecided_fraction=outcome.undecided_fraction,
                   seconds=time.perf_counter() - start)
 
 
@@ -349,6 +403,14 @@ def lyapunov_decrease(V: Any, f: Field, level: Any, epsilon: Any, domain: Domain
                       **budget: Any) -> Result:
     """V̇ ≤ −ε·V on {V ≤ c} ∩ D: the sublevel set is positively invariant and V decays at rate ε."""
     start = time.perf_counter()
+    bounds = {s: (float(lo), float(hi)) for s, lo, hi in zip(domain.symbols, *domain.float_box)}
+    try:
+        certificate = sector_lyapunov(V, f, level, epsilon, equilibrium, bounds)
+    except (NotApplicable, UnsupportedExpression) as err:
+        certificate = {"proved": False, "detail": str(err)}
+    if certificate["proved"]:
+        return Result(claim, Verdict.PROVED, "parameter-dependent quadratic certificate (sectors, S-procedure, exact "
+                      "LDLᵀ)", detail=certificate["detail"], seconds=time.perf_counter() - start)
     g = lie_derivative(V, f) + epsilon * V
     outcome = find_point(sp.And(V <= level, g > 0), domain,
                          discharge=_second_order_discharger(g, domain.symbols, equilibrium), **budget)

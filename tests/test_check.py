@@ -45,8 +45,11 @@ def test_repaired_pendulum_passes_every_check(repaired) -> None:
     assert not bad
     assert repaired.exit_code == 0
     v = verdicts(repaired)
-    for key in ("assumption1", "F1=O", "S3=C", "C⊂Oc", "G⊂Oc", "C∩G", "MB-exp", "lemma1", "partition"):
+    for key in ("assumption1", "F1=O", "S3=C", "C⊂Oc", "G⊂Oc", "C∩G", "MB-exp", "lemma1", "partition",
+                "B1-invariant", "G-invariant"):
         assert v[key] is Verdict.PROVED, key
+    # Only the finite-time claims rest on simulation.
+    assert {k for k, verdict in v.items() if verdict is Verdict.TESTED} == {"safety-FTS", "MB-FTS"}
     assert "tau0" in repaired.bounds
 
 

@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from region_checker import (Domain, Verdict, covers, disjoint, equal, exp_stable, invariant, is_empty,
                             lyapunov_decrease, nonempty, subset)
 from region_checker.evaluate import exact_truth, float_function, interval_value
-from region_checker.vector_field import negative_definite_hull
+from region_checker.cases import Atom, prove_nonnegative
+from region_checker.vector_field import lie_derivative, negative_definite_hull
 
 x, y = sp.symbols("x y", real=True)
 R = sp.Rational
@@ -174,6 +175,85 @@ def test_pendulum_track_box_is_not_invariant() -> None:
     assert abs(abs(state["y"]) - float(Y_M)) < 1e-6 and result.extra["outward_rate"] > 0
 
 
+def _filtered_safety_law():
+    # PROTOTYPE.md §1–2: damping towards downright rest, then the braking filter.
+    E = om**2 / 2 + sp.cos(th) - 1
+    s = yy + v * sp.Abs(v) / (2 * U_M)
+    u_nom = -R(1, 10) * yy - R(6, 10) * v + R(1, 4) * sp.sin(th) + (1 + (E + 2)) * om * sp.cos(th)
+    v_eps = R(1, 100)
+    u_hi = U_M * ((Y_M - s) / sp.Max(v, v_eps) - 1)
+    u_lo = -U_M * ((Y_M + s) / sp.Max(-v, v_eps) - 1)
+    return sp.Min(sp.Max(sp.Min(sp.Max(u_nom, u_lo), u_hi), -U_M), U_M), s
+
+
+def test_braking_feasible_set_K_is_invariant_under_the_filtered_safety_law() -> None:
+    u, s = _filtered_safety_law()
+    K = [Y_M - yy, Y_M + yy, Y_M - s, Y_M + s]
+    D = Domain.of({yy: (-60, 60), v: (-21, 21), th: (-sp.pi, sp.pi), om: (-10, 10)}, {th})
+    result = invariant(K, _cart_pole(u), D)
+    assert result.verdict is Verdict.PROVED, result
+    # The braking constraints are established first; |y| <= y_m then follows from them.
+    order = result.detail.split("order ")[1]
+    assert order.index("Abs") < order.index("-y + pi**2*(2 + pi) >= 0")
+
+
+def test_K_without_the_filter_is_not_proved_invariant() -> None:
+    u, s = _filtered_safety_law()
+    E = om**2 / 2 + sp.cos(th) - 1
+    u_nom = -R(1, 10) * yy - R(6, 10) * v + R(1, 4) * sp.sin(th) + (1 + (E + 2)) * om * sp.cos(th)
+    unfiltered = sp.Min(sp.Max(u_nom, -U_M), U_M)  # the pendulum terms can push towards the wall
+    K = [Y_M - yy, Y_M + yy, Y_M - s, Y_M + s]
+    D = Domain.of({yy: (-60, 60), v: (-21, 21), th: (-sp.pi, sp.pi), om: (-10, 10)}, {th})
+    result = invariant(K, _cart_pole(unfiltered), D, deadline=5.0)
+    assert result.verdict is not Verdict.PROVED
+
+
+def test_case_analysis_uses_envelopes_branches_and_atoms() -> None:
+    a = sp.Symbol("a", real=True)
+    box = (np.array([[-1.0, -1.0]]), np.array([[1.0, 1.0]]))
+    syms = (x, y)
+    # x ≥ 0 is an atom; g decreases in the Min, and Min ≤ its argument 1
+    # gives g ≥ x·(1 - 1) = 0.
+    g = x - x * sp.Min(1, y + R(1, 2))
+    assert prove_nonnegative(g, [Atom(x)], syms, *box).all()
+    assert not prove_nonnegative(g, [], syms, *box).any()  # x < 0 possible: false without the atom
+    # Exactly tight: h·(1 - v/ε) ≥ 0 from the atoms h ≥ 0 and ε − v ≥ 0.
+    assert prove_nonnegative(y * (1 - 10 * x), [Atom(y), Atom(R(1, 10) - x)], syms, *box).all()
+    # Vacuous: y > x and x - y - a² ≥ 0 contradict (eliminating x leaves -a² > 0).
+    box3 = (np.array([[-1.0, -1.0, -1.0]]), np.array([[1.0, 1.0, 1.0]]))
+    assert prove_nonnegative(-sp.Integer(1), [Atom(y - x, True), Atom(x - y - a**2)], (x, y, a), *box3).all()
+    assert not prove_nonnegative(-sp.Integer(1), [Atom(y - x, True), Atom(x - y + a**2)], (x, y, a), *box3).any()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.floats(-0.3, 2), st.floats(-0.3, 2), st.floats(-2, 2), st.floats(-0.6, 0.6), st.floats(0.3, 1.5))
+def test_proved_invariance_survives_simulation(d1: float, d2: float, w: float, e: float, r: float) -> None:
+    # A disc under a random damped rotation with a saturated second row (invariant in roughly
+    # half the draws): whenever invariance is proved, trajectories from its boundary stay inside.
+    q = lambda t: R(t).limit_denominator(100)  # noqa: E731
+    A = [[-q(d1), q(w) + q(e)], [-q(w), -q(d2)]]
+    f = {x: A[0][0] * x + A[0][1] * y, y: sp.Min(sp.Max(A[1][0] * x + A[1][1] * y, -1), 1)}
+    rr = R(r).limit_denominator(100)
+    result = invariant([rr**2 - x**2 - y**2], f, Domain.of({x: (-2, 2), y: (-2, 2)}), deadline=3.0)
+    if result.verdict is not Verdict.PROVED:
+        return
+    fx, fy = (sp.lambdify((x, y), f[c], "numpy") for c in (x, y))
+
+    def F(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.array([np.broadcast_to(fx(a, b), a.shape), np.broadcast_to(fy(a, b), a.shape)])
+
+    angles = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    X = np.column_stack([float(rr) * np.cos(angles), float(rr) * np.sin(angles)]) * (1 - 1e-9)
+    dt = 1e-3
+    for _ in range(2000):
+        k1 = np.array(F(*X.T)).T
+        k2 = np.array(F(*(X + dt / 2 * k1).T)).T
+        k3 = np.array(F(*(X + dt / 2 * k2).T)).T
+        k4 = np.array(F(*(X + dt * k3).T)).T
+        X = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    assert np.all(np.hypot(X[:, 0], X[:, 1]) <= float(rr) * (1 + 1e-6))
+
+
 def test_upright_exponentially_stable_under_lqr() -> None:
     result = exp_stable(_cart_pole(LQR), {yy: 0, v: 0, th: 0, om: 0})
     assert result.verdict is Verdict.PROVED
@@ -194,17 +274,31 @@ def test_downright_exponentially_stable_under_damping_safety_law() -> None:
     assert result.verdict is Verdict.PROVED
 
 
+def test_lyapunov_decrease_on_G_under_saturated_lqr_is_proved() -> None:
+    # V̇ ≤ -0.15 V on G = {V ≤ 1} (the slowest decay is about 0.169): a sector certificate with
+    # θ-slices and an S-procedure, each vertex checked by exact LDLᵀ.
+    D = Domain.of({yy: (-60, 60), v: (-21, 21), th: (-sp.pi, sp.pi), om: (-10, 10)}, {th})
+    result = lyapunov_decrease(V, _cart_pole(LQR), 1, R(15, 100), D, {yy: 0, v: 0, th: 0, om: 0})
+    assert result.verdict is Verdict.PROVED, result
+    assert "quadratic certificate" in result.method
+    # Dense samples of G agree (a proof that sampling could contradict would be a bug).
+    rng = np.random.default_rng(0)
+    X = rng.uniform([-0.85, -0.82, -0.47, -0.82], [0.85, 0.82, 0.47, 0.82], (200_000, 4))
+    g = sp.lambdify((yy, v, th, om), lie_derivative(V, _cart_pole(LQR)) + R(15, 100) * V, "numpy")
+    Vf = sp.lambdify((yy, v, th, om), V, "numpy")
+    inside = Vf(*X.T) <= 1
+    assert inside.sum() > 1000 and np.all(g(*X[inside].T) <= 1e-12)
+
+
 def test_lyapunov_claim_is_never_falsely_decided() -> None:
-    # V̇ ≤ -0.15 V on G has a thin margin (the slowest decay rate is 0.169): interval
-    # branch-and-bound with the mean-value form does not close it within a test budget, and must
-    # then say unknown, never proved wrongly or refuted without a real counterexample.
+    # Beyond what the loop achieves (decay 0.5), the certificate fails and the branch-and-bound
+    # finds a verified state where V̇ > -0.5 V.
     D = Domain.of({yy: (R("-0.85"), R("0.85")), v: (R("-0.82"), R("0.82")), th: (R("-0.47"), R("0.47")),
                    om: (R("-0.82"), R("0.82"))})
-    result = lyapunov_decrease(V, _cart_pole(LQR), 1, R(15, 100), D, {yy: 0, v: 0, th: 0, om: 0},
-                               max_boxes=20_000)
-    assert result.verdict in (Verdict.PROVED, Verdict.UNKNOWN)
     wrong = lyapunov_decrease(V, _cart_pole(LQR), 1, R(1, 2), D, {yy: 0, v: 0, th: 0, om: 0}, max_boxes=20_000)
     assert wrong.verdict is Verdict.REFUTED  # decay rate 0.5 is more than the loop achieves
+    assert lyapunov_decrease(V, _cart_pole(LQR), 1, R(17, 100), D, {yy: 0, v: 0, th: 0, om: 0},
+                             max_boxes=20_000).verdict is not Verdict.PROVED  # 0.17 > 0.169: not provable
 
 
 def test_lyapunov_decrease_proved_on_a_linear_system() -> None:
