@@ -300,10 +300,13 @@ def _combinations(atoms: tuple[Atom, ...]) -> tuple[bool, tuple[tuple[Any, bool]
                 if r is None:
                     continue
                 strict = p.strict or q.strict
-                if r.is_negative or (strict and r.is_nonpositive):
+                if r.is_number:
+                    if r < 0 or (strict and r <= 0):
+                        return True, ()
+                    continue
+                if strict and r.is_nonpositive:  # e.g. -v²/4 > 0
                     return True, ()
-                if not r.is_number:
-                    out.append((r, strict))
+                out.append((r, strict))
     return False, tuple(out)
 
 

@@ -138,16 +138,12 @@ class _Sectors:
     def rewrite(self, e: Any) -> Any:
         if e.is_Atom:
             return e
-        if isinstance(e, sp.sin):
+        if isinstance(e, sp.sin | sp.cos):
             x = e.args[0]
-            if x not in self.half:
-                raise NotApplicable(f"sin of {x}")
-            return self.new("sinc", x) * x
-        if isinstance(e, sp.cos):
-            x = e.args[0]
-            if x not in self.half:
-                raise NotApplicable(f"cos of {x}")
-            return self.new("cos", x)
+            # The sector bounds use that sin(t)/t and cos t decrease on [0, π).
+            if x not in self.half or float(self.half[x]) >= math.pi:
+                raise NotApplicable(f"{type(e).__name__} of {x} beyond |{x}| < pi")
+            return self.new("sinc", x) * x if isinstance(e, sp.sin) else self.new("cos", x)
         if isinstance(e, sp.Min | sp.Max) and len(e.args) == 2:
             inner = next((a for a in e.args if isinstance(a, sp.Max | sp.Min) and type(a) is not type(e)), None)
             bound = next((a for a in e.args if a.is_number), None)
@@ -213,10 +209,14 @@ def sector_lyapunov(V: Any, f: Field, level: Any, epsilon: Any, equilibrium: dic
         raise NotApplicable("V is not positive definite")
     Pinv = P.inv()
     half = {x: _sqrt_up(_frac(level * Pinv[i, i])) for i, x in enumerate(xs)}
-    for w in wraps:  # the chart wrap(x) = x is valid on the box
+    for w in wraps:  # the chart wrap(x) = x is valid on the box and on the whole domain
         x = w.args[0].args[0]
         if x not in half or float(half[x]) >= math.pi - 1e-9:
             raise NotApplicable("the sublevel set reaches the wrap of an angle")
+        lo_x, hi_x = domain_bounds.get(x, (-np.inf, np.inf))
+        if lo_x < -math.pi - 1e-12 or hi_x > math.pi + 1e-12:
+            # Beyond [-π, π] other windings of the angle are in {V <= c} too, outside the box.
+            raise NotApplicable(f"the domain of the angle {x} is wider than [-pi, pi]")
     box = {x: (max(-float(half[x]), float(domain_bounds.get(x, (-np.inf, np.inf))[0])),
                min(float(half[x]), float(domain_bounds.get(x, (-np.inf, np.inf))[1]))) for x in xs}
     for s, (lo, hi) in domain_bounds.items():

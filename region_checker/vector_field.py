@@ -297,7 +297,7 @@ def _shell_condition(h: list[Any], i: int, established: list[int], f: Field, dom
                       discharge=lambda lo, hi: prove_nonnegative(hdot, atoms, symbols, lo, hi), **budget)
 
 
-def invariant(h: list[Any], f: Field, domain: Domain, gamma: Any = 1, claim: str = "A positively invariant",
+def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively invariant",
               seed: int = 0, **budget: Any) -> Result:
     """Positive invariance of A = {h_i ≥ 0 for all i} on D under ẋ = f(x).
 
@@ -309,14 +309,14 @@ def invariant(h: list[Any], f: Field, domain: Domain, gamma: Any = 1, claim: str
     decrease somewhere on its shell. Established constraints are fixed in order, which lets a
     constraint rely on the others (|y| ≤ y_m on the braking constraint |s| ≤ y_m).
 
-    ``gamma`` is used to look for refutations: when a face fails, a boundary state where the
-    field points out of A is sought and certified with intervals.
+    Refutation: a boundary state where the field points out of A, certified with intervals, is
+    looked for first (it is cheap); the shells are searched only when none is found.
     """
     start = time.perf_counter()
-    # A certified exit refutes at once, and is cheap to look for: try that first.
+    # A certified exit refutes at once, and is cheap to look for: try the most outward few first.
     for i, hi_ in enumerate(h):
         hdot = lie_derivative(hi_, f)
-        for x0 in _exit_candidates(h, i, hdot, domain, 4000, seed)[:20]:
+        for x0 in _exit_candidates(h, i, hdot, domain, 4000, seed)[:4]:
             exit_ = _certify_exit(h, i, hdot, f, domain, x0)
             if exit_ is not None:
                 return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",
@@ -328,10 +328,13 @@ def invariant(h: list[Any], f: Field, domain: Domain, gamma: Any = 1, claim: str
     boxes = 0
     established: list[int] = []
     outcomes: dict[int, Any] = {}
+    # Try the most complex constraints first: simple bounds tend to follow from them (|y| <= y_m
+    # from the braking constraints), rarely the other way round. Any order is sound.
+    order = sorted(range(len(h)), key=lambda k: -sp.count_ops(h[k]))
     progress = True
     while progress and len(established) < len(h):
         progress = False
-        for i in range(len(h)):
+        for i in order:
             if i in established:
                 continue
             outcome = _shell_condition(h, i, established, f, domain, seed, **budget)
@@ -341,11 +344,11 @@ def invariant(h: list[Any], f: Field, domain: Domain, gamma: Any = 1, claim: str
                 established.append(i)
                 progress = True
     if len(established) == len(h):
-        order = ", ".join(f"{sp.sstr(h[i])} >= 0" for i in established)
+        sequence = ", ".join(f"{sp.sstr(h[i])} >= 0" for i in established)
         return Result(claim, Verdict.PROVED,
                       "exterior-shell condition dh_i/dt >= 0 where -δ <= h_i < 0 (interval branch-and-bound with "
                       "case analysis)",
-                      detail=f"δ = {SHELL_DEPTH}; constraints established in the order {order}; holds for every "
+                      detail=f"δ = {SHELL_DEPTH}; constraints established in the order {sequence}; holds for every "
                              "absolutely continuous solution while it stays in the domain",
                       boxes=boxes, seconds=time.perf_counter() - start)
     failing = [i for i in range(len(h)) if i not in established]
@@ -406,7 +409,7 @@ def lyapunov_decrease(V: Any, f: Field, level: Any, epsilon: Any, domain: Domain
     bounds = {s: (float(lo), float(hi)) for s, lo, hi in zip(domain.symbols, *domain.float_box)}
     try:
         certificate = sector_lyapunov(V, f, level, epsilon, equilibrium, bounds)
-    except (NotApplicable, UnsupportedExpression) as err:
+    except (NotApplicable, UnsupportedExpression, TypeError, ValueError, ZeroDivisionError) as err:
         certificate = {"proved": False, "detail": str(err)}
     if certificate["proved"]:
         return Result(claim, Verdict.PROVED, "parameter-dependent quadratic certificate (sectors, S-procedure, exact "

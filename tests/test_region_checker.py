@@ -254,6 +254,27 @@ def test_proved_invariance_survives_simulation(d1: float, d2: float, w: float, e
     assert np.all(np.hypot(X[:, 0], X[:, 1]) <= float(rr) * (1 + 1e-6))
 
 
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.floats(-0.2, 2), st.floats(-0.2, 2), st.floats(-2, 2), st.floats(0.2, 3), st.floats(0.01, 0.8))
+def test_proved_lyapunov_decrease_holds_on_dense_samples(d1: float, d2: float, w: float, k: float,
+                                                          eps: float) -> None:
+    # A damped rotation whose second row passes through sin and a saturation: every proof of
+    # V̇ ≤ -εV on {V ≤ 1} must survive 20 000 samples of the disc.
+    q = lambda t: R(t).limit_denominator(50)  # noqa: E731
+    z = q(w) * x - q(d2) * y
+    f = {x: -q(d1) * x + q(w) * y, y: sp.Min(sp.Max(z, -q(k)), q(k)) - sp.sin(x) / 4}
+    V2 = x**2 + y**2
+    result = lyapunov_decrease(V2, f, 1, q(eps), Domain.of({x: (-2, 2), y: (-2, 2)}), {x: 0, y: 0},
+                               max_boxes=2000)
+    if result.verdict is not Verdict.PROVED:
+        return
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (20_000, 2))
+    X = X[(X**2).sum(axis=1) <= 1]
+    g = sp.lambdify((x, y), lie_derivative(V2, f) + q(eps) * V2, "numpy")
+    assert np.all(g(X[:, 0], X[:, 1]) <= 1e-12)
+
+
 def test_upright_exponentially_stable_under_lqr() -> None:
     result = exp_stable(_cart_pole(LQR), {yy: 0, v: 0, th: 0, om: 0})
     assert result.verdict is Verdict.PROVED
@@ -290,6 +311,14 @@ def test_lyapunov_decrease_on_G_under_saturated_lqr_is_proved() -> None:
     assert inside.sum() > 1000 and np.all(g(*X[inside].T) <= 1e-12)
 
 
+def test_sector_certificate_declines_when_other_windings_are_in_the_domain() -> None:
+    # With θ ∈ [-10, 10], {V <= 1} (V in wrap θ) also contains θ near ±2π, where sin θ/θ is not
+    # in the sector of the box around 0: the certificate must not apply.
+    D = Domain.of({yy: (-60, 60), v: (-21, 21), th: (-10, 10), om: (-10, 10)})
+    result = lyapunov_decrease(V, _cart_pole(LQR), 1, R(15, 100), D, {yy: 0, v: 0, th: 0, om: 0}, max_boxes=2000)
+    assert "quadratic certificate" not in result.method
+
+
 def test_lyapunov_claim_is_never_falsely_decided() -> None:
     # Beyond what the loop achieves (decay 0.5), the certificate fails and the branch-and-bound
     # finds a verified state where V̇ > -0.5 V.
@@ -312,7 +341,7 @@ def test_lyapunov_decrease_proved_on_a_linear_system() -> None:
 def test_barrier_invariance_proved() -> None:
     f = {x: -x, y: x - y}
     D = Domain.of({x: (-2, 2), y: (-2, 2)})
-    result = invariant([1 - x**2 - y**2], f, D, gamma=2)
+    result = invariant([1 - x**2 - y**2], f, D)
     assert result.verdict is Verdict.PROVED
 
 
