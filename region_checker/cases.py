@@ -116,7 +116,7 @@ def _factored(g: Any) -> tuple[Any, tuple[tuple[Any, int], ...]]:
 @functools.lru_cache(maxsize=16384)
 def _ratio(f: Any, a: Any) -> Any:
     """f / a when it is a nonzero number, else None."""
-    if a == 0:
+    if a == 0 or f.free_symbols != a.free_symbols:  # cheap necessary condition
         return None
     r = sp.cancel(f / a)
     return r if r.is_number and r != 0 and r.is_real else None
@@ -295,6 +295,8 @@ def _combinations(atoms: tuple[Atom, ...]) -> tuple[bool, tuple[tuple[Any, bool]
     out = []
     for i, p in enumerate(atoms):
         for q in atoms[i + 1:]:
+            if not (p.strict or q.strict):
+                continue  # the contradictions this finds come from a strict atom (h < 0 in a shell)
             for x in sorted(p.expr.free_symbols & q.expr.free_symbols, key=str):
                 r = _eliminate(p.expr, q.expr, x)
                 if r is None:
@@ -304,10 +306,25 @@ def _combinations(atoms: tuple[Atom, ...]) -> tuple[bool, tuple[tuple[Any, bool]
                     if r < 0 or (strict and r <= 0):
                         return True, ()
                     continue
-                if strict and r.is_nonpositive:  # e.g. -v²/4 > 0
+                if strict and _surely_nonpositive(r):  # e.g. -v²/4 > 0
                     return True, ()
                 out.append((r, strict))
     return False, tuple(out)
+
+
+def _surely_nonpositive(r: Any) -> bool:
+    """Every term of r is a negative number times even powers: r ≤ 0 (a cheap structural test)."""
+    for term in sp.Add.make_args(r):
+        c, rest = term.as_coeff_Mul()
+        if not (c.is_number and c < 0):
+            return False
+        for factor in sp.Mul.make_args(rest):
+            if factor == 1:
+                continue
+            if not (isinstance(factor, sp.Pow) and factor.exp.is_Integer and factor.exp % 2 == 0
+                    and factor.base.is_real):
+                return False
+    return True
 
 
 @functools.lru_cache(maxsize=16384)

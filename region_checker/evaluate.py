@@ -310,7 +310,9 @@ def float_function(symbols: Sequence[sp.Symbol], e: Any) -> Callable[..., Any]:
 
 @functools.lru_cache(maxsize=1024)
 def _lambdified(symbols: tuple[sp.Symbol, ...], e: Any) -> Callable[..., Any]:
-    return sp.lambdify(list(symbols), e, modules="numpy", cse=True)
+    # cse=True evaluates faster but takes far longer to build for the large predicates of the
+    # vector-field claims, which are evaluated only a few times.
+    return sp.lambdify(list(symbols), e, modules="numpy", cse=sp.count_ops(e) < 200)
 
 
 MP_DIGITS = 50

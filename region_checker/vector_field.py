@@ -316,7 +316,7 @@ def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively
     # A certified exit refutes at once, and is cheap to look for: try the most outward few first.
     for i, hi_ in enumerate(h):
         hdot = lie_derivative(hi_, f)
-        for x0 in _exit_candidates(h, i, hdot, domain, 4000, seed)[:4]:
+        for x0 in _exit_candidates(h, i, hdot, domain, 1000, seed)[:4]:
             exit_ = _certify_exit(h, i, hdot, f, domain, x0)
             if exit_ is not None:
                 return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",

@@ -66,7 +66,9 @@ def test_interval_enclosure_contains_exact_values(e, box, seed) -> None:
 
 
 # --- soundness of claims ------------------------------------------------------------------------
-relations = st.tuples(expressions, st.sampled_from([sp.Lt, sp.Le, sp.Gt, sp.Ge]), st.sampled_from(
+# Constant subtrees can evaluate to nan or zoo (atan2(0, 0), tan(pi/2)): no relation exists then.
+_comparable = expressions.filter(lambda e: not e.has(sp.nan, sp.zoo, sp.oo, -sp.oo))
+relations = st.tuples(_comparable, st.sampled_from([sp.Lt, sp.Le, sp.Gt, sp.Ge]), st.sampled_from(
     [sp.Integer(0), R(1, 2), sp.Integer(-1), sp.Integer(3)])).map(lambda t: t[1](t[0], t[2]))
 predicates = st.recursive(relations, lambda inner: st.one_of(
     st.tuples(inner, inner).map(lambda t: sp.And(*t)), st.tuples(inner, inner).map(lambda t: sp.Or(*t)),
