@@ -8,6 +8,8 @@ bound on the probability of a violation. Unknown is never a pass.
 
 from __future__ import annotations
 
+import dataclasses
+
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -531,6 +533,8 @@ class Checker:
                                        max_boxes=20_000)
             if result.verdict is Verdict.UNKNOWN:
                 result = self._sampled_decrease(V, f, c, D4, result)
+            elif result.verdict is Verdict.PROVED and "quadratic certificate" in result.method:
+                result = self._best_decay_rate(V, f, c, D4, eq, result)
             rep.add("G-invariant", "G = {V ≤ c} positively invariant and contracting under the model-based law",
                     "Assumption 3", result)
         else:
@@ -552,6 +556,24 @@ class Checker:
         rep.add("MB-FTS", "model-based action FTS: reaches G from B5 in finite time τ5", "Assumption 3", result)
         if result.verdict is Verdict.TESTED:
             self.report.bounds["tau5"] = result.extra["worst_time"]
+
+    def _best_decay_rate(self, V: Any, f: dict[sp.Symbol, Any], c: Any, D: Domain, eq: dict[sp.Symbol, Any],
+                         proved: Result) -> Result:
+        """The largest decay rate the quadratic certificate proves, by a short bisection (each try
+        is a proof of its own; the reported rate is one that was proved)."""
+        from region_checker.quadratic import NotApplicable, sector_lyapunov
+
+        bounds = {s: (float(lo), float(hi)) for s, lo, hi in zip(D.symbols, *D.float_box)}
+        good, bad = sp.Rational(1, 100), sp.Integer(2)
+        for _ in range(7):
+            mid = sp.Rational(round(float(good + bad) / 2 * 1000), 1000)
+            try:
+                ok = sector_lyapunov(V, f, c, mid, eq, bounds)["proved"]
+            except (NotApplicable, TypeError, ValueError, ZeroDivisionError):
+                ok = False
+            good, bad = (mid, bad) if ok else (good, mid)
+        detail = f"{proved.detail}; the same certificate proves V̇ ≤ -{float(good):g} V"
+        return dataclasses.replace(proved, detail=detail, extra={**proved.extra, "decay_rate": float(good)})
 
     @_timed
     def _sampled_decrease(self, V: Any, f: dict[sp.Symbol, Any], c: Any, D: Domain, unknown: Result) -> Result:

@@ -48,6 +48,9 @@ def test_repaired_pendulum_passes_every_check(repaired) -> None:
     for key in ("assumption1", "F1=O", "S3=C", "C⊂Oc", "G⊂Oc", "C∩G", "MB-exp", "lemma1", "partition",
                 "B1-invariant", "G-invariant"):
         assert v[key] is Verdict.PROVED, key
+    # The certified decay rate on G sits just below the sampled one (0.169).
+    g_inv = next(c for c in repaired.checks if c.key == "G-invariant")
+    assert 0.15 <= g_inv.result.extra["decay_rate"] < 0.169
     # Only the finite-time claims rest on simulation.
     assert {k for k, verdict in v.items() if verdict is Verdict.TESTED} == {"safety-FTS", "MB-FTS"}
     assert "tau0" in repaired.bounds
