@@ -452,7 +452,7 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     provenance = run_pipeline(features=features, scale=scale, out=out, trajectories=trajectories,
                               iterations=iterations, seed=args.seed, workers=args.workers,
                               command=command, data_path=data_path,
-                              final_learning_rate=1e-5 if args.lr_decay else None,
+                              final_learning_rate=1e-5 if args.lr_decay else None, mirrored=args.mirror,
                               progress=None if args.quiet else progress)
     stdout.write(f"wrote {out} and {out.with_suffix('.provenance.json').name}: {provenance['trajectories']} "
                  f"trajectories, {provenance['pairs']} pairs, train MSE {provenance['train_mse']:.4e}, "
@@ -534,6 +534,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--data", help="dataset .npz: reused if it exists, written otherwise")
     train.add_argument("--lr-decay", action="store_true",
                        help="cosine decay of the learning rate to 1e-5 (default: constant 1e-3, the paper's)")
+    train.add_argument("--mirror", action="store_true",
+                       help="add the mirror image of every pair, (x, u) -> (-x, -u) (default: the pairs as "
+                            "generated, as in the paper)")
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(run=_cmd_train)
     return p

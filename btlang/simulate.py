@@ -49,6 +49,21 @@ class Plant:
     def __call__(self, X: Array, U: Array) -> Array:
         return _columns(self._f, np.hstack([X, U]), len(X))
 
+    def rk4(self, X: Array, U: Array, dt: float) -> Array:
+        """One RK4 step with U held, on contiguous per-state columns (a strided column of an
+        (N, n) array is several times slower to compute with, and stacking copies each stage)."""
+        xs = [np.ascontiguousarray(X[:, j]) for j in range(X.shape[1])]
+        us = [np.ascontiguousarray(U[:, j]) for j in range(U.shape[1])]
+        f = self._f
+        k1 = f(*xs, *us)
+        k2 = f(*[x + (0.5 * dt) * k for x, k in zip(xs, k1)], *us)
+        k3 = f(*[x + (0.5 * dt) * k for x, k in zip(xs, k2)], *us)
+        k4 = f(*[x + dt * k for x, k in zip(xs, k3)], *us)
+        out = np.empty_like(X)
+        for j, x in enumerate(xs):  # constant components (ẋ = 1) stay scalars until here
+            out[:, j] = x + (dt / 6.0) * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j])
+        return out
+
     def saturate(self, U: Array) -> Array:
         return np.clip(U, self.u_lo, self.u_hi)
 
@@ -231,11 +246,6 @@ class Simulator:
                            leaf_time, self._mask(self._goal, X), max_abs, trace)
 
     def _rk4(self, X: Array, U: Array, dt: float, active: NDArray[np.int64], only: str | None) -> Array:
-        f = self.plant
-        k1 = f(X, U)
-        k2 = f(X + 0.5 * dt * k1, U)
-        k3 = f(X + 0.5 * dt * k2, U)
-        k4 = f(X + dt * k3, U)
-        out = X + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        out = self.plant.rk4(X, U, dt)
         self._require_finite(out, X, active, only, "the dynamics became non-finite under leaf '{who}'")
         return out

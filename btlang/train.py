@@ -269,7 +269,7 @@ def load_dataset(path: Path) -> dict[str, Any]:
 
 def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path, trajectories: int,
                  iterations: int, seed: int, workers: int, command: str, data_path: Path | None = None,
-                 final_learning_rate: float | None = None,
+                 final_learning_rate: float | None = None, mirrored: bool = False,
                  progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     wall = time.perf_counter()
     reused = data_path is not None and data_path.exists()
@@ -282,11 +282,15 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
         data = generate_dataset(trajectories, seed, workers, u_max=scale, progress=progress)
         if data_path is not None:
             save_dataset(data_path, data)
-    states, controls = mirror(data["states"], data["controls"])
+    # The paper trains on the pairs as generated. Mirror images double the data but make the
+    # function to fit harder: with the paper's iterations they raised the test MSE from 2.05e-3 to
+    # 5.02e-3 (seed 0, same dataset), so they are opt-in.
+    states, controls = (mirror(data["states"], data["controls"]) if mirrored
+                        else (data["states"], data["controls"]))
     X = features(states)
     if progress:
-        progress(f"{data['trajectories']} trajectories ({data['solves']} solves), {len(controls)} pairs "
-                 f"with mirror images, in {data['seconds']:.1f} s; training")
+        progress(f"{data['trajectories']} trajectories ({data['solves']} solves), {len(controls)} pairs"
+                 f"{' with mirror images' if mirrored else ''}, in {data['seconds']:.1f} s; training")
     result = train(X, controls, scale, iterations=iterations, seed=seed,
                    final_learning_rate=final_learning_rate, progress=progress)
     mlp = to_mlp(result, scale)
@@ -297,7 +301,7 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
     provenance = {
         "command": command, "seed": seed, "workers": workers,
         "trajectories": data["trajectories"], "solves": data["solves"],
-        "pairs": int(len(controls)), "pairs_before_mirroring": int(len(data["controls"])),
+        "pairs": int(len(controls)), "mirrored": mirrored, "pairs_generated": int(len(data["controls"])),
         "sampling_interval_s": 0.01, "horizon_s": float(Problem().horizon), "alpha": 0.0, "u_max": scale,
         "max_terminal_residual": data["max_residual"],
         "max_hamiltonian_spread": data["max_hamiltonian_spread"],
