@@ -297,6 +297,25 @@ def _shell_condition(h: list[Any], i: int, established: list[int], f: Field, dom
                       discharge=lambda lo, hi: prove_nonnegative(hdot, atoms, symbols, lo, hi), **budget)
 
 
+def _domain_assumptions(h: list[Any], f: Field, domain: Domain, seed: int) -> list[tuple[sp.Symbol, float, float]]:
+    """The coordinates whose domain bounds the proof relies on: those h or ḣ depend on, not
+    periodic, where A is not proved to stay strictly inside the bounds."""
+    relevant: set[sp.Symbol] = set()
+    for hi_ in h:
+        relevant |= hi_.free_symbols | lie_derivative(hi_, f).free_symbols
+    A = sp.And(*[hi_ >= 0 for hi_ in h])
+    lo, hi = domain.float_box
+    out = []
+    for j, s in enumerate(domain.symbols):
+        if s not in relevant or (domain.periodic and domain.periodic[j]):
+            continue
+        inside = all(find_point(sp.And(A, edge), domain, seed=seed, max_boxes=20_000, deadline=2.0).status == "empty"
+                     for edge in (s >= domain.upper[j], s <= domain.lower[j]))
+        if not inside:
+            out.append((s, float(lo[j]), float(hi[j])))
+    return out
+
+
 def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively invariant",
               seed: int = 0, **budget: Any) -> Result:
     """Positive invariance of A = {h_i ≥ 0 for all i} on D under ẋ = f(x).
@@ -345,12 +364,18 @@ def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively
                 progress = True
     if len(established) == len(h):
         sequence = ", ".join(f"{sp.sstr(h[i])} >= 0" for i in established)
+        assumed = _domain_assumptions(h, f, domain, seed)
+        scope = ("A lies inside the domain in every coordinate the proof depends on, so it holds for all time"
+                 if not assumed else
+                 "holds while " + ", ".join(f"{s.name} stays in [{lo:g}, {hi:g}]" for s, lo, hi in assumed)
+                 + " (A is not bounded inside the domain there)")
         return Result(claim, Verdict.PROVED,
                       "exterior-shell condition dh_i/dt >= 0 where -δ <= h_i < 0 (interval branch-and-bound with "
                       "case analysis)",
-                      detail=f"δ = {SHELL_DEPTH}; constraints established in the order {sequence}; holds for every "
-                             "absolutely continuous solution while it stays in the domain",
-                      boxes=boxes, seconds=time.perf_counter() - start)
+                      detail=f"δ = {SHELL_DEPTH}; constraints established in the order {sequence}; for every "
+                             f"absolutely continuous solution; {scope}",
+                      boxes=boxes, seconds=time.perf_counter() - start,
+                      extra={"assumed_bounds": [s.name for s, _, _ in assumed]})
     failing = [i for i in range(len(h)) if i not in established]
     i = failing[0]
     outcome = outcomes[i]

@@ -197,6 +197,8 @@ def test_braking_feasible_set_K_is_invariant_under_the_filtered_safety_law() -> 
     # The braking constraints are established first; |y| <= y_m then follows from them.
     order = result.detail.split("order ")[1]
     assert order.index("Abs") < order.index("-y + pi**2*(2 + pi) >= 0")
+    # K is inside the domain in y and v; ω enters the law and K does not bound it: stated.
+    assert result.extra["assumed_bounds"] == ["omega"] and "omega stays in [-10, 10]" in result.detail
 
 
 def test_K_without_the_filter_is_not_proved_invariant() -> None:
@@ -345,6 +347,7 @@ def test_barrier_invariance_proved() -> None:
     D = Domain.of({x: (-2, 2), y: (-2, 2)})
     result = invariant([1 - x**2 - y**2], f, D)
     assert result.verdict is Verdict.PROVED
+    assert result.extra["assumed_bounds"] == [] and "holds for all time" in result.detail
 
 
 def test_exp_stable_over_a_parameter_range_is_sound() -> None:
