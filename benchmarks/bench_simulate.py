@@ -121,7 +121,8 @@ def main() -> None:
         rates[n] = rate
         machinery = share["memory"] + share["dispatch"]
         print(f"  btlang batch   N = {n:>6}: {rate:14,.0f} state-steps/s  (controllers {share['controllers']:5.1%}, "
-              f"tree machinery (memory + dispatch) {machinery:5.1%}, plant RK4 {share['plant']:5.1%})")
+              f"tree machinery (memory + dispatch) {machinery:5.1%}, plant RK4 {share['plant']:5.1%}; "
+              f"controllers / (controllers + machinery) {share['controllers'] / (share['controllers'] + machinery):5.1%})")
     w = walker_rate(sim, 50, 20)
     print(f"  tick walker per state  (N = 50): {w:10,.0f} state-steps/s")
     p = py_trees_rate(sim, 50, 20)
