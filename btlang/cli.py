@@ -181,6 +181,9 @@ def _parse_x0(text: str, spec) -> "list[float]":  # type: ignore[no-untyped-def]
 
 
 def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
+    if args.integrator == "events" and args.samples:
+        raise BtlangError("--integrator events runs one trajectory: drop --samples, or use the batch "
+                          "integrator (--integrator rk4) for Monte Carlo campaigns")
 
     from btlang.check import Checker
     from btlang.regions import compile_tree
@@ -273,7 +276,12 @@ def _single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str)
         x0 = np.array([[float(g.safety_equilibrium.get(n, 0)) if g and g.safety_equilibrium else 0.0 for n in names]])
     if args.only is not None and args.only not in spec.controllers:
         raise BtlangError(f"--only: no controller named '{args.only}'")
-    res = sim.run(x0, args.t_max, args.dt, record=True, only=args.only)
+    if args.integrator == "events":
+        from btlang.events import run_events
+
+        res = run_events(sim, x0, args.t_max, args.dt, only=args.only)
+    else:
+        res = sim.run(x0, args.t_max, args.dt, record=True, only=args.only)
     trace = res.trace
     if args.only is not None:
         label = f"{label}controller {args.only} alone (no tree): "
@@ -288,7 +296,12 @@ def _single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str)
              "  time per leaf: " + ", ".join(f"{n} {t[0]:.1f} s" for n, t in res.leaf_time.items() if t[0] > 0),
              f"  switches: {int(res.switches[0])} (max {int(res.max_switches_per_second[0])} in any 1 s)",
              "  final state: " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, res.final[0]))]
-    if res.max_switches_per_second[0] >= 20:
+    if args.integrator == "events":
+        lines.insert(1, f"  integrator: event-located (DOP853, {trace['events']} region crossings located)")
+    if trace.get("chattering"):
+        lines.append(f"  stopped at t = {trace['t_stop']:.6g} s: chattering (20 switches within 1 s), a sliding mode "
+                     "at a region boundary, which has no classical solution; the run is not continued")
+    elif res.max_switches_per_second[0] >= 20:
         lines.append("  warning: chattering (20 or more switches within 1 s): a sliding mode at a region boundary")
     if args.trace:
         _write_trace(Path(args.trace), trace, names, spec, leaf_names, label)
@@ -508,6 +521,10 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--x0", help="start state, e.g. 'theta=pi' (other states 0; default: the safety equilibrium)")
     sim.add_argument("--t-max", type=float, default=150.0)
     sim.add_argument("--dt", type=float, default=0.01, help="BT tick period and RK4 step (zero-order hold)")
+    sim.add_argument("--integrator", choices=["rk4", "events"], default="rk4",
+                     help="rk4: fixed step with a zero-order hold at the tick (how BTs run on robots, the "
+                          "default); events: continuous control, switches located by solve_ivp events "
+                          "(single runs; --dt is then the trace's sampling period)")
     sim.add_argument("--samples", type=int, help="Monte Carlo: number of random starts")
     sim.add_argument("--starts", help="Monte Carlo: a region to draw starts from (default: outside O)")
     sim.add_argument("--compare", action="store_true", help="also run each controller alone from the same starts")

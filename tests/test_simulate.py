@@ -39,6 +39,66 @@ def test_from_downright_rest_the_tree_reaches_the_goal_safely() -> None:
     assert summary["time_to_goal"] < 150
 
 
+def test_event_located_and_tick_integration_agree_on_the_pendulum(repaired_sim) -> None:
+    from btlang.events import run_events
+
+    x0 = np.array([[0.0, 0.0, np.pi, 0.0, 0.0]])
+    tick = repaired_sim.run(x0, 60.0, 0.01)
+    events = run_events(repaired_sim, x0, 60.0, 0.01)
+    # The switch into G is located exactly, the tick finds it at the next multiple of 0.01 s; the
+    # zero-order hold shifts the swing-up by well under a tick here.
+    assert abs(events.time_to_goal[0] - tick.time_to_goal[0]) < 0.02
+    assert events.switches[0] == tick.switches[0] == 1
+    assert events.in_goal_at_end[0] and tick.in_goal_at_end[0]
+    assert not events.entered_unsafe[0] and not tick.entered_unsafe[0]
+    assert abs(events.max_abs["y"][0] - tick.max_abs["y"][0]) < 0.05
+    for name in ("data_driven", "model_based"):
+        assert abs(events.leaf_time[name][0] - tick.leaf_time[name][0]) < 0.02
+
+
+CHATTER = """btlang: 1
+system:
+  states:
+    x: {bounds: [-1, 1]}
+  inputs:
+    u: {bounds: [-1, 1]}
+  dynamics:
+    x: u
+regions:
+  A: x >= 0
+  B: x >= 2
+controllers:
+  up: 1
+  down: -1
+tree:
+  sequence:
+    - action: a
+      controller: up
+      success: A
+    - action: b
+      controller: down
+      success: B
+"""
+
+
+def test_chattering_is_reported_by_both_integrators(tmp_path: Path) -> None:
+    # Below x = 0 leaf a pushes up; at x >= 0 it succeeds and leaf b pushes down: a sliding mode.
+    spec = tmp_path / "chatter.yaml"
+    spec.write_text(CHATTER)
+    code, out, err = run("simulate", str(spec), "--x0", "x=-0.5", "--t-max", "3", "--force")
+    assert code == 0, err
+    assert "warning: chattering" in out
+    code, out, err = run("simulate", str(spec), "--x0", "x=-0.5", "--t-max", "3", "--force",
+                         "--integrator", "events")
+    assert code == 0, err
+    assert "stopped at t = 0.5 s: chattering" in out and "not continued" in out
+
+
+def test_event_integrator_is_for_single_runs() -> None:
+    code, out, err = run("simulate", str(SPECS / "pendulum.yaml"), "--samples", "3", "--integrator", "events")
+    assert code == 2 and "--integrator events runs one trajectory" in err and not out
+
+
 def test_monte_carlo_200_starts_all_reach_goal_none_enter_unsafe() -> None:
     code, out, err = run("simulate", str(SPECS / "pendulum.yaml"), "--samples", "200", "--t-max", "150",
                          "--format", "json", "--seed", "1")
