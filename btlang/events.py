@@ -74,16 +74,17 @@ def run_events(sim: Any, x0: Array, t_max: float, dt: float, only: str | None = 
         active = np.full(len(X), leaf)
         return sim.inputs(X, active, only)  # type: ignore[no-any-return]
 
-    def observe(t_now: float, X: Array) -> None:
-        """Goal, O, margin and extremes at the given states (rows, all at or after t_now)."""
-        if np.isnan(time_to_goal[0]) and sim._mask(sim._goal, X[:1]).any():
-            time_to_goal[0] = t_now
+    def observe(times: Array, X: Array) -> None:
+        """Goal, O, margin and extremes at the states X (one row per time)."""
+        in_goal = sim._mask(sim._goal, X)
+        if np.isnan(time_to_goal[0]) and in_goal.any():
+            time_to_goal[0] = float(times[int(np.argmax(in_goal))])
         entered[0] |= bool(sim._mask(sim._unsafe, X).any())
         np.fmin(min_margin, np.min(sim.margin(X)), out=min_margin)
         for j, s in enumerate(names):
             np.maximum(max_abs[s], np.max(np.abs(X[:, j])), out=max_abs[s])
 
-    observe(0.0, x[None, :])
+    observe(np.array([0.0]), x[None, :])
     while t < t_max - 1e-12:
         if only is None:
             M, active = sim.dispatcher.step(x[None, :], M)
@@ -128,7 +129,7 @@ def run_events(sim: Any, x0: Array, t_max: float, dt: float, only: str | None = 
             trace_u.extend(U)
             trace_leaf.extend([leaf] * len(grid))
             trace_m.extend([M[0].copy()] * len(grid))
-            observe(float(grid[0]), X)
+            observe(grid, X)
         if only is None:
             leaf_time[sim.leaves[leaf].name][0] += t_end - t
         x = sol.y[:, -1].copy()
@@ -138,10 +139,10 @@ def run_events(sim: Any, x0: Array, t_max: float, dt: float, only: str | None = 
                 raise SimulationError(f"more than {MAX_EVENTS} region crossings by t = {t_end:.6g}")
             x = x + NUDGE_S * rhs(t_end, x)
             t = t_end + NUDGE_S
-            observe(t, x[None, :])
+            observe(np.array([t]), x[None, :])
         else:
             t = t_end
-    observe(t, x[None, :])
+    observe(np.array([t]), x[None, :])
     switches = np.array([len(switch_times)])
     window = np.array(switch_times)
     max_rate = max((int(np.sum((window > s - 1.0) & (window <= s))) for s in switch_times), default=0)
