@@ -78,9 +78,15 @@ class Abstraction:
         return e.func(*args) if args != e.args else e
 
 
+@functools.lru_cache(maxsize=65536)
+def _free(e: Any) -> frozenset[sp.Symbol]:
+    """e.free_symbols, cached (sympy recomputes it on every access)."""
+    return frozenset(e.free_symbols)
+
+
 def _kinks(e: Any, defs: dict[sp.Symbol, Any]) -> list[Any]:
     """The kink symbols in e, in a stable order."""
-    return sorted((s for s in e.free_symbols if s in defs), key=lambda s: s.name)
+    return sorted((s for s in _free(e) if s in defs), key=lambda s: s.name)
 
 
 def _branches(node: Any, defs: dict[sp.Symbol, Any]) -> list[tuple[Any, list["Atom"]]]:
@@ -158,7 +164,7 @@ class _BoxProver:
         for atom in atoms:
             if nonneg and nonpos:
                 break
-            if atom.expr.free_symbols & self.defs.keys():
+            if _free(atom.expr) & self.defs.keys():
                 continue
             r = _ratio(f, atom.expr)
             if r is not None:
@@ -178,7 +184,7 @@ class _BoxProver:
             if hi < 0 or (atom.strict and hi <= 0):
                 return True
         # Positive combinations of two atoms that eliminate a symbol appearing linearly in both.
-        plain = tuple(a for a in atoms if not (a.expr.free_symbols & self.defs.keys()))
+        plain = tuple(a for a in atoms if not (_free(a.expr) & self.defs.keys()))
         contradiction, combinations = _combinations(plain)
         if contradiction:
             return True
@@ -242,7 +248,7 @@ class _BoxProver:
             slope = self.slope(g, node, atoms)
             if slope is None or (kind is sp.Min and slope > 0) or (kind is sp.Max and slope < 0):
                 continue
-            kept = [a for a in atoms if node not in a.expr.free_symbols]
+            kept = [a for a in atoms if node not in _free(a.expr)]
             for arg in sorted(args, key=lambda a: (len(_kinks(a, defs)), sp.count_ops(a))):
                 if self.prove(g.xreplace({node: arg}), kept):
                     return True
@@ -278,7 +284,7 @@ class _BoxProver:
         d = _derivative(g, node)
         if d.has(node):
             return None  # nonlinear in the node: the envelope argument would need more care
-        if d.free_symbols & self.defs.keys():
+        if _free(d) & self.defs.keys():
             lo, hi = self.bounds(d)
             return 0 if lo >= 0 and hi <= 0 else 1 if lo >= 0 else -1 if hi <= 0 else None
         return self.sign_of(d, atoms)

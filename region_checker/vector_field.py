@@ -293,6 +293,8 @@ def _shell_condition(h: list[Any], i: int, established: list[int], f: Field, dom
     # Split the coordinates of the constraint first: the case analysis usually needs only
     # those narrow (the control law's other inputs drop out of its envelopes).
     weights = {s: 1.0 if s in h[i].free_symbols else 0.02 for s in symbols}
+    # No up-front random sampling: the shell is thin, samples of D almost never land in it.
+    budget.setdefault("falsify_samples", 0)
     return find_point(sp.And(region, hdot < 0), domain, seed=seed, split_weights=weights,
                       discharge=lambda lo, hi: prove_nonnegative(hdot, atoms, symbols, lo, hi), **budget)
 
@@ -309,7 +311,8 @@ def _domain_assumptions(h: list[Any], f: Field, domain: Domain, seed: int) -> li
     for j, s in enumerate(domain.symbols):
         if s not in relevant or (domain.periodic and domain.periodic[j]):
             continue
-        inside = all(find_point(sp.And(A, edge), domain, seed=seed, max_boxes=20_000, deadline=2.0).status == "empty"
+        inside = all(find_point(sp.And(A, edge), domain, seed=seed, max_boxes=20_000, deadline=2.0,
+                                falsify_samples=0).status == "empty"
                      for edge in (s >= domain.upper[j], s <= domain.lower[j]))
         if not inside:
             out.append((s, float(lo[j]), float(hi[j])))
