@@ -563,7 +563,7 @@ class Checker:
         is a proof of its own; the reported rate is one that was proved)."""
         from region_checker.quadratic import NotApplicable, sector_lyapunov
 
-        bounds = {s: (float(lo), float(hi)) for s, lo, hi in zip(D.symbols, *D.float_box)}
+        bounds = D.float_bounds()
         good, bad = sp.Rational(1, 100), sp.Integer(2)
         for _ in range(7):
             mid = sp.Rational(round(float(good + bad) / 2 * 1000), 1000)

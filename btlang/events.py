@@ -51,7 +51,12 @@ def run_events(sim: Any, x0: Array, t_max: float, dt: float, only: str | None = 
     spec = sim.spec
     symbols = spec.state_symbols
     names = list(spec.states)
-    gs = [sp.lambdify(symbols, g, modules="numpy") for g in _atoms(spec)]
+    crossings: list[Callable[[float, Array], float]] = []
+    for g in (sp.lambdify(symbols, g, modules="numpy") for g in _atoms(spec)):
+        def crossing(_t: float, state: Array, g: Any = g) -> float:
+            return float(g(*state))
+        crossing.terminal = True  # type: ignore[attr-defined]
+        crossings.append(crossing)
     x = np.array(x0, dtype=float).reshape(-1)
     M = sim.dispatcher.initial_memory(x[None, :])
     t = 0.0
@@ -104,12 +109,6 @@ def run_events(sim: Any, x0: Array, t_max: float, dt: float, only: str | None = 
             X = state[None, :]
             return sim.plant(X, inputs(X, leaf))[0]  # type: ignore[no-any-return]
 
-        crossings: list[Callable[[float, Array], float]] = []
-        for g in gs:
-            def crossing(_t: float, state: Array, g: Any = g) -> float:
-                return float(g(*state))
-            crossing.terminal = True  # type: ignore[attr-defined]
-            crossings.append(crossing)
         sol = solve_ivp(rhs, (t, t_max), x, method="DOP853", events=crossings, rtol=rtol, atol=atol,
                         dense_output=True)
         if not sol.success:

@@ -8,8 +8,9 @@ point satisfying the predicate.
 from __future__ import annotations
 
 import functools
-
+import math
 from collections.abc import Callable, Sequence
+from fractions import Fraction
 from typing import Any
 
 import mpmath
@@ -110,13 +111,21 @@ def quadratic_form(e: Any) -> tuple[list[Any], float] | None:
                 Q[j][i] += c / 2
         eig = np.linalg.eigvalsh(np.array([[float(q) for q in row] for row in Q]))
         mu = Fraction(float(eig[0]) * 0.99)
-        if eig[0] > 0 and _positive_definite([[Q[i][j] - (mu if i == j else 0) for j in range(n)] for i in range(n)]):
+        if eig[0] > 0 and positive_definite([[Q[i][j] - (mu if i == j else 0) for j in range(n)] for i in range(n)]):
             result = (atoms, float(mu))
     _FORMS[e] = result
     return result
 
 
-def _positive_definite(M: list[list[Any]]) -> bool:
+def sqrt_upper(q: Fraction) -> Fraction:
+    """A rational upper bound of √q (q ≥ 0)."""
+    s = Fraction(float(np.nextafter(math.sqrt(float(q)), np.inf)))
+    while s * s < q:
+        s *= Fraction(1000001, 1000000)
+    return s
+
+
+def positive_definite(M: list[list[Any]]) -> bool:
     """Exact LDLᵀ on rationals: positive definite iff every pivot is positive."""
     M = [row[:] for row in M]
     n = len(M)

@@ -35,7 +35,7 @@ import sympy as sp
 from scipy.optimize import minimize_scalar
 
 from region_checker import interval as iv
-from region_checker.evaluate import IntervalEvaluator, _is_wrap
+from region_checker.evaluate import IntervalEvaluator, _is_wrap, positive_definite, sqrt_upper
 from region_checker.smooth import _options, kinks
 
 Field = dict[sp.Symbol, Any]
@@ -50,35 +50,12 @@ def _frac(x: Any) -> Fraction:
     return Fraction(int(r.p), int(r.q))
 
 
-def _positive_definite(M: list[list[Fraction]]) -> bool:
-    """Exact LDLᵀ: is the symmetric rational matrix M positive definite?"""
-    n = len(M)
-    A = [row[:] for row in M]
-    for k in range(n):
-        pivot = A[k][k]
-        if pivot <= 0:
-            return False
-        for i in range(k + 1, n):
-            factor = A[i][k] / pivot
-            for j in range(k, n):
-                A[i][j] -= factor * A[k][j]
-    return True
-
-
 def _up(x: float) -> float:
     return float(np.nextafter(x, np.inf))
 
 
 def _down(x: float) -> float:
     return float(np.nextafter(x, -np.inf))
-
-
-def _sqrt_up(q: Fraction) -> Fraction:
-    """A rational upper bound of √q."""
-    s = Fraction(_up(math.sqrt(float(q))))
-    while s * s < q:
-        s *= Fraction(1000001, 1000000)
-    return s
 
 
 def quadratic_matrix(V: Any, xs: list[sp.Symbol]) -> sp.Matrix:
@@ -115,9 +92,8 @@ def _resolve(e: Any, ev: IntervalEvaluator) -> Any:
 class _Sectors:
     """Replaces nonlinearities by parameters; collects the parameters' ranges."""
 
-    def __init__(self, xs: list[sp.Symbol], half: dict[sp.Symbol, Fraction], Pinv: sp.Matrix, level: Any,
-                 ev: IntervalEvaluator):
-        self.xs, self.half, self.Pinv, self.level, self.ev = xs, half, Pinv, level, ev
+    def __init__(self, xs: list[sp.Symbol], half: dict[sp.Symbol, Fraction], Pinv: sp.Matrix, level: Any):
+        self.xs, self.half, self.Pinv, self.level = xs, half, Pinv, level
         self.params: dict[sp.Symbol, tuple[str, Any, Any]] = {}  # symbol → (kind, argument, extra)
 
     def new(self, kind: str, arg: Any, extra: Any = None) -> sp.Symbol:
@@ -133,7 +109,7 @@ class _Sectors:
         coeffs = sp.Matrix([sp.diff(z, x) for x in self.xs])
         if any(not c.is_Rational for c in coeffs) or sp.expand(z - (coeffs.T * sp.Matrix(self.xs))[0]) != 0:
             raise NotApplicable(f"saturated signal {z} is not linear in the states")
-        return _sqrt_up(_frac(self.level * (coeffs.T * self.Pinv * coeffs)[0]))
+        return sqrt_upper(_frac(self.level * (coeffs.T * self.Pinv * coeffs)[0]))
 
     def rewrite(self, e: Any) -> Any:
         if e.is_Atom:
@@ -205,10 +181,10 @@ def sector_lyapunov(V: Any, f: Field, level: Any, epsilon: Any, equilibrium: dic
         raise NotApplicable("V depends on coordinates without dynamics")
     P = quadratic_matrix(Vc, xs)
     Pq = [[_frac(P[i, j]) for j in range(len(xs))] for i in range(len(xs))]
-    if not _positive_definite(Pq):
+    if not positive_definite(Pq):
         raise NotApplicable("V is not positive definite")
     Pinv = P.inv()
-    half = {x: _sqrt_up(_frac(level * Pinv[i, i])) for i, x in enumerate(xs)}
+    half = {x: sqrt_upper(_frac(level * Pinv[i, i])) for i, x in enumerate(xs)}
     for w in wraps:  # the chart wrap(x) = x is valid on the box and on the whole domain
         x = w.args[0].args[0]
         if x not in half or float(half[x]) >= math.pi - 1e-9:
@@ -222,7 +198,7 @@ def sector_lyapunov(V: Any, f: Field, level: Any, epsilon: Any, equilibrium: dic
     for s, (lo, hi) in domain_bounds.items():
         box.setdefault(s, (lo, hi))
     ev = IntervalEvaluator({s: (np.array([lo]), np.array([hi])) for s, (lo, hi) in box.items()}, 1)
-    sectors = _Sectors(xs, {x: half[x] for x in xs}, Pinv, level, ev)
+    sectors = _Sectors(xs, {x: half[x] for x in xs}, Pinv, level)
     A_rows = []
     for x in xs:
         fx = _resolve(f[x].xreplace(chart), ev)
@@ -274,7 +250,7 @@ def sector_lyapunov(V: Any, f: Field, level: Any, epsilon: Any, equilibrium: dic
         for v in verts:
             Mv = M.subs(dict(zip(params, [sp.Rational(p.numerator, p.denominator) for p in v])))
             neg = [[-(_frac(Mv[r, c]) + tau_q * Nq[r][c]) for c in range(len(xs))] for r in range(len(xs))]
-            if not _positive_definite(neg):
+            if not positive_definite(neg):
                 return False
         return True
 

@@ -56,6 +56,11 @@ class Domain:
         hi = np.array([constant_interval(b)[1] for b in self.upper])
         return lo, hi
 
+    def float_bounds(self) -> dict[sp.Symbol, tuple[float, float]]:
+        """The float box per symbol."""
+        lo, hi = self.float_box
+        return {s: (float(a), float(b)) for s, a, b in zip(self.symbols, lo, hi)}
+
     def names(self) -> list[str]:
         return [s.name for s in self.symbols]
 

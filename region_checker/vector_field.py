@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from region_checker import interval as iv
 from region_checker.cases import Atom, prove_nonnegative
 from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, _is_wrap,
-                                     float_function, interval_value)
+                                     float_function, interval_value, positive_definite, sqrt_upper)
 from region_checker.quadratic import NotApplicable, sector_lyapunov
 from region_checker.search import Domain, find_point, verify_point
 from region_checker.smooth import prove_nonpositive
@@ -120,20 +120,8 @@ def negative_definite_hull(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> 
     hi = np.maximum(hi, hi.T)
     C = [[(_fraction(lo[i, j]) + _fraction(hi[i, j])) / 2 for j in range(n)] for i in range(n)]
     R2 = sum(((_fraction(hi[i, j]) - _fraction(lo[i, j])) / 2) ** 2 for i in range(n) for j in range(n))
-    s = Fraction(float(np.nextafter(np.sqrt(float(R2)), np.inf)))
-    while s * s < R2:
-        s *= Fraction(1001, 1000)
-    M = [[-C[i][j] - (s if i == j else 0) for j in range(n)] for i in range(n)]
-    # LDLᵀ: M is positive definite iff every pivot is positive.
-    for k in range(n):
-        pivot = M[k][k]
-        if pivot <= 0:
-            return False
-        for i in range(k + 1, n):
-            factor = M[i][k] / pivot
-            for j in range(k, n):
-                M[i][j] -= factor * M[k][j]
-    return True
+    s = sqrt_upper(Fraction(R2))
+    return positive_definite([[-C[i][j] - (s if i == j else 0) for j in range(n)] for i in range(n)])
 
 
 def hurwitz(poly: sp.Poly) -> tuple[bool | None, list[Any]]:
@@ -281,11 +269,10 @@ def _exit_candidates(h: list[Any], i: int, hdot: Any, domain: Domain, n: int, se
 SHELL_DEPTH = sp.Rational(1, 1000)
 
 
-def _shell_condition(h: list[Any], i: int, established: list[int], f: Field, domain: Domain, seed: int,
+def _shell_condition(h: list[Any], i: int, hdot: Any, established: list[int], domain: Domain, seed: int,
                      **budget: Any) -> Any:
     """Search for a state of the exterior shell of h_i where ḣ_i < 0 (empty: the face holds)."""
     delta = SHELL_DEPTH
-    hdot = lie_derivative(h[i], f)
     atoms = [Atom(h[i] + delta), Atom(-h[i], strict=True)]
     atoms += [Atom(h[j]) if j in established else Atom(h[j] + delta) for j in range(len(h)) if j != i]
     region = sp.And(*[a.expr > 0 if a.strict else a.expr >= 0 for a in atoms])
@@ -299,12 +286,13 @@ def _shell_condition(h: list[Any], i: int, established: list[int], f: Field, dom
                       discharge=lambda lo, hi: prove_nonnegative(hdot, atoms, symbols, lo, hi), **budget)
 
 
-def _domain_assumptions(h: list[Any], f: Field, domain: Domain, seed: int) -> list[tuple[sp.Symbol, float, float]]:
+def _domain_assumptions(h: list[Any], hdots: list[Any], domain: Domain, seed: int
+                        ) -> list[tuple[sp.Symbol, float, float]]:
     """The coordinates whose domain bounds the proof relies on: those h or ḣ depend on, not
     periodic, where A is not proved to stay strictly inside the bounds."""
     relevant: set[sp.Symbol] = set()
-    for hi_ in h:
-        relevant |= hi_.free_symbols | lie_derivative(hi_, f).free_symbols
+    for hi_, hdot in zip(h, hdots):
+        relevant |= hi_.free_symbols | hdot.free_symbols
     A = sp.And(*[hi_ >= 0 for hi_ in h])
     lo, hi = domain.float_box
     out = []
@@ -331,21 +319,29 @@ def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively
     decrease somewhere on its shell. Established constraints are fixed in order, which lets a
     constraint rely on the others (|y| ≤ y_m on the braking constraint |s| ≤ y_m).
 
-    Refutation: a boundary state where the field points out of A, certified with intervals, is
-    looked for first (it is cheap); the shells are searched only when none is found.
+    Refutation: a boundary state where the field points out of A, certified with intervals. A few
+    candidates are tried first (cheap); if a shell then fails, a wider search runs before the
+    verdict is left unknown.
     """
     start = time.perf_counter()
+    hdots = [lie_derivative(hi_, f) for hi_ in h]
+
+    def refuted(samples: int, tries: int, boxes: int) -> Result | None:
+        for i, hi_ in enumerate(h):
+            for x0 in _exit_candidates(h, i, hdots[i], domain, samples, seed)[:tries]:
+                exit_ = _certify_exit(h, i, hdots[i], f, domain, x0)
+                if exit_ is not None:
+                    return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",
+                                  detail=(f"at the boundary of {sp.sstr(hi_)} >= 0 the state leaves at rate "
+                                          f"{exit_['outward_rate']:.4g} (within {exit_['exit_within_s']:.2g} s)"),
+                                  counterexample=exit_["state"], boxes=boxes, seconds=time.perf_counter() - start,
+                                  extra={"outward_rate": exit_["outward_rate"], "constraint": sp.sstr(hi_)})
+        return None
+
     # A certified exit refutes at once, and is cheap to look for: try the most outward few first.
-    for i, hi_ in enumerate(h):
-        hdot = lie_derivative(hi_, f)
-        for x0 in _exit_candidates(h, i, hdot, domain, 1000, seed)[:4]:
-            exit_ = _certify_exit(h, i, hdot, f, domain, x0)
-            if exit_ is not None:
-                return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",
-                              detail=(f"at the boundary of {sp.sstr(hi_)} >= 0 the state leaves at rate "
-                                      f"{exit_['outward_rate']:.4g} (within {exit_['exit_within_s']:.2g} s)"),
-                              counterexample=exit_["state"], seconds=time.perf_counter() - start,
-                              extra={"outward_rate": exit_["outward_rate"], "constraint": sp.sstr(hi_)})
+    quick = refuted(1000, 4, 0)
+    if quick is not None:
+        return quick
     budget.setdefault("deadline", 30.0)
     boxes = 0
     established: list[int] = []
@@ -359,7 +355,7 @@ def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively
         for i in order:
             if i in established:
                 continue
-            outcome = _shell_condition(h, i, established, f, domain, seed, **budget)
+            outcome = _shell_condition(h, i, hdots[i], established, domain, seed, **budget)
             boxes += outcome.boxes
             outcomes[i] = outcome
             if outcome.status == "empty":
@@ -367,7 +363,7 @@ def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively
                 progress = True
     if len(established) == len(h):
         sequence = ", ".join(f"{sp.sstr(h[i])} >= 0" for i in established)
-        assumed = _domain_assumptions(h, f, domain, seed)
+        assumed = _domain_assumptions(h, hdots, domain, seed)
         scope = ("A lies inside the domain in every coordinate the proof depends on, so it holds for all time"
                  if not assumed else
                  "holds while " + ", ".join(f"{s.name} stays in [{lo:g}, {hi:g}]" for s, lo, hi in assumed)
@@ -379,8 +375,11 @@ def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively
                              f"absolutely continuous solution; {scope}",
                       boxes=boxes, seconds=time.perf_counter() - start,
                       extra={"assumed_bounds": [s.name for s, _, _ in assumed]})
-    failing = [i for i in range(len(h)) if i not in established]
-    i = failing[0]
+    # A face failed or stayed undecided: a wider search for a certified exit before "unknown".
+    thorough = refuted(4000, 20, boxes)
+    if thorough is not None:
+        return thorough
+    i = next(k for k in order if k not in established)
     outcome = outcomes[i]
     if outcome.status == "witness":
         detail = (f"d/dt({sp.sstr(h[i])}) < 0 at a verified state just outside {sp.sstr(h[i])} >= 0, and no "
@@ -434,7 +433,7 @@ def lyapunov_decrease(V: Any, f: Field, level: Any, epsilon: Any, domain: Domain
                       **budget: Any) -> Result:
     """V̇ ≤ −ε·V on {V ≤ c} ∩ D: the sublevel set is positively invariant and V decays at rate ε."""
     start = time.perf_counter()
-    bounds = {s: (float(lo), float(hi)) for s, lo, hi in zip(domain.symbols, *domain.float_box)}
+    bounds = domain.float_bounds()
     try:
         certificate = sector_lyapunov(V, f, level, epsilon, equilibrium, bounds)
     except (NotApplicable, UnsupportedExpression, TypeError, ValueError, ZeroDivisionError) as err:
