@@ -22,7 +22,7 @@ from btlang.regions import CompiledTree, compile_tree
 from btlang.spec import Region, Spec, SwitchingRegion, TreeNode
 from region_checker import (Domain, Result, Verdict, disjoint, equal, exp_stable,
                             invariant, is_empty, lyapunov_decrease, nonempty, subset)
-from region_checker.evaluate import float_function, interval_value
+from region_checker.evaluate import constant_interval, float_function, interval_value
 from region_checker.search import sample_region
 
 ROLES = ("safety", "high_cost", "data_driven", "model_based")
@@ -319,18 +319,24 @@ class Checker:
         L = spec.dynamics[J.name]
         assert self.domain is not None
         symbols = list(self.domain.symbols) + [i.symbol for i in spec.inputs.values()]
-        lows = [self.domain.float_box[0]] + [[float(i.bounds[0]) if i.bounds else -np.inf] for i in spec.inputs.values()]
-        highs = [self.domain.float_box[1]] + [[float(i.bounds[1]) if i.bounds else np.inf] for i in spec.inputs.values()]
+        # Input bounds rounded outward, as the domain's are: float() would round to nearest.
+        lows = [self.domain.float_box[0]] + [[constant_interval(i.bounds[0])[0] if i.bounds else -np.inf]
+                                             for i in spec.inputs.values()]
+        highs = [self.domain.float_box[1]] + [[constant_interval(i.bounds[1])[1] if i.bounds else np.inf]
+                                              for i in spec.inputs.values()]
         lo = np.concatenate([np.atleast_1d(a) for a in lows])[None, :]
         hi = np.concatenate([np.atleast_1d(a) for a in highs])[None, :]
         low, _ = interval_value(L, symbols, lo, hi)
         c = float(low[0])
         if c > 0:
-            T = float(threshold) / c if threshold is not None else float("nan")
+            T = float(np.nextafter(float(threshold) / c, np.inf)) if threshold is not None else float("nan")
             self.report.bounds["T"] = T
             rep.add("L>=c", f"running cost L = {sp.sstr(L)} ≥ {c:.4g} > 0", "Assumption 3",
                     Result("L ≥ c > 0", Verdict.PROVED, "interval enclosure over the domain and input bounds",
                            detail=f"C is reached by T = J*/c = {T:.4g} s at the latest"))
+        elif not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            rep.add("L>=c", f"running cost {sp.sstr(L)} bounded below by a positive constant", "Assumption 3",
+                    _assumed_unknown("L ≥ c > 0", "an input without bounds: no lower bound of the running cost"))
         else:
             dom = Domain.of({s: (float(a), float(b)) for s, a, b in zip(symbols, lo[0], hi[0])})
             result = is_empty(L <= 0, dom, "L > 0", seed=self.seed)
@@ -591,7 +597,8 @@ class Checker:
 
             violation = sp.And(V <= c, g_expr > 0)
             for k in np.argsort(-values)[:20]:
-                if values[k] > 0 and exact_truth(violation, D.symbols, list(map(float, X[k]))) is True:
+                point = list(map(float, X[k]))
+                if values[k] > 0 and D.contains(point) and exact_truth(violation, D.symbols, point) is True:
                     return Result(unknown.claim, Verdict.REFUTED, "sampling, counterexample verified exactly",
                                   detail=f"V̇ + 0.01 V = {values[k]:.3g} > 0 inside G",
                                   counterexample={s.name: float(v) for s, v in zip(D.symbols, X[k])})

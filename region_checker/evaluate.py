@@ -13,14 +13,13 @@ from collections.abc import Callable, Sequence
 from fractions import Fraction
 from typing import Any
 
-import mpmath
 import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
-from sympy.core.relational import Relational
 
 from region_checker import interval as iv
+from region_checker.exact import NotCertified, float_enclosure, point_truth
 
 Bool = NDArray[np.bool_]
 Truth = tuple[Bool, Bool]  # (certainly true, certainly false)
@@ -49,22 +48,11 @@ def _is_neg_wrap_pair(e: Any) -> Any:
 
 
 def constant_interval(c: Any) -> tuple[float, float]:
-    """A float interval enclosing the real constant ``c``."""
-    if c is sp.pi:
-        return float(iv.PI_LO), float(iv.PI_HI)
-    if isinstance(c, sp.Integer) and abs(int(c)) < 2**53:
-        return float(c), float(c)
-    if isinstance(c, sp.Rational):
-        value = float(c)
-        if sp.Rational(value) == c:
-            return value, value
-        return float(np.nextafter(value, -np.inf)), float(np.nextafter(value, np.inf))
-    # Any other real constant: 30 correct digits, then outward.
-    value = sp.N(c, 30)
-    if not value.is_real:
-        raise UnsupportedExpression(f"constant {c} is not real")
-    f = float(value)
-    return float(np.nextafter(np.nextafter(f, -np.inf), -np.inf)), float(np.nextafter(np.nextafter(f, np.inf), np.inf))
+    """A float interval certainly enclosing the real constant ``c`` (see :mod:`region_checker.exact`)."""
+    try:
+        return float_enclosure(c)
+    except NotCertified as err:
+        raise UnsupportedExpression(f"constant {c}: {err}") from err
 
 
 _FORMS: dict[Any, Any] = {}
@@ -167,7 +155,7 @@ class IntervalEvaluator:
             if e not in self.boxes:
                 raise UnsupportedExpression(f"no bounds for {e}")
             return self.boxes[e]
-        if e.is_number and not e.has(sp.Piecewise):
+        if e.is_number:
             lo, hi = constant_interval(e)
             return iv.const(lo, hi, n)
         if isinstance(e, sp.Add):
@@ -191,17 +179,26 @@ class IntervalEvaluator:
             return out
         if isinstance(e, sp.Pow):
             base, exponent = e.args
+            if isinstance(exponent, sp.Float) and sp.Rational(exponent).is_Integer and abs(exponent) < 2**31:
+                # x**3.0 is real for negative x (sympy evaluates it so): the integer power.
+                exponent = sp.Integer(int(exponent))
             if exponent == 2:
                 return self.square(base)
             if exponent.is_Integer:
                 return iv.ipow(self.value(base), int(exponent))
-            if exponent == sp.Rational(1, 2):
-                return iv.sqrt(self.value(base))
-            if exponent == sp.Rational(-1, 2):
-                return iv.reciprocal(iv.sqrt(self.value(base)))
             if base is sp.E:
                 return iv.exp(self.value(exponent))
-            return iv.exp(iv.mul(self.value(exponent), iv.log(self.value(base))))
+            # A non-integer power is real only for a nonnegative base (sympy's principal branch
+            # is complex below 0): where the base may be negative, nothing is known.
+            b = self.value(base)
+            if exponent == sp.Rational(1, 2):
+                out = iv.sqrt(b)
+            elif exponent == sp.Rational(-1, 2):
+                out = iv.reciprocal(iv.sqrt(b))
+            else:
+                out = iv.exp(iv.mul(self.value(exponent), iv.log(b)))
+            real = b[0] >= 0
+            return np.where(real, out[0], -np.inf), np.where(real, out[1], np.inf)
         if isinstance(e, sp.exp):
             return iv.exp(self.value(e.args[0]))
         if isinstance(e, sp.log):
@@ -324,79 +321,7 @@ def _lambdified(symbols: tuple[sp.Symbol, ...], e: Any) -> Callable[..., Any]:
     return sp.lambdify(list(symbols), e, modules="numpy", cse=sp.count_ops(e) < 200)
 
 
-MP_DIGITS = 50
-
-
 def exact_truth(p: Any, symbols: Sequence[sp.Symbol], point: Sequence[Any]) -> bool | None:
-    """Is ``p`` true at ``point``, evaluated with mpmath at 50 digits? None when too close to call.
-
-    Points are taken as the exact values of their floats (or the sympy numbers given).
-    """
-    values = {s: (sp.Rational(v) if isinstance(v, float) else v) for s, v in zip(symbols, point)}
-    with mpmath.workdps(MP_DIGITS):
-        return _mp_truth(p, values)
-
-
-def _mp_value(e: Any, values: dict[sp.Symbol, Any]) -> Any:
-    if isinstance(e, sp.Piecewise):
-        for value, cond in e.args:
-            t = _mp_truth(cond, values)
-            if t is None:
-                raise _TooClose()
-            if t:
-                return _mp_value(value, values)
-        raise _TooClose()
-    substituted = e.xreplace(values)
-    if substituted.has(sp.Piecewise):
-        return _mp_value(sp.piecewise_fold(substituted), values)
-    number = sp.N(substituted, MP_DIGITS)
-    if not number.is_real or not number.is_finite:
-        raise _TooClose()
-    return mpmath.mpf(str(number))
-
-
-class _TooClose(Exception):
-    pass
-
-
-def _mp_truth(p: Any, values: dict[sp.Symbol, Any]) -> bool | None:
-    if p is sp.true or p is True:
-        return True
-    if p is sp.false or p is False:
-        return False
-    try:
-        if isinstance(p, sp.And):
-            results = [_mp_truth(a, values) for a in p.args]
-            if False in results:
-                return False
-            return None if None in results else True
-        if isinstance(p, sp.Or):
-            results = [_mp_truth(a, values) for a in p.args]
-            if True in results:
-                return True
-            return None if None in results else False
-        if isinstance(p, sp.Not):
-            r = _mp_truth(p.args[0], values)
-            return None if r is None else not r
-        if isinstance(p, sp.ITE):
-            return _mp_truth(sp.Or(sp.And(p.args[0], p.args[1]), sp.And(sp.Not(p.args[0]), p.args[2])), values)
-        if isinstance(p, Relational):
-            exact = p.xreplace(values)
-            if exact is sp.true or exact is sp.false:  # sympy decided it exactly
-                return bool(exact)
-            lhs, rhs = _mp_value(p.lhs, values), _mp_value(p.rhs, values)
-            gap = lhs - rhs
-            tolerance = mpmath.mpf(10) ** (-(MP_DIGITS - 10)) * (1 + abs(lhs) + abs(rhs))
-            if abs(gap) <= tolerance:
-                return None  # equality or a boundary: not decidable numerically
-            if isinstance(p, (sp.Lt, sp.Le)):
-                return bool(gap < 0)
-            if isinstance(p, (sp.Gt, sp.Ge)):
-                return bool(gap > 0)
-            if isinstance(p, sp.Eq):
-                return False
-            if isinstance(p, sp.Ne):
-                return True
-    except (_TooClose, TypeError, ValueError, ZeroDivisionError):
-        return None  # undefined (atan2(0, 0), 0/0) or too close to call
-    raise UnsupportedExpression(f"cannot evaluate {type(p).__name__} exactly")
+    """Is ``p`` true at ``point``? Certified (mpmath interval arithmetic, then exact algebra);
+    None when it cannot be decided. Floats are taken at their exact binary values."""
+    return point_truth(p, symbols, point)

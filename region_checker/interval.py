@@ -45,10 +45,19 @@ def widen(lo: Array, hi: Array, ulps: int = TRANSCENDENTAL_ULPS) -> Interval:
     return clean(lo, hi)
 
 
+FLOAT_MAX = float(np.finfo(np.float64).max)
+
+
 def clean(lo: Array, hi: Array) -> Interval:
-    """NaN bounds (0·∞, ∞−∞) mean nothing is known: widen them to the whole line."""
-    lo = np.where(np.isnan(lo), -INF, lo)
-    hi = np.where(np.isnan(hi), INF, hi)
+    """Keep every bound sound when floats run out.
+
+    NaN bounds (0·∞, ∞−∞) mean nothing is known: widen them to the whole line. A lower bound that
+    overflowed to +∞ (x² on [1e200, 1e201]) only says the value exceeds the largest float, so it
+    becomes that float; likewise an upper bound of −∞. An infinite bound never decides a
+    comparison in the direction it has lost.
+    """
+    lo = np.where(np.isnan(lo), -INF, np.minimum(lo, FLOAT_MAX))
+    hi = np.where(np.isnan(hi), INF, np.maximum(hi, -FLOAT_MAX))
     return lo, hi
 
 
@@ -69,7 +78,7 @@ def neg(a: Interval) -> Interval:
 
 
 def mul(a: Interval, b: Interval) -> Interval:
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         products = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
     # 0·∞ is NaN in IEEE but 0 for intervals whose one factor is exactly {0}.
     products = np.where(np.isnan(products), 0.0, products)

@@ -60,7 +60,10 @@ def _down(x: float) -> float:
 
 def quadratic_matrix(V: Any, xs: list[sp.Symbol]) -> sp.Matrix:
     """P with V = xᵀPx (rational), or NotApplicable."""
-    poly = sp.Poly(sp.expand(V), *xs)
+    try:
+        poly = sp.Poly(sp.expand(V), *xs)
+    except sp.PolynomialError as err:
+        raise NotApplicable(f"V is not a polynomial in the states ({err})") from err
     P = sp.zeros(len(xs), len(xs))
     for monom, coeff in poly.terms():
         if sum(monom) != 2 or not coeff.is_Rational:

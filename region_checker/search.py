@@ -8,10 +8,12 @@ with mpmath at 50 digits; float evaluation only proposes candidates.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
+from collections.abc import Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -22,15 +24,16 @@ from sympy.core.relational import Relational
 
 from region_checker.evaluate import (UnsupportedExpression, constant_interval, exact_truth,
                                      float_function, interval_truth)
+from region_checker.exact import exact_rational, exact_value, is_algebraic, sign
 
 
 def _number(value: Any) -> Any:
     """Bounds as exact sympy numbers (a float is taken at its exact binary value)."""
-    if isinstance(value, sp.Basic):
+    if isinstance(value, sp.Basic) and not isinstance(value, sp.Float):
+        if value.free_symbols or value.has(sp.oo, -sp.oo, sp.zoo, sp.nan):
+            raise ValueError(f"a domain bound must be a finite real constant, not {value}")
         return value
-    if isinstance(value, bool):
-        raise TypeError("a bound must be a number")
-    return sp.Integer(value) if isinstance(value, int) else sp.Rational(float(value))
+    return exact_value(value)
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,21 @@ class Domain:
         """The float box per symbol."""
         lo, hi = self.float_box
         return {s: (float(a), float(b)) for s, a, b in zip(self.symbols, lo, hi)}
+
+    def contains(self, point: Sequence[Any]) -> bool:
+        """Is the point certainly in the exact box D (lower ≤ x ≤ upper, decided exactly)?
+
+        Floats are taken at their exact binary values, so float(π) > π is outside [−π, π].
+        """
+        for v, lo, hi in zip(point, self.lower, self.upper):
+            try:
+                value = exact_value(v)
+            except (TypeError, ValueError):
+                return False
+            below, above = sign(value - lo), sign(hi - value)
+            if below is None or above is None or below < 0 or above < 0:
+                return False
+        return True
 
     def names(self) -> list[str]:
         return [s.name for s in self.symbols]
@@ -102,8 +120,8 @@ def _contradictory_bounds(conjuncts: tuple[Any, ...]) -> bool:
     for expr, lows in lower.items():
         for lo, lo_strict in lows:
             for hi, hi_strict in upper.get(expr, []):
-                gap = hi - lo
-                if gap.is_negative or (gap.is_zero and (lo_strict or hi_strict)):
+                gap = sign(hi - lo)
+                if gap is not None and (gap < 0 or (gap == 0 and (lo_strict or hi_strict))):
                     return True
     return False
 
@@ -121,18 +139,93 @@ def _decide_relation(p: Any) -> Any:
     hit = _DECIDED.get(p)
     if hit is not None:
         return hit
-    out = p
-    difference = p.lhs - p.rhs
-    if difference.free_symbols and 0 < sp.count_ops(difference) <= SYMBOLIC_OPS_LIMIT:
-        reduced = sp.expand(difference)
-        if not reduced.is_number and reduced.has(*_TRIG) and sp.count_ops(reduced) <= 30:
-            reduced = sp.trigsimp(reduced)
-        if reduced.is_number and reduced.is_real:
-            decided = type(p)(reduced, 0)
-            if decided is sp.true or decided is sp.false:
-                out = decided
+    out = _shift_into_extremum(_without_zero_constants(p))
+    difference = out.lhs - out.rhs
+    if difference.is_number:
+        out = _decided(out, difference)
+    elif 0 < sp.count_ops(difference) <= SYMBOLIC_OPS_LIMIT:
+        try:
+            reduced = sp.expand(difference)
+            if not reduced.is_number and reduced.has(*_TRIG) and sp.count_ops(reduced) <= 30:
+                reduced = sp.trigsimp(reduced)
+        except (TypeError, ValueError):  # sympy rebuilding Min/Max of incomparable constants
+            reduced = None
+        if reduced is not None:
+            out = _decided(out, reduced) if reduced.is_number else _solved_for_symbol(out, reduced)
     _DECIDED[p] = out
     return out
+
+
+_FLIPPED = {sp.Lt: sp.Gt, sp.Le: sp.Ge, sp.Gt: sp.Lt, sp.Ge: sp.Le}
+
+
+def _solved_for_symbol(p: Any, difference: Any) -> Any:
+    """a·x + b ⋈ 0 (numbers a, b) as x ⋈ −b/a, flipped when a < 0: a bound on x alone, which the
+    search intersects with D exactly (10²⁰⁰·x < 10²⁰⁰/3 on [1/3, 1] is then empty)."""
+    symbols = difference.free_symbols
+    if len(symbols) != 1:
+        return p
+    (x,) = symbols
+    a = sp.diff(difference, x)
+    b = difference - a * x
+    if not (a.is_number and sp.expand(b).is_number):
+        return p
+    s = sign(a)
+    if not s:
+        return p
+    relation = type(p) if s > 0 else _FLIPPED[type(p)]
+    return relation(x, -b / a)
+
+
+def _decided(p: Any, difference: Any) -> Any:
+    """The relation decided from the certified sign of lhs − rhs (itself when undecided)."""
+    s = sign(difference)
+    if s is None:
+        return p
+    holds = {sp.Lt: s < 0, sp.Le: s <= 0, sp.Gt: s > 0, sp.Ge: s >= 0}[type(p)]
+    return sp.true if holds else sp.false
+
+
+def _without_zero_constants(p: Any) -> Any:
+    """Constant subterms that are exactly rational in disguise replaced by that rational: Z = cos π/7
+    − cos 2π/7 + cos 3π/7 − 1/2 by 0, 1 + Z by 1 (exact algebra, :func:`exact_rational`), so that
+    intervals, which can only enclose such constants, need not decide them."""
+    mapping: dict[Any, Any] = {}
+
+    def visit(e: Any) -> None:
+        if e.is_Atom:
+            return
+        if e.is_number:
+            r = exact_rational(e)
+            if r is not None:
+                mapping[e] = r
+                return
+            if isinstance(e, sp.Add):  # π + Z is flattened: its algebraic terms together are 0
+                algebraic = [a for a in e.args if is_algebraic(a)]
+                if 2 <= len(algebraic) < len(e.args):
+                    r = exact_rational(sp.Add(*algebraic))
+                    if r is not None:
+                        mapping[e] = sp.Add(*[a for a in e.args if a not in algebraic], r)
+                        return
+        for a in e.args:
+            visit(a)
+
+    visit(p.lhs)
+    visit(p.rhs)
+    if not mapping:
+        return p
+    return type(p)(p.lhs.xreplace(mapping), p.rhs.xreplace(mapping), evaluate=False)
+
+
+def _shift_into_extremum(p: Any) -> Any:
+    """Max(a, b) ⋈ c as Max(a − c, b − c) ⋈ 0 for a constant c (likewise Min): an interval then
+    sees that Max(x, c) ≥ c, which evaluating the two sides apart cannot."""
+    for lhs, rhs, flip in ((p.lhs, p.rhs, False), (p.rhs, p.lhs, True)):
+        if isinstance(lhs, sp.Min | sp.Max) and rhs.is_number and rhs != 0:
+            shifted = lhs.func(*[a - rhs for a in lhs.args], evaluate=False)
+            return type(p)(sp.Integer(0), shifted, evaluate=False) if flip else \
+                type(p)(shifted, sp.Integer(0), evaluate=False)
+    return p
 
 
 def symbolic_stage(p: Any) -> Any:
@@ -166,14 +259,54 @@ def _exact_near(value: float) -> list[Any]:
     return out
 
 
-def verify_point(p: Any, symbols: tuple[sp.Symbol, ...], x: NDArray[np.float64]) -> dict[str, Any] | None:
-    """A verified point satisfying ``p`` near ``x`` (exact snapped values tried too), or None."""
+def _clamped(domain: Domain, floats: list[float]) -> list[Any]:
+    """The point with every coordinate outside D, or within a hair of its bound, set to the exact
+    bound: the float box around D is rounded outward, and thin sets touch D's faces."""
+    lo, hi = domain.float_box
+    out: list[Any] = []
+    for v, a, b, lower, upper in zip(floats, lo, hi, domain.lower, domain.upper):
+        hair = 1e-12 * (1.0 + abs(v))
+        out.append(lower if v <= a + hair else upper if v >= b - hair else v)
+    return out
+
+
+@functools.lru_cache(maxsize=1024)
+def _constants_of(p: Any) -> tuple[tuple[float, Any], ...]:
+    """The irrational constants of a predicate (and their negatives) with their float values:
+    thin sets such as x = √2 are hit only by snapping to them."""
+    found: dict[Any, float] = {}
+    for node in sp.preorder_traversal(p):
+        if isinstance(node, sp.Basic) and node.is_number and not node.is_Rational and len(found) < 64:
+            for c in (node, -node):
+                try:
+                    found.setdefault(c, sum(constant_interval(c)) / 2)
+                except UnsupportedExpression:
+                    pass
+    return tuple((v, c) for c, v in found.items())
+
+
+def _nearest_constant(v: float, constants: tuple[tuple[float, Any], ...]) -> Any:
+    for value, c in constants:
+        if abs(v - value) <= 1e-9 * (1 + abs(v)):
+            return c
+    return v
+
+
+def verify_point(p: Any, domain: Domain, x: NDArray[np.float64]) -> dict[str, Any] | None:
+    """A verified point of ``p`` in the exact domain near ``x`` (exact snapped values and the
+    domain's exact bounds tried too), or None. Both memberships are decided exactly."""
+    symbols = domain.symbols
     floats = [float(v) for v in x]
+    if not all(math.isfinite(v) for v in floats):
+        return None
     near = [_exact_near(v) for v in floats]
+    constants = _constants_of(p)
     candidates = [
         floats,
         [opts[0] if opts else v for opts, v in zip(near, floats)],
         [opts[-1] if opts else v for opts, v in zip(near, floats)],
+        _clamped(domain, floats),
+        [_nearest_constant(v, constants) for v in floats],
     ]
     seen = set()
     for cand in candidates:
@@ -181,7 +314,7 @@ def verify_point(p: Any, symbols: tuple[sp.Symbol, ...], x: NDArray[np.float64])
         if key in seen:
             continue
         seen.add(key)
-        if exact_truth(p, symbols, cand) is True:
+        if domain.contains(cand) and exact_truth(p, symbols, cand) is True:
             return {s.name: v for s, v in zip(symbols, cand)}
     return None
 
@@ -190,6 +323,8 @@ def _simplest_in(lo: float, hi: float) -> Any:
     """The simplest exact number in [lo, hi]: 0, then k·π/4 with smallest |k|, then a rational."""
     if lo <= 0 <= hi:
         return sp.Integer(0)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return lo if math.isfinite(lo) else hi
     n_lo, n_hi = math.ceil(lo), math.floor(hi)
     if n_lo <= n_hi:
         return sp.Integer(n_lo if abs(n_lo) <= abs(n_hi) else n_hi)
@@ -199,21 +334,21 @@ def _simplest_in(lo: float, hi: float) -> Any:
         k = k_lo if abs(k_lo) <= abs(k_hi) else k_hi
         if lo < k * step < hi:  # strictly inside, so float error in k·π/4 cannot matter
             return sp.Rational(k, 4) * sp.pi
-    mid = Fraction((lo + hi) / 2)
+    mid = Fraction(lo / 2 + hi / 2)
     for denominator in (1, 2, 4, 10, 100, 1000, 10**6):
         frac = mid.limit_denominator(denominator)
         if lo <= frac <= hi:
             return sp.Rational(frac.numerator, frac.denominator)
-    return (lo + hi) / 2
+    return lo / 2 + hi / 2
 
 
-def verify_box(p: Any, symbols: tuple[sp.Symbol, ...], lo: NDArray[np.float64],
+def verify_box(p: Any, domain: Domain, lo: NDArray[np.float64],
                hi: NDArray[np.float64]) -> dict[str, Any] | None:
-    """A verified point of ``p`` inside the box: its simplest exact point, or its midpoint."""
+    """A verified point of ``p`` in the box and in D: its simplest exact point, or its midpoint."""
     cand = [_simplest_in(float(a), float(b)) for a, b in zip(lo, hi)]
-    if exact_truth(p, symbols, cand) is True:
-        return {s.name: v for s, v in zip(symbols, cand)}
-    return verify_point(p, symbols, (lo + hi) / 2)
+    if domain.contains(cand) and exact_truth(p, domain.symbols, cand) is True:
+        return {s.name: v for s, v in zip(domain.symbols, cand)}
+    return verify_point(p, domain, (lo + hi) / 2)
 
 
 def _sample_points(lo: NDArray[np.float64], hi: NDArray[np.float64], n: int, seed: int) -> NDArray[np.float64]:
@@ -226,19 +361,21 @@ def _sample_points(lo: NDArray[np.float64], hi: NDArray[np.float64], n: int, see
     return finite_lo + unit * (finite_hi - finite_lo)
 
 
-def falsify(p: Any, domain: Domain, samples: int = 4096, seed: int = 0,
-            max_verify: int = 20) -> tuple[dict[str, Any] | None, int]:
-    """Look for a point of ``p`` by sampling; verify candidates exactly. (witness, samples)."""
-    lo, hi = domain.float_box
+def falsify(p: Any, domain: Domain, samples: int = 4096, seed: int = 0, max_verify: int = 20,
+            box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+            ) -> tuple[dict[str, Any] | None, int]:
+    """Look for a point of ``p`` by sampling ``box`` (default: D); verify candidates exactly,
+    membership of D included. Returns (witness, samples)."""
+    lo, hi = box if box is not None else domain.float_box
     points = _sample_points(lo, hi, samples, seed)
     try:
         f = float_function(domain.symbols, p)
         with np.errstate(all="ignore"):
             hits = np.broadcast_to(np.asarray(f(*points.T), dtype=bool), (len(points),))
-    except (TypeError, ValueError, NameError, ZeroDivisionError):
+    except (TypeError, ValueError, NameError, ArithmeticError):
         return None, 0
     for i in np.flatnonzero(hits)[:max_verify]:
-        w = verify_point(p, domain.symbols, points[i])
+        w = verify_point(p, domain, points[i])
         if w is not None:
             return w, samples
     return None, samples
@@ -254,49 +391,69 @@ def _apply_discharge(discharge: Discharger, lo: NDArray[np.float64], hi: NDArray
 Discharger = Any  # callable (lo, hi) -> bool mask of boxes proved to hold no point of p
 
 
+_Side = tuple[Any, bool]  # an exact bound and whether it is strict
+
+
+def _tighter(old: _Side, new: _Side, lower: bool) -> _Side:
+    """The tighter of two exact bounds; the old one when their order cannot be decided."""
+    gap = sign(new[0] - old[0])
+    if gap is None:
+        return old
+    if gap == 0:
+        return old[0], old[1] or new[1]
+    return new if (gap > 0) == lower else old
+
+
+def _empty(lower: _Side, upper: _Side) -> bool:
+    gap = sign(upper[0] - lower[0])
+    return gap is not None and (gap < 0 or (gap == 0 and (lower[1] or upper[1])))
+
+
 def _simple_bounds(p: Any, domain: Domain) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]] | None:
-    """Boxes covering D ∩ {the conjunct bounds of p of the form x ⋈ c or |x| ⋈ c} (None: D)."""
-    lo, hi = domain.float_box
-    boxes = [(lo.copy(), hi.copy())]
+    """Boxes covering D ∩ {the conjunct bounds of p of the form x ⋈ c or |x| ⋈ c} (None: D).
+
+    The bounds are intersected exactly, so a piece such as π < t ≤ π is dropped as empty; each
+    remaining piece is then enclosed by a float box, rounded outward.
+    """
+    Piece = list[tuple[_Side, _Side]]
+    pieces: list[Piece] = [[((lo, False), (hi, False)) for lo, hi in zip(domain.lower, domain.upper)]]
     conjuncts = p.args if isinstance(p, sp.And) else (p,)
     changed = False
     for c in conjuncts:
         if not isinstance(c, Relational) or isinstance(c, sp.Eq | sp.Ne):
             continue
+        strict = isinstance(c, sp.Gt | sp.Lt)
         lhs, rhs = (c.lhs, c.rhs) if isinstance(c, sp.Gt | sp.Ge) else (c.rhs, c.lhs)  # lhs ≥ rhs
         for term, bound, sense in ((lhs, rhs, 1), (rhs, lhs, -1)):  # term ≥ bound or term ≤ bound
             base = term.args[0] if isinstance(term, sp.Abs) else term
-            if not (isinstance(base, sp.Symbol) and base in domain.symbols and bound.is_number):
+            if not (isinstance(base, sp.Symbol) and base in domain.symbols and bound.is_number
+                    and bound.is_finite is not False):
                 continue
             j = domain.symbols.index(base)
-            blo, bhi = constant_interval(bound)
-            new = []
-            for lo_k, hi_k in boxes:
-                if isinstance(term, sp.Abs) and sense == 1:  # |x| ≥ b: two pieces
-                    for piece_lo, piece_hi in ((max(lo_k[j], blo), hi_k[j]), (lo_k[j], min(hi_k[j], -blo))):
-                        if piece_lo <= piece_hi:
-                            a, b = lo_k.copy(), hi_k.copy()
-                            a[j], b[j] = piece_lo, piece_hi
-                            new.append((a, b))
-                elif isinstance(term, sp.Abs):  # |x| ≤ b
-                    a, b = lo_k.copy(), hi_k.copy()
-                    a[j], b[j] = max(lo_k[j], -bhi), min(hi_k[j], bhi)
-                    if a[j] <= b[j]:
-                        new.append((a, b))
-                elif sense == 1:  # x ≥ b
-                    a, b = lo_k.copy(), hi_k.copy()
-                    a[j] = max(lo_k[j], blo)
-                    if a[j] <= b[j]:
-                        new.append((a, b))
-                else:  # x ≤ b
-                    a, b = lo_k.copy(), hi_k.copy()
-                    b[j] = min(hi_k[j], bhi)
-                    if a[j] <= b[j]:
-                        new.append((a, b))
-            boxes = new
+            # Each constraint on x_j as a list of alternatives, each a (lower, upper) pair.
+            if isinstance(term, sp.Abs) and sense == 1:  # |x| ≥ b: x ≥ b or x ≤ -b
+                options = [((bound, strict), None), (None, (-bound, strict))]
+            elif isinstance(term, sp.Abs):  # |x| ≤ b
+                options = [((-bound, strict), (bound, strict))]
+            elif sense == 1:
+                options = [((bound, strict), None)]
+            else:
+                options = [(None, (bound, strict))]
+            new: list[Piece] = []
+            for piece in pieces:
+                for low, high in options:
+                    lo_j, hi_j = piece[j]
+                    lo_j = _tighter(lo_j, low, lower=True) if low is not None else lo_j
+                    hi_j = _tighter(hi_j, high, lower=False) if high is not None else hi_j
+                    if not _empty(lo_j, hi_j):
+                        new.append(piece[:j] + [(lo_j, hi_j)] + piece[j + 1:])
+            pieces = new
             changed = True
             break
-    return boxes if changed else None
+    if not changed:
+        return None
+    return [(np.array([constant_interval(lo)[0] for (lo, _), _ in piece]),
+             np.array([constant_interval(hi)[1] for _, (hi, _) in piece])) for piece in pieces]
 
 
 def find_point(p: Any, domain: Domain, **options: Any) -> SearchOutcome:
@@ -307,17 +464,18 @@ def find_point(p: Any, domain: Domain, **options: Any) -> SearchOutcome:
     """
     start = time.perf_counter()
     p = symbolic_stage(p)
-    dnf = sp.to_dnf(p, simplify=False) if isinstance(p, sp.And | sp.Or) and sp.count_ops(p) < 400 else p
+    dnf = sp.to_dnf(p, simplify=False) if isinstance(p, sp.And | sp.Or | sp.Not) and sp.count_ops(p) < 400 else p
     if dnf is sp.false:
         return SearchOutcome("empty", method="symbolic (boolean algebra)", seconds=time.perf_counter() - start)
-    branches = list(dnf.args) if isinstance(dnf, sp.Or) and len(dnf.args) <= 16 else [p]
+    branches = list(dnf.args) if isinstance(dnf, sp.Or) and len(dnf.args) <= 16 else [dnf if dnf.args else p]
     total = SearchOutcome("empty", method="interval branch-and-bound (outward rounding)")
     undecided = 0.0
     for branch in branches:
         branch = symbolic_stage(branch)
         if branch is sp.false:
             continue
-        starts = _simple_bounds(branch, domain) or [domain.float_box]
+        pieces = _simple_bounds(branch, domain)
+        starts = [domain.float_box] if pieces is None else pieces  # []: the bounds are exactly empty
         for lo_k, hi_k in starts:
             outcome = _find_point(branch, domain, lo_k, hi_k, **options)
             total.boxes += outcome.boxes
@@ -329,9 +487,10 @@ def find_point(p: Any, domain: Domain, **options: Any) -> SearchOutcome:
             if outcome.status == "unknown":
                 total.status = "unknown"
                 total.method = outcome.method
-                undecided += outcome.undecided_fraction * float(np.prod(
-                    np.where(domain.float_box[1] > domain.float_box[0],
-                             (hi_k - lo_k) / (domain.float_box[1] - domain.float_box[0]), 1.0)))
+                dlo, dhi = domain.float_box
+                with np.errstate(divide="ignore", invalid="ignore"):  # a point-thin coordinate counts 1
+                    share = np.where(dhi > dlo, (hi_k - lo_k) / (dhi - dlo), 1.0)
+                undecided += outcome.undecided_fraction * float(np.prod(share))
             elif outcome.method == "symbolic" and total.boxes == 0:
                 total.method = "symbolic"
     total.undecided_fraction = min(undecided, 1.0)
@@ -348,13 +507,12 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
     p = symbolic_stage(p)
     if p is sp.false:
         return SearchOutcome("empty", method="symbolic", seconds=time.perf_counter() - start)
-    first = verify_box(p, domain.symbols, box_lo, box_hi)  # the box's simplest exact point
+    first = verify_box(p, domain, box_lo, box_hi)  # the box's simplest exact point
     if first is not None:
         return SearchOutcome("witness", first, method="simplest point of the domain, verified exactly",
                              seconds=time.perf_counter() - start)
-    sub = Domain(domain.symbols, tuple(sp.Rational(float(b)) for b in box_lo),
-                 tuple(sp.Rational(float(b)) for b in box_hi), domain.periodic)
-    witness, samples = falsify(p, sub, falsify_samples, seed) if falsify_samples else (None, 0)
+    witness, samples = (falsify(p, domain, falsify_samples, seed, box=(box_lo, box_hi)) if falsify_samples
+                        else (None, 0))
     if witness is not None:
         return SearchOutcome("witness", witness, samples=samples, method="sampling, verified exactly",
                              seconds=time.perf_counter() - start)
@@ -382,7 +540,7 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
             nonlocal verified_tries
             for k in rows:
                 verified_tries += 1
-                w = verify_box(p, domain.symbols, lo[k], hi[k])
+                w = verify_box(p, domain, lo[k], hi[k])
                 if w is not None:
                     return SearchOutcome("witness", w, boxes=explored, depth=depth, samples=samples,
                                          method="interval branch-and-bound, verified exactly",
@@ -408,7 +566,7 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
                 f = float_function(domain.symbols, p)
                 with np.errstate(all="ignore"):
                     hits = np.broadcast_to(np.asarray(f(*mids.T), dtype=bool), (len(mids),))
-            except (TypeError, ValueError, NameError, ZeroDivisionError):
+            except (TypeError, ValueError, NameError, ArithmeticError):
                 hits = np.zeros(len(mids), bool)
             # Thin sets (equalities such as cos θ = -1) never give float hits: try the snapped
             # midpoints of a small frontier directly.
@@ -442,7 +600,10 @@ def cover(p: Any, domain: Domain, max_boxes: int = 4096, max_depth: int = 40) ->
 
     For sampling small regions (a goal ellipsoid inside a large domain); not a proof of anything.
     """
-    starts = _simple_bounds(p, domain) or [domain.float_box]
+    pieces = _simple_bounds(p, domain)
+    starts = [domain.float_box] if pieces is None else pieces
+    if not starts:
+        return np.zeros((0, len(domain.symbols))), np.zeros((0, len(domain.symbols)))
     lo = np.array([s[0] for s in starts])
     hi = np.array([s[1] for s in starts])
     free = p.free_symbols

@@ -23,10 +23,11 @@ MAX_VARIANTS = 16
 
 
 def kinks(e: Any) -> list[Any]:
-    """The non-smooth nodes of ``e`` (outermost last, so inner choices are made first)."""
+    """The nodes of ``e`` that may be non-smooth (outermost last, so inner choices are made first):
+    kinks, jumps, and every atan2 (the angle wrap among them), whose branch cut is a jump."""
     found: list[Any] = []
     for node in sp.postorder_traversal(e):
-        if isinstance(node, sp.Min | sp.Max | sp.Abs | sp.sign | sp.Piecewise) or _is_wrap(node):
+        if isinstance(node, sp.Min | sp.Max | sp.Abs | sp.sign | sp.Piecewise | sp.atan2):
             if node not in found:
                 found.append(node)
     return found
@@ -74,6 +75,13 @@ def _options(node: Any, ev: IntervalEvaluator, k: int) -> list[Any] | None:
             return None
         shift = round((lo[k] + hi[k]) / 2 / (2 * np.pi))
         return [u - 2 * shift * sp.pi]
+    if isinstance(node, sp.atan2):
+        # Any other atan2 (wrap(u − π) is atan2(−sin u, −cos u)) jumps on its cut {x ≤ 0, y = 0}:
+        # smooth, and kept as it is, only on a box that stays off the cut.
+        ylo, yhi = ev.value(node.args[0])
+        xlo, _ = ev.value(node.args[1])
+        off_cut = xlo[k] > 0 or ylo[k] > 0 or yhi[k] < 0
+        return [node] if off_cut else None
     return None
 
 

@@ -27,9 +27,11 @@ from numpy.typing import NDArray
 
 from region_checker import interval as iv
 from region_checker.cases import Atom, prove_nonnegative
-from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, _is_wrap,
+from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, _is_wrap, constant_interval,
                                      float_function, interval_value, positive_definite, sqrt_upper)
+from region_checker.exact import exact_value, rationalized, sign
 from region_checker.quadratic import NotApplicable, sector_lyapunov
+from region_checker.regularity import box_evaluator, irregularity, periodic_in, singular_sets
 from region_checker.search import Domain, find_point, verify_point
 from region_checker.smooth import prove_nonpositive
 from region_checker.verdict import Result, Verdict
@@ -99,7 +101,13 @@ def specialize(e: Any, boxes: dict[sp.Symbol, tuple[float, float]]) -> Any:
             raise _Undecided(str(x))
         return x.func(*[rec(a) for a in x.args])
 
-    return rec(e)
+    out = rec(e)
+    # Every remaining node must be analytic on the box: atan2 off its cut (wrap(u - π) is
+    # atan2(-sin u, -cos u), a jump at u = 0), no pole, no root or log of a value near 0.
+    reason = irregularity(out, ev)
+    if reason is not None:
+        raise _Undecided(reason)
+    return out
 
 
 # --- exact algebra --------------------------------------------------------------------------------
@@ -124,72 +132,132 @@ def negative_definite_hull(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> 
     return positive_definite([[-C[i][j] - (s if i == j else 0) for j in range(n)] for i in range(n)])
 
 
-def hurwitz(poly: sp.Poly) -> tuple[bool | None, list[Any]]:
-    """Routh–Hurwitz: are all roots in the open left half-plane? Exact (sympy), None if undecided."""
+def _positive(m: Any, parameters: Domain | None) -> tuple[bool | None, dict[str, Any] | None]:
+    """Is m > 0? (True: for every parameter value; False: m ≤ 0 at the returned parameter point,
+    or certainly for a constant; None: undecided.) Certified signs, branch-and-bound over the
+    parameter box, never symbol assumptions."""
+    if not m.free_symbols:
+        s = sign(m)
+        return (None if s is None else s > 0), None
+    if parameters is None or not m.free_symbols <= set(parameters.symbols):
+        return None, None
+    outcome = find_point(m <= 0, parameters, max_boxes=50_000, deadline=5.0)
+    if outcome.status == "empty":
+        return True, None
+    if outcome.status == "witness":
+        return False, outcome.witness
+    return None, None
+
+
+def hurwitz(poly: sp.Poly, parameters: Domain | None = None
+            ) -> tuple[bool | None, list[Any], dict[str, Any] | None]:
+    """Routh–Hurwitz: are all roots in the open left half-plane (for every parameter value)?
+
+    Exact coefficients, Hurwitz minors decided by certified signs (or over the parameter box).
+    Returns (verdict or None, the minors, a parameter point where a minor is ≤ 0).
+    """
     coeffs = poly.all_coeffs()
-    if coeffs[0] < 0:
+    lead, _ = _positive(coeffs[0], parameters)
+    if lead is None:
+        return None, [], None
+    if not lead:
         coeffs = [-c for c in coeffs]
     n = len(coeffs) - 1
     a = lambda k: coeffs[k] if 0 <= k <= n else 0  # noqa: E731
     H = sp.Matrix(n, n, lambda i, j: a(2 * j - i + 1))
-    minors = [sp.nsimplify(H[:k, :k].det()) if H[:k, :k].det().is_Rational else sp.simplify(H[:k, :k].det())
-              for k in range(1, n + 1)]
-    signs = [m.is_positive for m in minors]
-    if all(s is True for s in signs) and coeffs[0] > 0:
-        return True, minors
-    if any(s is False for s in signs):
-        return False, minors
-    return None, minors
+    minors = [sp.expand(H[:k, :k].det()) for k in range(1, n + 1)]
+    undecided = False
+    for m in minors:
+        positive, witness = _positive(m, parameters)
+        if positive is False:
+            return False, minors, witness
+        undecided |= positive is None
+    return (None if undecided else True), minors, None
+
+
+def _exact_field(f: Field) -> Field:
+    return {x: rationalized(fx) for x, fx in f.items()}
 
 
 def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equilibrium exponentially stable",
-               parameters: dict[sp.Symbol, tuple[float, float]] | None = None) -> Result:
+               parameters: dict[sp.Symbol, tuple[Any, Any]] | None = None) -> Result:
     """Local exponential stability of ``equilibrium`` for ẋ = f(x) (the coordinates of ``f``).
 
     ``parameters`` are other symbols of f with their ranges: the verdict holds for all of them
-    (branches must be decided over the whole range, and the Hurwitz test is exact in them).
+    (branches must be decided over the whole range, and the Hurwitz minors are decided over the
+    range by branch-and-bound). Floats, in f or in the equilibrium, are their exact binary values
+    (no rounding to "nice" numbers), and the field must be analytic near the equilibrium.
     """
     start = time.perf_counter()
+
+    def done(verdict: Verdict, method: str, **kw: Any) -> Result:
+        return Result(claim, verdict, method, seconds=time.perf_counter() - start, **kw)
+
+    f = _exact_field(f)
     xs = list(f)
-    radius = 1e-9
-    box = dict(parameters or {})
-    for x in xs:
-        c = float(sp.N(equilibrium[x], 20))
-        box[x] = (c - radius * (1 + abs(c)), c + radius * (1 + abs(c)))
     try:
+        at_eq = {x: exact_value(equilibrium[x]) for x in xs}
+        param_domain = Domain.of(parameters) if parameters else None
+    except (TypeError, ValueError) as err:
+        return done(Verdict.UNKNOWN, "linearization", detail=str(err))
+    radius = 1e-9
+    box = {s: (float(lo), float(hi)) for s, (lo, hi) in (param_domain.float_bounds() if param_domain else {}).items()}
+    try:
+        for x in xs:
+            lo, hi = constant_interval(at_eq[x])
+            box[x] = (lo - radius * (1 + abs(lo)), hi + radius * (1 + abs(hi)))
         smooth = {x: specialize(fx, box) for x, fx in f.items()}
     except UnsupportedExpression as err:
-        return Result(claim, Verdict.UNKNOWN, "linearization", detail=str(err), seconds=time.perf_counter() - start)
+        return done(Verdict.UNKNOWN, "linearization", detail=str(err))
     except _Undecided as err:
-        return Result(claim, Verdict.UNKNOWN, "linearization",
-                      detail=f"the field is not smooth at the equilibrium ({err})", seconds=time.perf_counter() - start)
-    at_eq = {x: sp.nsimplify(equilibrium[x]) if isinstance(equilibrium[x], float) else equilibrium[x] for x in xs}
-    residual = [sp.simplify(fx.subs(at_eq)) for fx in smooth.values()]
-    if any(r != 0 for r in residual):
-        nonzero = {x.name: str(r) for x, r in zip(xs, residual) if r != 0}
-        return Result(claim, Verdict.REFUTED, "exact evaluation", detail=f"not an equilibrium: f = {nonzero}",
-                      counterexample={k.name: str(v) for k, v in at_eq.items()}, seconds=time.perf_counter() - start)
-    J = sp.Matrix([[sp.diff(fx, x) for x in xs] for fx in smooth.values()]).subs(at_eq)
-    J = J.applyfunc(sp.nsimplify)
+        return done(Verdict.UNKNOWN, "linearization", detail=f"the field is not smooth at the equilibrium ({err})")
+    # f(x*) = 0, decided by certified signs (a disguised zero is not "nonzero").
+    for x, fx in smooth.items():
+        r = fx.xreplace(at_eq)
+        if r.free_symbols:  # depends on parameters: zero for all of them, or a value where it is not
+            if sp.expand(r) == 0:
+                continue
+            nonzero = (find_point(sp.Or(r > 0, r < 0), param_domain, max_boxes=50_000, deadline=5.0)
+                       if param_domain is not None and r.free_symbols <= set(param_domain.symbols) else None)
+            if nonzero is not None and nonzero.status == "empty":
+                continue
+            if nonzero is not None and nonzero.status == "witness":
+                return done(Verdict.REFUTED, "certified evaluation",
+                            detail=f"not an equilibrium: d{x.name}/dt = {sp.sstr(r)} ≠ 0 at a parameter value",
+                            counterexample={**{k.name: str(v) for k, v in at_eq.items()}, **(nonzero.witness or {})})
+            return done(Verdict.UNKNOWN, "certified evaluation",
+                        detail=f"cannot decide whether d{x.name}/dt = {sp.sstr(r)} vanishes at the equilibrium")
+        s = sign(r)
+        if s is None:
+            return done(Verdict.UNKNOWN, "certified evaluation",
+                        detail=f"cannot decide the sign of d{x.name}/dt = {sp.sstr(r)} at the equilibrium")
+        if s != 0:
+            return done(Verdict.REFUTED, "certified evaluation",
+                        detail=f"not an equilibrium: d{x.name}/dt = {sp.sstr(r)} ≠ 0",
+                        counterexample={k.name: str(v) for k, v in at_eq.items()})
+    J = sp.Matrix([[sp.diff(fx, x) for x in xs] for fx in smooth.values()]).xreplace(at_eq)
+    if J.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
+        return done(Verdict.UNKNOWN, "linearization", detail="the Jacobian is not finite at the equilibrium")
     s = sp.Symbol("s")
     poly = sp.Poly(J.charpoly(s).as_expr(), s)
-    ok, minors = hurwitz(poly)
+    ok, _, witness = hurwitz(poly, param_domain)
+    extra: dict[str, Any] = {}
     if J.free_symbols:  # parameters left in the Jacobian: the exact test decides, no numbers to show
-        eig_text = f"depending on {', '.join(sorted(str(s) for s in J.free_symbols))}"
-        extra: dict[str, Any] = {}
+        eig_text = f"depending on {', '.join(sorted(str(p) for p in J.free_symbols))}"
     else:
         eig = np.linalg.eigvals(np.array(J.evalf(30).tolist(), dtype=float))
         eig_text = ", ".join(f"{e.real:.4g}{e.imag:+.4g}j" for e in sorted(eig, key=lambda e: (e.real, e.imag)))
         extra = {"eigenvalues": [[float(e.real), float(e.imag)] for e in eig]}
+    method = "exact Routh–Hurwitz on the Jacobian"
     if ok is True:
-        return Result(claim, Verdict.PROVED, "exact Routh–Hurwitz on the Jacobian",
-                      detail=f"eigenvalues ≈ {eig_text}", seconds=time.perf_counter() - start, extra=extra)
+        return done(Verdict.PROVED, method, detail=f"eigenvalues ≈ {eig_text}", extra=extra)
     if ok is False:
-        return Result(claim, Verdict.REFUTED, "exact Routh–Hurwitz on the Jacobian",
-                      detail=f"the Jacobian is not Hurwitz: eigenvalues ≈ {eig_text} (a root with Re ≥ 0)",
-                      counterexample={"eigenvalues": eig_text}, seconds=time.perf_counter() - start, extra=extra)
-    return Result(claim, Verdict.UNKNOWN, "Routh–Hurwitz", detail=f"sign of a Hurwitz minor undecided; eigenvalues ≈ {eig_text}",
-                  seconds=time.perf_counter() - start, extra=extra)
+        where = f" at {', '.join(f'{k} = {v}' for k, v in witness.items())}" if witness else ""
+        return done(Verdict.REFUTED, method,
+                    detail=f"the Jacobian is not Hurwitz{where}: eigenvalues ≈ {eig_text} (a root with Re ≥ 0)",
+                    counterexample={"eigenvalues": eig_text, **(witness or {})}, extra=extra)
+    return done(Verdict.UNKNOWN, "Routh–Hurwitz",
+                detail=f"the sign of a Hurwitz minor is undecided; eigenvalues ≈ {eig_text}", extra=extra)
 
 
 # --- positive invariance ------------------------------------------------------------------------------
@@ -197,14 +265,23 @@ def _certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0:
                   ) -> dict[str, Any] | None:
     """Prove with intervals that the trajectory from x0 ∈ A leaves A through {h_i = 0}."""
     symbols = domain.symbols
-    inside = verify_point(sp.And(*[hj >= 0 for hj in h]), symbols, x0)
+    inside = verify_point(sp.And(*[hj >= 0 for hj in h]), domain, x0)  # x0 ∈ A ∩ D, exactly
     if inside is None:
         return None
-    h0 = float(sp.N(h[i].subs({s: sp.Rational(float(v)) for s, v in zip(symbols, x0)}), 30))
+    point = {s: exact_value(inside[s.name]) for s in symbols}
+    try:
+        h0 = constant_interval(h[i].xreplace(point))[1]  # an upper bound of h_i(x0) ≥ 0
+    except UnsupportedExpression:
+        return None
+    x0 = np.array([constant_interval(point[s])[0] for s in symbols])
     fs = [f.get(s, sp.Integer(0)) for s in symbols]
     for radius in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
         r = radius * (1 + np.abs(x0))
         lo, hi = (x0 - r)[None, :], (x0 + r)[None, :]
+        # ḣ_i is the derivative of t ↦ h_i(x(t)) only where h_i is C¹.
+        if irregularity(h[i], box_evaluator({s: (lo[0, j], hi[0, j]) for j, s in enumerate(symbols)}),
+                        allow_abs_products=True) is not None:
+            return None
         try:
             dlo, dhi = interval_value(hdot, symbols, lo, hi)
             speeds = [interval_value(fx, symbols, lo, hi) for fx in fs]
@@ -216,8 +293,9 @@ def _certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0:
         M = np.array([max(abs(a[0][0]), abs(a[1][0])) for a in speeds])
         with np.errstate(divide="ignore"):
             t_box = float(np.min(np.where(M > 0, r / M, np.inf)))
-        if h0 < c * t_box:
-            return {"state": {s.name: float(v) for s, v in zip(symbols, x0)},
+        # A margin of 1 % absorbs the rounding of r / M and c · t (both far coarser than an ulp).
+        if h0 < 0.99 * c * t_box:
+            return {"state": inside,
                     "h": h0, "outward_rate": -float(dhi[0]), "exit_within_s": h0 / c}
     return None
 
@@ -307,6 +385,51 @@ def _domain_assumptions(h: list[Any], hdots: list[Any], domain: Domain, seed: in
     return out
 
 
+def split_constraints(h: list[Any]) -> list[Any]:
+    """Equivalent constraints without a kink at the top: Min(a, b) ≥ 0 is a ≥ 0 and b ≥ 0, and
+    r − k·|a| ≥ 0 (k > 0) is r − k·a ≥ 0 and r + k·a ≥ 0."""
+    out: list[Any] = []
+    pending = list(h)
+    while pending:
+        e = pending.pop(0)
+        if isinstance(e, sp.Min):
+            pending[:0] = list(e.args)
+            continue
+        terms = sp.Add.make_args(e)
+        split = next(((t, ka) for t in terms if (ka := _negative_abs(t)) is not None), None)
+        if split is not None:
+            term, (k, a) = split
+            rest = e - term
+            pending[:0] = [rest - k * a, rest + k * a]
+            continue
+        out.append(e)
+    return out
+
+
+def _negative_abs(t: Any) -> tuple[Any, Any] | None:
+    """(k, a) when the term is −k·|a| with a number k > 0."""
+    coeff, rest = t.as_coeff_Mul()
+    if isinstance(rest, sp.Abs) and coeff.is_number and sign(coeff) == -1:
+        return -coeff, rest.args[0]
+    return None
+
+
+def _barrier_irregularity(h: list[Any], domain: Domain) -> str | None:
+    """Why the shell criterion does not apply (None: it does). It needs every h_i C¹ on D, and
+    2π-periodic in every angle it depends on (else h_i jumps where the angle wraps)."""
+    lo, hi = domain.float_box
+    ev = box_evaluator({s: (a, b) for s, a, b in zip(domain.symbols, lo, hi)})
+    for hi_ in h:
+        reason = irregularity(hi_, ev, allow_abs_products=True)
+        if reason is not None:
+            return f"the constraint {sp.sstr(hi_)} >= 0 is not proved C¹ on the domain ({reason})"
+        for j, s in enumerate(domain.symbols):
+            if domain.periodic and domain.periodic[j] and not periodic_in(hi_, s):
+                return (f"the constraint {sp.sstr(hi_)} >= 0 is not 2π-periodic in the angle {s.name}: it jumps where "
+                        f"{s.name} wraps, and the set is left there")
+    return None
+
+
 def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively invariant",
               seed: int = 0, **budget: Any) -> Result:
     """Positive invariance of A = {h_i ≥ 0 for all i} on D under ẋ = f(x).
@@ -324,6 +447,12 @@ def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively
     verdict is left unknown.
     """
     start = time.perf_counter()
+    h = split_constraints([rationalized(hi_) for hi_ in h])
+    f = _exact_field(f)
+    reason = _barrier_irregularity(h, domain)
+    if reason is not None:
+        return Result(claim, Verdict.UNKNOWN, "exterior-shell condition (not applicable)", detail=reason,
+                      seconds=time.perf_counter() - start)
     hdots = [lie_derivative(hi_, f) for hi_ in h]
 
     def refuted(samples: int, tries: int, boxes: int) -> Result | None:
@@ -441,6 +570,14 @@ def lyapunov_decrease(V: Any, f: Field, level: Any, epsilon: Any, domain: Domain
     if certificate["proved"]:
         return Result(claim, Verdict.PROVED, "parameter-dependent quadratic certificate (sectors, S-procedure, exact "
                       "LDLᵀ)", detail=certificate["detail"], seconds=time.perf_counter() - start)
+    # V̇ = ∇V·f is the derivative of V along solutions only where V is C¹: every point where it
+    # may not be (a kink, the cut of a wrap) must lie outside the sublevel set.
+    singular = singular_sets(V)
+    if singular is None or any(find_point(sp.And(V <= level, S), domain, max_boxes=50_000, deadline=10.0,
+                                          falsify_samples=0).status != "empty" for S in singular):
+        return Result(claim, Verdict.UNKNOWN, "interval branch-and-bound (not applicable)",
+                      detail=f"V is not proved C¹ on {{V <= c}} (no certificate: {certificate['detail']})",
+                      seconds=time.perf_counter() - start)
     g = lie_derivative(V, f) + epsilon * V
     outcome = find_point(sp.And(V <= level, g > 0), domain,
                          discharge=_second_order_discharger(g, domain.symbols, equilibrium), **budget)

@@ -352,8 +352,9 @@ def test_barrier_invariance_proved() -> None:
 
 def test_exp_stable_over_a_parameter_range_is_sound() -> None:
     p = sp.Symbol("p", real=True)
-    # Stable at every p in [0.5, 2], but the exact test in p cannot say so: unknown, never a
-    # proof from the two ends alone.
-    assert exp_stable({x: -p * x}, {x: 0}, parameters={p: (0.5, 2.0)}).verdict is Verdict.UNKNOWN
-    assert exp_stable({x: -p * x}, {x: 0}, parameters={p: (-1.0, 1.0)}).verdict is not Verdict.PROVED
+    # Stable at every p in [0.5, 2]: the Hurwitz minor p is proved positive over the range.
+    assert exp_stable({x: -p * x}, {x: 0}, parameters={p: (0.5, 2.0)}).verdict is Verdict.PROVED
+    # Not at p <= 0: refuted with the parameter value, never proved from the ends of the range.
+    result = exp_stable({x: -p * x}, {x: 0}, parameters={p: (-1.0, 1.0)})
+    assert result.verdict is Verdict.REFUTED and float(result.counterexample["p"]) <= 0
     assert exp_stable({x: -x - p * 0}, {x: 0}, parameters={p: (-1.0, 1.0)}).verdict is Verdict.PROVED

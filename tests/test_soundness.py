@@ -1,0 +1,190 @@
+"""Soundness of region_checker under attack: no false "proved", no false "refuted".
+
+Three layers:
+* the nine classes of false verdicts found in review, each with its original example and a
+  verdict that must be right (or unknown where the truth is out of reach);
+* an adversarial suite of claims whose truth is known by construction
+  (``soundness_claims.py``): every public claim function, awkward constants, disguised zeros,
+  huge magnitudes, kinks, wraps, jumps. Every verdict is judged against the known answer, every
+  point re-evaluated by an independent oracle, every proved emptiness attacked by sampling;
+* the same through ``btlang check`` on specs.
+
+The default run uses a stratified part of the suite; ``-m slow`` runs more than 10⁴ claims.
+"""
+
+from __future__ import annotations
+
+import collections
+from pathlib import Path
+
+import pytest
+import sympy as sp
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from btlang.check import check
+from btlang.loader import load_text
+from btlang.spec import resolve
+from region_checker import (Domain, Verdict, exp_stable, invariant, is_empty, lyapunov_decrease, nonempty,
+                            subset)
+from region_checker.exact import float_enclosure, sign
+from region_checker.interval import FLOAT_MAX, ipow, exp as iv_exp
+
+import numpy as np
+import soundness_claims as sc
+from conftest import SPECS
+
+R = sp.Rational
+pi = sp.pi
+x, y, t, z = sp.symbols("x y t z", real=True)
+Z = sc.Z
+
+
+# --- the nine classes, with the examples that found them ---------------------------------------------
+def test_1_witnesses_must_lie_in_the_exact_domain() -> None:
+    # float(π) > π: not a counterexample to |t| ≤ π on [−π, π]; the claim is in fact true.
+    assert subset(sp.true, sp.Abs(t) <= pi, Domain.of({t: (-pi, pi)})).verdict is Verdict.PROVED
+    # float(1/3) < 1/3 lies outside [1/3, 1]: x < 1/3 has no point there.
+    assert nonempty(x < R(1, 3), Domain.of({x: (R(1, 3), 1)})).verdict is Verdict.REFUTED
+    box = Domain.of({x: (-R(121, 10), R(121, 10)), y: (-10, 10)})
+    assert nonempty(sp.And(x > R(121, 10), sp.Abs(y) <= 6), box).verdict is Verdict.REFUTED
+    # float(0.1) > 1/10 is no counterexample to |v| ≤ 1/10 on [−1/10, 1/10].
+    assert subset(sp.true, sp.Abs(y) <= R(1, 10), Domain.of({y: (-R(1, 10), R(1, 10))})).verdict is Verdict.PROVED
+
+
+def test_2_overflow_never_proves() -> None:
+    big = Domain.of({x: (1e200, 1e201), y: (1e200, 1e201)})
+    result = is_empty(x**2 > y**2, big)
+    assert result.verdict is Verdict.REFUTED  # x = 5.5e200 > y = 1e200
+    assert is_empty(sp.exp(x) > sp.exp(y), Domain.of({x: (800, 900), y: (800, 900)})).verdict is Verdict.REFUTED
+    assert is_empty((10**300 * x) ** 2 < (10**300 * y) ** 2, Domain.of({x: (1, 2), y: (1, 2)})).verdict \
+        is Verdict.REFUTED
+    # The interval itself: a lower bound that overflows stays a finite, sound lower bound.
+    lo, hi = ipow((np.array([1e200]), np.array([1e201])), 2)
+    assert lo[0] == FLOAT_MAX and hi[0] == np.inf
+    lo, hi = iv_exp((np.array([800.0]), np.array([900.0])))
+    assert lo[0] == FLOAT_MAX
+    assert float_enclosure(sp.Integer(10) ** 400) == (FLOAT_MAX, np.inf)
+
+
+def test_3_disguised_zero_constants() -> None:
+    assert sign(Z) == 0 and sign(Z + R(1, 10**40)) == 1
+    assert is_empty(x * Z <= 0, Domain.of({x: (1, 2)})).verdict is Verdict.REFUTED
+    result = nonempty(x**2 + sp.Abs(Z) <= 0, Domain.of({x: (-1, 1)}))
+    assert result.verdict is Verdict.PROVED and result.witness == {"x": 0}
+
+
+def test_4_float_exponents_are_real_powers() -> None:
+    p = sp.And(x**3.0 < -3, x**3.0 > -3 - 1e-9)  # the cube of x ≈ −1.44225 lies in between
+    result = is_empty(p, Domain.of({x: (-1.7, -1.2)}))
+    assert result.verdict is Verdict.REFUTED
+    # A fractional power of a base that may be negative is never decided by intervals.
+    assert is_empty(sp.sqrt(x) < -1, Domain.of({x: (-1, 1)})).verdict is not Verdict.REFUTED
+
+
+def test_5_no_rounding_to_nice_numbers_in_routh_hurwitz() -> None:
+    f = {x: y, y: z, z: -3.844231 * x - 2.7182818 * y - 1.41421356 * z}  # roots +1.96e-9 ± 1.649j
+    assert exp_stable(f, {x: 0, y: 0, z: 0}).verdict is Verdict.REFUTED
+    stable = {x: -x + (1 - R(1, 10**20)) * y, y: x - y}  # roots −1 ± (1 − 10⁻²⁰)^½
+    assert exp_stable(stable, {x: 0, y: 0}).verdict is Verdict.PROVED
+
+
+def test_6_equilibria_decided_by_certified_signs() -> None:
+    assert exp_stable({x: -x + Z}, {x: 0}).verdict is Verdict.PROVED
+    assert exp_stable({x: -x + Z + R(1, 10**30)}, {x: 0}).verdict is Verdict.REFUTED
+
+
+def test_7_every_form_of_the_wrap_is_a_kink() -> None:
+    wrap = sc.wrap
+    assert exp_stable({t: pi - wrap(t - pi)}, {t: 0}).verdict is not Verdict.PROVED
+    assert exp_stable({t: -wrap(t - pi)}, {t: pi}).verdict is Verdict.PROVED  # smooth at t = π
+
+
+def test_8_mean_value_form_only_where_smooth() -> None:
+    s = sp.atan2(y, x) / pi
+    f = {x: -x * (1 + s), y: -y * (1 + s)}
+    D = Domain.of({x: (-1.1, -0.9), y: (-1e-12, 1e-6)})
+    result = lyapunov_decrease(x**2 + y**2, f, 2, R(1, 10**6), D, {x: 0, y: 0})
+    assert result.verdict is not Verdict.PROVED
+
+
+def test_9_barriers_must_be_smooth_and_periodic() -> None:
+    jump = invariant([sp.Piecewise((1, x < 0), (-1, True))], {x: 1}, Domain.of({x: (-1, 1)}))
+    assert jump.verdict is Verdict.UNKNOWN and "C¹" in jump.detail
+    circle = Domain.of({t: (-pi, pi)}, periodic={t})
+    wrapping = invariant([t + 1], {t: 1}, circle)
+    assert wrapping.verdict is Verdict.UNKNOWN and "periodic" in wrapping.detail
+    # A periodic, smooth barrier on the circle is fine.
+    assert invariant([sp.cos(t) - sp.cos(1)], {t: -sp.sin(t)}, circle).verdict is Verdict.PROVED
+    # A kink at the top is split into smooth constraints: |x| ≤ 1/2 under ẋ = −x.
+    assert invariant([R(1, 2) - sp.Abs(x)], {x: -x}, Domain.of({x: (-1, 1)})).verdict is Verdict.PROVED
+    # Parameter ranges decide the Hurwitz test, not symbol assumptions.
+    p = sp.Symbol("p", real=True)
+    assert exp_stable({x: -p * x}, {x: 0}, parameters={p: (-1, 1)}).verdict is Verdict.REFUTED
+
+
+# --- the adversarial suite -------------------------------------------------------------------------------
+def _run(claims: list[sc.Claim]) -> tuple[list[str], collections.Counter[str]]:
+    failures, counts = [], collections.Counter()
+    for claim in claims:
+        result = claim.run()
+        counts[result.verdict.value] += 1
+        why = sc.judge(claim, result)
+        if why is not None:
+            failures.append(f"{claim.name}: {why} ({result.verdict.value}; {result.evidence()[:120]})")
+    return failures, counts
+
+
+def _assert_sound(claims: list[sc.Claim], decided_at_least: float) -> None:
+    failures, counts = _run(claims)
+    assert not failures, "\n".join(failures[:20])
+    decided = (counts["proved"] + counts["refuted"]) / max(sum(counts.values()), 1)
+    # A checker that answers "unknown" to everything is sound and useless: the suite also
+    # guards how much it decides.
+    assert decided >= decided_at_least, counts
+
+
+def test_adversarial_set_claims_have_no_false_verdict() -> None:
+    claims = sc.set_claims()
+    _assert_sound(claims[::7] + claims[-60:], decided_at_least=0.9)
+
+
+def test_adversarial_vector_field_claims_have_no_false_verdict() -> None:
+    _assert_sound(sc.stability_claims() + sc.invariance_claims() + sc.lyapunov_claims(), decided_at_least=0.6)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1))
+def test_random_awkward_constants_have_no_false_verdict(seed: int) -> None:
+    failures, _ = _run(sc.random_set_claims(14, seed))
+    assert not failures, failures
+
+
+@pytest.mark.slow
+def test_adversarial_suite_ten_thousand_claims() -> None:
+    claims = sc.all_claims() + sc.random_set_claims(8_000, seed=2026)
+    assert len(claims) >= 10_000
+    _assert_sound(claims, decided_at_least=0.9)
+
+
+# --- the same through `btlang check` --------------------------------------------------------------------
+def _check(text: str):
+    path = SPECS / "double_integrator.yaml"
+    return {c.key: c for c in check(resolve(load_text(text, str(path), "yaml", path)), samples=20).checks}
+
+
+def test_check_does_not_prove_a_region_that_only_floats_reach() -> None:
+    text = (SPECS / "double_integrator.yaml").read_text()
+    text = text.replace("x: {bounds: [-12, 12]}", "x: {bounds: [-12.1, 12.1]}")
+    text = text.replace("  O: not K\n", "  O: not K\n  Q: x > 12.1 and abs(v) <= 6\n")
+    checks = _check(text)
+    assert checks["nonempty:Q"].verdict is Verdict.REFUTED  # Q ∩ D is empty: x ≤ 12.1 there
+
+
+@pytest.mark.parametrize("damping, expected", [("sqrt(2) - 1.41421356", Verdict.PROVED),
+                                               ("1.41421356 - sqrt(2)", Verdict.REFUTED)])
+def test_check_decides_stability_without_rounding(damping: str, expected: Verdict) -> None:
+    text = Path(SPECS / "double_integrator.yaml").read_text()
+    text = text.replace("u_MB: sat(-x - v, u_m)", f"u_MB: sat(-x - ({damping})*v, u_m)")
+    checks = _check(text)
+    assert checks["MB-exp"].verdict is expected, checks["MB-exp"].result.evidence()
