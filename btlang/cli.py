@@ -194,14 +194,18 @@ def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     compiled = compile_tree(spec)
     checker = Checker(spec, compiled, seed=args.seed, samples=args.check_samples)
     report = checker.run()
-    refuted = [c for c in report.checks if c.verdict.value == "refuted"]
+    # Only a refuted *safety* check stops a run: the tree may then enter O. Any other failed or
+    # unknown check (a convergence claim, a template that does not apply) is shown in the output.
+    refuted = report.refuted_safety
     label = ""
     if refuted:
         if not args.force:
-            args.stderr.write(f"btlang: {len(refuted)} check(s) refuted (e.g. {refuted[0].title}); "
+            args.stderr.write(f"btlang: {len(refuted)} safety check(s) refuted (e.g. {refuted[0].title}); "
                              "run `btlang check` to see them, or pass --force to simulate anyway\n")
             return EXIT_FAILED
         label = "GUARANTEES DO NOT HOLD: "
+    elif not report.holds:
+        label = "NOT ALL GUARANTEES HOLD: "
     sim = Simulator(compiled)
     if args.samples:
         return _monte_carlo(args, stdout, spec, sim, checker, report, label)

@@ -15,10 +15,10 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
+from btlang.formula import BoolArray, evaluate_formula
 from btlang.regions import CompiledTree
 from btlang.spec import SwitchingRegion
 
-BoolArray = NDArray[np.bool_]
 
 
 def vectorize_predicate(symbols: list[sp.Symbol], predicate: Any) -> Callable[..., Any]:
@@ -40,7 +40,7 @@ class Dispatcher:
         symbols = self.state_symbols + self.memory_symbols
         # Regions of large trees may stay at the metadata level (R_i, S_i, F_i): those symbols
         # are evaluated from the abstract atoms they stand for.
-        metadata = compiled._metadata_map
+        metadata = compiled.metadata_map
         self._metadata = {}
         used: set[sp.Symbol] = set()
         for r in self.leaves:
@@ -94,7 +94,7 @@ class Dispatcher:
         masks = {a: np.broadcast_to(np.asarray(f(*cols), dtype=bool), (n,)) for a, f in self._atoms.items()}
         cache: dict[Any, BoolArray] = {}
         for sym, expr in self._metadata.items():
-            masks[sym] = _evaluate(expr, masks, cache, n)
+            masks[sym] = evaluate_formula(expr, masks, cache, n)
         return masks
 
     def omega_masks(self, X: NDArray[np.float64], M: BoolArray | None = None) -> BoolArray:
@@ -102,7 +102,7 @@ class Dispatcher:
         atoms = self.atom_masks(X, M)
         n = np.atleast_2d(X).shape[0]
         cache: dict[Any, BoolArray] = {}
-        return np.stack([_evaluate(r.omega, atoms, cache, n) for r in self.leaves], axis=1)
+        return np.stack([evaluate_formula(r.omega, atoms, cache, n) for r in self.leaves], axis=1)
 
     def active(self, X: NDArray[np.float64], M: BoolArray | None = None) -> NDArray[np.int64]:
         """Pre-order id of the active leaf per state (the Ω's partition the state space)."""
@@ -129,8 +129,8 @@ class Dispatcher:
             masks[a] = values[2 * regions + j]
         cache: dict[Any, BoolArray] = {}
         for sym, expr in self._metadata.items():
-            masks[sym] = _evaluate(expr, masks, cache, n)
-        omega = np.stack([_evaluate(r.omega, masks, cache, n) for r in self.leaves], axis=1)
+            masks[sym] = evaluate_formula(expr, masks, cache, n)
+        omega = np.stack([evaluate_formula(r.omega, masks, cache, n) for r in self.leaves], axis=1)
         active: NDArray[np.int64] = self.leaf_ids[np.argmax(omega, axis=1)]
         return M, active
 
@@ -156,26 +156,3 @@ class Dispatcher:
             in_outer = np.broadcast_to(np.asarray(outer(*cols), dtype=bool), (n,))
             M[:, k] = np.where(in_inner, True, np.where(in_outer, M[:, k], False))
         return M
-
-
-def _evaluate(expr: Any, atoms: dict[sp.Symbol, BoolArray], cache: dict[Any, BoolArray], n: int) -> BoolArray:
-    """Evaluate an abstract boolean formula over atom masks, sharing sub-formulas."""
-    hit = cache.get(expr)
-    if hit is not None:
-        return hit
-    if expr is sp.true:
-        out = np.ones(n, dtype=bool)
-    elif expr is sp.false:
-        out = np.zeros(n, dtype=bool)
-    elif isinstance(expr, sp.Symbol):
-        out = atoms[expr]
-    elif isinstance(expr, sp.Not):
-        out = ~_evaluate(expr.args[0], atoms, cache, n)
-    elif isinstance(expr, sp.And):
-        out = np.logical_and.reduce([_evaluate(a, atoms, cache, n) for a in expr.args])
-    elif isinstance(expr, sp.Or):
-        out = np.logical_or.reduce([_evaluate(a, atoms, cache, n) for a in expr.args])
-    else:  # pragma: no cover - abstract regions contain only the above
-        raise TypeError(f"not an abstract region: {expr!r}")
-    cache[expr] = out
-    return out

@@ -21,6 +21,7 @@ import numpy as np
 import sympy as sp
 from sympy.logic.boolalg import POSform, SOPform
 
+from btlang.formula import evaluate_formula
 from btlang.spec import Region, Spec, SwitchingRegion, TreeNode
 
 # Boolean minimisation is exponential in the number of atoms: past this, Ω is kept as derived
@@ -103,14 +104,14 @@ class CompiledTree:
 
     def to_abstract(self, expr: Any) -> Any:
         """Metadata level → abstract level (substitute R_i, S_i, F_i)."""
-        return expr.xreplace(self._metadata_map)
+        return expr.xreplace(self.metadata_map)
 
     def concrete(self, expr: Any) -> Any:
         """Abstract level → predicates over the state (and memory bits)."""
         return expr.xreplace(self.atoms)
 
     @property
-    def _metadata_map(self) -> dict[sp.Symbol, Any]:
+    def metadata_map(self) -> dict[sp.Symbol, Any]:
         out: dict[sp.Symbol, Any] = {}
         for la in self.leaf_atoms.values():
             out[la.R], out[la.S], out[la.F] = la.running, la.success, la.failure
@@ -243,11 +244,9 @@ def simplify_region(expr: Any, dontcare: Any) -> tuple[Any, bool]:
         return expr, False
     rows = np.arange(2 ** len(atoms))
     columns = {a: ((rows >> (len(atoms) - 1 - k)) & 1).astype(bool) for k, a in enumerate(atoms)}
-    from btlang.dispatch import _evaluate
-
-    value = _evaluate(expr, columns, {}, len(rows))
+    value = evaluate_formula(expr, columns, {}, len(rows))
     relevant = [t for t in _terms(dontcare) if t.atoms(sp.Symbol) <= set(atoms)]
-    impossible = _evaluate(sp.Or(*relevant), columns, {}, len(rows)) if relevant else np.zeros(len(rows), bool)
+    impossible = evaluate_formula(sp.Or(*relevant), columns, {}, len(rows)) if relevant else np.zeros(len(rows), bool)
     care = ~impossible
     if not value[care].any():
         return sp.false, True
@@ -282,7 +281,7 @@ def compile_tree(spec: Spec) -> CompiledTree:
     _composite(spec.root, regions, leafs)
     _influence_and_pathways(spec.root, regions)
     compiled = CompiledTree(spec, [regions[n.id] for n in nodes], atoms, leafs)
-    mapping = compiled._metadata_map
+    mapping = compiled.metadata_map
     # Metadata regions of one leaf are disjoint: S ∩ F never happens, so it is a don't-care.
     dontcare = sp.Or(*[
         sp.And(la.success, la.failure) for la in leafs.values()

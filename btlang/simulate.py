@@ -17,6 +17,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
+from btlang.constraints import as_constraints
 from btlang.dispatch import Dispatcher, vectorize_predicate
 from btlang.errors import SimulationError
 from btlang.regions import CompiledTree
@@ -138,9 +139,7 @@ class Simulator:
         # Margin to O: min_i h_i(x) when the safe set is a conjunction {h_i >= 0} (> 0 inside).
         self._margin = None
         if unsafe:
-            from btlang.check import _as_constraints
-
-            h = _as_constraints(sp.to_nnf(sp.Not(spec.regions[unsafe])))
+            h = as_constraints(sp.to_nnf(sp.Not(spec.regions[unsafe])))
             if h:
                 self._margin = sp.lambdify(symbols, h, modules="numpy", cse=True)
         self.leaves = {leaf.id: leaf for leaf in spec.leaves}

@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
@@ -28,7 +29,8 @@ from numpy.typing import NDArray
 from region_checker import interval as iv
 from region_checker.cases import Atom, prove_nonnegative
 from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, _is_wrap, constant_interval,
-                                     float_function, interval_value, positive_definite, sqrt_upper)
+                                     float_function, interval_truth, interval_value, positive_definite,
+                                     sqrt_upper)
 from region_checker.exact import exact_value, rationalized, sign
 from region_checker.quadratic import NotApplicable, sector_lyapunov
 from region_checker.regularity import box_evaluator, irregularity, periodic_in, singular_sets
@@ -261,9 +263,10 @@ def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equili
 
 
 # --- positive invariance ------------------------------------------------------------------------------
-def _certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0: NDArray[np.float64]
-                  ) -> dict[str, Any] | None:
-    """Prove with intervals that the trajectory from x0 ∈ A leaves A through {h_i = 0}."""
+def _certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0: NDArray[np.float64],
+                  active: Any = sp.true) -> dict[str, Any] | None:
+    """Prove with intervals that the trajectory from x0 ∈ A leaves A through {h_i = 0} (under a
+    mode of a switched system: ``active`` must hold on the whole box, so the mode stays active)."""
     symbols = domain.symbols
     inside = verify_point(sp.And(*[hj >= 0 for hj in h]), domain, x0)  # x0 ∈ A ∩ D, exactly
     if inside is None:
@@ -282,6 +285,13 @@ def _certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0:
         if irregularity(h[i], box_evaluator({s: (lo[0, j], hi[0, j]) for j, s in enumerate(symbols)}),
                         allow_abs_products=True) is not None:
             return None
+        if active is not sp.true:
+            try:
+                surely_active, _ = interval_truth(active, symbols, lo, hi)
+            except UnsupportedExpression:
+                return None
+            if not surely_active[0]:
+                continue
         try:
             dlo, dhi = interval_value(hdot, symbols, lo, hi)
             speeds = [interval_value(fx, symbols, lo, hi) for fx in fs]
@@ -316,7 +326,8 @@ def project_to_boundary(h: Any, symbols: tuple[sp.Symbol, ...], x: NDArray[np.fl
     return X[0]
 
 
-def _exit_candidates(h: list[Any], i: int, hdot: Any, domain: Domain, n: int, seed: int) -> NDArray[np.float64]:
+def _exit_candidates(h: list[Any], i: int, hdot: Any, domain: Domain, n: int, seed: int,
+                     active: Any = sp.true) -> NDArray[np.float64]:
     """Points on {h_i = 0} (Newton projection) inside the other constraints, most outward first."""
     lo, hi = domain.float_box
     rng = np.random.default_rng(seed)
@@ -339,6 +350,8 @@ def _exit_candidates(h: list[Any], i: int, hdot: Any, domain: Domain, n: int, se
             hv = np.broadcast_to(np.asarray(float_function(symbols, hj)(*X.T), dtype=float), (n,))
             ok &= hv >= 0
         rate = np.broadcast_to(np.asarray(float_function(symbols, hdot)(*X.T), dtype=float), (n,))
+        if active is not sp.true:
+            ok &= np.broadcast_to(np.asarray(float_function(symbols, active)(*X.T), dtype=bool), (n,))
     ok &= rate < 0
     order = np.argsort(rate[ok])
     return X[ok][order]
@@ -348,19 +361,19 @@ SHELL_DEPTH = sp.Rational(1, 1000)
 
 
 def _shell_condition(h: list[Any], i: int, hdot: Any, established: list[int], domain: Domain, seed: int,
-                     **budget: Any) -> Any:
+                     region: Any = sp.true, **budget: Any) -> Any:
     """Search for a state of the exterior shell of h_i where ḣ_i < 0 (empty: the face holds)."""
     delta = SHELL_DEPTH
     atoms = [Atom(h[i] + delta), Atom(-h[i], strict=True)]
     atoms += [Atom(h[j]) if j in established else Atom(h[j] + delta) for j in range(len(h)) if j != i]
-    region = sp.And(*[a.expr > 0 if a.strict else a.expr >= 0 for a in atoms])
+    shell = sp.And(*[a.expr > 0 if a.strict else a.expr >= 0 for a in atoms])
     symbols = domain.symbols
     # Split the coordinates of the constraint first: the case analysis usually needs only
     # those narrow (the control law's other inputs drop out of its envelopes).
     weights = {s: 1.0 if s in h[i].free_symbols else 0.02 for s in symbols}
     # No up-front random sampling: the shell is thin, samples of D almost never land in it.
     budget.setdefault("falsify_samples", 0)
-    return find_point(sp.And(region, hdot < 0), domain, seed=seed, split_weights=weights,
+    return find_point(sp.And(shell, region, hdot < 0), domain, seed=seed, split_weights=weights,
                       discharge=lambda lo, hi: prove_nonnegative(hdot, atoms, symbols, lo, hi), **budget)
 
 
@@ -414,6 +427,16 @@ def _negative_abs(t: Any) -> tuple[Any, Any] | None:
     return None
 
 
+def _fieldless_on_shell(h: list[Any], modes: list[Mode], domain: Domain, seed: int) -> str | None:
+    """Why a mode without a field is a problem: it may be active within δ outside A (None: not)."""
+    near = sp.And(*[hi_ + SHELL_DEPTH >= 0 for hi_ in h], sp.Or(*[hi_ < 0 for hi_ in h]))
+    for m in modes:
+        outcome = find_point(sp.And(near, m.region), domain, seed=seed, max_boxes=50_000, deadline=10.0)
+        if outcome.status != "empty":
+            return f"{m.name} has no controller and may be active at the boundary"
+    return None
+
+
 def _barrier_irregularity(h: list[Any], domain: Domain) -> str | None:
     """Why the shell criterion does not apply (None: it does). It needs every h_i C¹ on D, and
     2π-periodic in every angle it depends on (else h_i jumps where the angle wraps)."""
@@ -430,8 +453,19 @@ def _barrier_irregularity(h: list[Any], domain: Domain) -> str | None:
     return None
 
 
-def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively invariant",
-              seed: int = 0, **budget: Any) -> Result:
+@dataclass(frozen=True)
+class Mode:
+    """One leaf of a switched system: its field, a superset of where it can be active (its
+    obligations hold there), and a subset of where it certainly is active (for exit certificates)."""
+
+    name: str
+    field: Field | None  # None: no field (nothing may be claimed where this mode meets the shell)
+    region: Any = sp.true
+    active: Any = sp.true
+
+
+def invariant(h: list[Any], f: Field | None, domain: Domain, claim: str = "A positively invariant",
+              seed: int = 0, modes: list[Mode] | None = None, **budget: Any) -> Result:
     """Positive invariance of A = {h_i ≥ 0 for all i} on D under ẋ = f(x).
 
     Proof (an exterior-shell form of Nagumo's condition, sound for continuous f and C¹ h_i, with
@@ -448,23 +482,34 @@ def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively
     """
     start = time.perf_counter()
     h = split_constraints([rationalized(hi_) for hi_ in h])
-    f = _exact_field(f)
+    modes = modes if modes is not None else [Mode("", f)]
     reason = _barrier_irregularity(h, domain)
+    if reason is None and any(m.field is None for m in modes):
+        # A mode without a field may be active only where it cannot reach the shell.
+        reason = _fieldless_on_shell(h, [m for m in modes if m.field is None], domain, seed)
     if reason is not None:
         return Result(claim, Verdict.UNKNOWN, "exterior-shell condition (not applicable)", detail=reason,
                       seconds=time.perf_counter() - start)
-    hdots = [lie_derivative(hi_, f) for hi_ in h]
+    modes = [Mode(m.name, _exact_field(m.field), m.region, m.active) for m in modes if m.field is not None]
+    fields = [m.field for m in modes if m.field is not None]
+    hdots_of = [[lie_derivative(hi_, field) for hi_ in h] for field in fields]
+    hdots = [sp.Tuple(*[d[i] for d in hdots_of]) for i in range(len(h))]  # for the domain note only
+    named = len(modes) > 1 or bool(modes and modes[0].name)
 
     def refuted(samples: int, tries: int, boxes: int) -> Result | None:
-        for i, hi_ in enumerate(h):
-            for x0 in _exit_candidates(h, i, hdots[i], domain, samples, seed)[:tries]:
-                exit_ = _certify_exit(h, i, hdots[i], f, domain, x0)
-                if exit_ is not None:
-                    return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",
-                                  detail=(f"at the boundary of {sp.sstr(hi_)} >= 0 the state leaves at rate "
-                                          f"{exit_['outward_rate']:.4g} (within {exit_['exit_within_s']:.2g} s)"),
-                                  counterexample=exit_["state"], boxes=boxes, seconds=time.perf_counter() - start,
-                                  extra={"outward_rate": exit_["outward_rate"], "constraint": sp.sstr(hi_)})
+        for m, mdots in zip(modes, hdots_of):
+            assert m.field is not None
+            for i, hi_ in enumerate(h):
+                for x0 in _exit_candidates(h, i, mdots[i], domain, samples, seed, m.active)[:tries]:
+                    exit_ = _certify_exit(h, i, mdots[i], m.field, domain, x0, m.active)
+                    if exit_ is not None:
+                        under = f" under {m.name}" if named else ""
+                        return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",
+                                      detail=(f"at the boundary of {sp.sstr(hi_)} >= 0 the state leaves{under} at rate "
+                                              f"{exit_['outward_rate']:.4g} (within {exit_['exit_within_s']:.2g} s)"),
+                                      counterexample=exit_["state"], boxes=boxes, seconds=time.perf_counter() - start,
+                                      extra={"outward_rate": exit_["outward_rate"], "constraint": sp.sstr(hi_),
+                                             "mode": m.name})
         return None
 
     # A certified exit refutes at once, and is cheap to look for: try the most outward few first.
@@ -484,10 +529,14 @@ def invariant(h: list[Any], f: Field, domain: Domain, claim: str = "A positively
         for i in order:
             if i in established:
                 continue
-            outcome = _shell_condition(h, i, hdots[i], established, domain, seed, **budget)
-            boxes += outcome.boxes
-            outcomes[i] = outcome
-            if outcome.status == "empty":
+            # Every mode that can be active on the shell must keep h_i from decreasing there.
+            for m, mdots in zip(modes, hdots_of):
+                outcome = _shell_condition(h, i, mdots[i], established, domain, seed, region=m.region, **budget)
+                boxes += outcome.boxes
+                outcomes[i] = outcome
+                if outcome.status != "empty":
+                    break
+            else:
                 established.append(i)
                 progress = True
     if len(established) == len(h):

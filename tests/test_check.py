@@ -149,13 +149,13 @@ def test_mutant_is_caught(name: str, repaired) -> None:
 
 
 AFFECTED = {
-    "swap safety and model-based": {"B1-invariant", "safety-FTS", "S1⊂B1:S1_in", "S1⊂B1:S1_out"},
+    "swap safety and model-based": {"B1-invariant", "safety-FTS", "S1⊂B1:S1_in", "S1⊂B1:S1_out", "tree-safety"},
     "data-driven leaf can fail": {"disjoint:data_driven:G", "partition", "nonempty:K"},
     "C overlaps O": {"C∩G"},
     "G leaves the safe set": {"G-invariant", "MB-FTS", "G⊂S1''", "C∩G", "MB-exp", "S1'⊂S1''", "S1⊂B1:S1_out"},
     "S1' not inside S1''": {"safety-FTS", "MB-FTS", "lemma1", "S1⊂B1:S1_in"},
-    "safety law does not brake": {"safety-FTS", "lemma1"},
-    "u_m too small for the braking set": {"safety-FTS", "MB-FTS", "lemma1", "G-invariant", "MB-exp"},
+    "safety law does not brake": {"safety-FTS", "lemma1", "tree-safety"},
+    "u_m too small for the braking set": {"safety-FTS", "MB-FTS", "lemma1", "G-invariant", "MB-exp", "tree-safety"},
     "running cost can be 0": {"C∩G"},
     "sign error in u_MB": {"MB-FTS", "G-invariant"},
     "fallback turned into a sequence": set(),

@@ -10,7 +10,8 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from btlang.dispatch import Dispatcher, _evaluate
+from btlang.dispatch import Dispatcher
+from btlang.formula import evaluate_formula
 from btlang.regions import compile_tree
 from btlang.render import parse_region, regions_json
 from btlang.semantics import Status, TickWalker, tick
@@ -139,8 +140,8 @@ def test_ticking_picks_the_unique_leaf_whose_omega_holds(tree: dict, seed: int) 
     masks.update(meta)  # large trees keep some regions at the metadata level
     cache: dict = {}
     meta_cache: dict = {}
-    omega = {r.id: _evaluate(r.omega, masks, cache, points) for r in compiled.nodes}
-    omega_meta = {r.id: _evaluate(r.omega_metadata, meta, meta_cache, points) for r in compiled.nodes}
+    omega = {r.id: evaluate_formula(r.omega, masks, cache, points) for r in compiled.nodes}
+    omega_meta = {r.id: evaluate_formula(r.omega_metadata, meta, meta_cache, points) for r in compiled.nodes}
     leaf_ids = [leaf.id for leaf in spec.leaves]
     stacked = np.stack([omega[i] for i in leaf_ids], axis=1)
     assert (stacked.sum(axis=1) == 1).all(), "leaf Ω's must be pairwise disjoint and cover"

@@ -1,0 +1,245 @@
+"""Assumption 3 and Lemma 1 for the paper's template: the running cost and the threshold T, the
+safety leaf (B1 = Oᶜ invariant, S1 inside it, its equilibrium, reaching S1), and the model-based
+leaf (its equilibrium, G invariant and contracting, reaching G)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from btlang.check.report import assumed_unknown, structural, timed
+from btlang.check.sampled import SampledChecks
+from btlang.constraints import as_constraints
+from btlang.spec import Region, SwitchingRegion
+from region_checker import Domain, Result, Verdict, disjoint, exp_stable, invariant, is_empty, lyapunov_decrease, nonempty
+from region_checker.evaluate import constant_interval, float_function, interval_value
+from region_checker.search import sample_region
+
+
+class Assumption3(SampledChecks):
+    def stability(self) -> None:
+        rep, spec, D = self.report, self.spec, self.domain
+        assert D is not None and spec.guarantees is not None
+        g = spec.guarantees
+        C, G, O = self.region(g.high_cost), self.region(g.goal), self.region(g.unsafe)
+        self._cost_threshold(C)
+        rep.add("C∩G", "C ∩ G ≠ ∅", "Assumption 3", nonempty(sp.And(C, G), D, "C ∩ G ≠ ∅", seed=self.seed))
+        self._safety(O)
+        self._model_based(G)
+
+    def _cost_threshold(self, C: Any) -> None:
+        rep, spec = self.report, self.spec
+        if len(self.cost_states) != 1:
+            rep.add("C=J>=T", "C = {J ≥ J*} on the cost state", "Assumption 3",
+                    assumed_unknown("C = {J ≥ J*}", "mark exactly one state `cost`"))
+            return
+        J = self.cost_states[0]
+        conjuncts = C.args if isinstance(C, sp.And) else (C,)
+        threshold = None
+        for c in conjuncts:
+            if isinstance(c, sp.GreaterThan) and c.lhs == J.symbol and c.rhs.is_number:
+                threshold = c.rhs
+            elif isinstance(c, sp.LessThan) and c.rhs == J.symbol and c.lhs.is_number:
+                threshold = c.lhs
+        rep.add("C=J>=T", f"C = {{{J.name} ≥ J*}} (within the safe set)", "Assumption 3",
+                structural("C = {J ≥ J*}", threshold is not None,
+                            f"J* = {threshold}" if threshold is not None else "",
+                            f"C has no conjunct {J.name} >= constant"))
+        L = spec.dynamics[J.name]
+        assert self.domain is not None
+        symbols = list(self.domain.symbols) + [i.symbol for i in spec.inputs.values()]
+        # Input bounds rounded outward, as the domain's are: float() would round to nearest.
+        lows = [self.domain.float_box[0]] + [[constant_interval(i.bounds[0])[0] if i.bounds else -np.inf]
+                                             for i in spec.inputs.values()]
+        highs = [self.domain.float_box[1]] + [[constant_interval(i.bounds[1])[1] if i.bounds else np.inf]
+                                              for i in spec.inputs.values()]
+        lo = np.concatenate([np.atleast_1d(a) for a in lows])[None, :]
+        hi = np.concatenate([np.atleast_1d(a) for a in highs])[None, :]
+        low, _ = interval_value(L, symbols, lo, hi)
+        c = float(low[0])
+        if c > 0:
+            T = float(np.nextafter(float(threshold) / c, np.inf)) if threshold is not None else float("nan")
+            self.report.bounds["T"] = T
+            rep.add("L>=c", f"running cost L = {sp.sstr(L)} ≥ {c:.4g} > 0", "Assumption 3",
+                    Result("L ≥ c > 0", Verdict.PROVED, "interval enclosure over the domain and input bounds",
+                           detail=f"C is reached by T = J*/c = {T:.4g} s at the latest"))
+        elif not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            rep.add("L>=c", f"running cost {sp.sstr(L)} bounded below by a positive constant", "Assumption 3",
+                    assumed_unknown("L ≥ c > 0", "an input without bounds: no lower bound of the running cost"))
+        else:
+            dom = Domain.of({s: (float(a), float(b)) for s, a, b in zip(symbols, lo[0], hi[0])})
+            result = is_empty(L <= 0, dom, "L > 0", seed=self.seed)
+            if result.verdict is Verdict.PROVED:
+                result = Result("L ≥ c > 0", Verdict.UNKNOWN, result.method,
+                                detail="L > 0 proved but no positive lower bound found: T may be infinite")
+            rep.add("L>=c", f"running cost {sp.sstr(L)} bounded below by a positive constant", "Assumption 3",
+                    result)
+
+    def _safety(self, O: Any) -> None:
+        rep, spec = self.report, self.spec
+        safety = self.leaf("safety")
+        assert safety is not None and self.domain is not None
+        f = self.field_under(safety.controller)
+        # Invariance over the whole state, the cost state included: the safety law may depend on
+        # it (through C), and it moves, which the exit certificate must account for.
+        f_all = self.field_under(safety.controller, with_cost=True)
+        not_O = sp.Not(O).simplify() if sp.count_ops(O) < 40 else sp.Not(O)
+        h = as_constraints(sp.to_nnf(sp.Not(O)))
+        if h is None:
+            inv = assumed_unknown("B1 invariant", "Oᶜ is not a conjunction of inequalities")
+        else:
+            inv = invariant(h, f_all, self.domain, claim="B1 = Oᶜ positively invariant under the safety law",
+                            seed=self.seed, max_boxes=200_000)
+        if inv.verdict is Verdict.UNKNOWN:
+            inv = self._tested_invariance(not_O, safety.controller, inv, h, f_all)
+        rep.add("B1-invariant", "B1 = Oᶜ positively invariant under the safety controller",
+                "Assumption 3 (safeguarding)", inv)
+        success = safety.success
+        parts = [success.inner, success.outer] if isinstance(success, SwitchingRegion) else [success]
+        for part in parts:
+            assert isinstance(part, Region)
+            rep.add(f"S1⊂B1:{part.name}", f"S1 part {part.name or 'S1'} ⊂ B1 = Oᶜ", "Assumption 3 (safeguarding)",
+                    disjoint(part.predicate, O, self.domain, f"{part.name} ∩ O = ∅", seed=self.seed))
+        g = spec.guarantees
+        assert g is not None
+        inner = parts[0]
+        if g.safety_equilibrium is None:
+            rep.add("lemma1", "exponentially stable equilibrium of the safety law in S1", "Lemma 1",
+                    assumed_unknown("Lemma 1", "give guarantees.safety_equilibrium"))
+        else:
+            eq = {spec.states[k].symbol: v for k, v in g.safety_equilibrium.items()}
+            result = self._exp_stable(f, eq, "safety equilibrium exponentially stable")
+            point = [eq.get(s, sp.Integer(0)) for s in self.domain.symbols]
+            from region_checker.evaluate import exact_truth
+
+            assert isinstance(inner, Region)
+            inside = exact_truth(inner.predicate, self.domain.symbols, point)
+            if result.verdict is Verdict.PROVED and inside is not True:
+                result = Result(result.claim, Verdict.REFUTED if inside is False else Verdict.UNKNOWN,
+                                "exact evaluation", detail="the equilibrium is not inside S1'")
+            rep.add("lemma1", "exponentially stable equilibrium of the safety law inside S1", "Lemma 1", result)
+        # FTS of the safety leaf: reaches S1' from B1 — tested by simulating the safety law alone.
+        assert isinstance(inner, Region)
+        starts = self.sample(not_O, self.samples, self.seed + 1)
+        result = self._reach(starts, safety.controller, inner.predicate, g.horizon, "safety reaches S1' from B1")
+        rep.add("safety-FTS", "safety action reaches S1 from B1 in finite time τ1", "Lemma 1 / Assumption 3", result)
+
+    @timed
+    def _exp_stable(self, f: dict[sp.Symbol, Any], eq: dict[sp.Symbol, Any], claim: str) -> Result:
+        """Exponential stability; the cost state, which has no equilibrium (J̇ > 0), enters the
+        field only as a parameter: it is fixed at each end of its domain and both must agree."""
+        used = set().union(*(fx.free_symbols for fx in f.values())) if f else set()
+        costs = [st for st in self.cost_states if st.symbol in used]
+        if not costs:
+            return exp_stable(f, eq, claim)
+        assert self.domain is not None
+        ranges = {st.symbol: tuple(float(b) for b in self.spec.domain[st.name]) for st in costs}  # type: ignore[union-attr]
+        names = ", ".join(f"{st.name} in [{ranges[st.symbol][0]:g}, {ranges[st.symbol][1]:g}]" for st in costs)
+        whole = exp_stable(f, eq, claim, parameters=ranges)  # type: ignore[arg-type]
+        if whole.verdict is not Verdict.UNKNOWN:
+            whole.detail = f"{whole.detail}; for every value of the cost parameter ({names})"
+            return whole
+        # Undecided over the whole range: a refutation at either end is still a real one.
+        for end in (0, 1):
+            values = {st.symbol: self.spec.domain[st.name][end] for st in costs}  # type: ignore[index]
+            at_end = exp_stable({x: fx.xreplace(values) for x, fx in f.items()}, eq, claim)
+            if at_end.verdict is Verdict.REFUTED:
+                at_end.detail = (f"{at_end.detail}; with the cost state as a parameter fixed at "
+                                 + ", ".join(f"{st.name} = {values[st.symbol]}" for st in costs))
+                return at_end
+        return Result(claim, Verdict.UNKNOWN, "linearization",
+                      detail=f"not decided for every value of the cost parameter ({names}): {whole.detail}")
+
+    def _model_based(self, G: Any) -> None:
+        rep, spec = self.report, self.spec
+        mb = self.leaf("model_based")
+        assert mb is not None and self.domain is not None and spec.guarantees is not None
+        g = spec.guarantees
+        f = self.field_under(mb.controller)
+        if g.goal_equilibrium is None:
+            rep.add("MB-exp", "goal equilibrium exponentially stable under the model-based law", "Assumption 3",
+                    assumed_unknown("MB exp. stable", "give guarantees.goal_equilibrium"))
+        else:
+            eq = {spec.states[k].symbol: v for k, v in g.goal_equilibrium.items()}
+            rep.add("MB-exp", "goal equilibrium exponentially stable under the model-based law", "Assumption 3",
+                    self._exp_stable(f, eq, "goal equilibrium exponentially stable"))
+        # G positively invariant and contracting: a Lyapunov sublevel set {V ≤ c}.
+        if isinstance(G, sp.LessThan) and G.rhs.is_number and g.goal_equilibrium is not None:
+            V, c = G.lhs, G.rhs
+            eq = {spec.states[k].symbol: v for k, v in g.goal_equilibrium.items()}
+            D4 = self.state_domain()
+            result = lyapunov_decrease(V, f, c, sp.Rational(1, 100), D4, eq, "V̇ ≤ -0.01 V on G",
+                                       max_boxes=20_000)
+            if result.verdict is Verdict.UNKNOWN:
+                result = self._sampled_decrease(V, f, c, D4, result)
+            elif result.verdict is Verdict.PROVED and "quadratic certificate" in result.method:
+                result = self._best_decay_rate(V, f, c, D4, eq, result)
+            rep.add("G-invariant", "G = {V ≤ c} positively invariant and contracting under the model-based law",
+                    "Assumption 3", result)
+        else:
+            rep.add("G-invariant", "G positively invariant under the model-based law", "Assumption 3",
+                    assumed_unknown("G invariant", "G is not of the form V <= c"))
+        # FTS from B5 (or, for Theorem 3 without an explicit B5, the reach-avoid form from S1').
+        safety = self.leaf("safety")
+        assert safety is not None
+        if g.b5 is not None:
+            starts = self.sample(g.b5, self.samples, self.seed + 3)
+            result = self._reach(starts, mb.controller, G, g.horizon, "model-based reaches G from B5")
+        elif isinstance(safety.success, SwitchingRegion):
+            inner, outer = safety.success.inner.predicate, safety.success.outer.predicate
+            starts = self.sample(inner, self.samples, self.seed + 3)
+            result = self._reach(starts, mb.controller, G, g.horizon,
+                                 "from S1', the model-based leaf reaches G staying in S1''", stay_in=outer)
+        else:
+            result = assumed_unknown("MB FTS", "give guarantees.b5")
+        rep.add("MB-FTS", "model-based action FTS: reaches G from B5 in finite time τ5", "Assumption 3", result)
+        if result.verdict is Verdict.TESTED:
+            self.report.bounds["tau5"] = result.extra["worst_time"]
+
+    def _best_decay_rate(self, V: Any, f: dict[sp.Symbol, Any], c: Any, D: Domain, eq: dict[sp.Symbol, Any],
+                         proved: Result) -> Result:
+        """The largest decay rate the quadratic certificate proves, by a short bisection (each try
+        is a proof of its own; the reported rate is one that was proved)."""
+        from region_checker.quadratic import NotApplicable, sector_lyapunov
+
+        bounds = D.float_bounds()
+        good, bad = sp.Rational(1, 100), sp.Integer(2)
+        for _ in range(7):
+            mid = sp.Rational(round(float(good + bad) / 2 * 1000), 1000)
+            try:
+                ok = sector_lyapunov(V, f, c, mid, eq, bounds)["proved"]
+            except (NotApplicable, TypeError, ValueError, ZeroDivisionError):
+                ok = False
+            good, bad = (mid, bad) if ok else (good, mid)
+        detail = f"{proved.detail}; the same certificate proves V̇ ≤ -{float(good):g} V"
+        return dataclasses.replace(proved, detail=detail, extra={**proved.extra, "decay_rate": float(good)})
+
+    @timed
+    def _sampled_decrease(self, V: Any, f: dict[sp.Symbol, Any], c: Any, D: Domain, unknown: Result) -> Result:
+        from region_checker.vector_field import lie_derivative
+
+        g_expr = lie_derivative(V, f) + sp.Rational(1, 100) * V
+        fn_g = float_function(D.symbols, g_expr)
+        X = sample_region(V <= c, D, 100_000, self.seed + 5)
+        with np.errstate(all="ignore"):
+            values = np.broadcast_to(np.asarray(fn_g(*X.T), dtype=float), (len(X),))
+        if len(X) == 0:
+            return unknown
+        if np.any(values > 0):
+            from region_checker.evaluate import exact_truth
+
+            violation = sp.And(V <= c, g_expr > 0)
+            for k in np.argsort(-values)[:20]:
+                point = list(map(float, X[k]))
+                if values[k] > 0 and D.contains(point) and exact_truth(violation, D.symbols, point) is True:
+                    return Result(unknown.claim, Verdict.REFUTED, "sampling, counterexample verified exactly",
+                                  detail=f"V̇ + 0.01 V = {values[k]:.3g} > 0 inside G",
+                                  counterexample={s.name: float(v) for s, v in zip(D.symbols, X[k])})
+            return Result(unknown.claim, Verdict.UNKNOWN, "sampling", detail="float samples violate the decrease "
+                          "but none verified exactly")
+        return Result(unknown.claim, Verdict.TESTED, "dense sampling after the proof was undecided",
+                      detail=f"no proof ({unknown.evidence()}); max of V̇ + 0.01 V over samples {values.max():.3g}",
+                      samples=len(X))

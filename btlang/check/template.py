@@ -1,0 +1,127 @@
+"""The paper's template: Assumption 1 (the tree Seq[safety, Fal[high-cost?, data-driven],
+model-based]), Assumption 2 (the leaves' metadata regions) and Theorems 2 and 3.
+
+These checks apply where the roles match, from ``guarantees.roles`` or recognised from the shape;
+any other tree is not refuted for having another shape (see :mod:`btlang.check.tree_safety`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import sympy as sp
+
+from btlang.check.context import CheckContext
+from btlang.check.report import assumed_unknown, structural
+from btlang.spec import Region, SwitchingRegion
+from region_checker import Result, Verdict, disjoint, equal, is_empty, subset
+
+ROLES = ("safety", "high_cost", "data_driven", "model_based")
+
+
+class PaperTemplate(CheckContext):
+    def structure(self) -> None:
+        rep, spec = self.report, self.spec
+        g = spec.guarantees
+        given = dict(g.roles) if g else {}
+        root = spec.root
+        shape_ok = (root.kind == "sequence" and len(root.children) == 3 and root.children[0].kind == "action"
+                    and root.children[1].kind == "fallback" and len(root.children[1].children) == 2
+                    and root.children[1].children[0].kind == "condition"
+                    and root.children[1].children[1].kind == "action" and root.children[2].kind == "action")
+        recognised = {}
+        if shape_ok:
+            recognised = {"safety": root.children[0].name, "high_cost": root.children[1].children[0].name,
+                          "data_driven": root.children[1].children[1].name, "model_based": root.children[2].name}
+        if not shape_ok and not given:
+            # Another tree, with no roles claimed: the template is not false, it does not apply.
+            rep.add("assumption1", "the paper's template Seq[safety, Fal[high-cost?, data-driven], model-based]",
+                    "Assumption 1", Result("Assumption 1", Verdict.UNKNOWN, "structure of the spec",
+                                           detail="does not apply to this tree, so its Assumption 1–3 checks are "
+                                                  "skipped; safety is checked for any tree (tree-safety), "
+                                                  "convergence needs leaf contracts"))
+            return
+        roles = {**recognised, **given}
+        rep.roles = roles
+        expected = recognised
+        mismatch = [r for r in ROLES if given.get(r) and expected.get(r) and given[r] != expected[r]]
+        ok = shape_ok and not mismatch
+        text = ", ".join(f"{r} = {roles.get(r, '?')}" for r in ROLES)
+        why = None
+        if not shape_ok:
+            why = "the tree is not Seq[action, Fal[condition, action], action]"
+        elif mismatch:
+            why = f"roles {', '.join(mismatch)} do not sit where Assumption 1 puts them"
+        rep.add("assumption1", "tree structure Seq[safety, Fal[high-cost?, data-driven], model-based]",
+                "Assumption 1", structural("Assumption 1", ok, f"roles: {text}", why))
+
+    def metadata(self) -> None:
+        rep, spec, D = self.report, self.spec, self.domain
+        assert D is not None
+        g = spec.guarantees
+        assert g is not None
+        O, G, C = self.region(g.unsafe), self.region(g.goal), self.region(g.high_cost)
+        safety, cond = self.leaf("safety"), self.leaf("high_cost")
+        dd, mb = self.leaf("data_driven"), self.leaf("model_based")
+        assert safety and cond and dd and mb
+        if O is None or G is None or C is None:
+            rep.add("assumption2", "unsafe, goal and high-cost regions named", "Assumption 2",
+                    assumed_unknown("Assumption 2", "name guarantees.unsafe, goal and high_cost"))
+            return
+        assert safety.failure is not None
+        rep.add("F1=O", f"F{safety.id} = O (safety fails exactly in the unsafe region)", "Assumption 2",
+                self._same(safety.failure, g.unsafe, O, "F1 = O"))
+        rep.add("R3=0", f"R{cond.id} = ∅ (the high-cost leaf is a condition)", "Assumption 2",
+                structural("R3 = ∅", cond.kind == "condition", "a condition never runs",
+                            "the high-cost leaf is an action"))
+        assert isinstance(cond.success, Region)
+        rep.add("S3=C", f"S{cond.id} = C", "Assumption 2", self._same(cond.success, g.high_cost, C, "S3 = C"))
+        for leaf, label in ((dd, "S4 = G"), (mb, "S5 = G")):
+            assert isinstance(leaf.success, Region)
+            rep.add(label, f"S{leaf.id} = G ({leaf.name})", "Assumption 2",
+                    self._same(leaf.success, g.goal, G, label))
+        for leaf, label in ((dd, "F4 = ∅"), (mb, "F5 = ∅")):
+            assert leaf.failure is not None
+            rep.add(label, f"F{leaf.id} = ∅ ({leaf.name} never fails)", "Assumption 2",
+                    is_empty(leaf.failure.predicate, D, label, seed=self.seed))
+        rep.add("C⊂Oc", "C ⊂ Oᶜ", "Assumption 2", disjoint(C, O, D, "C ∩ O = ∅", seed=self.seed))
+        rep.add("G⊂Oc", "G ⊂ Oᶜ", "Assumption 2", disjoint(G, O, D, "G ∩ O = ∅", seed=self.seed))
+
+    def _same(self, region: Region, name: str | None, target: Any, claim: str) -> Result:
+        if region.name is not None and region.name == name:
+            return Result(claim, Verdict.PROVED, "symbolic: the leaf names the region")
+        assert self.domain is not None
+        return equal(region.predicate, target, self.domain, claim, seed=self.seed)
+
+    # --- Theorems -------------------------------------------------------------------------------
+    def theorem(self) -> None:
+        rep, spec = self.report, self.spec
+        g = spec.guarantees
+        assert g is not None and self.domain is not None
+        safety = self.leaf("safety")
+        assert safety is not None
+        G = self.region(g.goal)
+        if g.theorem == "switching":
+            if not isinstance(safety.success, SwitchingRegion):
+                rep.add("theorem3", "switching S1 (Theorem 3)", "Theorem 3",
+                        structural("Theorem 3", False, "", "the safety leaf's success region does not switch"))
+                return
+            inner, outer = safety.success.inner.predicate, safety.success.outer.predicate
+            if g.b5 is not None:
+                rep.add("S1'⊂G∪B5", "S1' ⊂ G ∪ B5", "Theorem 3", subset(inner, sp.Or(G, g.b5), self.domain, seed=self.seed))
+                rep.add("G∪B5⊂S1''", "G ∪ B5 ⊂ S1''", "Theorem 3", subset(sp.Or(G, g.b5), outer, self.domain, seed=self.seed))
+            else:
+                rep.add("G⊂S1''", "G ⊂ S1''", "Theorem 3", subset(G, outer, self.domain, "G ⊂ S1''", seed=self.seed))
+                rep.add("S1'⊂S1''", "S1' ⊂ S1''", "Theorem 3", subset(inner, outer, self.domain, "S1' ⊂ S1''", seed=self.seed))
+        else:
+            if g.b5 is None:
+                rep.add("theorem2", "S1 = G ∪ B5 (Theorem 2)", "Theorem 2", assumed_unknown("S1 = G ∪ B5", "give guarantees.b5"))
+            else:
+                assert isinstance(safety.success, Region)
+                rep.add("theorem2", "S1 = G ∪ B5", "Theorem 2",
+                        equal(safety.success.predicate, sp.Or(G, g.b5), self.domain, seed=self.seed))
+        tau1 = next((c.result.extra.get("worst_time") for c in rep.checks if c.key == "safety-FTS"), None)
+        if tau1 is not None:
+            rep.bounds["tau1"] = tau1
+        if all(k in rep.bounds for k in ("T", "tau1", "tau5")):
+            rep.bounds["tau0"] = rep.bounds["T"] + rep.bounds["tau1"] + rep.bounds["tau5"]

@@ -1,0 +1,122 @@
+"""Safety of any tree: the safe set Oᶜ is positively invariant under the tree's switched system.
+
+The closed loop is ẋ = f(x, u_a(x, m)), with a the active leaf for the state x and the switching
+bits m. Oᶜ = {h_j ≥ 0} is invariant when, for every constraint h_j on its exterior shell
+{−δ ≤ h_j < 0}, ḣ_j = ∇h_j · f_i ≥ 0 for **every leaf i that can be active there**
+(region_checker's exterior-shell criterion with one obligation per leaf). A leaf whose
+operating region cannot reach the shell needs nothing: that is how a tree keeps a learned leaf,
+which promises nothing, from ever steering the state out of the safe set.
+
+Where a leaf can be active: its concrete operating region Ω_i, united over every value of the
+switching bits (each reachable bit value is covered). For solutions that slide along a switching
+surface (Filippov), the field is a convex combination of the neighbouring leaves' fields; the
+obligation is linear in f, so it is proved over the closure of Ω_i, which contains the surface,
+whenever the region's relations are continuous (then cl{a < b} ⊆ {a ≤ b}). With a jump in a
+region's definition (sign, Piecewise, an angle wrap) the obligation is proved over Ω_i itself,
+which covers Carathéodory solutions, and the evidence says so.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import sympy as sp
+
+from btlang.check.context import CheckContext
+from btlang.check.report import assumed_unknown
+from btlang.constraints import as_constraints
+from region_checker import Verdict, disjoint
+from region_checker.evaluate import _is_wrap
+from region_checker.vector_field import Mode, invariant
+
+MAX_BITS = 6  # switching bits enumerated exactly; more would be 2^n region variants per leaf
+
+
+def _has_jump(p: Any) -> bool:
+    return any(isinstance(n, sp.sign | sp.Piecewise | sp.atan2) or _is_wrap(n) for n in sp.preorder_traversal(p))
+
+
+def closure_superset(p: Any) -> Any:
+    """A predicate that holds on the closure of {p} when p's relations are continuous: strict
+    relations relaxed, ≠ dropped (after negations are pushed to the relations)."""
+    p = sp.to_nnf(p)
+
+    def relax(q: Any) -> Any:
+        if isinstance(q, sp.And | sp.Or):
+            return type(q)(*[relax(a) for a in q.args])
+        if isinstance(q, sp.StrictLessThan):
+            return sp.LessThan(q.lhs, q.rhs)
+        if isinstance(q, sp.StrictGreaterThan):
+            return sp.GreaterThan(q.lhs, q.rhs)
+        if isinstance(q, sp.Unequality):
+            return sp.true
+        return q
+
+    return relax(p)
+
+
+class TreeSafety(CheckContext):
+    def tree_safety(self) -> None:
+        """Oᶜ invariant under the whole tree, for any tree that names its unsafe region."""
+        g = self.spec.guarantees
+        if g is None or g.unsafe is None or self.domain is None:
+            return
+        rep = self.report
+        title = "Oᶜ positively invariant under the tree (every leaf that can be active at its boundary)"
+        reference = "safe tree (DDS invariance; docs/checks.md)"
+        h = as_constraints(sp.to_nnf(sp.Not(self.region(g.unsafe))))
+        if h is None:
+            rep.add("tree-safety", title, reference,
+                    assumed_unknown("tree safety", "Oᶜ is not a conjunction of inequalities"), safety=True)
+            return
+        modes, notes = self._modes()
+        if modes is None:
+            rep.add("tree-safety", title, reference, assumed_unknown("tree safety", notes[0]), safety=True)
+            return
+        # The shell lies in O (outside {h ≥ 0} ⊇ Oᶜ): a leaf never active in O needs nothing there.
+        O = self.region(g.unsafe)
+        kept, inside = [], []
+        for m in modes:
+            if disjoint(m.region, O, self.domain, seed=self.seed, max_boxes=20_000, deadline=5.0).verdict \
+                    is Verdict.PROVED:
+                inside.append(m.name)
+            else:
+                kept.append(m)
+        if inside:
+            notes.insert(0, f"{', '.join(inside)} never active in O (proved), so never at its boundary")
+        modes = kept
+        # First the stronger claim, each obligation on the whole shell (smaller predicates, often
+        # enough: one leaf guards the boundary); only if it is undecided, where each leaf can be
+        # active. A refutation needs its leaf certainly active either way.
+        result = invariant(h, None, self.domain, claim="Oᶜ invariant under the tree", seed=self.seed,
+                           modes=[Mode(m.name, m.field, sp.true, m.active) for m in modes], max_boxes=200_000)
+        if result.verdict is Verdict.UNKNOWN:
+            result = invariant(h, None, self.domain, claim="Oᶜ invariant under the tree", seed=self.seed,
+                               modes=modes, max_boxes=200_000)
+        if notes and result.verdict is Verdict.PROVED:
+            result.detail = f"{result.detail}; {'; '.join(notes)}"
+        rep.add("tree-safety", title, reference, result, safety=True)
+
+    def _modes(self) -> tuple[list[Mode] | None, list[str]]:
+        states = set(self.spec.state_symbols)
+        modes: list[Mode] = []
+        notes: list[str] = []
+        for leaf in self.compiled.partition:
+            node = leaf.node
+            omega = self.compiled.concrete(leaf.omega)
+            bits = sorted((s for s in omega.free_symbols if s not in states), key=str)
+            if len(bits) > MAX_BITS:
+                return None, [f"{node.name}: {len(bits)} switching bits, more than {MAX_BITS}"]
+            variants = [omega.xreplace(dict(zip(bits, values)))
+                        for values in itertools.product((sp.true, sp.false), repeat=len(bits))]
+            possible, surely = sp.Or(*variants), sp.And(*variants)
+            if _has_jump(possible):
+                region = possible
+                notes.append(f"{node.name}'s region has a jump: proved for Carathéodory solutions")
+            else:
+                region = closure_superset(possible)
+            field = self.field_under(node.controller, with_cost=True) if node.kind == "action" else None
+            modes.append(Mode(node.name, field or None, region, surely))
+        return modes, notes
+

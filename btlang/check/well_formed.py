@@ -1,0 +1,71 @@
+"""Well-formedness (Def. 1 and the operating-regions theorem): S_i ∩ F_i = ∅ for every action,
+every named region non-empty, and the operating regions a partition of the state space."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from btlang.check.context import CheckContext
+from btlang.check.report import assumed_unknown, timed
+from btlang.formula import evaluate_formula
+from btlang.spec import Region, SwitchingRegion
+from region_checker import Result, Verdict, disjoint, nonempty
+
+
+class WellFormedness(CheckContext):
+    def well_formedness(self) -> None:
+        rep, spec = self.report, self.spec
+        if self.domain is None:
+            missing = [n for n, b in spec.domain.items() if b is None]
+            rep.add("domain", "bounded domain for the checks", "—",
+                    assumed_unknown("domain", f"states without bounds: {', '.join(missing)}; give them "
+                                     "bounds or guarantees.domain"))
+            return
+        for leaf in spec.leaves:
+            if leaf.kind != "action" or leaf.failure is None or leaf.failure.predicate is sp.false:
+                continue
+            success = leaf.success
+            parts = [success.inner, success.outer] if isinstance(success, SwitchingRegion) else [success]
+            for part in parts:
+                assert isinstance(part, Region)
+                name = part.name or "success"
+                rep.add(f"disjoint:{leaf.name}:{name}", f"{leaf.name}: success {name} ∩ failure = ∅",
+                        "Def. 1", disjoint(part.predicate, leaf.failure.predicate, self.domain,
+                                           f"S ∩ F = ∅ for {leaf.name}", seed=self.seed))
+        for name, pred in spec.regions.items():
+            rep.add(f"nonempty:{name}", f"region {name} is non-empty", "—",
+                    nonempty(pred, self.domain, f"{name} ≠ ∅", seed=self.seed))
+        rep.add("partition", "operating regions partition the state space", "Thm. (operating regions)",
+                self._partition())
+
+    @timed
+    def _partition(self) -> Result:
+        """Leaf Ω's pairwise disjoint and covering, as boolean formulas over the atoms (exact)."""
+        leaves = self.compiled.partition
+        atoms = sorted(set().union(*(r.omega.atoms(sp.Symbol) for r in leaves)), key=str)
+        metadata = self.compiled.metadata_map
+        if len(atoms) > 16:
+            return assumed_unknown("partition", f"{len(atoms)} atoms: too many for the exact truth table")
+        rows = np.arange(2 ** len(atoms))
+        cols = {a: ((rows >> k) & 1).astype(bool) for k, a in enumerate(atoms)}
+        cache: dict[Any, Any] = {}
+        for a in atoms:
+            if a in metadata and a not in cols:
+                cols[a] = evaluate_formula(metadata[a], cols, cache, len(rows))
+        possible = np.ones(len(rows), dtype=bool)
+        for la in self.compiled.leaf_atoms.values():
+            if isinstance(la.success, sp.Symbol) and isinstance(la.failure, sp.Symbol) and \
+                    la.success in cols and la.failure in cols:
+                possible &= ~(cols[la.success] & cols[la.failure])
+        masks = np.stack([evaluate_formula(r.omega, cols, cache, len(rows)) for r in leaves])
+        counts = masks[:, possible].sum(axis=0)
+        if np.all(counts == 1):
+            return Result("Ω partition", Verdict.PROVED, "exact truth table over the abstract atoms",
+                          detail=f"{len(leaves)} leaves, {len(atoms)} atoms, given S_i ∩ F_i = ∅ (checked above)")
+        bad = int(np.flatnonzero(possible)[np.flatnonzero(counts != 1)[0]])
+        assignment = {str(a): bool(cols[a][bad]) for a in atoms}
+        return Result("Ω partition", Verdict.REFUTED, "exact truth table", counterexample=assignment,
+                      detail="an assignment of the atoms in no or several operating regions")

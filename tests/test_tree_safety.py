@@ -1,0 +1,125 @@
+"""Safety of any tree (btlang.check.tree_safety): the safe set invariant under the switched system.
+
+The robot example is proved safe though it is not the paper's tree; a leaf that drives into a wall
+is refuted with a certified exit and stops `btlang simulate`; random trees where the engine
+claims safety are simulated, and none may enter O.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+
+from btlang.check import check
+from btlang.cli import main
+from btlang.loader import load_text
+from btlang.regions import compile_tree
+from btlang.simulate import Simulator
+from btlang.spec import load_spec, resolve
+from region_checker import Verdict
+from region_checker.evaluate import exact_truth
+
+from conftest import SPECS
+
+ROBOT = SPECS / "robot_door.bt"
+
+
+def _spec(text: str, name: str = "random.bt"):
+    return resolve(load_text(text, name, "bt", None))
+
+
+def _checks(spec) -> dict:
+    return {c.key: c for c in check(spec, samples=20).checks}
+
+
+def test_robot_tree_is_proved_safe_and_not_refuted_for_its_shape() -> None:
+    checks = _checks(load_spec(ROBOT))
+    assert checks["tree-safety"].verdict is Verdict.PROVED
+    assert checks["tree-safety"].safety
+    # Not the paper's shape: that is not a refutation, the template does not apply.
+    assert checks["assumption1"].verdict is Verdict.UNKNOWN
+    assert not any(c.verdict is Verdict.REFUTED for c in checks.values())
+
+
+def test_simulate_runs_any_tree_whose_safety_is_not_refuted() -> None:
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["simulate", str(ROBOT), "--x0", "px=-8,py=-6"], stdout=out, stderr=err)
+    assert code == 0, err.getvalue()
+    text = out.getvalue()
+    assert "NOT ALL GUARANTEES HOLD" in text and "reached G: yes" in text and "entered O: no" in text
+
+
+def test_a_leaf_that_drives_into_a_wall_is_refuted_and_blocks_simulation(tmp_path) -> None:
+    text = ROBOT.read_text().replace("ux = sat(goal_x - px, 1)", "ux = 1")
+    checks = _checks(_spec(text))
+    safety = checks["tree-safety"]
+    assert safety.verdict is Verdict.REFUTED and "to_goal" in safety.result.detail
+    spec = _spec(text)
+    state = safety.result.counterexample
+    inside = exact_truth(~spec.regions["O"], spec.state_symbols, [state["px"], state["py"]])
+    assert inside is True  # the exit starts inside the safe set
+    path = tmp_path / "wall.bt"
+    path.write_text(text)
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["simulate", str(path), "--x0", "px=2,py=0"], stdout=out, stderr=err) == 1
+    assert "safety check(s) refuted" in err.getvalue()
+
+
+def _random_tree(rng: np.random.Generator) -> str:
+    """A 1-D single-integrator tree: 2–4 actions (constant or proportional laws towards random
+    targets, some of them outside the walls), random box success regions, random composites."""
+    leaves = []
+    for k in range(int(rng.integers(2, 5))):
+        target = float(rng.choice([-15, -6, -2, 0, 3, 7, 15]))
+        law = f"sat({target} - x, 1)" if rng.random() < 0.7 else f"{float(rng.choice([-1, -0.5, 0.5, 1]))}"
+        lo = float(rng.integers(-9, 8))
+        leaves.append((f"a{k}", f"c{k}", law, f"x >= {lo} and x <= {lo + float(rng.integers(1, 4))}"))
+    lines = ["btlang 1", "state x in [-12, 12]", "input u in [-1, 1]", "dynamics {", "  x' = u", "}",
+             "region O = abs(x) > 10"]
+    for _, c, law, _ in leaves:
+        lines.append(f"controller {c} = {law}")
+
+    def node(items: list) -> str:
+        if len(items) == 1:
+            a, c, _, success = items[0]
+            return f"action {a}({c}) success {success}"
+        kind = "fallback" if rng.random() < 0.5 else "sequence"
+        cut = int(rng.integers(1, len(items)))
+        return f"{kind} {{\n{node(items[:cut])}\n{node(items[cut:])}\n}}"
+
+    lines += ["tree " + node(leaves), "guarantees {", "  unsafe O", "}"]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_trees_claimed_safe_never_enter_the_unsafe_region(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    claimed = 0
+    for _ in range(15):
+        spec = _spec(_random_tree(rng))
+        verdict = _checks(spec)["tree-safety"].verdict
+        if verdict is not Verdict.PROVED:
+            continue
+        claimed += 1
+        sim = Simulator(compile_tree(spec))
+        X0 = rng.uniform(-10, 10, (300, 1))
+        X0[:2, 0] = [-10.0, 10.0]  # the walls themselves
+        result = sim.run(X0, 30.0, 0.01)
+        assert not result.entered_unsafe.any()
+    assert claimed > 0  # the probe must actually test some proofs
+
+
+@pytest.mark.slow
+def test_two_hundred_random_trees_claimed_safe_never_enter_the_unsafe_region() -> None:
+    rng = np.random.default_rng(2026)
+    claimed = 0
+    for _ in range(200):
+        spec = _spec(_random_tree(rng))
+        if _checks(spec)["tree-safety"].verdict is not Verdict.PROVED:
+            continue
+        claimed += 1
+        X0 = rng.uniform(-10, 10, (500, 1))
+        assert not Simulator(compile_tree(spec)).run(X0, 30.0, 0.01).entered_unsafe.any()
+    assert claimed >= 20
