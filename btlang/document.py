@@ -122,6 +122,18 @@ RegionValue = Annotated[
 ]
 
 
+class FtsContract(Model):
+    """The leaf's promise: from B (positively invariant under its own controller) it reaches its
+    success region in finite time; proved with the ranking certificate V, which must decrease at
+    rate ``decrease`` on B outside the success region."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+    from_: ExprText = Field(alias="from", description="the start set B, a predicate or a region name")
+    certificate: ExprText = Field(description="a ranking function V over the states")
+    decrease: ExprText = Field(description="ε > 0 with dV/dt <= -ε on B outside the success region")
+
+
 class Action(Model):
     """A leaf with a controller. Running is what is neither success nor failure."""
 
@@ -129,6 +141,7 @@ class Action(Model):
     controller: str
     success: RegionValue = "false"
     failure: RegionValue = "false"
+    fts: FtsContract | None = Field(default=None, description="a finite-time-success contract (optional)")
 
 
 class Condition(Model):

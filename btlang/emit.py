@@ -48,6 +48,8 @@ def _node_data(node: TreeNode) -> dict[str, Any]:
             out["success"] = _region_data(node.success)
         if node.failure != "false":
             out["failure"] = _region_data(node.failure)
+        if node.fts is not None:
+            out["fts"] = node.fts.model_dump(by_alias=True)
         return out
     return {"condition": node.condition, "success": _region_data(node.success)}
 
@@ -102,6 +104,9 @@ def _bt_node(node: TreeNode, indent: str) -> list[str]:
             lines.append(f"{indent}  success {_bt_region(node.success)}")
         if node.failure != "false":
             lines.append(f"{indent}  failure {_bt_region(node.failure)}")
+        if node.fts is not None:
+            c = node.fts
+            lines.append(f"{indent}  fts(from = {c.from_}, certificate = {c.certificate}, decrease = {c.decrease})")
         return lines
     assert isinstance(node, Condition)
     return [f"{indent}condition {node.condition}", f"{indent}  success {_bt_region(node.success)}"]

@@ -310,6 +310,18 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
     def failure(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("failure", children[0])
 
+    def fts_item(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        return (self._tok(children[0]), children[1])
+
+    def fts(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        contract: dict[str, Any] = {}
+        for key, value in children:
+            if key in contract:
+                raise SpecValidationError(f"`{key}` given twice in fts(...)", value.location,
+                                          "give each of from, certificate and decrease once")
+            contract[key] = value
+        return ("fts", contract)
+
     def _leaf(self, kind: str, name: Token, clauses: list[Any], extra: dict[str, Any]) -> Any:
         node: dict[str, Any] = {kind: self._tok(name), **extra}
         for key, value in clauses:
@@ -493,7 +505,8 @@ _KNOWN_KEYS = sorted(
      "params", "definitions", "dynamics", "bounds", "angle", "cost", "mlp", "inputs", "scale",
      "outputs", "switching", "inner", "outer", "initial", "action", "controller", "success",
      "failure", "condition", "sequence", "fallback", "name", "theorem", "unsafe", "goal",
-     "high_cost", "roles", "safety", "data_driven", "model_based", "b5", "domain"}
+     "high_cost", "roles", "safety", "data_driven", "model_based", "b5", "domain", "fts", "from",
+     "certificate", "decrease"}
 )
 
 

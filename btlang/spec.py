@@ -80,6 +80,16 @@ class MlpControllerSpec:
 ControllerSpec = ExpressionController | MlpControllerSpec
 
 
+@dataclass(frozen=True)
+class FtsSpec:
+    """A leaf's finite-time-success contract: from B it reaches its success region, with the
+    ranking certificate V decreasing at rate ε on B outside that region."""
+
+    start: Region
+    certificate: sp.Expr
+    decrease: sp.Expr
+
+
 @dataclass(eq=False)
 class TreeNode:
     """A node of the resolved tree. ``id`` is its pre-order number; ``path`` its data path."""
@@ -92,6 +102,7 @@ class TreeNode:
     controller: str | None = None
     success: Region | SwitchingRegion | None = None
     failure: Region | None = None
+    fts: FtsSpec | None = None
 
     @property
     def is_leaf(self) -> bool:
@@ -458,7 +469,7 @@ class _Resolver:
                 raise SpecValidationError("only success regions may switch",
                                           self.smap.location(path + ("failure",)))
             return TreeNode(node_id, "action", node.action, path, controller=node.controller,
-                            success=success, failure=failure)
+                            success=success, failure=failure, fts=self._fts(node, path))
         assert isinstance(node, d.Condition)
         self._leaf_name(node.condition, path, names, key="condition")
         success = self._region(path + ("success",), node.success, node.condition)
@@ -467,6 +478,22 @@ class _Resolver:
                                       self.smap.location(path + ("success",)))
         return TreeNode(node_id, "condition", node.condition, path, success=success,
                         failure=Region(sp.Not(success.predicate)))
+
+    def _fts(self, node: Any, path: DataPath) -> FtsSpec | None:
+        contract = node.fts
+        if contract is None:
+            return None
+        base = path + ("fts",)
+        start = self._region(base + ("from",), contract.from_, node.action)
+        assert isinstance(start, Region)
+        V = self.expression(base + ("certificate",), contract.certificate, {"state", "param", "definition"},
+                            f"the certificate of leaf '{node.action}'")
+        eps = self.constant(base + ("decrease",), contract.decrease, f"the decrease rate of leaf '{node.action}'")
+        if not (eps.is_number and eps.is_positive):
+            raise SpecValidationError(f"the decrease rate of leaf '{node.action}' must be a positive number",
+                                      self.smap.expression_base(base + ("decrease",)),
+                                      "write a rate ε > 0, e.g. `decrease: 1/2`")
+        return FtsSpec(start, V, eps)
 
     def _leaf_name(self, name: str, path: DataPath, names: dict[str, DataPath],
                    key: str | None) -> None:

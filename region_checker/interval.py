@@ -66,7 +66,10 @@ def const(lo: float, hi: float, n: int) -> Interval:
 
 
 def add(a: Interval, b: Interval) -> Interval:
-    return clean(down(a[0] + b[0]), up(a[1] + b[1]))
+    lo, hi = clean(down(a[0] + b[0]), up(a[1] + b[1]))
+    # A sum of nonnegatives is nonnegative: rounding 0 + 0 down must not make it −5e-324 (a
+    # square root of a sum of squares would then be undefined).
+    return np.where((a[0] >= 0) & (b[0] >= 0), np.maximum(lo, 0.0), lo), hi
 
 
 def sub(a: Interval, b: Interval) -> Interval:

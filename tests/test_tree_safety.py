@@ -123,3 +123,41 @@ def test_two_hundred_random_trees_claimed_safe_never_enter_the_unsafe_region() -
         X0 = rng.uniform(-10, 10, (500, 1))
         assert not Simulator(compile_tree(spec)).run(X0, 30.0, 0.01).entered_unsafe.any()
     assert claimed >= 20
+
+
+# --- leaf contracts -----------------------------------------------------------------------------------
+def test_robot_contracts_are_proved_and_their_bounds_hold_in_simulation() -> None:
+    from btlang.check import Checker
+
+    spec = load_spec(ROBOT)
+    checker = Checker(spec, samples=20)
+    report = checker.run()
+    checks = {c.key: c for c in report.checks}
+    rng = np.random.default_rng(0)
+    for leaf in ("to_door", "to_goal"):
+        result = checks[f"fts:{leaf}"].result
+        assert result.verdict is Verdict.PROVED, result.evidence()
+        tau = result.extra["tau"]
+        node = spec.node(leaf)
+        starts = checker.sample(node.fts.start.predicate, 500, int(rng.integers(1 << 30)))
+        assert len(starts) >= 400
+        simulated = checker._reach(starts, node.controller, node.success.predicate, tau, f"{leaf} reaches S")
+        # Every sampled start arrives within the proved bound, under the leaf alone.
+        assert simulated.verdict is Verdict.TESTED and simulated.extra["worst_time"] <= tau
+
+
+@pytest.mark.parametrize("change, part", [
+    ("fts(from = not O, certificate = -px, decrease = 1/2)", None),
+    ("fts(from = not O, certificate = px, decrease = 1/2)", "V̇ ≤ −ε"),            # V increases
+    ("fts(from = not O and px <= 0, certificate = -px, decrease = 1/2)", "B invariant"),  # B is left
+])
+def test_bad_contracts_are_refuted_with_a_verified_state(change: str, part: str | None) -> None:
+    text = ROBOT.read_text().replace("fts(from = not O, certificate = -px, decrease = 1/2)", change)
+    result = _checks(_spec(text))["fts:to_door"].result
+    if part is None:
+        assert result.verdict is Verdict.PROVED
+        return
+    assert result.verdict is Verdict.REFUTED and result.method.startswith(part), result.evidence()
+    spec = _spec(text)
+    point = result.counterexample
+    assert exact_truth(~spec.regions["O"], spec.state_symbols, [point["px"], point["py"]]) is True

@@ -4,6 +4,7 @@ One module per stage of the argument:
 
 * :mod:`.well_formed` — Def. 1 and the operating-regions theorem (any tree);
 * :mod:`.tree_safety` — the safe set invariant under the tree's switched system (any tree);
+* :mod:`.contracts` — each leaf's finite-time-success contract, by a ranking certificate;
 * :mod:`.template` — the paper's Assumptions 1–2 and Theorems 2–3, where its roles match;
 * :mod:`.assumption3` — the paper's Assumption 3 and Lemma 1 for those roles;
 * :mod:`.sampled` — tested checks (simulated starts), which say that they are tested.
@@ -18,6 +19,7 @@ from __future__ import annotations
 import time
 
 from btlang.check.assumption3 import Assumption3
+from btlang.check.contracts import Contracts
 from btlang.check.report import Check, Report
 from btlang.check.template import ROLES, PaperTemplate
 from btlang.check.tree_safety import TreeSafety
@@ -27,13 +29,14 @@ from btlang.spec import Spec
 __all__ = ["Check", "Checker", "Report", "check"]
 
 
-class Checker(WellFormedness, TreeSafety, PaperTemplate, Assumption3):
+class Checker(WellFormedness, TreeSafety, Contracts, PaperTemplate, Assumption3):
     """Runs every check that applies to one spec."""
 
     def run(self) -> Report:
         start = time.perf_counter()
         self.well_formedness()
         self.tree_safety()
+        self.contracts()
         self.structure()
         if all(r in self.report.roles for r in ROLES):
             self.metadata()

@@ -1,0 +1,110 @@
+"""Leaf contracts: a finite-time-success (FTS) contract proved by a ranking certificate.
+
+A contract ``fts(from = B, certificate = V, decrease = ε)`` on an action leaf i promises that
+under its own controller, from every state of B, the state reaches the leaf's success region S_i
+(the inner part S' of a switching region) within τ_i. It is proved from four claims:
+
+1. B ∩ F_i = ∅ — from B the leaf never fails (B ⊆ R_i ∪ S_i);
+2. B is positively invariant under the leaf's field f_i (the exterior-shell criterion);
+3. V is C¹ near B ∖ S_i, and V̇ = ∇V · f_i ≤ −ε on B ∖ S_i;
+4. V is bounded on B: inf_B V ≥ a and sup_B V ≤ b, by intervals over a box cover of B.
+
+Then a solution from B stays in B (2); while it is outside S_i, V(x(t)) decreases at rate ≥ ε (3),
+and V stays ≥ a (4), so it cannot stay outside S_i longer than (b − a)/ε: τ_i ≤ (b − a)/ε.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from btlang.check.context import CheckContext
+from btlang.check.report import assumed_unknown
+from btlang.constraints import as_constraints
+from btlang.spec import FtsSpec, SwitchingRegion, TreeNode
+from region_checker import Result, Verdict, disjoint, invariant, is_empty
+from region_checker.evaluate import UnsupportedExpression, constant_interval, interval_value
+from region_checker.regularity import singular_sets
+from region_checker.search import cover, find_point
+from region_checker.vector_field import lie_derivative
+
+
+class Contracts(CheckContext):
+    def contracts(self) -> None:
+        """Every leaf contract the spec states, proved or refuted on its own."""
+        if self.domain is None:
+            return
+        for leaf in self.spec.leaves:
+            if leaf.kind == "action" and leaf.fts is not None:
+                result = self._fts(leaf, leaf.fts)
+                tau = result.extra.get("tau")
+                title = (f"{leaf.name} reaches its success region from B within τ = {tau:.4g} s" if tau is not None
+                         else f"{leaf.name} reaches its success region from B in finite time")
+                self.report.add(f"fts:{leaf.name}", title, "FTS contract (ranking certificate)", result)
+                if tau is not None:
+                    self.report.bounds[f"tau_{leaf.name}"] = tau
+
+    def _fts(self, leaf: TreeNode, c: FtsSpec) -> Result:
+        D = self.domain
+        assert D is not None
+        claim = f"FTS of {leaf.name}"
+        f = self.field_under(leaf.controller, with_cost=True)
+        if not f:
+            return assumed_unknown(claim, "the controller has no closed form to differentiate (a learned leaf)")
+        B = c.start.predicate
+        success = leaf.success
+        S = success.inner.predicate if isinstance(success, SwitchingRegion) else success.predicate  # type: ignore[union-attr]
+        F = leaf.failure.predicate if leaf.failure is not None else sp.false
+        steps: list[tuple[str, Result]] = []
+
+        steps.append(("B ∩ F = ∅", disjoint(B, F, D, "B ∩ F = ∅", seed=self.seed)))
+        h = as_constraints(sp.to_nnf(B))
+        if h is None:
+            steps.append(("B invariant", assumed_unknown("B invariant", "B is not a conjunction of inequalities")))
+        else:
+            steps.append(("B invariant", invariant(h, f, D, "B invariant under the leaf", seed=self.seed,
+                                                   max_boxes=200_000)))
+        V, eps = c.certificate, c.decrease
+        singular = singular_sets(V)
+        outside = sp.And(B, sp.Not(S))
+        if singular is None or any(find_point(sp.And(outside, s), D, max_boxes=50_000, deadline=10.0,
+                                              falsify_samples=0).status != "empty" for s in singular):
+            steps.append(("V C¹", assumed_unknown("V C¹", "V is not proved C¹ on B outside the success region")))
+        else:
+            Vdot = lie_derivative(V, f)
+            steps.append(("V̇ ≤ −ε on B ∖ S", is_empty(sp.And(outside, Vdot > -eps), D, "V̇ ≤ −ε on B ∖ S",
+                                                        seed=self.seed, max_boxes=200_000)))
+        for name, result in steps:
+            if result.verdict is Verdict.REFUTED:
+                return Result(claim, Verdict.REFUTED, f"{name}: {result.method}", detail=result.detail,
+                              counterexample=result.counterexample or result.witness, boxes=result.boxes)
+        undecided = next(((n, r) for n, r in steps if r.verdict is not Verdict.PROVED), None)
+        if undecided is not None:
+            name, result = undecided
+            return Result(claim, Verdict.UNKNOWN, f"{name}: {result.method}", detail=result.detail or result.evidence())
+        tau = self._time_bound(B, V, eps)
+        if tau is None:
+            return assumed_unknown(claim, "V is not bounded on B by intervals")
+        invariance = steps[1][1]
+        caveat = f"; B invariant: {invariance.detail.split('; ')[-1]}" if invariance.detail else ""
+        return Result(claim, Verdict.PROVED, "ranking certificate: B ∩ F = ∅, B invariant, V̇ ≤ −ε on B ∖ S, "
+                      "V bounded on B", detail=f"τ ≤ (sup_B V − inf_B V)/ε = {tau:.4g} s{caveat}",
+                      extra={"tau": tau})
+
+    def _time_bound(self, B: Any, V: Any, eps: Any) -> float | None:
+        """(sup_B V − inf_B V)/ε, rounded up, from intervals on a box cover of B ∩ D."""
+        assert self.domain is not None
+        lo, hi = cover(B, self.domain)
+        if len(lo) == 0:
+            return 0.0
+        try:
+            vlo, vhi = interval_value(V, self.domain.symbols, lo, hi)
+            eps_lo = constant_interval(eps)[0]
+        except UnsupportedExpression:
+            return None
+        spread = float(np.max(vhi)) - float(np.min(vlo))
+        if not np.isfinite(spread) or eps_lo <= 0:
+            return None
+        return float(np.nextafter(np.nextafter(spread, np.inf) / eps_lo, np.inf))
