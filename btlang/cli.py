@@ -131,6 +131,8 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
                  f" ({report.seconds:.1f} s)")
     if report.bounds:
         lines.append("bounds: " + ", ".join(f"{k} = {v:.1f} s" for k, v in report.bounds.items()))
+    for note in report.notes:
+        lines.append(f"note: {note}")
     for w in report.warnings:
         lines.append(f"warning: {w}")
     if report.holds:
@@ -145,7 +147,8 @@ def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
         "spec": report.spec.source.source_map.file, "holds": report.holds, "roles": report.roles,
         "checks": [{"key": c.key, "title": c.title, "reference": c.reference, **c.result.as_dict()}
                    for c in report.checks],
-        "bounds": report.bounds, "warnings": report.warnings, "seconds": round(report.seconds, 3),
+        "bounds": report.bounds, "notes": report.notes, "warnings": report.warnings,
+        "seconds": round(report.seconds, 3),
     }
 
 

@@ -38,9 +38,14 @@ def test_robot_tree_is_proved_safe_and_not_refuted_for_its_shape() -> None:
     checks = _checks(load_spec(ROBOT))
     assert checks["tree-safety"].verdict is Verdict.PROVED
     assert checks["tree-safety"].safety
-    # Not the paper's shape: that is not a refutation, the template does not apply.
-    assert checks["assumption1"].verdict is Verdict.UNKNOWN
+    # Not the paper's shape: that is not a refutation, the template does not apply (a note).
+    assert "assumption1" not in checks
     assert not any(c.verdict is Verdict.REFUTED for c in checks.values())
+    # Convergence composed from the two contracts: to_door → to_goal → at_goal, no cycle.
+    convergence = checks["tree-convergence"].result
+    assert convergence.verdict is Verdict.PROVED and convergence.extra["path"] == ["to_door", "to_goal"]
+    assert convergence.extra["tau0"] == pytest.approx(checks["fts:to_door"].result.extra["tau"]
+                                                      + checks["fts:to_goal"].result.extra["tau"])
 
 
 def test_simulate_runs_any_tree_whose_safety_is_not_refuted() -> None:
@@ -48,7 +53,7 @@ def test_simulate_runs_any_tree_whose_safety_is_not_refuted() -> None:
     code = main(["simulate", str(ROBOT), "--x0", "px=-8,py=-6"], stdout=out, stderr=err)
     assert code == 0, err.getvalue()
     text = out.getvalue()
-    assert "NOT ALL GUARANTEES HOLD" in text and "reached G: yes" in text and "entered O: no" in text
+    assert "GUARANTEES" not in text and "reached G: yes" in text and "entered O: no" in text
 
 
 def test_a_leaf_that_drives_into_a_wall_is_refuted_and_blocks_simulation(tmp_path) -> None:
@@ -161,3 +166,118 @@ def test_bad_contracts_are_refuted_with_a_verified_state(change: str, part: str 
     spec = _spec(text)
     point = result.counterexample
     assert exact_truth(~spec.regions["O"], spec.state_symbols, [point["px"], point["py"]]) is True
+
+
+# --- the leaf graph: convergence of any tree ----------------------------------------------------------
+def test_robot_reaches_the_charger_within_tau0_from_500_starts() -> None:
+    spec = load_spec(ROBOT)
+    checks = _checks(spec)
+    tau0 = checks["tree-convergence"].result.extra["tau0"]
+    X0 = np.random.default_rng(5).uniform(-10, 10, (500, 2))
+    result = Simulator(compile_tree(spec)).run(X0, tau0, 0.01)
+    assert not result.entered_unsafe.any()
+    assert np.isfinite(result.time_to_goal).all() and result.time_to_goal.max() <= tau0
+
+
+def test_leaves_that_undo_each_other_are_reported_as_a_cycle() -> None:
+    spec = load_spec(SPECS / "undo_cycle.yaml")
+    checks = _checks(spec)
+    assert checks["tree-safety"].verdict is Verdict.PROVED
+    assert checks["fts:right"].verdict is Verdict.PROVED and checks["fts:left"].verdict is Verdict.PROVED
+    convergence = checks["tree-convergence"].result
+    assert convergence.verdict is Verdict.UNKNOWN and convergence.extra["cycle"][0] == convergence.extra["cycle"][-1]
+    assert "right → left" in convergence.detail and "left → right" in convergence.detail
+    # The simulation shows the cycling the graph predicts: the leaves keep handing over.
+    result = Simulator(compile_tree(spec)).run(np.array([[-6.0]]), 20.0, 0.01)
+    assert result.switches[0] > 100
+
+
+def test_a_learned_leaf_without_contract_is_safe_but_convergence_is_unknown() -> None:
+    # The learned leaf (the shipped MLP, fed the cart position) runs only well inside the track,
+    # the paper's pattern: safety is proved, convergence is not, and the report says which leaf
+    # stops it. No clock bounds its time either.
+    text = """btlang 1
+state x in [-12, 12]
+input u in [-1, 1]
+dynamics {
+  x' = u
+}
+region O = abs(x) > 10
+region core = abs(x) <= 8
+region settled = abs(x) <= 1/2
+controller to_core_law = sat(-x, 1)
+controller learned = mlp "pendulum/mlp.npz" inputs [x, 0, 0, 1, 0] scale 1
+tree sequence {
+  fallback {
+    condition in_core success core
+    action to_core(to_core_law) success core fts(from = not O, certificate = x**2, decrease = 1)
+  }
+  action learned_leaf(learned) success settled
+}
+guarantees {
+  unsafe O
+  goal settled
+}
+"""
+    path = SPECS / "_learned.bt"
+    spec = resolve(load_text(text, str(path), "bt", path))
+    checks = _checks(spec)
+    assert checks["tree-safety"].verdict is Verdict.PROVED
+    assert "learned_leaf never active in O" in checks["tree-safety"].result.detail
+    assert checks["fts:to_core"].verdict is Verdict.PROVED
+    convergence = checks["tree-convergence"].result
+    assert convergence.verdict is Verdict.UNKNOWN and "learned_leaf has no fts contract" in convergence.detail
+
+
+def _random_contract_tree(rng: np.random.Generator) -> str:
+    """A 1-D tree of 2–4 saturated laws towards random targets, each with its true contract,
+    in a random composition; the goal is any leaf's success region."""
+    leaves = []
+    for k in range(int(rng.integers(2, 5))):
+        t = int(rng.choice([-7, -4, 0, 3, 6]))
+        leaves.append((f"a{k}", f"c{k}", t))
+    lines = ["btlang 1", "state x in [-12, 12]", "input u in [-1, 1]", "dynamics {", "  x' = u", "}",
+             "region O = abs(x) > 10",
+             "region goal = " + " or ".join(f"abs(x - {t}) <= 1" for _, _, t in leaves)]
+    lines += [f"controller {c} = sat({t} - x, 1)" for _, c, t in leaves]
+
+    def node(items: list) -> str:
+        if len(items) == 1:
+            a, c, t = items[0]
+            return (f"action {a}({c}) success abs(x - {t}) <= 1 "
+                    f"fts(from = not O, certificate = (x - {t})**2, decrease = 1)")
+        kind = "fallback" if rng.random() < 0.5 else "sequence"
+        cut = int(rng.integers(1, len(items)))
+        return f"{kind} {{\n{node(items[:cut])}\n{node(items[cut:])}\n}}"
+
+    lines += ["tree " + node(leaves), "guarantees {", "  unsafe O", "  goal goal", "}"]
+    return "\n".join(lines) + "\n"
+
+
+def _probe_convergence(seed: int, trees: int, starts: int) -> tuple[int, int]:
+    rng = np.random.default_rng(seed)
+    claimed = cycles = 0
+    for _ in range(trees):
+        spec = _spec(_random_contract_tree(rng))
+        result = _checks(spec)["tree-convergence"].result
+        if result.verdict is not Verdict.PROVED:
+            cycles += "cycle" in result.extra
+            continue
+        claimed += 1
+        tau0 = result.extra["tau0"]
+        X0 = rng.uniform(-10, 10, (starts, 1))
+        run = Simulator(compile_tree(spec)).run(X0, tau0 + 0.02, 0.01)
+        assert not run.entered_unsafe.any()
+        assert np.isfinite(run.time_to_goal).all() and run.time_to_goal.max() <= tau0 + 0.02
+    return claimed, cycles
+
+
+def test_random_trees_claimed_convergent_reach_the_goal_within_tau0() -> None:
+    claimed, cycles = _probe_convergence(seed=11, trees=12, starts=200)
+    assert claimed > 0 and cycles > 0  # both outcomes occur, so the probe tests real claims
+
+
+@pytest.mark.slow
+def test_two_hundred_random_trees_claimed_convergent_reach_the_goal_within_tau0() -> None:
+    claimed, _ = _probe_convergence(seed=2026, trees=200, starts=500)
+    assert claimed >= 20

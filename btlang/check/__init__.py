@@ -5,6 +5,7 @@ One module per stage of the argument:
 * :mod:`.well_formed` — Def. 1 and the operating-regions theorem (any tree);
 * :mod:`.tree_safety` — the safe set invariant under the tree's switched system (any tree);
 * :mod:`.contracts` — each leaf's finite-time-success contract, by a ranking certificate;
+* :mod:`.leaf_graph` — convergence of any other tree, composed from those contracts;
 * :mod:`.template` — the paper's Assumptions 1–2 and Theorems 2–3, where its roles match;
 * :mod:`.assumption3` — the paper's Assumption 3 and Lemma 1 for those roles;
 * :mod:`.sampled` — tested checks (simulated starts), which say that they are tested.
@@ -20,6 +21,7 @@ import time
 
 from btlang.check.assumption3 import Assumption3
 from btlang.check.contracts import Contracts
+from btlang.check.leaf_graph import LeafGraph
 from btlang.check.report import Check, Report
 from btlang.check.template import ROLES, PaperTemplate
 from btlang.check.tree_safety import TreeSafety
@@ -29,7 +31,7 @@ from btlang.spec import Spec
 __all__ = ["Check", "Checker", "Report", "check"]
 
 
-class Checker(WellFormedness, TreeSafety, Contracts, PaperTemplate, Assumption3):
+class Checker(WellFormedness, TreeSafety, Contracts, LeafGraph, PaperTemplate, Assumption3):
     """Runs every check that applies to one spec."""
 
     def run(self) -> Report:
@@ -42,6 +44,8 @@ class Checker(WellFormedness, TreeSafety, Contracts, PaperTemplate, Assumption3)
             self.metadata()
             self.stability()
             self.theorem()
+        else:  # any other tree: convergence composed from the leaves' contracts
+            self.leaf_graph()
         self.report.seconds = time.perf_counter() - start
         return self.report
 

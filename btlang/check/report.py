@@ -41,6 +41,7 @@ class Report:
     checks: list[Check] = field(default_factory=list)
     roles: dict[str, str] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # what applies and what does not; not claims
     bounds: dict[str, float] = field(default_factory=dict)
     seconds: float = 0.0
 

@@ -34,12 +34,11 @@ class PaperTemplate(CheckContext):
             recognised = {"safety": root.children[0].name, "high_cost": root.children[1].children[0].name,
                           "data_driven": root.children[1].children[1].name, "model_based": root.children[2].name}
         if not shape_ok and not given:
-            # Another tree, with no roles claimed: the template is not false, it does not apply.
-            rep.add("assumption1", "the paper's template Seq[safety, Fal[high-cost?, data-driven], model-based]",
-                    "Assumption 1", Result("Assumption 1", Verdict.UNKNOWN, "structure of the spec",
-                                           detail="does not apply to this tree, so its Assumption 1–3 checks are "
-                                                  "skipped; safety is checked for any tree (tree-safety), "
-                                                  "convergence needs leaf contracts"))
+            # Another tree, with no roles claimed: the template is not false, it does not apply, and
+            # it is no claim to report. Safety and convergence come from the general engine.
+            rep.notes.append("the paper's template Seq[safety, Fal[high-cost?, data-driven], model-based] does "
+                             "not apply to this tree: its Assumption 1–3 checks are skipped; safety and "
+                             "convergence come from the tree-safety check and the leaf graph")
             return
         roles = {**recognised, **given}
         rep.roles = roles

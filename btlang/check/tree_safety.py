@@ -33,7 +33,7 @@ from region_checker.vector_field import Mode, invariant
 MAX_BITS = 6  # switching bits enumerated exactly; more would be 2^n region variants per leaf
 
 
-def _has_jump(p: Any) -> bool:
+def has_jump(p: Any) -> bool:
     return any(isinstance(n, sp.sign | sp.Piecewise | sp.atan2) or _is_wrap(n) for n in sp.preorder_traversal(p))
 
 
@@ -111,7 +111,7 @@ class TreeSafety(CheckContext):
             variants = [omega.xreplace(dict(zip(bits, values)))
                         for values in itertools.product((sp.true, sp.false), repeat=len(bits))]
             possible, surely = sp.Or(*variants), sp.And(*variants)
-            if _has_jump(possible):
+            if has_jump(possible):
                 region = possible
                 notes.append(f"{node.name}'s region has a jump: proved for Carathéodory solutions")
             else:
