@@ -8,8 +8,9 @@ with a proved FTS contract (B_i, τ_i):
 * while i is active the state stays in B_i (invariant under f_i) and is in S_i within τ_i, so i
   stops being active by then, unless Ω_i ∩ S_i ∩ B₀ ≠ ∅, where the root succeeds: those states
   must lie in the goal;
-* **edges** i → j for every other leaf j with cl(Ω_j) ∩ B_i ∩ B₀ not proved empty: where i can
-  hand over, on Ω_j's boundary (a superset of the real successors, so sound).
+* **edges** i → j wherever i can hand over to j: Ω_j ∩ B_i, or a face b = 0 of B_i on the
+  closure of Ω_j where j's field does not point into B_i (see :func:`_handover_points`); a
+  superset of the real successors, so sound.
 
 A condition leaf of P does nothing: it must lie in the goal (the tree has succeeded), else the
 tree can stop short of it. If the graph is acyclic, each leaf is active at most once along a
@@ -30,9 +31,12 @@ import sympy as sp
 from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown
 from btlang.check.tree_safety import closure_superset, has_jump
+from btlang.constraints import as_constraints
 from btlang.regions import NodeRegions
 from btlang.spec import SwitchingRegion
 from region_checker import Result, Verdict, is_empty, nonempty, subset
+from region_checker.regularity import box_evaluator, irregularity
+from region_checker.vector_field import lie_derivative
 
 
 class LeafGraph(CheckContext):
@@ -47,6 +51,23 @@ class LeafGraph(CheckContext):
         self.report.add("tree-convergence", title, reference, result)
         if result.verdict is Verdict.PROVED:
             self.report.bounds["tau0"] = result.extra["tau0"]
+
+    def _handover(self, B: Any, leaf_j: NodeRegions, omega_j: Any, B0: Any) -> Any:
+        constraints = as_constraints(sp.to_nnf(B))
+        if constraints is not None and any(irregularity(b, self._box, allow_abs_products=True) is not None
+                                           for b in constraints):
+            constraints = None  # the face argument differentiates b_k: it must be C¹
+        node = leaf_j.node
+        f_j = self.field_under(node.controller, with_cost=True) if node.kind == "action" else None
+        if f_j and any(has_jump(fx) for fx in f_j.values()):
+            f_j = None  # the face argument needs j's field continuous near the face
+        return _handover_points(B, omega_j, B0, constraints, f_j)
+
+    @property
+    def _box(self) -> Any:
+        assert self.domain is not None
+        lo, hi = self.domain.float_box
+        return box_evaluator({s: (a, b) for s, a, b in zip(self.domain.symbols, lo, hi)})
 
     def _possible(self, leaf: NodeRegions) -> Any:
         """Ω_i over the states, united over every value of the switching bits."""
@@ -109,12 +130,11 @@ class LeafGraph(CheckContext):
                               detail=f"leaf {name} can succeed, ending the tree, outside the goal")
             tau[name] = contract.result.extra["tau"]
             edges[name] = {}
-            for other, (_, omega_j) in nodes.items():
+            for other, (leaf_j, omega_j) in nodes.items():
                 if other == name:
                     continue
-                # The state hands over on the boundary of Ω_j: the closure counts.
-                handover = sp.And(B, closure_superset(omega_j), B0)
-                found = nonempty(handover, D, seed=self.seed, max_boxes=20_000, deadline=5.0)
+                found = nonempty(self._handover(B, leaf_j, omega_j, B0), D, seed=self.seed, max_boxes=20_000,
+                                 deadline=5.0)
                 if found.verdict is not Verdict.REFUTED:  # not proved empty: an edge
                     edges[name][other] = found.witness
         cycle = _cycle(edges)
@@ -128,6 +148,22 @@ class LeafGraph(CheckContext):
                       detail=f"τ₀ ≤ {tau0:.4g} s along {' → '.join(path)}; edges "
                              + ", ".join(f"{a} → {b}" for a in edges for b in edges[a]),
                       extra={"tau0": tau0, "path": path})
+
+
+def _handover_points(B: Any, omega_j: Any, B0: Any, constraints: list[Any] | None, f_j: dict[Any, Any] | None
+                     ) -> Any:
+    """Where leaf i (confined to B) can hand over to j.
+
+    At a handover at x*, x* ∈ B (closed, invariant under i) and x* ∈ cl(Ω_j). Either Ω_j meets B,
+    or x* lies on a face b_k = 0 of B and the solution enters Ω_j ⊆ Bᶜ from there under j's field,
+    which needs ∇b_k · f_j ≤ 0 at x* (were it > 0 the state would move into B, away from Ω_j).
+    Without constraints or a field, every point of B ∩ cl(Ω_j) counts.
+    """
+    closure = closure_superset(omega_j)
+    if constraints is None or not f_j:
+        return sp.And(B, closure, B0)
+    faces = [sp.And(sp.Eq(b, 0), lie_derivative(b, f_j) <= 0) for b in constraints]
+    return sp.And(B0, sp.Or(sp.And(B, omega_j), sp.And(B, closure, sp.Or(*faces))))
 
 
 def _point(witness: dict[str, Any] | None) -> str:
