@@ -281,3 +281,15 @@ def test_random_trees_claimed_convergent_reach_the_goal_within_tau0() -> None:
 def test_two_hundred_random_trees_claimed_convergent_reach_the_goal_within_tau0() -> None:
     claimed, _ = _probe_convergence(seed=2026, trees=200, starts=500)
     assert claimed >= 20
+
+
+def test_a_contract_whose_start_set_meets_the_failure_region_is_refuted() -> None:
+    # B must lie in R ∪ S: here the leaf fails near the north wall, which B contains.
+    text = ROBOT.read_text().replace("action to_door(to_door_law) success past_door",
+                                     "action to_door(to_door_law) success past_door failure py > 9")
+    spec = _spec(text)
+    result = _checks(spec)["fts:to_door"].result
+    assert result.verdict is Verdict.REFUTED and result.method.startswith("B ∩ F = ∅")
+    point = result.counterexample
+    assert exact_truth(spec.node("to_door").failure.predicate, spec.state_symbols,
+                       [point["px"], point["py"]]) is True
