@@ -199,12 +199,16 @@ class Roles(Model):
 class Guarantees(Model):
     """What `btlang check` must establish, and on which bounded domain."""
 
+    model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
     theorem: Literal["constant", "switching"] = "switching"
     unsafe: str | None = None
     goal: str | None = None
     high_cost: str | None = None
     roles: Roles = Field(default_factory=Roles)
     b5: ExprText | None = Field(default=None, description="where the model-based leaf is FTS")
+    from_: ExprText | None = Field(default=None, alias="from",
+                                   description="the start set B₀ of the tree's guarantees (default: not unsafe)")
     domain: dict[str, tuple[ExprText, ExprText]] = Field(
         default_factory=dict, description="bounds per state for the checks (default: state bounds)"
     )

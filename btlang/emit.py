@@ -56,7 +56,7 @@ def _node_data(node: TreeNode) -> dict[str, Any]:
 
 def document_data(doc: Document) -> dict[str, Any]:
     """The Document as plain YAML-shaped data (defaults left out)."""
-    data = doc.model_dump(mode="json", exclude_defaults=True)
+    data = doc.model_dump(mode="json", exclude_defaults=True, by_alias=True)
     data["btlang"] = doc.btlang
     data["tree"] = _node_data(doc.tree)
     controllers = {}
@@ -123,6 +123,8 @@ def _bt_guarantees(g: Guarantees) -> list[str]:
         lines.append(f"  role {role} = {leaf}")
     if g.b5 is not None:
         lines.append(f"  b5 = {_one_line(g.b5)}")
+    if g.from_ is not None:
+        lines.append(f"  from = {_one_line(g.from_)}")
     for state, (lo, hi) in g.domain.items():
         lines.append(f"  domain {state} in [{_one_line(lo)}, {_one_line(hi)}]")
     for which in ("safety", "goal"):

@@ -376,6 +376,9 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
     def g_b5(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("b5", children[0])
 
+    def g_from(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        return ("from", children[0])
+
     def g_domain(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("domain", (self._tok(children[0]), children[1]))
 

@@ -129,6 +129,7 @@ class ResolvedGuarantees:
     goal_equilibrium: dict[str, sp.Expr] | None = None
     samples: int = 200
     horizon: float = 120.0
+    start: Any | None = None  # B₀, the start set of the tree's guarantees (None: not unsafe)
 
 
 @dataclass
@@ -551,8 +552,9 @@ class _Resolver:
                 point[state] = self.constant(where, text, "an equilibrium")
             equilibria[which] = point
         horizon = float(self.constant(base + ("horizon",), g.horizon, "the horizon"))
+        start = self.predicate(base + ("from",), g.from_, "guarantees.from") if g.from_ is not None else None
         return ResolvedGuarantees(g.theorem, g.unsafe, g.goal, g.high_cost, roles, b5,
-                                  equilibria["safety"], equilibria["goal"], g.samples, horizon)
+                                  equilibria["safety"], equilibria["goal"], g.samples, horizon, start)
 
     def _domain(self, states: dict[str, StateVar]) -> dict[str, tuple[sp.Expr, sp.Expr] | None]:
         g = self.doc.guarantees

@@ -293,3 +293,39 @@ def test_a_contract_whose_start_set_meets_the_failure_region_is_refuted() -> Non
     point = result.counterexample
     assert exact_truth(spec.node("to_door").failure.predicate, spec.state_symbols,
                        [point["px"], point["py"]]) is True
+
+
+# --- a start set B₀ other than Oᶜ ---------------------------------------------------------------------
+def _with_start(start: str) -> str:
+    return ROBOT.read_text().replace("  unsafe O\n", f"  unsafe O\n  from = {start}\n")
+
+
+def test_a_start_set_inside_the_room_is_proved_invariant_and_convergent() -> None:
+    checks = _checks(_spec(_with_start("abs(px) <= 9 and abs(py) <= 9")))
+    assert checks["B0⊂Oc"].verdict is Verdict.PROVED
+    assert checks["tree-safety"].verdict is Verdict.PROVED and checks["tree-safety"].title.startswith("B₀")
+    assert checks["tree-convergence"].verdict is Verdict.PROVED
+
+
+def test_a_start_set_that_meets_the_unsafe_region_is_refuted_and_blocks_simulation(tmp_path) -> None:
+    text = _with_start("abs(px) <= 11 and abs(py) <= 5")
+    spec = _spec(text)
+    check_ = _checks(spec)["B0⊂Oc"]
+    assert check_.verdict is Verdict.REFUTED and check_.safety
+    point = check_.result.counterexample
+    assert exact_truth(spec.regions["O"], spec.state_symbols, [point["px"], point["py"]]) is True
+    path = tmp_path / "start.bt"
+    path.write_text(text)
+    assert main(["simulate", str(path), "--x0", "px=2,py=0"], stdout=io.StringIO(), stderr=io.StringIO()) == 1
+
+
+def test_the_start_set_survives_the_round_trip(tmp_path) -> None:
+    source = tmp_path / "start.bt"
+    source.write_text(_with_start("abs(px) <= 9 and abs(py) <= 9"))
+    as_yaml, back = tmp_path / "start.yaml", tmp_path / "back.bt"
+    assert main(["fmt", str(source), "--to", "yaml", "-o", str(as_yaml)], stdout=io.StringIO(),
+                stderr=io.StringIO()) == 0
+    assert "from: abs(px) <= 9 and abs(py) <= 9" in as_yaml.read_text()
+    assert main(["fmt", str(as_yaml), "--to", "bt", "-o", str(back)], stdout=io.StringIO(),
+                stderr=io.StringIO()) == 0
+    assert load_spec(back).guarantees.start == load_spec(source).guarantees.start

@@ -45,6 +45,12 @@ class CheckContext:
     def region(self, name: str | None) -> Any:
         return self.spec.regions[name] if name else None
 
+    def start_set(self) -> Any:
+        """B₀: guarantees.from, else the complement of the unsafe region."""
+        g = self.spec.guarantees
+        assert g is not None and g.unsafe is not None
+        return g.start if g.start is not None else sp.Not(self.region(g.unsafe))
+
     def leaf(self, role: str) -> TreeNode | None:
         name = self.report.roles.get(role)
         return self.spec.node(name) if name else None

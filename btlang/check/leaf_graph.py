@@ -45,7 +45,7 @@ class LeafGraph(CheckContext):
         g = self.spec.guarantees
         if g is None or self.domain is None or g.unsafe is None:
             return
-        title = "the tree reaches its goal from B₀ = Oᶜ within τ₀ (leaf graph of the contracts)"
+        title = "the tree reaches its goal from B₀ within τ₀ (leaf graph of the contracts)"
         reference = "sequential composition (COMPOSITION §4; docs/checks.md)"
         result = self._converges()
         self.report.add("tree-convergence", title, reference, result)
@@ -84,10 +84,10 @@ class LeafGraph(CheckContext):
         claim = "tree convergence"
         safety = next((c for c in self.report.checks if c.key == "tree-safety"), None)
         if safety is None or safety.verdict is not Verdict.PROVED:
-            return assumed_unknown(claim, "needs B₀ = Oᶜ proved invariant under the tree (tree-safety)")
+            return assumed_unknown(claim, "needs B₀ proved invariant under the tree (tree-safety)")
         if g.goal is None:
             return assumed_unknown(claim, "name the goal region: guarantees.goal")
-        B0, goal = sp.Not(self.region(g.unsafe)), self.region(g.goal)
+        B0, goal = self.start_set(), self.region(g.goal)
         contracts = {c.key[4:]: c for c in self.report.checks if c.key.startswith("fts:")}
         nodes: dict[str, Any] = {}
         for leaf in self.compiled.partition:

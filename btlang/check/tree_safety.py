@@ -26,7 +26,7 @@ import sympy as sp
 from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
-from region_checker import Verdict, disjoint
+from region_checker import Result, Verdict, disjoint
 from region_checker.evaluate import _is_wrap
 from region_checker.vector_field import Mode, invariant
 
@@ -63,39 +63,57 @@ class TreeSafety(CheckContext):
         if g is None or g.unsafe is None or self.domain is None:
             return
         rep = self.report
-        title = "Oᶜ positively invariant under the tree (every leaf that can be active at its boundary)"
+        O = self.region(g.unsafe)
+        B0 = self.start_set()
         reference = "safe tree (DDS invariance; docs/checks.md)"
-        h = as_constraints(sp.to_nnf(sp.Not(self.region(g.unsafe))))
+        if g.start is not None:
+            rep.add("B0⊂Oc", "the start set B₀ (guarantees.from) lies in Oᶜ", reference,
+                    disjoint(B0, O, self.domain, "B₀ ∩ O = ∅", seed=self.seed), safety=True)
+            title = "B₀ positively invariant under the tree (every leaf that can be active at its boundary)"
+        else:
+            title = "Oᶜ positively invariant under the tree (every leaf that can be active at its boundary)"
+        h = as_constraints(sp.to_nnf(B0))
         if h is None:
             rep.add("tree-safety", title, reference,
-                    assumed_unknown("tree safety", "Oᶜ is not a conjunction of inequalities"), safety=True)
+                    assumed_unknown("tree safety", "B₀ is not a conjunction of inequalities"), safety=True)
             return
         modes, notes = self._modes()
         if modes is None:
             rep.add("tree-safety", title, reference, assumed_unknown("tree safety", notes[0]), safety=True)
             return
-        # The shell lies in O (outside {h ≥ 0} ⊇ Oᶜ): a leaf never active in O needs nothing there.
-        O = self.region(g.unsafe)
+        # The shell lies outside {h ≥ 0} ⊇ B₀: a leaf never active outside B₀ needs nothing there.
+        outside = sp.Not(B0)
         kept, inside = [], []
         for m in modes:
-            if disjoint(m.region, O, self.domain, seed=self.seed, max_boxes=20_000, deadline=5.0).verdict \
+            if disjoint(m.region, outside, self.domain, seed=self.seed, max_boxes=20_000, deadline=5.0).verdict \
                     is Verdict.PROVED:
                 inside.append(m.name)
             else:
                 kept.append(m)
         if inside:
-            notes.insert(0, f"{', '.join(inside)} never active in O (proved), so never at its boundary")
+            where = "O" if g.start is None else "B₀ᶜ"
+            notes.insert(0, f"{', '.join(inside)} never active in {where} (proved), so never at its boundary")
         modes = kept
         # First the stronger claim, each obligation on the whole shell (smaller predicates, often
         # enough: one leaf guards the boundary); only if it is undecided, where each leaf can be
         # active. A refutation needs its leaf certainly active either way.
-        result = invariant(h, None, self.domain, claim="Oᶜ invariant under the tree", seed=self.seed,
+        result = invariant(h, None, self.domain, claim="B₀ invariant under the tree", seed=self.seed,
                            modes=[Mode(m.name, m.field, sp.true, m.active) for m in modes], max_boxes=200_000)
         if result.verdict is Verdict.UNKNOWN:
-            result = invariant(h, None, self.domain, claim="Oᶜ invariant under the tree", seed=self.seed,
+            result = invariant(h, None, self.domain, claim="B₀ invariant under the tree", seed=self.seed,
                                modes=modes, max_boxes=200_000)
-        if notes and result.verdict is Verdict.PROVED:
-            result.detail = f"{result.detail}; {'; '.join(notes)}"
+        if result.verdict is Verdict.PROVED:
+            # What is proved invariant is {h ≥ 0}, which relaxes strict inequalities of B₀: it must
+            # still miss O, or the state may reach O where O is closed.
+            relaxed = sp.And(*[hk >= 0 for hk in h])
+            strict = any(isinstance(n, sp.StrictLessThan | sp.StrictGreaterThan)
+                         for n in sp.preorder_traversal(sp.to_nnf(B0)))
+            if strict and disjoint(relaxed, O, self.domain, seed=self.seed).verdict is not Verdict.PROVED:
+                result = Result(result.claim, Verdict.UNKNOWN, result.method,
+                                detail=f"{{h >= 0}} is proved invariant, but it is not proved to miss O (O is closed "
+                                       f"where it meets the boundary of B₀); {result.detail}")
+            elif notes:
+                result.detail = f"{result.detail}; {'; '.join(notes)}"
         rep.add("tree-safety", title, reference, result, safety=True)
 
     def _modes(self) -> tuple[list[Mode] | None, list[str]]:
