@@ -144,9 +144,14 @@ class LeafGraph(CheckContext):
                           detail=f"the leaves can hand over in a cycle {' → '.join(cycle)} ({witnesses})",
                           extra={"cycle": cycle})
         tau0, path = _longest_path(edges, tau)
+        # The parts' own scope carries over: an invariance that holds while a coordinate stays in
+        # the domain makes the whole claim hold under the same condition.
+        scopes = sorted({part for c in [safety, *(contracts[n] for n in tau)]
+                         for part in c.result.detail.split("; ") if part.startswith("holds while")})
+        scope = f"; {'; '.join(scopes)}" if scopes else ""
         return Result(claim, Verdict.PROVED, "leaf graph: coverage, contracts, acyclic handovers",
                       detail=f"τ₀ ≤ {tau0:.4g} s along {' → '.join(path)}; edges "
-                             + ", ".join(f"{a} → {b}" for a in edges for b in edges[a]),
+                             + ", ".join(f"{a} → {b}" for a in edges for b in edges[a]) + scope,
                       extra={"tau0": tau0, "path": path})
 
 
