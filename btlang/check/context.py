@@ -3,6 +3,7 @@ and the simulator."""
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -10,10 +11,13 @@ import sympy as sp
 from numpy.typing import NDArray
 
 from btlang.check.report import Report
-from btlang.regions import CompiledTree, compile_tree
+from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.spec import Spec, TreeNode
 from region_checker import Domain
 from region_checker.search import sample_region
+
+
+MAX_BITS = 6  # switching bits enumerated exactly; more would be 2^n region variants per leaf
 
 
 class CheckContext:
@@ -44,6 +48,18 @@ class CheckContext:
 
     def region(self, name: str | None) -> Any:
         return self.spec.regions[name] if name else None
+
+    def operating_region(self, leaf: NodeRegions) -> tuple[Any, Any] | None:
+        """Ω_i over the states, for every value of the switching bits: (where the leaf may be
+        active for some bit value, where it is active whatever the bits). None past MAX_BITS bits."""
+        omega = self.compiled.concrete(leaf.omega)
+        states = set(self.spec.state_symbols)
+        bits = sorted((s for s in omega.free_symbols if s not in states), key=str)
+        if len(bits) > MAX_BITS:
+            return None
+        variants = [omega.xreplace(dict(zip(bits, values)))
+                    for values in itertools.product((sp.true, sp.false), repeat=len(bits))]
+        return sp.Or(*variants), sp.And(*variants)
 
     def start_set(self) -> Any:
         """B₀: guarantees.from, else the complement of the unsafe region."""

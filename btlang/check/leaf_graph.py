@@ -23,7 +23,6 @@ covered.
 
 from __future__ import annotations
 
-import itertools
 from typing import Any
 
 import sympy as sp
@@ -69,14 +68,6 @@ class LeafGraph(CheckContext):
         lo, hi = self.domain.float_box
         return box_evaluator({s: (a, b) for s, a, b in zip(self.domain.symbols, lo, hi)})
 
-    def _possible(self, leaf: NodeRegions) -> Any:
-        """Ω_i over the states, united over every value of the switching bits."""
-        omega = self.compiled.concrete(leaf.omega)
-        states = set(self.spec.state_symbols)
-        bits = sorted((s for s in omega.free_symbols if s not in states), key=str)
-        return sp.Or(*[omega.xreplace(dict(zip(bits, values)))
-                       for values in itertools.product((sp.true, sp.false), repeat=len(bits))])
-
     def _converges(self) -> Result:
         D = self.domain
         g = self.spec.guarantees
@@ -91,7 +82,10 @@ class LeafGraph(CheckContext):
         contracts = {c.key[4:]: c for c in self.report.checks if c.key.startswith("fts:")}
         nodes: dict[str, Any] = {}
         for leaf in self.compiled.partition:
-            omega = sp.And(self._possible(leaf), B0)
+            regions = self.operating_region(leaf)
+            if regions is None:
+                return assumed_unknown(claim, f"{leaf.node.name}: too many switching bits to enumerate")
+            omega = sp.And(regions[0], B0)
             if has_jump(omega):
                 return assumed_unknown(claim, f"the operating region of {leaf.node.name} is defined with a jump "
                                        "(sign, Piecewise, a wrap): its closure, where handovers happen, is not bounded")

@@ -18,20 +18,16 @@ which covers Carathéodory solutions, and the evidence says so.
 
 from __future__ import annotations
 
-import itertools
 from typing import Any
 
 import sympy as sp
 
-from btlang.check.context import CheckContext
+from btlang.check.context import MAX_BITS, CheckContext
 from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
 from region_checker import Result, Verdict, disjoint
 from region_checker.evaluate import _is_wrap
 from region_checker.vector_field import Mode, invariant
-
-MAX_BITS = 6  # switching bits enumerated exactly; more would be 2^n region variants per leaf
-
 
 def has_jump(p: Any) -> bool:
     return any(isinstance(n, sp.sign | sp.Piecewise | sp.atan2) or _is_wrap(n) for n in sp.preorder_traversal(p))
@@ -117,18 +113,14 @@ class TreeSafety(CheckContext):
         rep.add("tree-safety", title, reference, result, safety=True)
 
     def _modes(self) -> tuple[list[Mode] | None, list[str]]:
-        states = set(self.spec.state_symbols)
         modes: list[Mode] = []
         notes: list[str] = []
         for leaf in self.compiled.partition:
             node = leaf.node
-            omega = self.compiled.concrete(leaf.omega)
-            bits = sorted((s for s in omega.free_symbols if s not in states), key=str)
-            if len(bits) > MAX_BITS:
-                return None, [f"{node.name}: {len(bits)} switching bits, more than {MAX_BITS}"]
-            variants = [omega.xreplace(dict(zip(bits, values)))
-                        for values in itertools.product((sp.true, sp.false), repeat=len(bits))]
-            possible, surely = sp.Or(*variants), sp.And(*variants)
+            regions = self.operating_region(leaf)
+            if regions is None:
+                return None, [f"{node.name}: more than {MAX_BITS} switching bits"]
+            possible, surely = regions
             if has_jump(possible):
                 region = possible
                 notes.append(f"{node.name}'s region has a jump: proved for Carathéodory solutions")
