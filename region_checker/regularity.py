@@ -98,6 +98,39 @@ def _node(e: Any, ev: IntervalEvaluator) -> str | None:
     return f"{type(e).__name__}: not known to be smooth"
 
 
+def discontinuity(e: Any, ev: IntervalEvaluator) -> str | None:
+    """None if ``e`` is proved continuous on every box of ``ev``, else why not. Kinks (Abs, Min,
+    Max) are continuous; so are the even functions of an angle wrap (|wrap(u)|, wrap(u)², the
+    distance to a multiple of 2π), whose jump from π to −π they do not see."""
+    if not isinstance(e, sp.Basic) or e.is_Atom or e.is_number:
+        return None
+    wrap_arg = _wrap_argument(e.args[0]) if e.args else None
+    if wrap_arg is not None and (isinstance(e, sp.Abs | sp.sin | sp.cos)
+                                 or isinstance(e, sp.Pow) and e.exp.is_Integer and e.exp > 0 and e.exp % 2 == 0):
+        return discontinuity(wrap_arg, ev)
+    if isinstance(e, sp.Add | sp.Mul | sp.sin | sp.cos | sp.exp | sp.atan | sp.Abs | sp.Min | sp.Max):
+        reason = None
+    elif isinstance(e, sp.Pow) and not e.exp.is_Integer and e.exp.is_positive:
+        reason = None if _interval(ev, e.base)[0] >= 0 else f"{e}: a non-integer power of a base not proved >= 0"
+    else:
+        reason = _node(e, ev)  # where smooth on the box, certainly continuous there
+    if reason is not None:
+        return reason
+    return next((r for a in e.args if (r := discontinuity(a, ev)) is not None), None)
+
+
+def _wrap_argument(e: Any) -> Any:
+    """u for btlang's wrap(u) = atan2(sin u, cos u), or for atan2(−sin u, −cos u) = wrap(u + π)."""
+    if not isinstance(e, sp.atan2):
+        return None
+    if _is_wrap(e):
+        return e.args[0].args[0]
+    y, x = e.args
+    if isinstance(-y, sp.sin) and isinstance(-x, sp.cos) and (-y).args[0] == (-x).args[0]:
+        return (-y).args[0]
+    return None
+
+
 def box_evaluator(bounds: dict[sp.Symbol, tuple[float, float]]) -> IntervalEvaluator:
     """An interval evaluator on one box."""
     return IntervalEvaluator({s: (np.array([lo]), np.array([hi])) for s, (lo, hi) in bounds.items()}, 1)

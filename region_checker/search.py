@@ -456,6 +456,61 @@ def _simple_bounds(p: Any, domain: Domain) -> list[tuple[NDArray[np.float64], ND
              np.array([constant_interval(hi)[1] for _, (hi, _) in piece])) for piece in pieces]
 
 
+def propositionally_unsatisfiable(p: Any) -> bool:
+    """Is p false whatever truth values its relations take (a relation and its negation taken
+    as complementary)? Sound where every relation is defined at every point, so only for
+    relations between total functions (polynomials, sin, cos, exp, atan, Abs, Min, Max, the
+    angle wrap); a DPLL search on the boolean skeleton, which sees K ∧ ¬(J ≥ 30 ∧ K) ∧ J ≥ 30
+    empty where boxes straddling the boundary of K never would."""
+    from sympy.logic.inference import satisfiable
+
+    relations = p.atoms(Relational)
+    if not relations or any(not _total(side) for r in relations for side in r.args):
+        return False
+    letters: dict[Any, Any] = {}
+    subs: dict[Any, Any] = {}
+    for rel in sorted(relations, key=sp.default_sort_key):
+        canonical, negation = rel.canonical, rel.negated.canonical
+        if negation in letters:
+            subs[rel] = sp.Not(letters[negation])
+        else:
+            subs[rel] = letters.setdefault(canonical, sp.Dummy())
+    return satisfiable(p.xreplace(subs)) is False
+
+
+def _total(e: Any) -> bool:
+    """Defined and real at every real point."""
+    if not isinstance(e, sp.Basic) or e.is_Atom:
+        return not isinstance(e, sp.Basic) or e.is_real is not False
+    if e.is_number:
+        return bool(e.is_real)
+    if isinstance(e, sp.Pow):
+        return bool(e.exp.is_Integer and e.exp >= 0) and _total(e.base)
+    if isinstance(e, sp.atan2):  # total only as an angle wrap: atan2(0, 0) is undefined
+        from region_checker.regularity import _wrap_argument
+
+        u = _wrap_argument(e)
+        return u is not None and _total(u)
+    if isinstance(e, sp.Add | sp.Mul | sp.sin | sp.cos | sp.exp | sp.atan | sp.Abs | sp.Min | sp.Max):
+        return all(_total(a) for a in e.args)
+    return False
+
+
+DNF_TERMS = 256  # a DNF is built only up to this many terms (counted first)
+
+
+def _dnf_terms(p: Any, cap: int = 10_000) -> int:
+    """How many conjunctions p's DNF has before simplification (p in NNF), capped."""
+    if isinstance(p, sp.Or):
+        return min(cap, sum(_dnf_terms(a, cap) for a in p.args))
+    if isinstance(p, sp.And):
+        out = 1
+        for a in p.args:
+            out = min(cap, out * _dnf_terms(a, cap))
+        return out
+    return 1
+
+
 def find_point(p: Any, domain: Domain, **options: Any) -> SearchOutcome:
     """Is there x ∈ D with p(x)? Proves emptiness, finds a verified witness, or gives up.
 
@@ -464,7 +519,12 @@ def find_point(p: Any, domain: Domain, **options: Any) -> SearchOutcome:
     """
     start = time.perf_counter()
     p = symbolic_stage(p)
-    dnf = sp.to_dnf(p, simplify=False) if isinstance(p, sp.And | sp.Or | sp.Not) and sp.count_ops(p) < 400 else p
+    if isinstance(p, sp.And | sp.Or | sp.Not) and propositionally_unsatisfiable(p):
+        return SearchOutcome("empty", method="symbolic (the relations as propositions: unsatisfiable)",
+                             seconds=time.perf_counter() - start)
+    # Branch by branch only for a few branches: counted first, as the DNF itself can be huge.
+    small = isinstance(p, sp.And | sp.Or | sp.Not) and sp.count_ops(p) < 400 and _dnf_terms(sp.to_nnf(p)) <= DNF_TERMS
+    dnf = sp.to_dnf(p, simplify=False) if small else p
     if dnf is sp.false:
         return SearchOutcome("empty", method="symbolic (boolean algebra)", seconds=time.perf_counter() - start)
     branches = list(dnf.args) if isinstance(dnf, sp.Or) and len(dnf.args) <= 16 else [dnf if dnf.args else p]

@@ -52,8 +52,15 @@ def test_repaired_pendulum_passes_every_check(repaired) -> None:
     g_inv = next(c for c in repaired.checks if c.key == "G-invariant")
     assert 0.15 <= g_inv.result.extra["decay_rate"] < 0.169
     # Only the finite-time claims rest on simulation.
-    assert {k for k, verdict in v.items() if verdict is Verdict.TESTED} == {"safety-FTS", "MB-FTS"}
-    assert "tau0" in repaired.bounds
+    assert {k for k, verdict in v.items() if verdict is Verdict.TESTED} == {"safety-FTS", "MB-FTS", "MB-turn",
+                                                                          "tree-convergence"}
+    # τ₀ from the leaf graph: the clock T, then the model-based turn that Theorem 3's proof leaves
+    # out (taking over from the learned leaf anywhere in S1''), the safety leaf, and the
+    # model-based leaf from S1'.
+    b = repaired.bounds
+    assert b["tau0"] == pytest.approx(b["T"] + b["tau5_turn"] + b["tau1"] + b["tau5"])
+    path = next(c for c in repaired.checks if c.key == "tree-convergence").result.extra["path"]
+    assert path == ["model_based", "safety", "model_based"]
 
 
 def test_literal_paper_example_fails_where_the_errata_say(literal) -> None:
@@ -143,9 +150,18 @@ def test_mutant_is_caught(name: str, repaired) -> None:
     # Every other check keeps its verdict class (pass stays pass), except the ones the mutation
     # necessarily touches.
     base = verdicts(repaired)
-    touched = {key} | AFFECTED.get(name, set())
+    touched = {key} | AFFECTED.get(name, set()) | COMPOSED
     changed = {k for k, v in got.items() if k in base and k not in touched and v.passes != base[k].passes}
     assert not changed, (name, changed)
+    # The composed claim never passes over a part that fails.
+    parts = ("tree-safety", "B1-invariant", "safety-FTS", "MB-FTS", "MB-turn", "L>=c")
+    if got.get("tree-convergence") is not None and got["tree-convergence"].passes:
+        assert all(got[k].passes for k in parts if k in got), (name, {k: got[k] for k in parts if k in got})
+
+
+# Checks composed from the others (or tested from the model-based leaf's whole region, which the
+# mutations of its law or of S1'' move): any mutation may change them.
+COMPOSED = {"tree-convergence", "MB-turn"}
 
 
 AFFECTED = {

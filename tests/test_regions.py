@@ -116,9 +116,20 @@ def _leaf_choices(spec) -> list[tuple]:
     return choices
 
 
-@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(trees(st.just("x > 0")), st.integers(0, 2**32 - 1))
 def test_ticking_picks_the_unique_leaf_whose_omega_holds(tree: dict, seed: int) -> None:
+    _ticking_picks_the_unique_leaf(tree, seed)
+
+
+@pytest.mark.slow
+@settings(max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(trees(st.just("x > 0")), st.integers(0, 2**32 - 1))
+def test_ticking_picks_the_unique_leaf_on_3000_trees(tree: dict, seed: int) -> None:
+    _ticking_picks_the_unique_leaf(tree, seed)
+
+
+def _ticking_picks_the_unique_leaf(tree: dict, seed: int) -> None:
     # Every leaf predicate is inline, so every leaf has atoms of its own (S_i, F_i).
     spec = spec_from_data({"btlang": 1, "system": system({"x": {}}), "controllers": {"c": "0"},
                            "tree": tree})

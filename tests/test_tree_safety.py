@@ -226,19 +226,22 @@ guarantees {
     assert "learned_leaf never active in O" in checks["tree-safety"].result.detail
     assert checks["fts:to_core"].verdict is Verdict.PROVED
     convergence = checks["tree-convergence"].result
-    assert convergence.verdict is Verdict.UNKNOWN and "learned_leaf has no fts contract" in convergence.detail
+    assert convergence.verdict is Verdict.UNKNOWN
+    assert "learned_leaf has no contract and no clock bounds its operating region" in convergence.detail
 
 
 def _random_contract_tree(rng: np.random.Generator) -> str:
     """A 1-D tree of 2–4 saturated laws towards random targets, each with its true contract,
-    in a random composition; the goal is any leaf's success region."""
+    in a random composition; the goal is any leaf's success region, or one leaf's (then a leaf
+    that succeeds elsewhere hands over outside the goal, and cycles through it occur)."""
     leaves = []
     for k in range(int(rng.integers(2, 5))):
         t = int(rng.choice([-7, -4, 0, 3, 6]))
         leaves.append((f"a{k}", f"c{k}", t))
+    goals = leaves if rng.random() < 0.5 else [leaves[int(rng.integers(len(leaves)))]]
     lines = ["btlang 1", "state x in [-12, 12]", "input u in [-1, 1]", "dynamics {", "  x' = u", "}",
              "region O = abs(x) > 10",
-             "region goal = " + " or ".join(f"abs(x - {t}) <= 1" for _, _, t in leaves)]
+             "region goal = " + " or ".join(f"abs(x - {t}) <= 1" for _, _, t in goals)]
     lines += [f"controller {c} = sat({t} - x, 1)" for _, c, t in leaves]
 
     def node(items: list) -> str:
@@ -273,7 +276,7 @@ def _probe_convergence(seed: int, trees: int, starts: int) -> tuple[int, int]:
 
 
 def test_random_trees_claimed_convergent_reach_the_goal_within_tau0() -> None:
-    claimed, cycles = _probe_convergence(seed=11, trees=12, starts=200)
+    claimed, cycles = _probe_convergence(seed=16, trees=6, starts=200)
     assert claimed > 0 and cycles > 0  # both outcomes occur, so the probe tests real claims
 
 

@@ -5,7 +5,8 @@ One module per stage of the argument:
 * :mod:`.well_formed` — Def. 1 and the operating-regions theorem (any tree);
 * :mod:`.tree_safety` — the safe set invariant under the tree's switched system (any tree);
 * :mod:`.contracts` — each leaf's finite-time-success contract, by a ranking certificate;
-* :mod:`.leaf_graph` — convergence of any other tree, composed from those contracts;
+* :mod:`.leaf_graph` — convergence of any tree, composed from those contracts (and, for the
+  paper's template, from the activities its Assumption 3 checks establish);
 * :mod:`.template` — the paper's Assumptions 1–2 and Theorems 2–3, where its roles match;
 * :mod:`.assumption3` — the paper's Assumption 3 and Lemma 1 for those roles;
 * :mod:`.sampled` — tested checks (simulated starts), which say that they are tested.
@@ -44,8 +45,7 @@ class Checker(WellFormedness, TreeSafety, Contracts, LeafGraph, PaperTemplate, A
             self.metadata()
             self.stability()
             self.theorem()
-        else:  # any other tree: convergence composed from the leaves' contracts
-            self.leaf_graph()
+        self.leaf_graph()  # convergence composed from the activities the checks above established
         self.report.seconds = time.perf_counter() - start
         return self.report
 

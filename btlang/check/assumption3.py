@@ -10,12 +10,15 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from btlang.check.activity import Activity, Bits
+from btlang.check.closure import closure_superset
 from btlang.check.report import assumed_unknown, structural, timed
 from btlang.check.sampled import SampledChecks
 from btlang.constraints import as_constraints
 from btlang.spec import Region, SwitchingRegion
 from region_checker import Domain, Result, Verdict, disjoint, exp_stable, invariant, is_empty, lyapunov_decrease, nonempty
 from region_checker.evaluate import constant_interval, float_function, interval_value
+from region_checker.regularity import box_evaluator
 from region_checker.search import sample_region
 
 
@@ -126,6 +129,7 @@ class Assumption3(SampledChecks):
         starts = self.sample(not_O, self.samples, self.seed + 1)
         result = self._reach(starts, safety.controller, inner.predicate, g.horizon, "safety reaches S1' from B1")
         rep.add("safety-FTS", "safety action reaches S1 from B1 in finite time τ1", "Lemma 1 / Assumption 3", result)
+        self._activity(safety.name, "from Oᶜ", not_O, not_O, inner.predicate, ("B1-invariant", "safety-FTS"))
 
     @timed
     def _exp_stable(self, f: dict[sp.Symbol, Any], eq: dict[sp.Symbol, Any], claim: str) -> Result:
@@ -185,19 +189,61 @@ class Assumption3(SampledChecks):
         # FTS from B5 (or, for Theorem 3 without an explicit B5, the reach-avoid form from S1').
         safety = self.leaf("safety")
         assert safety is not None
-        if g.b5 is not None:
+        if g.b5 is not None:  # FTS from B5: B5 invariant (tested along the way) and reaching G
             starts = self.sample(g.b5, self.samples, self.seed + 3)
-            result = self._reach(starts, mb.controller, G, g.horizon, "model-based reaches G from B5")
+            result = self._reach(starts, mb.controller, G, g.horizon, "model-based reaches G from B5 staying in B5",
+                                 stay_in=g.b5)
+            entry, within, label = g.b5, g.b5, "from B5"
         elif isinstance(safety.success, SwitchingRegion):
             inner, outer = safety.success.inner.predicate, safety.success.outer.predicate
             starts = self.sample(inner, self.samples, self.seed + 3)
             result = self._reach(starts, mb.controller, G, g.horizon,
                                  "from S1', the model-based leaf reaches G staying in S1''", stay_in=outer)
+            entry, within, label = inner, outer, "from S1'"
         else:
             result = assumed_unknown("MB FTS", "give guarantees.b5")
         rep.add("MB-FTS", "model-based action FTS: reaches G from B5 in finite time τ5", "Assumption 3", result)
         if result.verdict is Verdict.TESTED:
             self.report.bounds["tau5"] = result.extra["worst_time"]
+            self._activity(mb.name, label, entry, within, G, ("MB-FTS",))
+        if isinstance(safety.success, SwitchingRegion):
+            self._model_based_turn(mb, G)
+
+    def _model_based_turn(self, mb: Any, G: Any) -> None:
+        """Theorem 3's case that its proof leaves out: the clock runs out while the learned leaf
+        holds the state in S1'' ∖ S1' (bit set), and the model-based leaf takes over from there, not
+        from S1'. Tested: from the closure of everywhere it can be active, its turn ends — it reaches
+        G or leaves that region (then the bit drops and the safety leaf runs) — within τ5'."""
+        bits = Bits(self.spec)
+        omega = self.compiled.concrete(self.compiled.by_name(mb.name).omega)
+        B0 = self.start_set()
+        region = sp.Or(*[sp.And(bits.refined(omega, m), B0) for m in bits.assignments()])
+        assert self.domain is not None
+        lo, hi = self.domain.float_box
+        box = box_evaluator({s: (a, b) for s, a, b in zip(self.domain.symbols, lo, hi)})
+        entry = sp.And(closure_superset(region, box), B0)
+        starts = self.sample(entry, self.samples, self.seed + 4)
+        g = self.spec.guarantees
+        assert g is not None
+        result = self._reach(starts, mb.controller, sp.Or(G, sp.Not(region)), g.horizon,
+                             "the model-based leaf's turn ends: it reaches G or leaves where it is active")
+        self.report.add("MB-turn", "model-based turn from anywhere it can take over ends within τ5' (reaches G or "
+                        "hands over)", "Theorem 3 (its proof assumes entry from S1')", result)
+        if result.verdict is Verdict.TESTED:
+            self.report.bounds["tau5_turn"] = result.extra["worst_time"]
+            self._activity(mb.name, "any entry", entry, region, G, ("MB-turn",), exits=True)
+
+    def _activity(self, leaf: str, label: str, entry: Any, within: Any, target: Any, keys: tuple[str, ...],
+                  exits: bool = False) -> None:
+        """Register what the checks ``keys`` establish together, for the leaf graph, if they pass."""
+        results = [c.result for c in self.report.checks if c.key in keys]
+        if len(results) != len(keys) or not all(r.verdict.passes for r in results):
+            return
+        tau = next((r.extra["worst_time"] for r in results if "worst_time" in r.extra), None)
+        if tau is None:
+            return
+        verdict = Verdict.PROVED if all(r.verdict is Verdict.PROVED for r in results) else Verdict.TESTED
+        self.activities.append(Activity(leaf, label, entry, within, target, tau, verdict, ", ".join(keys), exits))
 
     def _best_decay_rate(self, V: Any, f: dict[sp.Symbol, Any], c: Any, D: Domain, eq: dict[sp.Symbol, Any],
                          proved: Result) -> Result:

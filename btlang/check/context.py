@@ -10,6 +10,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
+from btlang.check.activity import Activity
 from btlang.check.report import Report
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.spec import Spec, TreeNode
@@ -34,6 +35,7 @@ class CheckContext:
         self.cost_states = [s for s in spec.states.values() if s.cost]
         self.domain = self._domain()
         self._sim = None
+        self.activities: list[Activity] = []  # what the leaf graph composes (contracts.py, assumption3.py)
 
     # --- helpers -----------------------------------------------------------------------------
     def _domain(self) -> Domain | None:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from btlang.check.activity import Activity
 from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
@@ -45,6 +46,16 @@ class Contracts(CheckContext):
                 self.report.add(f"fts:{leaf.name}", title, "FTS contract (ranking certificate)", result)
                 if tau is not None:
                     self.report.bounds[f"tau_{leaf.name}"] = tau
+                if result.verdict is Verdict.PROVED:
+                    B = leaf.fts.start.predicate
+                    self.activities.append(Activity(leaf.name, "fts contract", entry=B, within=B,
+                                                    target=self._target(leaf), tau=result.extra["tau"],
+                                                    verdict=Verdict.PROVED, source=f"fts:{leaf.name}"))
+
+    @staticmethod
+    def _target(leaf: TreeNode) -> Any:
+        success = leaf.success
+        return success.inner.predicate if isinstance(success, SwitchingRegion) else success.predicate  # type: ignore[union-attr]
 
     def _fts(self, leaf: TreeNode, c: FtsSpec) -> Result:
         D = self.domain
@@ -54,8 +65,7 @@ class Contracts(CheckContext):
         if not f:
             return assumed_unknown(claim, "the controller has no closed form to differentiate (a learned leaf)")
         B = c.start.predicate
-        success = leaf.success
-        S = success.inner.predicate if isinstance(success, SwitchingRegion) else success.predicate  # type: ignore[union-attr]
+        S = self._target(leaf)
         F = leaf.failure.predicate if leaf.failure is not None else sp.false
         steps: list[tuple[str, Result]] = []
 

@@ -1,168 +1,336 @@
 """Convergence of any tree from its leaves' contracts: the leaf graph (COMPOSITION.md §4).
 
-Setting: B₀ = Oᶜ is proved invariant under the tree (:mod:`.tree_safety`), so the state never
-leaves it. The nodes are the leaves of the partition P that can be active in B₀. For an action i
-with a proved FTS contract (B_i, τ_i):
+Setting: B₀ is proved invariant under the tree (:mod:`.tree_safety`), so the state never leaves
+it. The leaves of the partition P that can be active in B₀ are the candidates; their operating
+regions are refined by the switching bits in force (:class:`.activity.Bits`).
 
-* **coverage**: Ω_i ∩ B₀ ⊆ B_i, so whenever i becomes active its contract applies;
-* while i is active the state stays in B_i (invariant under f_i) and is in S_i within τ_i, so i
-  stops being active by then, unless Ω_i ∩ S_i ∩ B₀ ≠ ∅, where the root succeeds: those states
-  must lie in the goal;
-* **edges** i → j wherever i can hand over to j: Ω_j ∩ B_i, or a face b = 0 of B_i on the
-  closure of Ω_j where j's field does not point into B_i (see :func:`_handover_points`); a
-  superset of the real successors, so sound.
+1. **Clocks** (:mod:`.clocks`): a leaf active only where a clock is below a threshold is never
+   active after time T; it drops out of the graph and T is added to τ₀.
+2. A **condition** of P runs nothing: where it can be active the tree must have reached its goal.
+3. Every other action needs an **activity** (:class:`.activity.Activity`, from a contract proved
+   or tested): from its entry set, the leaf's own solution stays in W until it reaches its target
+   (or leaves W, for an activity bound), within τ. At the target the leaf is inactive or the goal
+   is reached (checked).
+4. **Entries are covered**: every state where an action can start its turn lies in the entry set
+   of one of its activities (or in the goal): states of its region at t = 0, and the handover
+   states from every leaf — the closure of W ∩ Ω_i ∩ Ω_j, with the bit changes a handover can
+   carry (a bit latches only in S', drops only outside S' ∪ S'').
+5. **Edges** (i, a) → (j, b) where activity a of i can hand over to j and b covers those states:
+   Ω_j ∩ W, or a face of W that j's field does not point into (see :func:`_handover_points`), or
+   a bit change. A superset of the real successors, so sound.
 
-A condition leaf of P does nothing: it must lie in the goal (the tree has succeeded), else the
-tree can stop short of it. If the graph is acyclic, each leaf is active at most once along a
-solution, so the goal is reached within τ₀ = the longest path's Σ τ_i. A cycle leaves the verdict
-unknown, reported with a witness state for each of its edges; a leaf without a proved contract,
-too. The argument is for solutions with finitely many switches on bounded intervals (the tick
-interpreter's, and Carathéodory solutions); a sliding mode along a switching surface is not
-covered.
+If the graph of the activities reachable from the entries is acyclic, each is passed at most once
+after T, so the goal is reached within τ₀ = T + the longest path's Σ τ. A cycle leaves the verdict
+unknown, reported with a witness state for each edge; so does a leaf without an activity. The
+verdict is *tested* when a part it rests on is tested. The argument is for solutions with
+finitely many switches on bounded intervals (the tick interpreter's, Carathéodory solutions); a
+sliding mode along a switching surface is not covered.
 """
 
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass
 from typing import Any
 
 import sympy as sp
 
+from btlang.check.activity import Activity, Assignment, Bits
+from btlang.check.clocks import ClockBound, clock_bound, clocks
+from btlang.check.closure import closure_superset, has_jump
 from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown
-from btlang.check.tree_safety import closure_superset, has_jump
 from btlang.constraints import as_constraints
 from btlang.regions import NodeRegions
-from btlang.spec import SwitchingRegion
-from region_checker import Result, Verdict, is_empty, nonempty, subset
+from region_checker import Result, Verdict, disjoint, is_empty, nonempty, subset
 from region_checker.regularity import box_evaluator, irregularity
 from region_checker.vector_field import lie_derivative
+
+GRAPH_BITS = 3  # pairs of bit values per handover grow as 4^n
+Node = tuple[str, int]  # (leaf, index of its activity)
+
+
+@dataclass
+class _Leaf:
+    node: NodeRegions
+    regions: dict[Assignment, Any]  # Ω_i ∩ B₀ under each bit value in force, where not proved empty
+
+    @property
+    def name(self) -> str:
+        return self.node.node.name
+
+    @property
+    def anywhere(self) -> Any:
+        return sp.Or(*self.regions.values())
+
+
+class _Stop(Exception):
+    """What stops the proof: the result to report."""
+
+    def __init__(self, result: Result):
+        self.result = result
 
 
 class LeafGraph(CheckContext):
     def leaf_graph(self) -> None:
-        """The tree reaches its goal from B₀ within τ₀, composed from the leaves' contracts."""
+        """The tree reaches its goal from B₀ within τ₀, composed from the leaves' activities."""
         g = self.spec.guarantees
         if g is None or self.domain is None or g.unsafe is None:
             return
         title = "the tree reaches its goal from B₀ within τ₀ (leaf graph of the contracts)"
         reference = "sequential composition (COMPOSITION §4; docs/checks.md)"
-        result = self._converges()
+        try:
+            result = self._converges()
+        except _Stop as stop:
+            result = stop.result
         self.report.add("tree-convergence", title, reference, result)
-        if result.verdict is Verdict.PROVED:
+        if result.verdict.passes:
             self.report.bounds["tau0"] = result.extra["tau0"]
 
-    def _handover(self, B: Any, leaf_j: NodeRegions, omega_j: Any, B0: Any) -> Any:
-        constraints = as_constraints(sp.to_nnf(B))
-        if constraints is not None and any(irregularity(b, self._box, allow_abs_products=True) is not None
-                                           for b in constraints):
-            constraints = None  # the face argument differentiates b_k: it must be C¹
-        node = leaf_j.node
-        f_j = self.field_under(node.controller, with_cost=True) if node.kind == "action" else None
-        if f_j and any(has_jump(fx) for fx in f_j.values()):
-            f_j = None  # the face argument needs j's field continuous near the face
-        return _handover_points(B, omega_j, B0, constraints, f_j)
+    # --- small proofs ------------------------------------------------------------------------
+    def _empty(self, p: Any, max_boxes: int = 20_000, deadline: float = 5.0) -> bool:
+        assert self.domain is not None
+        return is_empty(p, self.domain, seed=self.seed, max_boxes=max_boxes, deadline=deadline).verdict \
+            is Verdict.PROVED
 
-    @property
+    def _subset(self, a: Any, b: Any) -> Result:
+        assert self.domain is not None
+        return subset(a, b, self.domain, seed=self.seed, max_boxes=50_000, deadline=10.0)
+
+    def _closure(self, p: Any) -> Any:
+        cache = self.__dict__.setdefault("_closures", {})
+        if p not in cache:
+            cache[p] = closure_superset(p, self._box)
+        return cache[p]
+
+    @functools.cached_property
     def _box(self) -> Any:
         assert self.domain is not None
         lo, hi = self.domain.float_box
         return box_evaluator({s: (a, b) for s, a, b in zip(self.domain.symbols, lo, hi)})
 
+    # --- the graph ---------------------------------------------------------------------------
     def _converges(self) -> Result:
-        D = self.domain
         g = self.spec.guarantees
-        assert D is not None and g is not None
+        assert self.domain is not None and g is not None
         claim = "tree convergence"
         safety = next((c for c in self.report.checks if c.key == "tree-safety"), None)
-        if safety is None or safety.verdict is not Verdict.PROVED:
+        if safety is None or not safety.verdict.passes:
             return assumed_unknown(claim, "needs B₀ proved invariant under the tree (tree-safety)")
         if g.goal is None:
             return assumed_unknown(claim, "name the goal region: guarantees.goal")
-        B0, goal = self.start_set(), self.region(g.goal)
-        contracts = {c.key[4:]: c for c in self.report.checks if c.key.startswith("fts:")}
-        nodes: dict[str, Any] = {}
-        for leaf in self.compiled.partition:
-            regions = self.operating_region(leaf)
-            if regions is None:
-                return assumed_unknown(claim, f"{leaf.node.name}: too many switching bits to enumerate")
-            omega = sp.And(regions[0], B0)
-            if has_jump(omega):
-                return assumed_unknown(claim, f"the operating region of {leaf.node.name} is defined with a jump "
-                                       "(sign, Piecewise, a wrap): its closure, where handovers happen, is not bounded")
-            if is_empty(omega, D, seed=self.seed, max_boxes=20_000, deadline=5.0).verdict is Verdict.PROVED:
-                continue  # never active in B₀
-            nodes[leaf.node.name] = (leaf, omega)
-        tau: dict[str, float] = {}
-        edges: dict[str, dict[str, Any]] = {}
-        for name, (leaf, omega) in nodes.items():
-            node = leaf.node
-            if node.kind == "condition":
-                inside = subset(omega, goal, D, seed=self.seed, max_boxes=50_000, deadline=10.0)
+        self._B0, self._goal, self._bits = self.start_set(), self.region(g.goal), Bits(self.spec)
+        if len(self._bits) > GRAPH_BITS:
+            return assumed_unknown(claim, f"more than {GRAPH_BITS} switching bits")
+        leaves = self._leaves()
+        clock_list = clocks(self.spec, self.domain)
+        every_region = sp.And(*[self.compiled.concrete(lf.node.omega) for lf in leaves.values()])
+        clocked: dict[str, ClockBound] = {}
+        for name, lf in leaves.items():
+            if lf.node.node.kind == "action":
+                bound = clock_bound(lf.anywhere, every_region, clock_list, self.domain, self.seed)
+                if bound is not None:
+                    clocked[name] = bound
+        for lf in leaves.values():
+            if lf.node.node.kind == "condition":
+                inside = self._subset(lf.anywhere, self._goal)
                 if inside.verdict is not Verdict.PROVED:
-                    return Result(claim, Verdict.UNKNOWN, "leaf graph",
-                                  detail=f"the condition {name} can end the tick outside the goal (nothing runs there)",
-                                  counterexample=inside.counterexample)
+                    raise _Stop(Result(claim, Verdict.UNKNOWN, "leaf graph", counterexample=inside.counterexample,
+                                       detail=f"the condition {lf.name} can end the tick outside the goal "
+                                              "(nothing runs there)"))
+        actions = {n: lf for n, lf in leaves.items() if lf.node.node.kind == "action" and n not in clocked}
+        self._activities = {n: self._usable(lf) for n, lf in actions.items()}
+        # Entries: each action's region at t = 0, and handovers from the clocked leaves (before T).
+        sources: set[Node] = set()
+        for name, lf in actions.items():
+            for m, region in lf.regions.items():
+                sources |= {(name, k) for k in self._cover(lf, sp.And(region, self._bits.initially(m)),
+                                                           "at the start")}
+            for other in clocked:
+                for points in self._handovers(leaves[other], sp.true, True, lf):
+                    sources |= {(name, k) for k in self._cover(lf, points[0], f"from {other}")}
+        edges: dict[Node, dict[Node, Any]] = {}
+        todo = sorted(sources)
+        while todo:
+            node = todo.pop()
+            if node in edges:
                 continue
-            contract = contracts.get(name)
-            if contract is None or contract.verdict is not Verdict.PROVED:
-                why = "has no fts contract" if contract is None else f"its fts contract is {contract.verdict.value}"
-                return Result(claim, Verdict.UNKNOWN, "leaf graph", detail=f"leaf {name} {why}: nothing bounds "
-                              "how long it stays active")
-            assert node.fts is not None and node.success is not None
-            B = node.fts.start.predicate
-            covered = subset(omega, B, D, seed=self.seed, max_boxes=50_000, deadline=10.0)
-            if covered.verdict is not Verdict.PROVED:
-                return Result(claim, Verdict.REFUTED if covered.verdict is Verdict.REFUTED else Verdict.UNKNOWN,
-                              "leaf graph: coverage", counterexample=covered.counterexample,
-                              detail=f"leaf {name} can be active outside its contract's B (Ω ∩ B₀ ⊄ B)")
-            success = node.success
-            S = (sp.Or(success.inner.predicate, success.outer.predicate) if isinstance(success, SwitchingRegion)
-                 else success.predicate)
-            ends = subset(sp.And(omega, S), goal, D, seed=self.seed, max_boxes=50_000, deadline=10.0)
-            if ends.verdict is not Verdict.PROVED:
-                return Result(claim, Verdict.UNKNOWN, "leaf graph",
-                              detail=f"leaf {name} can succeed, ending the tree, outside the goal")
-            tau[name] = contract.result.extra["tau"]
-            edges[name] = {}
-            for other, (leaf_j, omega_j) in nodes.items():
+            edges[node] = {}
+            name, k = node
+            act = self._activities[name][k]
+            for other, lf in actions.items():
                 if other == name:
                     continue
-                found = nonempty(self._handover(B, leaf_j, omega_j, B0), D, seed=self.seed, max_boxes=20_000,
-                                 deadline=5.0)
-                if found.verdict is not Verdict.REFUTED:  # not proved empty: an edge
-                    edges[name][other] = found.witness
+                for cover_points, edge_points in self._handovers(leaves[name], act.within, act.exits, lf):
+                    # A small budget: undecided keeps the edge, which is sound; a witness is a courtesy.
+                    found = nonempty(edge_points, self.domain, seed=self.seed, max_boxes=2_000, deadline=0.5)
+                    if found.verdict is Verdict.REFUTED:
+                        continue  # proved: no handover from this activity to that leaf
+                    for b in self._cover(lf, cover_points, f"from {self._label(node)}"):
+                        edges[node][(other, b)] = found.witness
+                        todo.append((other, b))
+        return self._verdict(claim, edges, clocked, safety.result)
+
+    def _leaves(self) -> dict[str, _Leaf]:
+        out = {}
+        for leaf in self.compiled.partition:
+            omega = self.compiled.concrete(leaf.omega)
+            regions = {}
+            for m in self._bits.assignments():
+                region = sp.And(self._bits.refined(omega, m), self._B0)
+                if not self._empty(region):
+                    regions[m] = region
+            if regions:
+                out[leaf.node.name] = _Leaf(leaf, regions)
+        return out
+
+    def _usable(self, lf: _Leaf) -> list[Activity]:
+        """The leaf's activities, each checked to end its turn: at its target the leaf is inactive
+        or the goal is reached, and an activity bound's W contains every state where it is active."""
+        claim = "tree convergence"
+        acts = [a for a in getattr(self, "activities", []) if a.leaf == lf.name]
+        if not acts:
+            raise _Stop(Result(claim, Verdict.UNKNOWN, "leaf graph", detail=f"leaf {lf.name} has no contract and no "
+                               "clock bounds its operating region: nothing bounds how long it stays active"))
+        for a in acts:
+            ends = self._subset(sp.And(lf.anywhere, a.target), self._goal)
+            if ends.verdict is not Verdict.PROVED:
+                raise _Stop(Result(claim, Verdict.UNKNOWN, "leaf graph", counterexample=ends.counterexample,
+                                   detail=f"leaf {lf.name} can stay active at its target outside the goal"))
+            if a.exits and self._subset(lf.anywhere, a.within).verdict is not Verdict.PROVED:
+                raise _Stop(Result(claim, Verdict.UNKNOWN, "leaf graph", detail=f"{lf.name}: its activity bound "
+                                   f"({a.label}) ends on leaving a set that does not contain its operating region"))
+        return acts
+
+    def _label(self, node: Node) -> str:
+        name, k = node
+        acts = self._activities[name]
+        return name if len(acts) == 1 else f"{name} [{acts[k].label}]"
+
+    def _cover(self, lf: _Leaf, points: Any, where: str) -> list[int]:
+        """The activities of ``lf`` whose entry sets cover ``points`` (outside the goal)."""
+        outside = sp.And(points, sp.Not(self._goal))
+        if self._empty(outside, max_boxes=500, deadline=0.3):  # all in the goal: no turn to cover
+            return []
+        acts = self._activities[lf.name]
+        if len(acts) == 1:
+            covered = self._subset(outside, acts[0].entry)
+            if covered.verdict is Verdict.PROVED:
+                return [0]
+        else:
+            assert self.domain is not None
+            for k, a in enumerate(acts):  # one activity covering all: fewer edges (a small budget each)
+                if subset(outside, a.entry, self.domain, seed=self.seed, max_boxes=500, deadline=0.3,
+                          falsify_samples=256).verdict is Verdict.PROVED:
+                    return [k]
+            covered = self._subset(outside, sp.Or(*[a.entry for a in acts]))
+        if covered.verdict is Verdict.PROVED:
+            assert self.domain is not None
+            return [k for k, a in enumerate(acts) if disjoint(outside, a.entry, self.domain, seed=self.seed,
+                                                               max_boxes=20_000, deadline=5.0).verdict
+                    is not Verdict.PROVED]
+        # Unknown, not refuted, even with a verified uncovered state: the handover set is a
+        # superset of the real handovers, and an uncovered entry is no run that fails to converge.
+        raise _Stop(Result("tree convergence", Verdict.UNKNOWN, "leaf graph: coverage",
+                           counterexample=covered.counterexample,
+                           detail=f"leaf {lf.name} can become active {where} outside the start sets of its "
+                                  "contracts: nothing is promised from there"))
+
+    def _handovers(self, src: _Leaf, within: Any, exits: bool, dst: _Leaf) -> list[tuple[Any, Any]]:
+        """(every state where src can hand over to dst, a smaller set that is empty only if there is
+        no handover), one pair per change of the bits that the handover can carry."""
+        bits, B0 = self._bits, self._B0
+        cl_W = self._closure(within)
+        out = []
+        for m1, omega_i in src.regions.items():
+            for m2, omega_j in dst.regions.items():
+                if not self._can_change(within, exits, m1, m2):
+                    continue
+                points = sp.And(B0, cl_W, self._closure(omega_i), self._closure(omega_j),
+                                bits.change(m1, m2, self._closure))
+                narrow = points
+                if m1 == m2 and not exits:
+                    narrow = self._face_rule(within, src, dst, omega_j)
+                out.append((points, narrow))
+        return out
+
+    def _can_change(self, within: Any, exits: bool, m1: Assignment, m2: Assignment) -> bool:
+        """Can a turn that stays in W carry the bits from m1 to m2?"""
+        for bit, was, now in zip(self._bits.bits, m1, m2):
+            if was == now:
+                continue
+            if now and self._empty(sp.And(self._closure(within), self._closure(bit.inner))):
+                return False  # never reaches S': never latches
+            if was and not exits and self._subset(within, sp.Or(bit.inner, bit.outer)).verdict is Verdict.PROVED:
+                return False  # never leaves S' ∪ S'': never drops
+        return True
+
+    def _face_rule(self, within: Any, src: _Leaf, dst: _Leaf, omega_j: Any) -> Any:
+        constraints = as_constraints(sp.to_nnf(within))
+        if constraints is not None and any(irregularity(b, self._box, allow_abs_products=True) is not None
+                                           for b in constraints):
+            constraints = None  # the face argument differentiates b_k: it must be C¹
+        fields = []
+        for lf in (src, dst):
+            node = lf.node.node
+            f = self.field_under(node.controller, with_cost=True) if node.kind == "action" else None
+            fields.append(None if not f or any(has_jump(fx) for fx in f.values()) else f)  # continuous only
+        return _handover_points(within, omega_j, self._B0, constraints, fields[1], self._closure, f_i=fields[0])
+
+    def _verdict(self, claim: str, edges: dict[Node, dict[Node, Any]], clocked: dict[str, ClockBound],
+                 safety: Result) -> Result:
         cycle = _cycle(edges)
         if cycle is not None:
-            witnesses = "; ".join(f"{a} → {b} at {_point(edges[a][b])}" for a, b in zip(cycle, cycle[1:]))
+            witnesses = "; ".join(f"{self._label(a)} → {self._label(b)} at {_point(edges[a][b])}"
+                                  for a, b in zip(cycle, cycle[1:]))
             return Result(claim, Verdict.UNKNOWN, "leaf graph",
-                          detail=f"the leaves can hand over in a cycle {' → '.join(cycle)} ({witnesses})",
-                          extra={"cycle": cycle})
-        tau0, path = _longest_path(edges, tau)
+                          detail=f"the leaves can hand over in a cycle {' → '.join(self._label(n) for n in cycle)} "
+                                 f"({witnesses})", extra={"cycle": [n for n, _ in cycle]})
+        acts = [self._activities[n][k] for n, k in edges]
+        tau = {node: self._activities[node[0]][node[1]].tau for node in edges}
+        longest, path = _longest_path(edges, tau)
+        T = max((c.time for c in clocked.values()), default=0.0)
+        tested = safety.verdict is Verdict.TESTED or any(a.verdict is Verdict.TESTED for a in acts)
+        parts = [f"τ₀ ≤ {T + longest:.4g} s"]
+        if clocked:
+            names = ", ".join(f"{n} (while {c.clock.name} < {c.threshold})" for n, c in clocked.items())
+            parts.append(f"T = {T:.4g} s by the clock, after which {names} never run")
+        parts.append(f"then {' → '.join(self._label(n) for n in path) or 'no action'}")
+        parts.append("edges " + (", ".join(f"{self._label(a)} → {self._label(b)}" for a in edges for b in edges[a])
+                                 or "none"))
+        if tested:
+            keys = {"tree-safety"} | {k for a in acts for k in a.source.split(", ")}
+            parts.append("tested, not proved: " + ", ".join(c.key for c in self.report.checks
+                                                            if c.key in keys and c.verdict is Verdict.TESTED))
         # The parts' own scope carries over: an invariance that holds while a coordinate stays in
         # the domain makes the whole claim hold under the same condition.
-        scopes = sorted({part for c in [safety, *(contracts[n] for n in tau)]
-                         for part in c.result.detail.split("; ") if part.startswith("holds while")})
-        scope = f"; {'; '.join(scopes)}" if scopes else ""
-        return Result(claim, Verdict.PROVED, "leaf graph: coverage, contracts, acyclic handovers",
-                      detail=f"τ₀ ≤ {tau0:.4g} s along {' → '.join(path)}; edges "
-                             + ", ".join(f"{a} → {b}" for a in edges for b in edges[a]) + scope,
-                      extra={"tau0": tau0, "path": path})
+        details = [safety.detail] + [self._detail(a.source) for a in acts]
+        parts += sorted({p for d in details for p in (d or "").split("; ") if p.startswith("holds while")})
+        method = "leaf graph: clocks, coverage, activities, acyclic handovers"
+        return Result(claim, Verdict.TESTED if tested else Verdict.PROVED, method, detail="; ".join(parts),
+                      extra={"tau0": T + longest, "path": [n for n, _ in path], "T": T})
+
+    def _detail(self, keys: str) -> str:
+        return "; ".join(c.result.detail or "" for c in self.report.checks if c.key in keys.split(", "))
 
 
-def _handover_points(B: Any, omega_j: Any, B0: Any, constraints: list[Any] | None, f_j: dict[Any, Any] | None
-                     ) -> Any:
-    """Where leaf i (confined to B) can hand over to j.
+def _handover_points(W: Any, omega_j: Any, B0: Any, constraints: list[Any] | None, f_j: dict[Any, Any] | None,
+                     closure: Any = closure_superset, f_i: dict[Any, Any] | None = None) -> Any:
+    """Empty only if a turn confined to W never hands over to j (no bit change).
 
-    At a handover at x*, x* ∈ B (closed, invariant under i) and x* ∈ cl(Ω_j). Either Ω_j meets B,
-    or x* lies on a face b_k = 0 of B and the solution enters Ω_j ⊆ Bᶜ from there under j's field,
-    which needs ∇b_k · f_j ≤ 0 at x* (were it > 0 the state would move into B, away from Ω_j).
-    Without constraints or a field, every point of B ∩ cl(Ω_j) counts.
+    At a handover at x*, x* ∈ W (closed, the turn stays in it) and x* ∈ cl(Ω_j). Either Ω_j meets W
+    near x*, or x* lies on a face b_k = 0 of W and the solution enters Ω_j ⊆ Wᶜ from there under
+    j's field, which needs ∇b_k · f_j ≤ 0 at x* (were it > 0 the state would move into W, away
+    from Ω_j); and it got there under i's field inside W (b_k ≥ 0 before), which needs
+    ∇b_k · f_i ≤ 0 (continuous fields, C¹ constraints). Without constraints or j's field, every
+    point of W ∩ cl(Ω_j) counts.
     """
-    closure = closure_superset(omega_j)
+    cl = closure(omega_j)
     if constraints is None or not f_j:
-        return sp.And(B, closure, B0)
-    faces = [sp.And(sp.Eq(b, 0), lie_derivative(b, f_j) <= 0) for b in constraints]
-    return sp.And(B0, sp.Or(sp.And(B, omega_j), sp.And(B, closure, sp.Or(*faces))))
+        return sp.And(W, cl, B0)
+    faces = [sp.And(sp.Eq(b, 0), lie_derivative(b, f_j) <= 0, *([lie_derivative(b, f_i) <= 0] if f_i else []))
+             for b in constraints]
+    return sp.And(B0, sp.Or(sp.And(W, omega_j), sp.And(W, cl, sp.Or(*faces))))
 
 
 def _point(witness: dict[str, Any] | None) -> str:
@@ -171,17 +339,14 @@ def _point(witness: dict[str, Any] | None) -> str:
     return ", ".join(f"{k}={float(v):.4g}" for k, v in witness.items())
 
 
-def _cycle(edges: dict[str, dict[str, Any]]) -> list[str] | None:
-    """A cycle among the action leaves (conditions are sinks), or None."""
-    state: dict[str, int] = {}
-    stack: list[str] = []
+def _cycle(edges: dict[Node, dict[Node, Any]]) -> list[Node] | None:
+    state: dict[Node, int] = {}
+    stack: list[Node] = []
 
-    def visit(a: str) -> list[str] | None:
+    def visit(a: Node) -> list[Node] | None:
         state[a] = 1
         stack.append(a)
         for b in edges.get(a, {}):
-            if b not in edges:
-                continue
             if state.get(b) == 1:
                 return stack[stack.index(b):] + [b]
             if b not in state:
@@ -192,7 +357,7 @@ def _cycle(edges: dict[str, dict[str, Any]]) -> list[str] | None:
         state[a] = 2
         return None
 
-    for a in edges:
+    for a in sorted(edges):
         if a not in state:
             found = visit(a)
             if found:
@@ -200,14 +365,14 @@ def _cycle(edges: dict[str, dict[str, Any]]) -> list[str] | None:
     return None
 
 
-def _longest_path(edges: dict[str, dict[str, Any]], tau: dict[str, float]) -> tuple[float, list[str]]:
-    best: dict[str, tuple[float, list[str]]] = {}
+def _longest_path(edges: dict[Node, dict[Node, Any]], tau: dict[Node, float]) -> tuple[float, list[Node]]:
+    best: dict[Node, tuple[float, list[Node]]] = {}
 
-    def longest(a: str) -> tuple[float, list[str]]:
+    def longest(a: Node) -> tuple[float, list[Node]]:
         if a not in best:
-            tails = [longest(b) for b in edges[a] if b in edges]
+            tails = [longest(b) for b in edges[a]]
             tail = max(tails, key=lambda t: t[0]) if tails else (0.0, [])
             best[a] = (tau[a] + tail[0], [a] + tail[1])
         return best[a]
 
-    return max((longest(a) for a in edges), key=lambda t: t[0], default=(0.0, []))
+    return max((longest(a) for a in sorted(edges)), key=lambda t: t[0], default=(0.0, []))

@@ -89,16 +89,22 @@ class SampledChecks(CheckContext):
         dt = 0.01
         t_hit = np.full(n, np.nan)
         escaped = np.zeros(n, dtype=bool)
+        alive = np.arange(n)  # the starts still on their way: only these are integrated further
         for step in range(int(horizon / dt) + 1):
+            Xa = X[alive]
             with np.errstate(all="ignore"):
-                hit = np.broadcast_to(np.asarray(reach(*X.T), dtype=bool), (n,)) & np.isnan(t_hit)
-                t_hit[hit] = step * dt
+                hit = np.broadcast_to(np.asarray(reach(*Xa.T), dtype=bool), (len(alive),))
+                t_hit[alive[hit]] = step * dt
                 if stay is not None:
-                    escaped |= np.isnan(t_hit) & ~np.broadcast_to(np.asarray(stay(*X.T), dtype=bool), (n,))
-            if not np.isnan(t_hit).any():
+                    inside = np.broadcast_to(np.asarray(stay(*Xa.T), dtype=bool), (len(alive),))
+                    escaped[alive[~hit & ~inside]] = True
+            alive = alive[~hit & ~escaped[alive]]
+            if len(alive) == 0:
                 break
-            U = sim.inputs(X, np.full(n, -1), only=controller)
-            X = sim._rk4(X, U, dt, np.full(n, -1), controller)
+            Xa = X[alive]
+            m = len(alive)
+            U = sim.inputs(Xa, np.full(m, -1), only=controller)
+            X[alive] = sim._rk4(Xa, U, dt, np.full(m, -1), controller)
         missed = np.isnan(t_hit) | escaped
         if missed.any():
             k = int(np.flatnonzero(missed)[0])

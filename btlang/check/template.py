@@ -122,5 +122,5 @@ class PaperTemplate(CheckContext):
         tau1 = next((c.result.extra.get("worst_time") for c in rep.checks if c.key == "safety-FTS"), None)
         if tau1 is not None:
             rep.bounds["tau1"] = tau1
-        if all(k in rep.bounds for k in ("T", "tau1", "tau5")):
-            rep.bounds["tau0"] = rep.bounds["T"] + rep.bounds["tau1"] + rep.bounds["tau5"]
+        # τ₀ is composed by the leaf graph from the activities that Assumption 3's checks establish
+        # (safety from Oᶜ, model-based from S1' or B5, and its turn after the clock runs out).

@@ -18,39 +18,15 @@ which covers Carathéodory solutions, and the evidence says so.
 
 from __future__ import annotations
 
-from typing import Any
 
 import sympy as sp
 
+from btlang.check.closure import closure_superset, has_jump
 from btlang.check.context import MAX_BITS, CheckContext
 from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
 from region_checker import Result, Verdict, disjoint
-from region_checker.evaluate import _is_wrap
 from region_checker.vector_field import Mode, invariant
-
-def has_jump(p: Any) -> bool:
-    return any(isinstance(n, sp.sign | sp.Piecewise | sp.atan2) or _is_wrap(n) for n in sp.preorder_traversal(p))
-
-
-def closure_superset(p: Any) -> Any:
-    """A predicate that holds on the closure of {p} when p's relations are continuous: strict
-    relations relaxed, ≠ dropped (after negations are pushed to the relations)."""
-    p = sp.to_nnf(p)
-
-    def relax(q: Any) -> Any:
-        if isinstance(q, sp.And | sp.Or):
-            return type(q)(*[relax(a) for a in q.args])
-        if isinstance(q, sp.StrictLessThan):
-            return sp.LessThan(q.lhs, q.rhs)
-        if isinstance(q, sp.StrictGreaterThan):
-            return sp.GreaterThan(q.lhs, q.rhs)
-        if isinstance(q, sp.Unequality):
-            return sp.true
-        return q
-
-    return relax(p)
-
 
 class TreeSafety(CheckContext):
     def tree_safety(self) -> None:

@@ -1,0 +1,121 @@
+"""The leaf graph (btlang.check.leaf_graph) with clocks, switching bits and several activities per
+leaf: the four-action docking tree is proved end to end and its τ₀ holds in simulation; a learned
+leaf without contract or clock leaves convergence unknown; the paper's template is composed by
+the same engine, and without the model-based turn its Theorem 3 gap is reported."""
+
+from __future__ import annotations
+
+import runpy
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from btlang.check import Checker, check
+from btlang.check.activity import Bits
+from btlang.check.clocks import clocks
+from btlang.check.closure import closure_superset
+from btlang.regions import compile_tree
+from btlang.simulate import Simulator
+from btlang.spec import load_spec
+from region_checker import Verdict
+from region_checker.regularity import box_evaluator, discontinuity
+from region_checker.search import propositionally_unsatisfiable
+
+from conftest import SPECS
+
+
+def _checks(spec, samples: int = 20) -> dict:
+    return {c.key: c for c in check(spec, samples=samples).checks}
+
+
+def test_four_action_docking_tree_is_proved_and_docks_within_tau0_from_500_starts() -> None:
+    spec = load_spec(SPECS / "robot_dock.bt")
+    checks = _checks(spec)
+    assert all(c.verdict is Verdict.PROVED for c in checks.values()), \
+        {k: c.result.evidence() for k, c in checks.items() if c.verdict is not Verdict.PROVED}
+    actions = ["to_door", "through_door", "to_charger", "dock"]
+    assert all(f"fts:{a}" in checks for a in actions)
+    convergence = checks["tree-convergence"].result
+    assert convergence.extra["path"] == actions
+    tau0 = convergence.extra["tau0"]
+    assert tau0 == pytest.approx(sum(checks[f"fts:{a}"].result.extra["tau"] for a in actions))
+    X0 = np.random.default_rng(5).uniform(-10, 10, (500, 2))
+    run = Simulator(compile_tree(spec)).run(X0, tau0, 0.02)
+    assert not run.entered_unsafe.any()
+    assert np.isfinite(run.time_to_goal).all() and run.time_to_goal.max() <= tau0
+
+
+def test_learned_leaf_without_contract_or_clock_is_safe_and_convergence_unknown() -> None:
+    spec = load_spec(SPECS / "learned_leaf.yaml")
+    checks = _checks(spec)
+    assert checks["tree-safety"].verdict is Verdict.PROVED
+    assert "learned_leaf never active in O" in checks["tree-safety"].result.detail
+    convergence = checks["tree-convergence"].result
+    assert convergence.verdict is Verdict.UNKNOWN
+    assert "learned_leaf has no contract and no clock bounds its operating region" in convergence.detail
+    # In practice it settles (tested, not proved): from both ends of the core and beyond.
+    run = Simulator(compile_tree(spec)).run(np.array([[9.5], [-9.5], [3.0]]), 30.0, 0.01)
+    assert np.isfinite(run.time_to_goal).all() and not run.entered_unsafe.any()
+
+
+def test_learned_weights_are_regenerated_by_their_script() -> None:
+    script = runpy.run_path(str(SPECS / "learned" / "train_mlp.py"))
+    mlp, provenance = script["build"]()
+    assert script["reproduces"](mlp, provenance)
+    assert provenance["fresh_states_mse"] < 1e-4  # on states from a seed the training never saw
+
+
+def test_the_paper_template_is_composed_by_the_leaf_graph_with_the_clock() -> None:
+    spec = load_spec(SPECS / "double_integrator.yaml")
+    checks = _checks(spec)
+    convergence = checks["tree-convergence"]
+    assert convergence.verdict is Verdict.TESTED  # it rests on simulated reach claims, and says so
+    assert "data_driven (while J < 20) never run" in convergence.result.detail
+    assert convergence.result.extra["T"] == pytest.approx(20.0) and convergence.result.extra["T"] >= 20.0
+    assert "MB-turn" in convergence.result.detail and "safety-FTS" in convergence.result.detail
+
+
+def test_theorem_3_gap_is_reported_without_the_model_based_turn() -> None:
+    # Without the activity from anywhere, the model-based leaf can take over from the learned
+    # leaf when the clock runs out, at states of S1'' outside S1': nothing covers them.
+    checker = Checker(load_spec(SPECS / "double_integrator.yaml"), samples=20)
+    for stage in ("well_formedness", "tree_safety", "contracts", "structure", "metadata", "stability", "theorem"):
+        getattr(checker, stage)()
+    checker.activities = [a for a in checker.activities if a.label != "any entry"]
+    checker.leaf_graph()
+    result = checker.report.checks[-1].result
+    assert result.verdict is Verdict.UNKNOWN
+    assert "model_based can become active from data_driven outside the start sets" in result.detail
+
+
+def test_bits_in_force_refine_the_operating_regions() -> None:
+    spec = load_spec(SPECS / "pendulum.yaml")
+    checker = Checker(spec)
+    bits = Bits(spec)
+    assert len(bits) == 1
+    omega = checker.compiled.concrete(checker.compiled.by_name("safety").omega)
+    # With the bit on, the safety leaf's region S1ᶜ meets S1' ∪ S1'' only in S1' ∖ S1'' = ∅.
+    on = bits.refined(omega, (True,))
+    from region_checker import is_empty
+    assert is_empty(on, checker.domain).verdict is Verdict.PROVED
+    assert [c.name for c in clocks(spec, checker.domain)] == ["J"]
+
+
+def test_propositional_skeleton_decides_what_boxes_cannot() -> None:
+    x, v, J = sp.symbols("x v J", real=True)
+    K = sp.And(sp.Abs(x + v * sp.Abs(v) / 4) <= 10, sp.Abs(x) <= 10)
+    assert propositionally_unsatisfiable(sp.And(K, sp.Not(sp.And(J >= 30, K)), J >= 30))
+    assert not propositionally_unsatisfiable(sp.And(K, J >= 30))
+    # Not for relations that may be undefined: sqrt(x) < 1 and sqrt(x) >= 1 both fail at x < 0.
+    assert not propositionally_unsatisfiable(sp.And(sp.sqrt(x) < 1, sp.Not(sp.sqrt(x) < 1)))
+
+
+def test_closure_keeps_only_relations_proved_continuous() -> None:
+    y, t = sp.symbols("y t", real=True)
+    box = box_evaluator({y: (-1.0, 1.0), t: (-3.2, 3.2)})
+    wrap = sp.atan2(sp.sin(t - sp.pi), sp.cos(t - sp.pi))
+    assert discontinuity(sp.Abs(wrap), box) is None and discontinuity(wrap**2, box) is None
+    assert discontinuity(y * wrap, box) is not None
+    closed = closure_superset(sp.And(sp.Abs(wrap) < sp.Rational(1, 2), y * wrap < 1, y > 0), box)
+    assert closed == sp.And(sp.Abs(wrap) <= sp.Rational(1, 2), y >= 0)
