@@ -132,6 +132,9 @@ class FtsContract(Model):
     from_: ExprText = Field(alias="from", description="the start set B, a predicate or a region name")
     certificate: ExprText = Field(description="a ranking function V over the states")
     decrease: ExprText = Field(description="ε > 0 with dV/dt <= -ε on B outside the success region")
+    safe: bool = Field(default=False, description="also promise B ∩ O = ∅: the leaf alone never enters O from B")
+    safeguarding: bool = Field(default=False, description="safe, and the success region lies inside B "
+                               "(the paper's safety leaf)")
 
 
 class Action(Model):

@@ -49,7 +49,7 @@ def _node_data(node: TreeNode) -> dict[str, Any]:
         if node.failure != "false":
             out["failure"] = _region_data(node.failure)
         if node.fts is not None:
-            out["fts"] = node.fts.model_dump(by_alias=True)
+            out["fts"] = node.fts.model_dump(by_alias=True, exclude_defaults=True)
         return out
     return {"condition": node.condition, "success": _region_data(node.success)}
 
@@ -106,7 +106,9 @@ def _bt_node(node: TreeNode, indent: str) -> list[str]:
             lines.append(f"{indent}  failure {_bt_region(node.failure)}")
         if node.fts is not None:
             c = node.fts
-            lines.append(f"{indent}  fts(from = {c.from_}, certificate = {c.certificate}, decrease = {c.decrease})")
+            flags = "".join(f", {flag}" for flag in ("safe", "safeguarding") if getattr(c, flag))
+            lines.append(f"{indent}  fts(from = {c.from_}, certificate = {c.certificate}, decrease = {c.decrease}"
+                         f"{flags})")
         return lines
     assert isinstance(node, Condition)
     return [f"{indent}condition {node.condition}", f"{indent}  success {_bt_region(node.success)}"]

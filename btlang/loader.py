@@ -313,13 +313,17 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
     def fts_item(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return (self._tok(children[0]), children[1])
 
+    def fts_flag(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        flag = self._tok(children[0])
+        return (flag, flag)
+
     def fts(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         contract: dict[str, Any] = {}
         for key, value in children:
             if key in contract:
                 raise SpecValidationError(f"`{key}` given twice in fts(...)", value.location,
-                                          "give each of from, certificate and decrease once")
-            contract[key] = value
+                                          "give each of from, certificate, decrease, safe and safeguarding once")
+            contract[key] = True if key in ("safe", "safeguarding") else value
         return ("fts", contract)
 
     def _leaf(self, kind: str, name: Token, clauses: list[Any], extra: dict[str, Any]) -> Any:

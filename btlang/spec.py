@@ -88,6 +88,8 @@ class FtsSpec:
     start: Region
     certificate: sp.Expr
     decrease: sp.Expr
+    safe: bool = False  # also B ∩ O = ∅
+    safeguarding: bool = False  # safe, and S ⊆ B
 
 
 @dataclass(eq=False)
@@ -494,7 +496,7 @@ class _Resolver:
             raise SpecValidationError(f"the decrease rate of leaf '{node.action}' must be a positive number",
                                       self.smap.expression_base(base + ("decrease",)),
                                       "write a rate ε > 0, e.g. `decrease: 1/2`")
-        return FtsSpec(start, V, eps)
+        return FtsSpec(start, V, eps, contract.safe or contract.safeguarding, contract.safeguarding)
 
     def _leaf_name(self, name: str, path: DataPath, names: dict[str, DataPath],
                    key: str | None) -> None:

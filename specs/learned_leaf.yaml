@@ -30,7 +30,7 @@ tree:
         - action: to_core
           controller: to_core_law
           success: core
-          fts: {from: not O, certificate: x**2, decrease: 1}
+          fts: {from: not O, certificate: x**2, decrease: 1, safeguarding: true}   # the paper's safety-leaf promise
     - action: learned_leaf
       controller: learned
       success: settled

@@ -119,3 +119,19 @@ def test_closure_keeps_only_relations_proved_continuous() -> None:
     assert discontinuity(y * wrap, box) is not None
     closed = closure_superset(sp.And(sp.Abs(wrap) < sp.Rational(1, 2), y * wrap < 1, y > 0), box)
     assert closed == sp.And(sp.Abs(wrap) <= sp.Rational(1, 2), y >= 0)
+
+
+def test_a_safe_promise_whose_start_set_meets_O_is_refuted_with_a_verified_state() -> None:
+    from btlang.loader import load_text
+    from btlang.spec import resolve
+    from region_checker.evaluate import exact_truth
+
+    text = (SPECS / "robot_dock.bt").read_text().replace("fts(from = not O and past_door,", "fts(from = past_door,")
+    spec = resolve(load_text(text, "dock.bt", "bt", None))
+    result = _checks(spec)["safe:to_charger"]
+    assert result.safety and result.verdict is Verdict.REFUTED
+    point = result.result.counterexample
+    O = spec.regions["O"]
+    assert exact_truth(O, spec.state_symbols, [point["px"], point["py"]]) is True
+    assert exact_truth(spec.node("to_charger").fts.start.predicate, spec.state_symbols,
+                       [point["px"], point["py"]]) is True

@@ -25,7 +25,7 @@ from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
 from btlang.spec import FtsSpec, SwitchingRegion, TreeNode
-from region_checker import Result, Verdict, disjoint, invariant, is_empty
+from region_checker import Result, Verdict, disjoint, invariant, is_empty, subset
 from region_checker.evaluate import UnsupportedExpression, constant_interval, interval_value
 from region_checker.regularity import singular_sets
 from region_checker.search import cover, find_point
@@ -37,6 +37,7 @@ class Contracts(CheckContext):
         """Every leaf contract the spec states, proved or refuted on its own."""
         if self.domain is None:
             return
+        self._invariance: dict[str, Result] = {}
         for leaf in self.spec.leaves:
             if leaf.kind == "action" and leaf.fts is not None:
                 result = self._fts(leaf, leaf.fts)
@@ -46,11 +47,51 @@ class Contracts(CheckContext):
                 self.report.add(f"fts:{leaf.name}", title, "FTS contract (ranking certificate)", result)
                 if tau is not None:
                     self.report.bounds[f"tau_{leaf.name}"] = tau
+                if leaf.fts.safe:
+                    self._safe(leaf, leaf.fts, result)
                 if result.verdict is Verdict.PROVED:
                     B = leaf.fts.start.predicate
                     self.activities.append(Activity(leaf.name, "fts contract", entry=B, within=B,
                                                     target=self._target(leaf), tau=result.extra["tau"],
                                                     verdict=Verdict.PROVED, source=f"fts:{leaf.name}"))
+
+    def _safe(self, leaf: TreeNode, c: FtsSpec, fts: Result) -> None:
+        """The paper's *safe* (B ⊆ Oᶜ, B invariant) and *safeguarding* (also FTS, and S ⊆ B)."""
+        g = self.spec.guarantees
+        assert self.domain is not None
+        word = "safeguarding" if c.safeguarding else "safe"
+        claim = f"{leaf.name} {word} w.r.t. O"
+        title = (f"{leaf.name} is safeguarding: FTS from B, B ∩ O = ∅, its success region inside B" if c.safeguarding
+                 else f"{leaf.name} is safe: B ∩ O = ∅ and B invariant under it")
+        key, reference = f"{word}:{leaf.name}", f"{word} leaf (Definitions; DESIGN §1.5)"
+        if g is None or g.unsafe is None:
+            self.report.add(key, title, reference, assumed_unknown(claim, "name the unsafe region: guarantees.unsafe"),
+                            safety=True)
+            return
+        B = c.start.predicate
+        parts = [("B ∩ O = ∅", disjoint(B, self.region(g.unsafe), self.domain, "B ∩ O = ∅", seed=self.seed))]
+        if c.safeguarding:
+            success = leaf.success
+            regions = [success.inner, success.outer] if isinstance(success, SwitchingRegion) else [success]
+            for part in regions:
+                parts.append((f"{part.name or 'S'} ⊆ B", subset(part.predicate, B, self.domain,  # type: ignore[union-attr]
+                                                               seed=self.seed)))
+        # Safe: B invariant under the leaf (from the fts proof); safeguarding: the whole fts contract.
+        if c.safeguarding:
+            parts.append(("FTS", fts))
+        else:
+            parts.append(("B invariant", self._invariance.get(leaf.name) or fts))
+        failed = next(((n, r) for n, r in parts if r.verdict is Verdict.REFUTED), None)
+        if failed is not None:
+            n, r = failed
+            result = Result(claim, Verdict.REFUTED, f"{n}: {r.method}", detail=r.detail,
+                            counterexample=r.counterexample or r.witness)
+        elif all(r.verdict is Verdict.PROVED for _, r in parts):
+            result = Result(claim, Verdict.PROVED, ", ".join(n for n, _ in parts) + " (proved)")
+        else:
+            n, r = next((n, r) for n, r in parts if r.verdict is not Verdict.PROVED)
+            result = Result(claim, Verdict.UNKNOWN, f"{n}: {r.method}", detail=r.detail or r.evidence())
+        self.report.add(key, title, reference, result, safety=True)
 
     @staticmethod
     def _target(leaf: TreeNode) -> Any:
@@ -76,6 +117,7 @@ class Contracts(CheckContext):
         else:
             steps.append(("B invariant", invariant(h, f, D, "B invariant under the leaf", seed=self.seed,
                                                    max_boxes=200_000)))
+        self._invariance[leaf.name] = steps[-1][1]  # the safe promise rests on it too
         V, eps = c.certificate, c.decrease
         singular = singular_sets(V)
         outside = sp.And(B, sp.Not(S))
