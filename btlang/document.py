@@ -130,8 +130,10 @@ class FtsContract(Model):
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
 
     from_: ExprText = Field(alias="from", description="the start set B, a predicate or a region name")
-    certificate: ExprText = Field(description="a ranking function V over the states")
-    decrease: ExprText = Field(description="ε > 0 with dV/dt <= -ε on B outside the success region")
+    certificate: ExprText | None = Field(default=None, description="a ranking function V over the states; "
+                                         "without one the reach claim is tested by simulation")
+    decrease: ExprText | None = Field(default=None, description="ε > 0 with dV/dt <= -ε on B outside the "
+                                      "success region (with a certificate)")
     safe: bool = Field(default=False, description="also promise B ∩ O = ∅: the leaf alone never enters O from B")
     safeguarding: bool = Field(default=False, description="safe, and the success region lies inside B "
                                "(the paper's safety leaf)")

@@ -106,9 +106,10 @@ def _bt_node(node: TreeNode, indent: str) -> list[str]:
             lines.append(f"{indent}  failure {_bt_region(node.failure)}")
         if node.fts is not None:
             c = node.fts
-            flags = "".join(f", {flag}" for flag in ("safe", "safeguarding") if getattr(c, flag))
-            lines.append(f"{indent}  fts(from = {c.from_}, certificate = {c.certificate}, decrease = {c.decrease}"
-                         f"{flags})")
+            items = [f"from = {c.from_}"] + [f"{k} = {getattr(c, k)}" for k in ("certificate", "decrease")
+                                             if getattr(c, k) is not None]
+            items += [flag for flag in ("safe", "safeguarding") if getattr(c, flag)]
+            lines.append(f"{indent}  fts({', '.join(items)})")
         return lines
     assert isinstance(node, Condition)
     return [f"{indent}condition {node.condition}", f"{indent}  success {_bt_region(node.success)}"]

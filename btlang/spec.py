@@ -86,8 +86,8 @@ class FtsSpec:
     ranking certificate V decreasing at rate ε on B outside that region."""
 
     start: Region
-    certificate: sp.Expr
-    decrease: sp.Expr
+    certificate: sp.Expr | None  # None: the reach claim is tested by simulation
+    decrease: sp.Expr | None
     safe: bool = False  # also B ∩ O = ∅
     safeguarding: bool = False  # safe, and S ⊆ B
 
@@ -489,8 +489,17 @@ class _Resolver:
         base = path + ("fts",)
         start = self._region(base + ("from",), contract.from_, node.action)
         assert isinstance(start, Region)
+        if (contract.certificate is None) != (contract.decrease is None):
+            given, missing = ("certificate", "decrease") if contract.decrease is None else ("decrease", "certificate")
+            raise SpecValidationError(f"fts of leaf '{node.action}' has a {given} but no {missing}",
+                                      self.smap.location(base + (given,), key=True),
+                                      "give both `certificate` and `decrease`, or neither (then the reach "
+                                      "claim is tested by simulation)")
+        if contract.certificate is None:
+            return FtsSpec(start, None, None, contract.safe or contract.safeguarding, contract.safeguarding)
         V = self.expression(base + ("certificate",), contract.certificate, {"state", "param", "definition"},
                             f"the certificate of leaf '{node.action}'")
+        assert contract.decrease is not None
         eps = self.constant(base + ("decrease",), contract.decrease, f"the decrease rate of leaf '{node.action}'")
         if not (eps.is_number and eps.is_positive):
             raise SpecValidationError(f"the decrease rate of leaf '{node.action}' must be a positive number",

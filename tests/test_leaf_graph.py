@@ -135,3 +135,41 @@ def test_a_safe_promise_whose_start_set_meets_O_is_refuted_with_a_verified_state
     assert exact_truth(O, spec.state_symbols, [point["px"], point["py"]]) is True
     assert exact_truth(spec.node("to_charger").fts.start.predicate, spec.state_symbols,
                        [point["px"], point["py"]]) is True
+
+
+@pytest.mark.parametrize("name, summary, code, x0", [
+    ("robot_door.bt", "8 proved", 0, "px=-8,py=-6"),
+    ("robot_dock.bt", "14 proved", 0, "px=-8,py=-6"),
+    ("undo_cycle.yaml", "8 proved, 1 unknown", 1, "x=-6"),
+    ("learned_leaf.yaml", "7 proved, 1 unknown", 1, "x=9.5"),
+])
+def test_cli_checks_and_simulates_the_shipped_trees(name: str, summary: str, code: int, x0: str) -> None:
+    import io
+
+    from btlang.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["check", str(SPECS / name)], stdout=out, stderr=err) == code
+    assert f"summary: {summary} (" in out.getvalue()
+    # Not the paper's shape, and no safety check refuted: simulate runs it without --force.
+    out = io.StringIO()
+    assert main(["simulate", str(SPECS / name), "--x0", x0, "--t-max", "30"], stdout=out, stderr=err) == 0
+    assert "entered O: no" in out.getvalue()
+
+
+def test_a_contract_without_certificate_is_tested_and_so_is_the_composed_claim() -> None:
+    from btlang.loader import load_text
+    from btlang.spec import resolve
+
+    text = (SPECS / "robot_door.bt").read_text().replace(
+        "fts(from = not O and past_door, certificate = sqrt((px - goal_x)**2 + (py - goal_y)**2), decrease = 1/4)",
+        "fts(from = not O and past_door)")
+    spec = resolve(load_text(text, "door.bt", "bt", None))
+    checks = _checks(spec)
+    to_goal = checks["fts:to_goal"]
+    assert to_goal.verdict is Verdict.TESTED and to_goal.result.samples == 20
+    assert "B invariant: proved" in to_goal.result.detail  # the parts that can be proved still are
+    convergence = checks["tree-convergence"]
+    assert convergence.verdict is Verdict.TESTED and "tested, not proved: fts:to_goal" in convergence.result.detail
+    assert convergence.result.extra["tau0"] == pytest.approx(checks["fts:to_door"].result.extra["tau"]
+                                                             + to_goal.result.extra["tau"])

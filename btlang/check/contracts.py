@@ -21,7 +21,7 @@ import numpy as np
 import sympy as sp
 
 from btlang.check.activity import Activity
-from btlang.check.context import CheckContext
+from btlang.check.sampled import SampledChecks
 from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
 from btlang.spec import FtsSpec, SwitchingRegion, TreeNode
@@ -32,7 +32,7 @@ from region_checker.search import cover, find_point
 from region_checker.vector_field import lie_derivative
 
 
-class Contracts(CheckContext):
+class Contracts(SampledChecks):
     def contracts(self) -> None:
         """Every leaf contract the spec states, proved or refuted on its own."""
         if self.domain is None:
@@ -44,16 +44,17 @@ class Contracts(CheckContext):
                 tau = result.extra.get("tau")
                 title = (f"{leaf.name} reaches its success region from B within τ = {tau:.4g} s" if tau is not None
                          else f"{leaf.name} reaches its success region from B in finite time")
-                self.report.add(f"fts:{leaf.name}", title, "FTS contract (ranking certificate)", result)
+                how = "ranking certificate" if leaf.fts.certificate is not None else "no certificate: simulated"
+                self.report.add(f"fts:{leaf.name}", title, f"FTS contract ({how})", result)
                 if tau is not None:
                     self.report.bounds[f"tau_{leaf.name}"] = tau
                 if leaf.fts.safe:
                     self._safe(leaf, leaf.fts, result)
-                if result.verdict is Verdict.PROVED:
+                if result.verdict in (Verdict.PROVED, Verdict.TESTED):
                     B = leaf.fts.start.predicate
                     self.activities.append(Activity(leaf.name, "fts contract", entry=B, within=B,
                                                     target=self._target(leaf), tau=result.extra["tau"],
-                                                    verdict=Verdict.PROVED, source=f"fts:{leaf.name}"))
+                                                    verdict=result.verdict, source=f"fts:{leaf.name}"))
 
     def _safe(self, leaf: TreeNode, c: FtsSpec, fts: Result) -> None:
         """The paper's *safe* (B ⊆ Oᶜ, B invariant) and *safeguarding* (also FTS, and S ⊆ B)."""
@@ -119,6 +120,8 @@ class Contracts(CheckContext):
                                                    max_boxes=200_000)))
         self._invariance[leaf.name] = steps[-1][1]  # the safe promise rests on it too
         V, eps = c.certificate, c.decrease
+        if V is None or eps is None:  # no certificate: the reach claim is simulated, and says so
+            return self._tested_fts(leaf, claim, B, S, steps)
         singular = singular_sets(V)
         outside = sp.And(B, sp.Not(S))
         if singular is None or any(find_point(sp.And(outside, s), D, max_boxes=50_000, deadline=10.0,
@@ -144,6 +147,28 @@ class Contracts(CheckContext):
         return Result(claim, Verdict.PROVED, "ranking certificate: B ∩ F = ∅, B invariant, V̇ ≤ −ε on B ∖ S, "
                       "V bounded on B", detail=f"τ ≤ (sup_B V − inf_B V)/ε = {tau:.4g} s{caveat}",
                       extra={"tau": tau})
+
+    def _tested_fts(self, leaf: TreeNode, claim: str, B: Any, S: Any, steps: list[tuple[str, Result]]) -> Result:
+        """B ∩ F = ∅ and B invariant as proved (or not); reaching S from B within τ by simulating
+        sampled starts of B under the leaf's field, staying in B: tested, τ the worst time."""
+        for name, result in steps:
+            if result.verdict is Verdict.REFUTED:
+                return Result(claim, Verdict.REFUTED, f"{name}: {result.method}", detail=result.detail,
+                              counterexample=result.counterexample or result.witness, boxes=result.boxes)
+        g = self.spec.guarantees
+        horizon = g.horizon if g is not None else 150.0
+        starts = self.sample(B, self.samples, self.seed + 7)
+        reach = self._reach(starts, leaf.controller, S, horizon, f"{leaf.name} reaches S from B staying in B",
+                            stay_in=B)
+        if reach.verdict is not Verdict.TESTED:
+            return Result(claim, reach.verdict, f"simulation: {reach.method}", detail=reach.detail,
+                          counterexample=reach.counterexample)
+        undecided = next(((n, r) for n, r in steps if r.verdict is not Verdict.PROVED), None)
+        proved = "; ".join(f"{n}: {r.verdict.value}" for n, r in steps)
+        return Result(claim, Verdict.TESTED if undecided is None or undecided[1].verdict.passes else Verdict.UNKNOWN,
+                      "no certificate: simulation of sampled starts of B (RK4, dt = 0.01 s)",
+                      detail=f"{proved}; {reach.detail}", samples=reach.samples,
+                      extra={"tau": reach.extra["worst_time"]})
 
     def _time_bound(self, B: Any, V: Any, eps: Any) -> float | None:
         """(sup_B V − inf_B V)/ε, rounded up, from intervals on a box cover of B ∩ D."""
