@@ -134,6 +134,8 @@ class FtsContract(Model):
                                          "without one the reach claim is tested by simulation")
     decrease: ExprText | None = Field(default=None, description="ε > 0 with dV/dt <= -ε on B outside the "
                                       "success region (with a certificate)")
+    rate: ExprText | None = Field(default=None, description="λ > 0 with dV/dt <= -λ V on B outside the success "
+                                  "region (instead of decrease: an exponential bound on the time)")
     safe: bool = Field(default=False, description="also promise B ∩ O = ∅: the leaf alone never enters O from B")
     safeguarding: bool = Field(default=False, description="safe, and the success region lies inside B "
                                "(the paper's safety leaf)")

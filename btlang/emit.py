@@ -106,7 +106,7 @@ def _bt_node(node: TreeNode, indent: str) -> list[str]:
             lines.append(f"{indent}  failure {_bt_region(node.failure)}")
         if node.fts is not None:
             c = node.fts
-            items = [f"from = {c.from_}"] + [f"{k} = {getattr(c, k)}" for k in ("certificate", "decrease")
+            items = [f"from = {c.from_}"] + [f"{k} = {getattr(c, k)}" for k in ("certificate", "decrease", "rate")
                                              if getattr(c, k) is not None]
             items += [flag for flag in ("safe", "safeguarding") if getattr(c, flag)]
             lines.append(f"{indent}  fts({', '.join(items)})")

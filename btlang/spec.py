@@ -90,6 +90,7 @@ class FtsSpec:
     decrease: sp.Expr | None
     safe: bool = False  # also B ∩ O = ∅
     safeguarding: bool = False  # safe, and S ⊆ B
+    rate: sp.Expr | None = None  # λ: V̇ ≤ −λV on B ∖ S (then decrease is None)
 
 
 @dataclass(eq=False)
@@ -489,14 +490,30 @@ class _Resolver:
         base = path + ("fts",)
         start = self._region(base + ("from",), contract.from_, node.action)
         assert isinstance(start, Region)
-        if (contract.certificate is None) != (contract.decrease is None):
-            given, missing = ("certificate", "decrease") if contract.decrease is None else ("decrease", "certificate")
+        if contract.decrease is not None and contract.rate is not None:
+            raise SpecValidationError(f"fts of leaf '{node.action}' has both a decrease and a rate",
+                                      self.smap.location(base + ("rate",), key=True),
+                                      "give `decrease = ε` (V̇ ≤ −ε) or `rate = λ` (V̇ ≤ −λV), not both")
+        has_rate = contract.decrease is not None or contract.rate is not None
+        if (contract.certificate is None) != (not has_rate):
+            given, missing = (("certificate", "decrease or rate") if contract.certificate is not None
+                              else ("decrease" if contract.decrease is not None else "rate", "certificate"))
             raise SpecValidationError(f"fts of leaf '{node.action}' has a {given} but no {missing}",
                                       self.smap.location(base + (given,), key=True),
-                                      "give both `certificate` and `decrease`, or neither (then the reach "
-                                      "claim is tested by simulation)")
+                                      "give `certificate` with `decrease` (or `rate`), or none of them (then "
+                                      "the reach claim is tested by simulation)")
         if contract.certificate is None:
             return FtsSpec(start, None, None, contract.safe or contract.safeguarding, contract.safeguarding)
+        if contract.rate is not None:
+            V = self.expression(base + ("certificate",), contract.certificate, {"state", "param", "definition"},
+                                f"the certificate of leaf '{node.action}'")
+            lam = self.constant(base + ("rate",), contract.rate, f"the rate of leaf '{node.action}'")
+            if not (lam.is_number and lam.is_positive):
+                raise SpecValidationError(f"the rate of leaf '{node.action}' must be a positive number",
+                                          self.smap.expression_base(base + ("rate",)),
+                                          "write a rate λ > 0, e.g. `rate: 1/2`")
+            return FtsSpec(start, V, None, safe=contract.safe or contract.safeguarding,
+                           safeguarding=contract.safeguarding, rate=lam)
         V = self.expression(base + ("certificate",), contract.certificate, {"state", "param", "definition"},
                             f"the certificate of leaf '{node.action}'")
         assert contract.decrease is not None

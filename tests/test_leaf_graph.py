@@ -173,3 +173,53 @@ def test_a_contract_without_certificate_is_tested_and_so_is_the_composed_claim()
     assert convergence.verdict is Verdict.TESTED and "tested, not proved: fts:to_goal" in convergence.result.detail
     assert convergence.result.extra["tau0"] == pytest.approx(checks["fts:to_door"].result.extra["tau"]
                                                              + to_goal.result.extra["tau"])
+
+
+def test_exponential_certificate_gives_the_log_bound_and_a_wrong_rate_is_refuted() -> None:
+    from btlang.loader import load_text
+    from btlang.spec import resolve
+    from region_checker.evaluate import exact_truth
+
+    spec = load_spec(SPECS / "robot_dock.bt")
+    dock = _checks(spec)["fts:dock"].result
+    assert dock.verdict is Verdict.PROVED and dock.method.startswith("exponential ranking certificate")
+    assert dock.extra["tau"] < 6.0  # ln(sup V / c)/λ, tighter than the linear bound (15.4 s)
+    # The law contracts at rate 1/2, so a claimed rate of 1 is false: refuted at a verified state.
+    text = (SPECS / "robot_dock.bt").read_text().replace("rate = 2/5", "rate = 1")
+    wrong = resolve(load_text(text, "dock.bt", "bt", None))
+    result = _checks(wrong)["fts:dock"].result
+    assert result.verdict is Verdict.REFUTED and "V̇ ≤ −λV" in result.method
+    point = [result.counterexample["px"], result.counterexample["py"]]
+    c = wrong.node("dock").fts
+    f = Checker(wrong).field_under("dock_law", with_cost=True)
+    from region_checker.vector_field import lie_derivative
+    violation = sp.And(c.start.predicate, sp.Not(wrong.node("dock").success.predicate),
+                       lie_derivative(c.certificate, f) + c.rate * c.certificate > 0)
+    assert exact_truth(violation, wrong.state_symbols, point) is True
+
+
+def _contract_times_hold(n: int) -> None:
+    """Each proved contract of the docking tree: n starts of B under the leaf alone all reach its
+    success region within the proved τ, never leaving B."""
+    spec = load_spec(SPECS / "robot_dock.bt")
+    checker = Checker(spec, samples=n)
+    report = checker.run()
+    for leaf in ("to_door", "through_door", "to_charger", "dock"):
+        proved = next(c for c in report.checks if c.key == f"fts:{leaf}").result
+        assert proved.verdict is Verdict.PROVED
+        node = spec.node(leaf)
+        B = node.fts.start.predicate
+        starts = checker.sample(B, n, seed=99)
+        run = checker._reach(starts, node.controller, node.success.predicate, proved.extra["tau"] + 0.02,
+                             leaf, stay_in=B)
+        assert run.verdict is Verdict.TESTED, (leaf, run.detail)
+        assert run.extra["worst_time"] <= proved.extra["tau"]
+
+
+def test_proved_contract_times_hold_for_1000_simulated_starts_each() -> None:
+    _contract_times_hold(1000)
+
+
+@pytest.mark.slow
+def test_proved_contract_times_hold_for_ten_thousand_simulated_starts_each() -> None:
+    _contract_times_hold(10_000)

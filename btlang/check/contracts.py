@@ -119,8 +119,8 @@ class Contracts(SampledChecks):
             steps.append(("B invariant", invariant(h, f, D, "B invariant under the leaf", seed=self.seed,
                                                    max_boxes=200_000)))
         self._invariance[leaf.name] = steps[-1][1]  # the safe promise rests on it too
-        V, eps = c.certificate, c.decrease
-        if V is None or eps is None:  # no certificate: the reach claim is simulated, and says so
+        V, eps, lam = c.certificate, c.decrease, c.rate
+        if V is None:  # no certificate: the reach claim is simulated, and says so
             return self._tested_fts(leaf, claim, B, S, steps)
         singular = singular_sets(V)
         outside = sp.And(B, sp.Not(S))
@@ -129,8 +129,13 @@ class Contracts(SampledChecks):
             steps.append(("V C¹", assumed_unknown("V C¹", "V is not proved C¹ on B outside the success region")))
         else:
             Vdot = lie_derivative(V, f)
-            steps.append(("V̇ ≤ −ε on B ∖ S", is_empty(sp.And(outside, Vdot > -eps), D, "V̇ ≤ −ε on B ∖ S",
-                                                        seed=self.seed, max_boxes=200_000)))
+            if lam is not None:
+                steps.append(("V̇ ≤ −λV on B ∖ S", is_empty(sp.And(outside, Vdot + lam * V > 0), D,
+                                                             "V̇ ≤ −λV on B ∖ S", seed=self.seed, max_boxes=200_000)))
+            else:
+                assert eps is not None
+                steps.append(("V̇ ≤ −ε on B ∖ S", is_empty(sp.And(outside, Vdot > -eps), D, "V̇ ≤ −ε on B ∖ S",
+                                                            seed=self.seed, max_boxes=200_000)))
         for name, result in steps:
             if result.verdict is Verdict.REFUTED:
                 return Result(claim, Verdict.REFUTED, f"{name}: {result.method}", detail=result.detail,
@@ -139,14 +144,44 @@ class Contracts(SampledChecks):
         if undecided is not None:
             name, result = undecided
             return Result(claim, Verdict.UNKNOWN, f"{name}: {result.method}", detail=result.detail or result.evidence())
+        invariance = steps[1][1]
+        caveat = f"; B invariant: {invariance.detail.split('; ')[-1]}" if invariance.detail else ""
+        if lam is not None:
+            bound = self._log_time_bound(B, outside, V, lam)
+            if bound is None:
+                return assumed_unknown(claim, "no positive lower bound of V on B ∖ S, or no upper bound on B, "
+                                       "by intervals")
+            log_tau, low, high = bound
+            return Result(claim, Verdict.PROVED, "exponential ranking certificate: B ∩ F = ∅, B invariant, "
+                          "V̇ ≤ −λV on B ∖ S, 0 < c ≤ V on B ∖ S", extra={"tau": log_tau},
+                          detail=f"τ ≤ ln(sup_B V / c)/λ = ln({high:.4g}/{low:.4g})/λ = {log_tau:.4g} s{caveat}")
         tau = self._time_bound(B, V, eps)
         if tau is None:
             return assumed_unknown(claim, "V is not bounded on B by intervals")
-        invariance = steps[1][1]
-        caveat = f"; B invariant: {invariance.detail.split('; ')[-1]}" if invariance.detail else ""
         return Result(claim, Verdict.PROVED, "ranking certificate: B ∩ F = ∅, B invariant, V̇ ≤ −ε on B ∖ S, "
                       "V bounded on B", detail=f"τ ≤ (sup_B V − inf_B V)/ε = {tau:.4g} s{caveat}",
                       extra={"tau": tau})
+
+    def _log_time_bound(self, B: Any, outside: Any, V: Any, lam: Any) -> tuple[float, float, float] | None:
+        """ln(sup_B V / c)/λ with 0 < c ≤ inf_{B∖S} V, rounded up: while outside S, V(t) ≤ V(0)e^{−λt},
+        and a state of B with V < c is in S."""
+        assert self.domain is not None
+        try:
+            lo, hi = cover(B, self.domain)
+            lo_out, hi_out = cover(outside, self.domain)
+            if len(lo_out) == 0:
+                return 0.0, float("nan"), float("nan")  # B ⊆ S: nothing to wait for
+            _, vhi = interval_value(V, self.domain.symbols, lo, hi)
+            vlo, _ = interval_value(V, self.domain.symbols, lo_out, hi_out)
+            lam_lo = constant_interval(lam)[0]
+        except UnsupportedExpression:
+            return None
+        c, top = float(np.min(vlo)), float(np.max(vhi))
+        if not (c > 0 and np.isfinite(top) and lam_lo > 0):
+            return None
+        ratio = np.nextafter(top / c, np.inf)
+        tau = float(np.nextafter(np.nextafter(np.log(ratio), np.inf) / lam_lo, np.inf)) if ratio > 1 else 0.0
+        return tau, c, top
 
     def _tested_fts(self, leaf: TreeNode, claim: str, B: Any, S: Any, steps: list[tuple[str, Result]]) -> Result:
         """B ∩ F = ∅ and B invariant as proved (or not); reaching S from B within τ by simulating

@@ -1,4 +1,4 @@
-# expect: 17:5 invalid spec: unknown key 'rate'
+# expect: 17:5 invalid spec: unknown key 'speed'
 btlang: 1
 system:
   states:
@@ -14,6 +14,6 @@ tree:
   controller: c
   success: abs(x) <= 0.1
   fts:
-    rate: 1
+    speed: 1
     from: abs(x) <= 1
     certificate: x**2
