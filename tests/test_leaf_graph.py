@@ -223,3 +223,22 @@ def test_proved_contract_times_hold_for_1000_simulated_starts_each() -> None:
 @pytest.mark.slow
 def test_proved_contract_times_hold_for_ten_thousand_simulated_starts_each() -> None:
     _contract_times_hold(10_000)
+
+
+def test_template_reach_claims_are_proved_where_sets_or_contracts_allow() -> None:
+    # Double integrator: S1' ⊂ G and G is proved invariant, so τ5 = 0 is proved, not simulated.
+    checks = _checks(load_spec(SPECS / "double_integrator.yaml"))
+    mb = checks["MB-FTS"].result
+    assert mb.verdict is Verdict.PROVED and mb.extra["worst_time"] == 0.0
+    # With a contract of its own on the model-based leaf (B = G, the quadratic V as an exponential
+    # certificate), the contract is proved and the template's claim stays proved.
+    text = (SPECS / "double_integrator.yaml").read_text().replace(
+        "      controller: u_MB\n      success: G\n",
+        "      controller: u_MB\n      success: G\n      fts: {from: G, certificate: V, rate: 1/2}\n")
+    from btlang.loader import load_text
+    from btlang.spec import resolve
+
+    spec = resolve(load_text(text, str(SPECS / "double_integrator.yaml"), "yaml", SPECS / "double_integrator.yaml"))
+    checks = _checks(spec)
+    assert checks["fts:model_based"].verdict is Verdict.PROVED
+    assert checks["MB-FTS"].verdict is Verdict.PROVED

@@ -16,7 +16,8 @@ from btlang.check.report import assumed_unknown, structural, timed
 from btlang.check.sampled import SampledChecks
 from btlang.constraints import as_constraints
 from btlang.spec import Region, SwitchingRegion
-from region_checker import Domain, Result, Verdict, disjoint, exp_stable, invariant, is_empty, lyapunov_decrease, nonempty
+from region_checker import (Domain, Result, Verdict, disjoint, exp_stable, invariant, is_empty, lyapunov_decrease,
+                            nonempty, subset)
 from region_checker.evaluate import constant_interval, float_function, interval_value
 from region_checker.regularity import box_evaluator
 from region_checker.search import sample_region
@@ -124,12 +125,16 @@ class Assumption3(SampledChecks):
                 result = Result(result.claim, Verdict.REFUTED if inside is False else Verdict.UNKNOWN,
                                 "exact evaluation", detail="the equilibrium is not inside S1'")
             rep.add("lemma1", "exponentially stable equilibrium of the safety law inside S1", "Lemma 1", result)
-        # FTS of the safety leaf: reaches S1' from B1 — tested by simulating the safety law alone.
+        # FTS of the safety leaf: reaches S1' from B1 — by the leaf's own proved contract if it
+        # covers B1, else tested by simulating the safety law alone.
         assert isinstance(inner, Region)
-        starts = self.sample(not_O, self.samples, self.seed + 1)
-        result = self._reach(starts, safety.controller, inner.predicate, g.horizon, "safety reaches S1' from B1")
+        result = self._by_contract(safety.name, not_O, None)
+        if result is None:
+            starts = self.sample(not_O, self.samples, self.seed + 1)
+            result = self._reach(starts, safety.controller, inner.predicate, g.horizon, "safety reaches S1' from B1")
         rep.add("safety-FTS", "safety action reaches S1 from B1 in finite time τ1", "Lemma 1 / Assumption 3", result)
-        self._activity(safety.name, "from Oᶜ", not_O, not_O, inner.predicate, ("B1-invariant", "safety-FTS"))
+        if "contract" not in result.method:  # a proved contract is in the leaf graph already
+            self._activity(safety.name, "from Oᶜ", not_O, not_O, inner.predicate, ("B1-invariant", "safety-FTS"))
 
     @timed
     def _exp_stable(self, f: dict[sp.Symbol, Any], eq: dict[sp.Symbol, Any], claim: str) -> Result:
@@ -190,24 +195,62 @@ class Assumption3(SampledChecks):
         safety = self.leaf("safety")
         assert safety is not None
         if g.b5 is not None:  # FTS from B5: B5 invariant (tested along the way) and reaching G
-            starts = self.sample(g.b5, self.samples, self.seed + 3)
-            result = self._reach(starts, mb.controller, G, g.horizon, "model-based reaches G from B5 staying in B5",
-                                 stay_in=g.b5)
             entry, within, label = g.b5, g.b5, "from B5"
         elif isinstance(safety.success, SwitchingRegion):
-            inner, outer = safety.success.inner.predicate, safety.success.outer.predicate
-            starts = self.sample(inner, self.samples, self.seed + 3)
-            result = self._reach(starts, mb.controller, G, g.horizon,
-                                 "from S1', the model-based leaf reaches G staying in S1''", stay_in=outer)
-            entry, within, label = inner, outer, "from S1'"
+            entry, within, label = safety.success.inner.predicate, safety.success.outer.predicate, "from S1'"
         else:
+            entry = within = None
+            label = ""
+        if entry is None:
             result = assumed_unknown("MB FTS", "give guarantees.b5")
+        else:
+            proof = self._already_in_goal(entry, within, G) or self._by_contract(mb.name, entry, within)
+            if proof is not None:
+                result = proof
+            else:
+                starts = self.sample(entry, self.samples, self.seed + 3)
+                result = self._reach(starts, mb.controller, G, g.horizon,
+                                     f"{label}, the model-based leaf reaches G staying in "
+                                     f"{'B5' if g.b5 is not None else 'S1′′'}", stay_in=within)
         rep.add("MB-FTS", "model-based action FTS: reaches G from B5 in finite time τ5", "Assumption 3", result)
-        if result.verdict is Verdict.TESTED:
+        if result.verdict.passes and entry is not None:
             self.report.bounds["tau5"] = result.extra["worst_time"]
-            self._activity(mb.name, label, entry, within, G, ("MB-FTS",))
+            if "contract" not in result.method:
+                self._activity(mb.name, label, entry, within, G, ("MB-FTS",))
         if isinstance(safety.success, SwitchingRegion):
             self._model_based_turn(mb, G)
+
+    def _by_contract(self, leaf: str, entry: Any, within: Any) -> Result | None:
+        """The template's reach claim from ``entry`` (staying in ``within``), proved by the leaf's
+        own fts contract when its B covers the entry and lies in ``within``."""
+        check = next((c for c in self.report.checks if c.key == f"fts:{leaf}"), None)
+        node = self.spec.node(leaf)
+        if check is None or check.verdict is not Verdict.PROVED or node.fts is None:
+            return None
+        assert self.domain is not None
+        B = node.fts.start.predicate
+        if subset(entry, B, self.domain, seed=self.seed).verdict is not Verdict.PROVED:
+            return None
+        if within is not None and subset(B, within, self.domain, seed=self.seed).verdict is not Verdict.PROVED:
+            return None
+        tau = check.result.extra["tau"]
+        return Result(check.result.claim, Verdict.PROVED, f"the leaf's proved fts contract ({check.result.method})",
+                      detail=f"its B contains the start set; {check.result.detail}", extra={"worst_time": tau})
+
+    def _already_in_goal(self, entry: Any, within: Any, G: Any) -> Result | None:
+        """τ = 0, proved: the start set lies in G, G is proved invariant under the leaf (the
+        G-invariant check) and lies in the set it must stay in."""
+        assert self.domain is not None
+        inv = next((c for c in self.report.checks if c.key == "G-invariant"), None)
+        if inv is None or inv.verdict is not Verdict.PROVED:
+            return None
+        if subset(entry, G, self.domain, seed=self.seed).verdict is not Verdict.PROVED:
+            return None
+        if within is not None and subset(G, within, self.domain, seed=self.seed).verdict is not Verdict.PROVED:
+            return None
+        return Result("MB FTS", Verdict.PROVED, "set claims: the start set ⊆ G, G invariant (proved), G inside the "
+                      "set it must stay in", detail="τ5 = 0: it starts in G and never leaves it",
+                      extra={"worst_time": 0.0})
 
     def _model_based_turn(self, mb: Any, G: Any) -> None:
         """Theorem 3's case that its proof leaves out: the clock runs out while the learned leaf
