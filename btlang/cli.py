@@ -13,7 +13,7 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from btlang import __version__
 from btlang.errors import BtlangError
@@ -481,6 +481,65 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     return EXIT_OK
 
 
+def _cmd_certify(args: argparse.Namespace, stdout: TextIO) -> int:
+    from btlang.certify import certify
+    from btlang.emit import to_bt, to_yaml
+    from btlang.loader import detect_format
+    from btlang.spec import load_spec
+
+    spec = load_spec(args.spec)
+    found = certify(spec, args.leaf, seed=args.seed, start=args.start)
+    for a in found.attempts:
+        r = a.result
+        where = f"; fails at {_state_text(r.counterexample)}" if r.counterexample else ""
+        tau = f", τ = {r.extra['tau']:.4g} s" if "tau" in r.extra else ""
+        stdout.write(f"  {r.verdict.value:<8} {a.form} = {a.value}{tau}: {r.method}{where}\n")
+    fmt = "bt" if detect_format(Path(args.spec)) == "bt" else "yaml"
+    eq = ", ".join(f"{k}={v:.4g}" for k, v in found.equilibrium.items())
+    best = found.best
+    if best is None:
+        stdout.write(f"no candidate proved for leaf {args.leaf} (equilibrium {eq}; {found.seconds:.1f} s): write "
+                     "the certificate by hand, or a smaller B\n")
+        return EXIT_FAILED
+    stdout.write(f"proved for leaf {args.leaf}: τ ≤ {best.result.extra['tau']:.4g} s (equilibrium {eq}; "
+                 f"{found.seconds:.1f} s). Add to the leaf:\n  {found.clause(fmt)}\n")
+    if args.out:
+        doc = _with_contract(spec.source.document, args.leaf, found)
+        text = to_bt(doc) if fmt == "bt" else to_yaml(doc)
+        _write_output(text, args.out, stdout)
+        stdout.write(f"wrote {args.out} (the spec with the contract; `btlang check` verifies it)\n")
+    return EXIT_OK
+
+
+def _state_text(point: dict[str, Any] | None) -> str:
+    return ", ".join(f"{k}={float(v):.4g}" for k, v in (point or {}).items())
+
+
+def _with_contract(doc: Any, leaf: str, found: Any) -> Any:
+    """The document with ``leaf``'s fts contract replaced by the certified one."""
+    from btlang.document import FtsContract
+    from btlang.printer import to_source
+
+    best = found.best
+    old = None
+
+    def rebuild(node: Any) -> Any:
+        nonlocal old
+        for attr in ("sequence", "fallback"):
+            if hasattr(node, attr):
+                return node.model_copy(update={attr: tuple(rebuild(c) for c in getattr(node, attr))})
+        if getattr(node, "action", None) == leaf:
+            old = node.fts
+            contract = FtsContract.model_validate({
+                "from": found.start_text, "certificate": to_source(best.certificate),
+                best.form: to_source(best.value),
+                "safe": bool(old and old.safe), "safeguarding": bool(old and old.safeguarding)})
+            return node.model_copy(update={"fts": contract})
+        return node
+
+    return doc.model_copy(update={"tree": rebuild(doc.tree)})
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="btlang", description="Continuous-time behavior trees with guarantees.")
     p.add_argument("--version", action="version", version=f"btlang {__version__}")
@@ -545,6 +604,15 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true", help="no progress output")
     sim.add_argument("-o", "--out")
     sim.set_defaults(run=_cmd_simulate)
+
+    cert = sub.add_parser("certify", help="synthesize a ranking certificate for a leaf, verified as check does")
+    cert.add_argument("spec")
+    cert.add_argument("--leaf", required=True, help="the action to certify")
+    cert.add_argument("--from", dest="start", help="a region name: the start set B (default: the leaf's fts B, "
+                      "else the tree's start set)")
+    cert.add_argument("--seed", type=int, default=0)
+    cert.add_argument("-o", "--out", help="write a copy of the spec with the contract")
+    cert.set_defaults(run=_cmd_certify)
 
     train = sub.add_parser("train", help="train a spec's mlp controller from optimal trajectories")
     train.add_argument("spec")

@@ -242,3 +242,35 @@ def test_template_reach_claims_are_proved_where_sets_or_contracts_allow() -> Non
     checks = _checks(spec)
     assert checks["fts:model_based"].verdict is Verdict.PROVED
     assert checks["MB-FTS"].verdict is Verdict.PROVED
+
+
+def test_certify_synthesizes_a_certificate_that_check_then_proves(tmp_path) -> None:
+    import io
+
+    from btlang.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    target = tmp_path / "door.bt"
+    code = main(["certify", str(SPECS / "robot_door.bt"), "--leaf", "to_goal", "-o", str(target)],
+                stdout=out, stderr=err)
+    assert code == 0, err.getvalue()
+    assert "proved for leaf to_goal" in out.getvalue() and "fts(from = not O and past_door" in out.getvalue()
+    checks = _checks(load_spec(target))
+    assert checks["fts:to_goal"].verdict is Verdict.PROVED
+    # Tighter than the hand-written certificate (63.9 s), and the whole tree still converges.
+    assert checks["fts:to_goal"].result.extra["tau"] < 60.0
+    assert checks["tree-convergence"].verdict is Verdict.PROVED
+
+
+def test_certify_reports_where_a_candidate_fails_and_refuses_a_learned_leaf() -> None:
+    import io
+
+    from btlang.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    # The model-based law alone does not keep the cart braking-feasible: B = K is not invariant.
+    code = main(["certify", str(SPECS / "double_integrator.yaml"), "--leaf", "model_based"], stdout=out, stderr=err)
+    assert code == 1 and "refuted" in out.getvalue() and "fails at x=" in out.getvalue()
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["certify", str(SPECS / "learned_leaf.yaml"), "--leaf", "learned_leaf"], stdout=out, stderr=err) == 2
+    assert "no closed form" in err.getvalue() and "Traceback" not in err.getvalue()

@@ -26,7 +26,7 @@ from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
 from btlang.spec import FtsSpec, SwitchingRegion, TreeNode
 from region_checker import Result, Verdict, disjoint, invariant, is_empty, subset
-from region_checker.evaluate import UnsupportedExpression, constant_interval, interval_value
+from region_checker.evaluate import UnsupportedExpression, constant_interval, float_function, interval_value
 from region_checker.regularity import singular_sets
 from region_checker.search import cover, find_point
 from region_checker.vector_field import lie_derivative
@@ -146,6 +146,9 @@ class Contracts(SampledChecks):
             return Result(claim, Verdict.UNKNOWN, f"{name}: {result.method}", detail=result.detail or result.evidence())
         invariance = steps[1][1]
         caveat = f"; B invariant: {invariance.detail.split('; ')[-1]}" if invariance.detail else ""
+        if is_empty(outside, D, seed=self.seed, max_boxes=2_000, deadline=1.0).verdict is Verdict.PROVED:
+            return Result(claim, Verdict.PROVED, "B ⊆ S: B ∩ F = ∅, B invariant", extra={"tau": 0.0},
+                          detail=f"τ = 0: every state of B is in S already{caveat}")
         if lam is not None:
             bound = self._log_time_bound(B, outside, V, lam)
             if bound is None:
@@ -163,25 +166,34 @@ class Contracts(SampledChecks):
                       extra={"tau": tau})
 
     def _log_time_bound(self, B: Any, outside: Any, V: Any, lam: Any) -> tuple[float, float, float] | None:
-        """ln(sup_B V / c)/λ with 0 < c ≤ inf_{B∖S} V, rounded up: while outside S, V(t) ≤ V(0)e^{−λt},
-        and a state of B with V < c is in S."""
+        """ln(b / c)/λ, rounded up, with b ≥ sup_B V (intervals on a box cover of B) and c > 0 proved
+        ≤ V on B ∖ S (an emptiness claim, for c a little below the smallest sampled value): while
+        outside S, V(t) ≤ V(0)e^{−λt}, and a state of B with V < c is in S."""
         assert self.domain is not None
         try:
             lo, hi = cover(B, self.domain)
-            lo_out, hi_out = cover(outside, self.domain)
-            if len(lo_out) == 0:
-                return 0.0, float("nan"), float("nan")  # B ⊆ S: nothing to wait for
             _, vhi = interval_value(V, self.domain.symbols, lo, hi)
-            vlo, _ = interval_value(V, self.domain.symbols, lo_out, hi_out)
             lam_lo = constant_interval(lam)[0]
         except UnsupportedExpression:
             return None
-        c, top = float(np.min(vlo)), float(np.max(vhi))
-        if not (c > 0 and np.isfinite(top) and lam_lo > 0):
+        top = float(np.max(vhi)) if len(vhi) else 0.0
+        X = self.sample(outside, 512, self.seed + 11)
+        if len(X) == 0:
             return None
-        ratio = np.nextafter(top / c, np.inf)
-        tau = float(np.nextafter(np.nextafter(np.log(ratio), np.inf) / lam_lo, np.inf)) if ratio > 1 else 0.0
-        return tau, c, top
+        with np.errstate(all="ignore"):
+            values = np.broadcast_to(np.asarray(float_function(self.domain.symbols, V)(*X.T), dtype=float), (len(X),))
+        smallest = float(np.nanmin(values)) if np.isfinite(values).any() else 0.0
+        if not (smallest > 0 and np.isfinite(top) and lam_lo > 0):
+            return None
+        for share in (0.9, 0.5, 0.25):
+            c = sp.Rational(f"{smallest * share:.3g}")
+            if c > 0 and is_empty(sp.And(outside, V < c), self.domain, seed=self.seed, max_boxes=50_000,
+                                  deadline=10.0).verdict is Verdict.PROVED:
+                c_low = constant_interval(c)[0]
+                ratio = np.nextafter(top / c_low, np.inf)
+                tau = float(np.nextafter(np.nextafter(np.log(ratio), np.inf) / lam_lo, np.inf)) if ratio > 1 else 0.0
+                return tau, c_low, top
+        return None
 
     def _tested_fts(self, leaf: TreeNode, claim: str, B: Any, S: Any, steps: list[tuple[str, Result]]) -> Result:
         """B ∩ F = ∅ and B invariant as proved (or not); reaching S from B within τ by simulating
