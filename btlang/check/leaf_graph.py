@@ -39,6 +39,7 @@ from btlang.check.activity import Activity, Assignment, Bits
 from btlang.check.clocks import ClockBound, clock_bound, clocks
 from btlang.check.closure import closure_superset, has_jump
 from btlang.check.context import CheckContext
+from btlang.check.graph import find_cycle, longest_path, point_text, reachable
 from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
 from btlang.regions import NodeRegions
@@ -48,6 +49,14 @@ from region_checker.vector_field import lie_derivative
 
 GRAPH_BITS = 3  # pairs of bit values per handover grow as 4^n
 Node = tuple[str, int]  # (leaf, index of its activity)
+
+
+@dataclass
+class _Edge:
+    points: Any  # every state where the handover can happen (closures): what an entry must cover
+    narrow: Any  # empty only if there is no handover
+    checked: bool = False
+    witness: dict[str, Any] | None = None
 
 
 @dataclass
@@ -149,7 +158,10 @@ class LeafGraph(CheckContext):
             for other in clocked:
                 for points in self._handovers(leaves[other], sp.true, True, lf):
                     sources |= {(name, k) for k in self._cover(lf, points[0], f"from {other}")}
-        edges: dict[Node, dict[Node, Any]] = {}
+        # Edges are kept until a cycle needs them gone: proving a handover impossible (or inside the
+        # goal) costs a search each, so it is spent only on the edges of a cycle, or on an edge whose
+        # entry no activity covers.
+        edges: dict[Node, dict[Node, _Edge]] = {}
         todo = sorted(sources)
         while todo:
             node = todo.pop()
@@ -162,14 +174,36 @@ class LeafGraph(CheckContext):
                 if other == name:
                     continue
                 for cover_points, edge_points in self._handovers(leaves[name], act.within, act.exits, lf):
-                    # A small budget: undecided keeps the edge, which is sound; a witness is a courtesy.
-                    found = nonempty(edge_points, self.domain, seed=self.seed, max_boxes=2_000, deadline=0.5)
-                    if found.verdict is Verdict.REFUTED:
-                        continue  # proved: no handover from this activity to that leaf
-                    for b in self._cover(lf, cover_points, f"from {self._label(node)}"):
-                        edges[node][(other, b)] = found.witness
+                    edge = _Edge(cover_points, edge_points)
+                    try:
+                        targets = self._cover(lf, cover_points, f"from {self._label(node)}")
+                    except _Stop:
+                        if self._no_handover(edge):
+                            continue
+                        raise
+                    for b in targets:
+                        edges[node][(other, b)] = edge
                         todo.append((other, b))
+        while (cycle := find_cycle(edges)) is not None:
+            pairs = list(zip(cycle, cycle[1:]))
+            gone = next(((a, b) for a, b in pairs if not edges[a][b].checked and self._no_handover(edges[a][b])),
+                        None)
+            if gone is None:
+                break
+            del edges[gone[0]][gone[1]]
+        live = reachable(edges, sources)
+        edges = {a: {b: e for b, e in out.items() if b in live} for a, out in edges.items() if a in live}
         return self._verdict(claim, edges, clocked, safety.result)
+
+    def _no_handover(self, edge: "_Edge") -> bool:
+        """Proved: no handover along this edge (none at all, or all of them inside the goal)."""
+        assert self.domain is not None
+        edge.checked = True
+        found = nonempty(edge.narrow, self.domain, seed=self.seed, max_boxes=5_000, deadline=2.0)
+        edge.witness = found.witness
+        if found.verdict is Verdict.REFUTED:
+            return True
+        return self._empty(sp.And(edge.points, sp.Not(self._goal)), max_boxes=5_000, deadline=2.0)
 
     def _leaves(self) -> dict[str, _Leaf]:
         out = {}
@@ -210,8 +244,6 @@ class LeafGraph(CheckContext):
     def _cover(self, lf: _Leaf, points: Any, where: str) -> list[int]:
         """The activities of ``lf`` whose entry sets cover ``points`` (outside the goal)."""
         outside = sp.And(points, sp.Not(self._goal))
-        if self._empty(outside, max_boxes=500, deadline=0.3):  # all in the goal: no turn to cover
-            return []
         acts = self._activities[lf.name]
         if len(acts) == 1:
             covered = self._subset(outside, acts[0].entry)
@@ -231,6 +263,8 @@ class LeafGraph(CheckContext):
                     is not Verdict.PROVED]
         # Unknown, not refuted, even with a verified uncovered state: the handover set is a
         # superset of the real handovers, and an uncovered entry is no run that fails to converge.
+        if self._empty(outside, max_boxes=2_000, deadline=1.0):  # all in the goal: no turn to cover
+            return []
         raise _Stop(Result("tree convergence", Verdict.UNKNOWN, "leaf graph: coverage",
                            counterexample=covered.counterexample,
                            detail=f"leaf {lf.name} can become active {where} outside the start sets of its "
@@ -277,18 +311,18 @@ class LeafGraph(CheckContext):
             fields.append(None if not f or any(has_jump(fx) for fx in f.values()) else f)  # continuous only
         return _handover_points(within, omega_j, self._B0, constraints, fields[1], self._closure, f_i=fields[0])
 
-    def _verdict(self, claim: str, edges: dict[Node, dict[Node, Any]], clocked: dict[str, ClockBound],
+    def _verdict(self, claim: str, edges: dict[Node, dict[Node, "_Edge"]], clocked: dict[str, ClockBound],
                  safety: Result) -> Result:
-        cycle = _cycle(edges)
+        cycle = find_cycle(edges)
         if cycle is not None:
-            witnesses = "; ".join(f"{self._label(a)} → {self._label(b)} at {_point(edges[a][b])}"
+            witnesses = "; ".join(f"{self._label(a)} → {self._label(b)} at {point_text(edges[a][b].witness)}"
                                   for a, b in zip(cycle, cycle[1:]))
             return Result(claim, Verdict.UNKNOWN, "leaf graph",
                           detail=f"the leaves can hand over in a cycle {' → '.join(self._label(n) for n in cycle)} "
                                  f"({witnesses})", extra={"cycle": [n for n, _ in cycle]})
         acts = [self._activities[n][k] for n, k in edges]
         tau = {node: self._activities[node[0]][node[1]].tau for node in edges}
-        longest, path = _longest_path(edges, tau)
+        longest, path = longest_path(edges, tau)
         T = max((c.time for c in clocked.values()), default=0.0)
         tested = safety.verdict is Verdict.TESTED or any(a.verdict is Verdict.TESTED for a in acts)
         parts = [f"τ₀ ≤ {T + longest:.4g} s"]
@@ -331,48 +365,3 @@ def _handover_points(W: Any, omega_j: Any, B0: Any, constraints: list[Any] | Non
     faces = [sp.And(sp.Eq(b, 0), lie_derivative(b, f_j) <= 0, *([lie_derivative(b, f_i) <= 0] if f_i else []))
              for b in constraints]
     return sp.And(B0, sp.Or(sp.And(W, omega_j), sp.And(W, cl, sp.Or(*faces))))
-
-
-def _point(witness: dict[str, Any] | None) -> str:
-    if not witness:
-        return "a state not proved absent"
-    return ", ".join(f"{k}={float(v):.4g}" for k, v in witness.items())
-
-
-def _cycle(edges: dict[Node, dict[Node, Any]]) -> list[Node] | None:
-    state: dict[Node, int] = {}
-    stack: list[Node] = []
-
-    def visit(a: Node) -> list[Node] | None:
-        state[a] = 1
-        stack.append(a)
-        for b in edges.get(a, {}):
-            if state.get(b) == 1:
-                return stack[stack.index(b):] + [b]
-            if b not in state:
-                found = visit(b)
-                if found:
-                    return found
-        stack.pop()
-        state[a] = 2
-        return None
-
-    for a in sorted(edges):
-        if a not in state:
-            found = visit(a)
-            if found:
-                return found
-    return None
-
-
-def _longest_path(edges: dict[Node, dict[Node, Any]], tau: dict[Node, float]) -> tuple[float, list[Node]]:
-    best: dict[Node, tuple[float, list[Node]]] = {}
-
-    def longest(a: Node) -> tuple[float, list[Node]]:
-        if a not in best:
-            tails = [longest(b) for b in edges[a]]
-            tail = max(tails, key=lambda t: t[0]) if tails else (0.0, [])
-            best[a] = (tau[a] + tail[0], [a] + tail[1])
-        return best[a]
-
-    return max((longest(a) for a in sorted(edges)), key=lambda t: t[0], default=(0.0, []))
