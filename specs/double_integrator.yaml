@@ -5,7 +5,7 @@ btlang: 1
 system:
   states:
     x: {bounds: [-12, 12]}        # position
-    v: {bounds: [-6, 6]}          # velocity
+    v: {bounds: [-7, 7]}          # velocity (K needs |v| <= sqrt(40) < 7)
     J: {bounds: [0, 100], cost: true}
   inputs:
     u: {bounds: [-u_m, u_m]}

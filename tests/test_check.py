@@ -179,3 +179,37 @@ AFFECTED = {
     "safety fails outside O only partly": {"disjoint:safety:S1_in", "disjoint:safety:S1_out", "partition"},
     "goal region leaves S1''": {"MB-FTS", "S1⊂B1:S1_out", "S1'⊂S1''"},
 }
+
+
+def test_K_invariance_needs_no_bound_on_omega(repaired) -> None:
+    # The braking filter caps the cart acceleration by terms in y and v alone: with the input at
+    # the corners of that range, the shell conditions never read ω, so no bound on it is assumed.
+    for key in ("tree-safety", "B1-invariant"):
+        detail = next(c for c in repaired.checks if c.key == key).result.detail
+        assert "holds for all time" in detail and "no bound on the others is needed" in detail, key
+        assert "omega stays in" not in detail
+
+
+def test_the_input_corners_bound_the_safety_law_at_any_omega() -> None:
+    import numpy as np
+    import sympy as sp
+
+    from btlang.check import Checker
+    from btlang.check.context import _cap_range
+
+    spec = load_spec(SPECS / "pendulum.yaml")
+    checker = Checker(spec)
+    u_sym = spec.inputs["u"].symbol
+    law = checker.field_under("u_S", with_cost=True)[spec.states["v"].symbol]  # v' = u, saturated
+    y, v = spec.states["y"].symbol, spec.states["v"].symbol
+    low, high = _cap_range(law, {y, v})
+    assert low is not None and high is not None and low.free_symbols <= {y, v} and high.free_symbols <= {y, v}
+    names = list(checker.domain.symbols)
+    f_u, f_lo, f_hi = (sp.lambdify(names, e, modules="numpy") for e in (law, low, high))
+    rng = np.random.default_rng(3)
+    X = np.column_stack([rng.uniform(-60, 60, 20_000), rng.uniform(-21, 21, 20_000),
+                         rng.uniform(-np.pi, np.pi, 20_000), rng.uniform(-200, 200, 20_000),
+                         rng.uniform(0, 200, 20_000)])
+    u, lo, hi = (np.broadcast_to(np.asarray(f(*X.T), dtype=float), (len(X),)) for f in (f_u, f_lo, f_hi))
+    assert np.all(lo <= u + 1e-12) and np.all(u <= hi + 1e-12)
+    assert u_sym not in law.free_symbols

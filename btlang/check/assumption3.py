@@ -20,6 +20,7 @@ from region_checker import (Domain, Result, Verdict, disjoint, exp_stable, invar
                             nonempty, subset)
 from region_checker.evaluate import constant_interval, float_function, interval_value
 from region_checker.regularity import box_evaluator
+from region_checker.vector_field import Mode
 from region_checker.search import sample_region
 
 
@@ -92,11 +93,12 @@ class Assumption3(SampledChecks):
         f_all = self.field_under(safety.controller, with_cost=True)
         not_O = sp.Not(O).simplify() if sp.count_ops(O) < 40 else sp.Not(O)
         h = as_constraints(sp.to_nnf(sp.Not(O)))
+        claim = "B1 = Oᶜ positively invariant under the safety law"
         if h is None:
             inv = assumed_unknown("B1 invariant", "Oᶜ is not a conjunction of inequalities")
         else:
-            inv = invariant(h, f_all, self.domain, claim="B1 = Oᶜ positively invariant under the safety law",
-                            seed=self.seed, max_boxes=200_000)
+            inv = (self.corner_proof(h, [Mode(safety.name, f_all)], claim)
+                   or invariant(h, f_all, self.domain, claim=claim, seed=self.seed, max_boxes=200_000))
         if inv.verdict is Verdict.UNKNOWN:
             inv = self._tested_invariance(not_O, safety.controller, inv, h, f_all)
         rep.add("B1-invariant", "B1 = Oᶜ positively invariant under the safety controller",

@@ -14,7 +14,8 @@ from btlang.check.activity import Activity
 from btlang.check.report import Report
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.spec import Spec, TreeNode
-from region_checker import Domain
+from region_checker import Domain, Result, Verdict
+from region_checker.vector_field import Mode, invariant
 from region_checker.search import sample_region
 
 
@@ -88,6 +89,79 @@ class CheckContext:
         return {st.symbol: spec.dynamics[n].xreplace(subs) for n, st in spec.states.items()
                 if with_cost or not st.cost}
 
+    def input_envelope(self, controller: str | None, keep: set[Any]) -> list[dict[sp.Symbol, Any]] | None:
+        """The fields at the corners of the range that the controller's outer caps (Min/Max: sat,
+        clip, the input bounds) put on each input, when those corners involve only ``keep``
+        coordinates and the dynamics are affine in the inputs; [] when the caps are the controller
+        itself (nothing to widen); else None.
+
+        Every field the controller can produce is then a convex combination of the corner fields,
+        pointwise, so a condition linear in f (the exterior-shell condition) proved for each corner
+        holds for the controller, whatever its uncapped part does: the braking filter bounds the
+        safety law's cart acceleration by terms in y and v alone, so K's proof needs no bound on ω.
+        """
+        spec = self.spec
+        ctrl = spec.controllers[controller] if controller else None
+        if ctrl is None or not hasattr(ctrl, "outputs"):
+            return None
+        inputs = list(spec.inputs.values())
+        ranges = []
+        widened = False
+        for inp in inputs:
+            u = ctrl.outputs[inp.name]  # type: ignore[union-attr]
+            if inp.bounds is not None:
+                u = sp.Min(sp.Max(u, inp.bounds[0]), inp.bounds[1])
+            low, high = _cap_range(u, keep)
+            if low is None or high is None:
+                return None
+            widened = widened or not (low is u and high is u)
+            ranges.append((low, high))
+        if not widened:
+            return []
+        symbols = [inp.symbol for inp in inputs]
+        dynamics = {st.symbol: spec.dynamics[n] for n, st in spec.states.items()}
+        if any(sp.diff(fx, a, b) != 0 for fx in dynamics.values() for a in symbols for b in symbols):
+            return None  # not affine in the inputs (a product u_i·u_j or u²): corners do not bound it
+        corners = []
+        for choice in itertools.product((0, 1), repeat=len(inputs)):
+            values = {u: ranges[k][ch] for k, (u, ch) in enumerate(zip(symbols, choice))}
+            corners.append({x: fx.xreplace(values) for x, fx in dynamics.items()})
+        return corners
+
+    def corner_proof(self, h: list[Any], modes: list[Mode], claim: str) -> Result | None:
+        """{h ≥ 0} invariant with each leaf's input at the corners of its caps' range over the
+        coordinates of h (:meth:`input_envelope`), when some leaf's input depends on other
+        coordinates: then the shell conditions never look at those, and the proof needs no bound
+        on them. None when it does not apply or does not prove. Corner modes only prove (a corner
+        field is not a run, so it never refutes)."""
+        assert self.domain is not None
+        keep: set[Any] = set().union(*(hk.free_symbols for hk in h)) if h else set()
+        corner_modes: list[Mode] = []
+        widened = []
+        for m in modes:
+            node = self.spec.node(m.name) if m.name else None
+            if m.field is None or node is None:
+                corner_modes.append(m)
+                continue
+            corners = self.input_envelope(node.controller, keep)
+            if corners is None:
+                return None
+            if not corners:
+                corner_modes.append(m)  # the caps are the controller itself: nothing to widen
+                continue
+            widened.append(m.name)
+            corner_modes += [Mode(f"{m.name} (input at corner {k})", c, m.region, sp.false)
+                             for k, c in enumerate(corners)]
+        if not widened:
+            return None
+        result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=corner_modes, max_boxes=200_000)
+        if result.verdict is not Verdict.PROVED or result.extra.get("assumed_bounds"):
+            return None
+        result.detail = (f"{result.detail}; {', '.join(widened)}: the input proved at every corner of the range "
+                         "its caps (sat, clip, the input bounds) allow, which involve only the constraints' "
+                         "coordinates, so no bound on the others is needed")
+        return result
+
     def state_domain(self) -> Domain:
         assert self.domain is not None
         keep = [st.symbol for st in self.spec.states.values() if not st.cost]
@@ -110,3 +184,23 @@ class CheckContext:
 
             self._sim = Simulator(self.compiled)
         return self._sim
+
+
+def _cap_range(e: Any, keep: set[Any]) -> tuple[Any, Any]:
+    """Expressions (L, U) over ``keep`` with L ≤ e ≤ U, from the Min/Max caps around e; None for
+    an end that nothing caps (e depends on other coordinates there)."""
+    if e.free_symbols <= keep:
+        return e, e
+    if isinstance(e, sp.Min | sp.Max):
+        parts = [_cap_range(a, keep) for a in e.args]
+        lows, highs = [p[0] for p in parts], [p[1] for p in parts]
+        if isinstance(e, sp.Min):  # min ≤ every argument's upper end; ≥ the least lower end
+            known = [h for h in highs if h is not None]
+            high = sp.Min(*known) if known else None
+            low = sp.Min(*lows) if all(v is not None for v in lows) else None
+        else:
+            known = [v for v in lows if v is not None]
+            low = sp.Max(*known) if known else None
+            high = sp.Max(*highs) if all(h is not None for h in highs) else None
+        return low, high
+    return None, None

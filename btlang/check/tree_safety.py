@@ -18,7 +18,6 @@ which covers Carathéodory solutions, and the evidence says so.
 
 from __future__ import annotations
 
-
 import sympy as sp
 
 from btlang.check.closure import closure_superset, has_jump
@@ -69,11 +68,15 @@ class TreeSafety(CheckContext):
         # First the stronger claim, each obligation on the whole shell (smaller predicates, often
         # enough: one leaf guards the boundary); only if it is undecided, where each leaf can be
         # active. A refutation needs its leaf certainly active either way.
-        result = invariant(h, None, self.domain, claim="B₀ invariant under the tree", seed=self.seed,
-                           modes=[Mode(m.name, m.field, sp.true, m.active) for m in modes], max_boxes=200_000)
-        if result.verdict is Verdict.UNKNOWN:
-            result = invariant(h, None, self.domain, claim="B₀ invariant under the tree", seed=self.seed,
-                               modes=modes, max_boxes=200_000)
+        # Inputs at the corners of their caps first: where that proves, it needs no domain bound on
+        # the coordinates only the uncapped part of a controller reads (the pendulum's ω).
+        claim = "B₀ invariant under the tree"
+        on_shell = [Mode(m.name, m.field, sp.true, m.active) for m in modes]
+        result = self.corner_proof(h, on_shell, claim) or self.corner_proof(h, modes, claim)  # type: ignore[assignment]
+        if result is None:
+            result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=on_shell, max_boxes=200_000)
+            if result.verdict is Verdict.UNKNOWN:
+                result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=modes, max_boxes=200_000)
         if result.verdict is Verdict.PROVED:
             # What is proved invariant is {h ≥ 0}, which relaxes strict inequalities of B₀: it must
             # still miss O, or the state may reach O where O is closed.
