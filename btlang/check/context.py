@@ -3,6 +3,7 @@ and the simulator."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from typing import Any
 
@@ -154,12 +155,21 @@ class CheckContext:
                              for k, c in enumerate(corners)]
         if not widened:
             return None
+        # The same corner claim recurs (the template's B1 and the tree's safety, when only the
+        # safety leaf reaches the shell): proved once.
+        key = (tuple(h), tuple((m.name, m.region) for m in corner_modes))
+        cache = self.__dict__.setdefault("_corner_proofs", {})
+        if key in cache:
+            found = cache[key]
+            return None if found is None else dataclasses.replace(found, claim=claim)
         result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=corner_modes, max_boxes=200_000)
         if result.verdict is not Verdict.PROVED or result.extra.get("assumed_bounds"):
+            cache[key] = None
             return None
         result.detail = (f"{result.detail}; {', '.join(widened)}: the input proved at every corner of the range "
                          "its caps (sat, clip, the input bounds) allow, which involve only the constraints' "
                          "coordinates, so no bound on the others is needed")
+        cache[key] = result
         return result
 
     def state_domain(self) -> Domain:

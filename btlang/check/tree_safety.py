@@ -68,15 +68,17 @@ class TreeSafety(CheckContext):
         # First the stronger claim, each obligation on the whole shell (smaller predicates, often
         # enough: one leaf guards the boundary); only if it is undecided, where each leaf can be
         # active. A refutation needs its leaf certainly active either way.
-        # Inputs at the corners of their caps first: where that proves, it needs no domain bound on
-        # the coordinates only the uncapped part of a controller reads (the pendulum's ω).
         claim = "B₀ invariant under the tree"
         on_shell = [Mode(m.name, m.field, sp.true, m.active) for m in modes]
-        result = self.corner_proof(h, on_shell, claim) or self.corner_proof(h, modes, claim)  # type: ignore[assignment]
-        if result is None:
-            result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=on_shell, max_boxes=200_000)
-            if result.verdict is Verdict.UNKNOWN:
-                result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=modes, max_boxes=200_000)
+        result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=on_shell, max_boxes=200_000)
+        if result.verdict is Verdict.UNKNOWN:
+            on_shell = modes
+            result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=modes, max_boxes=200_000)
+        if result.verdict is Verdict.PROVED and result.extra.get("assumed_bounds"):
+            # Proved while some coordinates stay in the domain: with the inputs at the corners of
+            # their caps the shell conditions may not read those coordinates at all (the
+            # pendulum's ω, which only the uncapped part of the safety law reads).
+            result = self.corner_proof(h, on_shell, claim) or result
         if result.verdict is Verdict.PROVED:
             # What is proved invariant is {h ≥ 0}, which relaxes strict inequalities of B₀: it must
             # still miss O, or the state may reach O where O is closed.
