@@ -10,6 +10,8 @@ import runpy
 import numpy as np
 import pytest
 import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from btlang.check import Checker, check
 from btlang.check.activity import Bits
@@ -274,3 +276,33 @@ def test_certify_reports_where_a_candidate_fails_and_refuses_a_learned_leaf() ->
     out, err = io.StringIO(), io.StringIO()
     assert main(["certify", str(SPECS / "learned_leaf.yaml"), "--leaf", "learned_leaf"], stdout=out, stderr=err) == 2
     assert "no closed form" in err.getvalue() and "Traceback" not in err.getvalue()
+
+
+@st.composite
+def _capped(draw, depth: int = 0):
+    """A random expression of Min/Max caps over x (kept) around terms in x and w (not kept)."""
+    x, w = sp.symbols("x w", real=True)
+    if depth >= 3 or draw(st.booleans()):
+        a, b = draw(st.integers(-3, 3)), draw(st.integers(-3, 3))
+        return draw(st.sampled_from([a * x + b, a * w + b * x, w**2 * a + b, sp.sin(w) * a + x * b]))
+    kind = draw(st.sampled_from([sp.Min, sp.Max]))
+    return kind(draw(_capped(depth + 1)), draw(_capped(depth + 1)))
+
+
+@given(_capped(), st.integers(0, 2**32 - 1))
+@settings(max_examples=150, deadline=None)
+def test_cap_ranges_bound_the_expression_everywhere(expr, seed: int) -> None:
+    # The corner proof rests on L ≤ e ≤ U at every state, whatever the unkept coordinate w does.
+    from btlang.check.context import _cap_range
+
+    x, w = sp.symbols("x w", real=True)
+    low, high = _cap_range(expr, {x})
+    rng = np.random.default_rng(seed)
+    X, W = rng.uniform(-5, 5, 400), rng.uniform(-1e3, 1e3, 400)
+    value = np.broadcast_to(np.asarray(sp.lambdify([x, w], expr, "numpy")(X, W), dtype=float), X.shape)
+    for end, sign in ((low, 1), (high, -1)):
+        if end is None:
+            continue
+        assert w not in end.free_symbols
+        bound = np.broadcast_to(np.asarray(sp.lambdify([x], end, "numpy")(X), dtype=float), X.shape)
+        assert np.all(sign * (value - bound) >= -1e-9)
