@@ -213,3 +213,13 @@ def test_the_input_corners_bound_the_safety_law_at_any_omega() -> None:
     u, lo, hi = (np.broadcast_to(np.asarray(f(*X.T), dtype=float), (len(X),)) for f in (f_u, f_lo, f_hi))
     assert np.all(lo <= u + 1e-12) and np.all(u <= hi + 1e-12)
     assert u_sym not in law.free_symbols
+
+
+@pytest.mark.parametrize("line, missing", [("  goal: G\n", "goal"), ("  unsafe: O\n", "unsafe")])
+def test_template_without_a_named_region_says_which_to_name(line: str, missing: str) -> None:
+    text = (SPECS / "pendulum.yaml").read_text().replace(line, "", 1)
+    report = _check_text(text)
+    named = next(c for c in report.checks if c.key == "assumption2")
+    assert named.verdict is Verdict.UNKNOWN and f"name guarantees.{missing}" in named.result.detail
+    assert report.exit_code == 1
+    assert not any(c.key in ("C∩G", "MB-FTS", "theorem3") for c in report.checks)  # nothing built on it

@@ -41,8 +41,8 @@ class Checker(WellFormedness, TreeSafety, Contracts, LeafGraph, PaperTemplate, A
         self.tree_safety()
         self.contracts()
         self.structure()
-        if all(r in self.report.roles for r in ROLES):
-            self.metadata()
+        # The template's later stages need its regions; without them metadata() says which to name.
+        if all(r in self.report.roles for r in ROLES) and self.metadata():
             self.stability()
             self.theorem()
         self.leaf_graph()  # convergence composed from the activities the checks above established

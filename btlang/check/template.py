@@ -54,7 +54,8 @@ class PaperTemplate(CheckContext):
         rep.add("assumption1", "tree structure Seq[safety, Fal[high-cost?, data-driven], model-based]",
                 "Assumption 1", structural("Assumption 1", ok, f"roles: {text}", why))
 
-    def metadata(self) -> None:
+    def metadata(self) -> bool:
+        """Assumption 2's checks; False when the regions the template needs are not named."""
         rep, spec, D = self.report, self.spec, self.domain
         assert D is not None
         g = spec.guarantees
@@ -64,9 +65,11 @@ class PaperTemplate(CheckContext):
         dd, mb = self.leaf("data_driven"), self.leaf("model_based")
         assert safety and cond and dd and mb
         if O is None or G is None or C is None:
+            missing = ", ".join(k for k, v in (("unsafe", O), ("goal", G), ("high_cost", C)) if v is None)
             rep.add("assumption2", "unsafe, goal and high-cost regions named", "Assumption 2",
-                    assumed_unknown("Assumption 2", "name guarantees.unsafe, goal and high_cost"))
-            return
+                    assumed_unknown("Assumption 2", f"name guarantees.{missing}: Assumption 3 and the theorems "
+                                    "are about them"))
+            return False
         assert safety.failure is not None
         rep.add("F1=O", f"F{safety.id} = O (safety fails exactly in the unsafe region)", "Assumption 2",
                 self._same(safety.failure, g.unsafe, O, "F1 = O"))
@@ -85,6 +88,7 @@ class PaperTemplate(CheckContext):
                     is_empty(leaf.failure.predicate, D, label, seed=self.seed))
         rep.add("C⊂Oc", "C ⊂ Oᶜ", "Assumption 2", disjoint(C, O, D, "C ∩ O = ∅", seed=self.seed))
         rep.add("G⊂Oc", "G ⊂ Oᶜ", "Assumption 2", disjoint(G, O, D, "G ∩ O = ∅", seed=self.seed))
+        return True
 
     def _same(self, region: Region, name: str | None, target: Any, claim: str) -> Result:
         if region.name is not None and region.name == name:
