@@ -101,8 +101,6 @@ def certify(spec: Spec, leaf_name: str, seed: int = 0, deadline: float = 60.0, s
     x_star = _equilibrium(checker, field_all, symbols, target, seed)
     out = Certified(leaf_name, start_text, {st.name: float(v) for st, v in zip(states, x_star)})
     V = _quadratic(field_all, symbols, x_star, [st.angle for st in states])
-    checker.contracts()  # the leaf's own contract, if any, is not what is being certified
-    checker._invariance = {}  # noqa: SLF001 - reuse of the checker's contract machinery
     for form, certificate in (("rate", V), ("decrease", sp.sqrt(V)), ("decrease", V)):
         if time.perf_counter() - start_clock > deadline:
             break

@@ -25,6 +25,7 @@ from region_checker.regularity import box_evaluator, discontinuity
 from region_checker.search import propositionally_unsatisfiable
 
 from conftest import SPECS
+from helpers import assert_reaches_goal_within
 
 
 def _checks(spec, samples: int = 20) -> dict:
@@ -42,10 +43,7 @@ def test_four_action_docking_tree_is_proved_and_docks_within_tau0_from_500_start
     assert convergence.extra["path"] == actions
     tau0 = convergence.extra["tau0"]
     assert tau0 == pytest.approx(sum(checks[f"fts:{a}"].result.extra["tau"] for a in actions))
-    X0 = np.random.default_rng(5).uniform(-10, 10, (500, 2))
-    run = Simulator(compile_tree(spec)).run(X0, tau0, 0.02)
-    assert not run.entered_unsafe.any()
-    assert np.isfinite(run.time_to_goal).all() and run.time_to_goal.max() <= tau0
+    assert_reaches_goal_within(spec, tau0, np.random.default_rng(5).uniform(-10, 10, (500, 2)), dt=0.02)
 
 
 def test_learned_leaf_without_contract_or_clock_is_safe_and_convergence_unknown() -> None:
@@ -232,8 +230,8 @@ def test_template_reach_claims_are_proved_where_sets_or_contracts_allow() -> Non
     checks = _checks(load_spec(SPECS / "double_integrator.yaml"))
     mb = checks["MB-FTS"].result
     assert mb.verdict is Verdict.PROVED and mb.extra["worst_time"] == 0.0
-    # With a contract of its own on the model-based leaf (B = G, the quadratic V as an exponential
-    # certificate), the contract is proved and the template's claim stays proved.
+    # A proved contract of the leaf replaces the simulation when its B covers the start set and
+    # lies in the set to stay in; here B = G (the quadratic V as an exponential certificate).
     text = (SPECS / "double_integrator.yaml").read_text().replace(
         "      controller: u_MB\n      success: G\n",
         "      controller: u_MB\n      success: G\n      fts: {from: G, certificate: V, rate: 1/2}\n")
@@ -241,9 +239,14 @@ def test_template_reach_claims_are_proved_where_sets_or_contracts_allow() -> Non
     from btlang.spec import resolve
 
     spec = resolve(load_text(text, str(SPECS / "double_integrator.yaml"), "yaml", SPECS / "double_integrator.yaml"))
-    checks = _checks(spec)
-    assert checks["fts:model_based"].verdict is Verdict.PROVED
-    assert checks["MB-FTS"].verdict is Verdict.PROVED
+    checker = Checker(spec, samples=20)
+    checker.contracts()
+    assert next(c for c in checker.report.checks if c.key == "fts:model_based").verdict is Verdict.PROVED
+    G, inner, outer = spec.regions["G"], spec.regions["S1_in"], spec.regions["S1_out"]
+    by_contract = checker._by_contract("model_based", inner, outer)
+    assert by_contract is not None and by_contract.verdict is Verdict.PROVED and "fts contract" in by_contract.method
+    assert checker._by_contract("model_based", spec.regions["K"], outer) is None  # B does not cover K
+    assert checker._by_contract("model_based", inner, G) is not None
 
 
 def test_certify_synthesizes_a_certificate_that_check_then_proves(tmp_path) -> None:
@@ -306,3 +309,34 @@ def test_cap_ranges_bound_the_expression_everywhere(expr, seed: int) -> None:
         assert w not in end.free_symbols
         bound = np.broadcast_to(np.asarray(sp.lambdify([x], end, "numpy")(X), dtype=float), X.shape)
         assert np.all(sign * (value - bound) >= -1e-9)
+
+
+def test_input_corners_refuse_dynamics_that_are_not_affine_in_the_input() -> None:
+    # With ẋ = u² a convex combination of the corner fields is not the field: no corners.
+    from btlang.loader import load_text
+    from btlang.spec import resolve
+
+    text = """btlang 1
+state x in [-2, 2]
+state w in [-2, 2]
+input u in [-1, 1]
+dynamics {
+  x' = u**2 - 1
+  w' = 0
+}
+region O = abs(x) > 1
+controller c = sat(w, 1)
+tree sequence {
+  action a(c) success x <= 0
+}
+guarantees {
+  unsafe O
+}
+"""
+    spec = resolve(load_text(text, "quad.bt", "bt", None))
+    checker = Checker(spec)
+    x = spec.states["x"].symbol
+    assert checker.input_envelope("c", {x}) is None
+    affine = resolve(load_text(text.replace("x' = u**2 - 1", "x' = u - 1"), "lin.bt", "bt", None))
+    corners = Checker(affine).input_envelope("c", {x})
+    assert corners is not None and len(corners) == 2  # u at -1 and at 1: the caps of sat(w, 1)

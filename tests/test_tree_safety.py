@@ -22,6 +22,7 @@ from region_checker import Verdict
 from region_checker.evaluate import exact_truth
 
 from conftest import SPECS
+from helpers import assert_reaches_goal_within
 
 ROBOT = SPECS / "robot_door.bt"
 
@@ -173,10 +174,7 @@ def test_robot_reaches_the_charger_within_tau0_from_500_starts() -> None:
     spec = load_spec(ROBOT)
     checks = _checks(spec)
     tau0 = checks["tree-convergence"].result.extra["tau0"]
-    X0 = np.random.default_rng(5).uniform(-10, 10, (500, 2))
-    result = Simulator(compile_tree(spec)).run(X0, tau0, 0.01)
-    assert not result.entered_unsafe.any()
-    assert np.isfinite(result.time_to_goal).all() and result.time_to_goal.max() <= tau0
+    assert_reaches_goal_within(spec, tau0, np.random.default_rng(5).uniform(-10, 10, (500, 2)))
 
 
 def test_leaves_that_undo_each_other_are_reported_as_a_cycle() -> None:

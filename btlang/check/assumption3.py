@@ -19,7 +19,6 @@ from btlang.spec import Region, SwitchingRegion
 from region_checker import (Domain, Result, Verdict, disjoint, exp_stable, invariant, is_empty, lyapunov_decrease,
                             nonempty, subset)
 from region_checker.evaluate import constant_interval, float_function, interval_value
-from region_checker.regularity import box_evaluator
 from region_checker.vector_field import Mode
 from region_checker.search import sample_region
 
@@ -264,10 +263,7 @@ class Assumption3(SampledChecks):
         omega = self.compiled.concrete(self.compiled.by_name(mb.name).omega)
         B0 = self.start_set()
         region = sp.Or(*[sp.And(bits.refined(omega, m), B0) for m in bits.assignments()])
-        assert self.domain is not None
-        lo, hi = self.domain.float_box
-        box = box_evaluator({s: (a, b) for s, a, b in zip(self.domain.symbols, lo, hi)})
-        entry = sp.And(closure_superset(region, box), B0)
+        entry = sp.And(closure_superset(region, self.domain_box), B0)
         starts = self.sample(entry, self.samples, self.seed + 4)
         g = self.spec.guarantees
         assert g is not None

@@ -4,6 +4,7 @@ and the simulator."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 from typing import Any
 
@@ -16,6 +17,7 @@ from btlang.check.report import Report
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.spec import Spec, TreeNode
 from region_checker import Domain, Result, Verdict
+from region_checker.regularity import box_evaluator
 from region_checker.vector_field import Mode, invariant
 from region_checker.search import sample_region
 
@@ -38,6 +40,8 @@ class CheckContext:
         self.domain = self._domain()
         self._sim = None
         self.activities: list[Activity] = []  # what the leaf graph composes (contracts.py, assumption3.py)
+        self._invariance: dict[str, Result] = {}  # each fts contract's B-invariance proof, by leaf
+        self._corner_proofs: dict[Any, Result | None] = {}
 
     # --- helpers -----------------------------------------------------------------------------
     def _domain(self) -> Domain | None:
@@ -49,6 +53,13 @@ class CheckContext:
             bounds[st.symbol] = b
         periodic = {st.symbol for st in self.spec.states.values() if st.angle}
         return Domain.of(bounds, periodic)
+
+    @functools.cached_property
+    def domain_box(self) -> Any:
+        """An interval evaluator on the whole domain box (regularity and continuity proofs)."""
+        assert self.domain is not None
+        lo, hi = self.domain.float_box
+        return box_evaluator({s: (a, b) for s, a, b in zip(self.domain.symbols, lo, hi)})
 
     def region(self, name: str | None) -> Any:
         return self.spec.regions[name] if name else None
@@ -158,7 +169,7 @@ class CheckContext:
         # The same corner claim recurs (the template's B1 and the tree's safety, when only the
         # safety leaf reaches the shell): proved once.
         key = (tuple(h), tuple((m.name, m.region) for m in corner_modes))
-        cache = self.__dict__.setdefault("_corner_proofs", {})
+        cache = self._corner_proofs
         if key in cache:
             found = cache[key]
             return None if found is None else dataclasses.replace(found, claim=claim)

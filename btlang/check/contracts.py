@@ -37,7 +37,6 @@ class Contracts(SampledChecks):
         """Every leaf contract the spec states, proved or refuted on its own."""
         if self.domain is None:
             return
-        self._invariance: dict[str, Result] = {}
         for leaf in self.spec.leaves:
             if leaf.kind == "action" and leaf.fts is not None:
                 result = self._fts(leaf, leaf.fts)
@@ -136,10 +135,9 @@ class Contracts(SampledChecks):
                 assert eps is not None
                 steps.append(("V̇ ≤ −ε on B ∖ S", is_empty(sp.And(outside, Vdot > -eps), D, "V̇ ≤ −ε on B ∖ S",
                                                             seed=self.seed, max_boxes=200_000)))
-        for name, result in steps:
-            if result.verdict is Verdict.REFUTED:
-                return Result(claim, Verdict.REFUTED, f"{name}: {result.method}", detail=result.detail,
-                              counterexample=result.counterexample or result.witness, boxes=result.boxes)
+        refuted = _first_refuted(claim, steps)
+        if refuted is not None:
+            return refuted
         undecided = next(((n, r) for n, r in steps if r.verdict is not Verdict.PROVED), None)
         if undecided is not None:
             name, result = undecided
@@ -198,10 +196,9 @@ class Contracts(SampledChecks):
     def _tested_fts(self, leaf: TreeNode, claim: str, B: Any, S: Any, steps: list[tuple[str, Result]]) -> Result:
         """B ∩ F = ∅ and B invariant as proved (or not); reaching S from B within τ by simulating
         sampled starts of B under the leaf's field, staying in B: tested, τ the worst time."""
-        for name, result in steps:
-            if result.verdict is Verdict.REFUTED:
-                return Result(claim, Verdict.REFUTED, f"{name}: {result.method}", detail=result.detail,
-                              counterexample=result.counterexample or result.witness, boxes=result.boxes)
+        refuted = _first_refuted(claim, steps)
+        if refuted is not None:
+            return refuted
         g = self.spec.guarantees
         horizon = g.horizon if g is not None else 150.0
         starts = self.sample(B, self.samples, self.seed + 7)
@@ -232,3 +229,12 @@ class Contracts(SampledChecks):
         if not np.isfinite(spread) or eps_lo <= 0:
             return None
         return float(np.nextafter(np.nextafter(spread, np.inf) / eps_lo, np.inf))
+
+
+def _first_refuted(claim: str, steps: list[tuple[str, Result]]) -> Result | None:
+    """The contract refuted by its first refuted step, with that step's verified state."""
+    for name, result in steps:
+        if result.verdict is Verdict.REFUTED:
+            return Result(claim, Verdict.REFUTED, f"{name}: {result.method}", detail=result.detail,
+                          counterexample=result.counterexample or result.witness, boxes=result.boxes)
+    return None

@@ -29,7 +29,6 @@ sliding mode along a switching surface is not covered.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -44,7 +43,7 @@ from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
 from btlang.regions import NodeRegions
 from region_checker import Result, Verdict, disjoint, is_empty, nonempty, subset
-from region_checker.regularity import box_evaluator, irregularity
+from region_checker.regularity import irregularity
 from region_checker.vector_field import lie_derivative
 
 GRAPH_BITS = 3  # pairs of bit values per handover grow as 4^n
@@ -107,16 +106,9 @@ class LeafGraph(CheckContext):
         return subset(a, b, self.domain, seed=self.seed, max_boxes=50_000, deadline=10.0)
 
     def _closure(self, p: Any) -> Any:
-        cache = self.__dict__.setdefault("_closures", {})
-        if p not in cache:
-            cache[p] = closure_superset(p, self._box)
-        return cache[p]
-
-    @functools.cached_property
-    def _box(self) -> Any:
-        assert self.domain is not None
-        lo, hi = self.domain.float_box
-        return box_evaluator({s: (a, b) for s, a, b in zip(self.domain.symbols, lo, hi)})
+        if p not in self._closures:
+            self._closures[p] = closure_superset(p, self.domain_box)
+        return self._closures[p]
 
     # --- the graph ---------------------------------------------------------------------------
     def _converges(self) -> Result:
@@ -129,6 +121,7 @@ class LeafGraph(CheckContext):
         if g.goal is None:
             return assumed_unknown(claim, "name the goal region: guarantees.goal")
         self._B0, self._goal, self._bits = self.start_set(), self.region(g.goal), Bits(self.spec)
+        self._closures: dict[Any, Any] = {}
         if len(self._bits) > GRAPH_BITS:
             return assumed_unknown(claim, f"more than {GRAPH_BITS} switching bits")
         leaves = self._leaves()
@@ -301,7 +294,7 @@ class LeafGraph(CheckContext):
 
     def _face_rule(self, within: Any, src: _Leaf, dst: _Leaf, omega_j: Any) -> Any:
         constraints = as_constraints(sp.to_nnf(within))
-        if constraints is not None and any(irregularity(b, self._box, allow_abs_products=True) is not None
+        if constraints is not None and any(irregularity(b, self.domain_box, allow_abs_products=True) is not None
                                            for b in constraints):
             constraints = None  # the face argument differentiates b_k: it must be C¹
         fields = []
