@@ -42,6 +42,7 @@ system:
     # ...filtered so that braking stays feasible (a barrier condition on y_m - s and y_m + s).
     u_hi: u_m*(gamma*(y_m - s)/max(v, v_eps) - 1)
     u_lo: -u_m*(gamma*(y_m + s)/max(-v, v_eps) - 1)
+    w_rest: max(0, 1 - 20*(E + 2))        # 1 at downright rest, 0 once the swing has energy E > -1.95
   dynamics:
     y: v
     v: u
@@ -59,9 +60,12 @@ regions:
     or (abs(y) <= y_m/2 and abs(v) <= v_o and not (G or C)))
 controllers:
   u_S: sat(clip(u_nom, u_lo, u_hi), u_m)
+  # Energy swing-up + LQR catch. The swing-up alone is 0 at downright rest, which lies in S1': from
+  # there it would never start (a rest point, refuted exactly by check). Near E = -2 the weight w
+  # replaces the cart-centring term by a push of 0.5, so no rest point is left outside G.
   u_MB: >-
     if abs(th_up) < 0.5 then sat(y + 4.0729*v + 8.7943*th_up + 8.2668*omega, u_m)
-    else sat(5*E*omega*cos(theta) - 0.05*y - 0.3*v, u_m)
+    else sat(5*E*omega*cos(theta) - (1 - w_rest)*0.05*y - 0.3*v + 0.5*w_rest, u_m)
   u_DD: {mlp: pendulum/mlp.npz, inputs: [y, v, sin(theta), cos(theta), omega], scale: u_m}
 tree:
   sequence:

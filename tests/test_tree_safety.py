@@ -330,3 +330,51 @@ def test_the_start_set_survives_the_round_trip(tmp_path) -> None:
     assert main(["fmt", str(as_yaml), "--to", "bt", "-o", str(back)], stdout=io.StringIO(),
                 stderr=io.StringIO()) == 0
     assert load_spec(back).guarantees.start == load_spec(source).guarantees.start
+
+
+# --- rest points: reach claims refuted exactly where sampling cannot look ------------------------------
+def test_a_rest_point_in_B_outside_S_refutes_an_uncertified_contract_exactly() -> None:
+    """to_door's law stops at px = -1 (inside B, not past the door): "reaches S from B" is false
+    there, on a set of measure zero that no sampled start hits. The counterexample re-evaluates
+    exactly: the field is 0 at it, it is in B and not in S."""
+    text = (ROBOT.read_text()
+            .replace("ux = sat(door_x - px, 1)  uy = sat(-py, 1)", "ux = sat(-1 - px, 1)  uy = sat(-py, 1)")
+            .replace("fts(from = not O, certificate = -px, decrease = 1/2)", "fts(from = not O)"))
+    spec = _spec(text)
+    result = _checks(spec)["fts:to_door"].result
+    assert result.verdict is Verdict.REFUTED and "rest point" in result.method, result.evidence()
+    point = result.counterexample
+    assert point == {"px": -1.0, "py": 0.0}
+    symbols = spec.state_symbols
+    exact = [-1, 0]
+    assert exact_truth(~spec.regions["O"], symbols, exact) is True
+    assert exact_truth(spec.regions["past_door"], symbols, exact) is False
+    law = spec.controllers["to_door_law"].outputs
+    assert all(law[name].subs(dict(zip(symbols, exact))) == 0 for name in ("ux", "uy"))
+
+
+def test_a_law_without_rest_points_in_B_minus_S_stays_tested() -> None:
+    text = ROBOT.read_text().replace("fts(from = not O, certificate = -px, decrease = 1/2)", "fts(from = not O)")
+    result = _checks(_spec(text))["fts:to_door"].result
+    assert result.verdict is Verdict.TESTED, result.evidence()
+
+
+def test_the_swing_up_alone_is_at_rest_at_downright_rest_and_check_says_so() -> None:
+    """The shipped model-based law before its repair: 5·E·ω·cos θ − 0.05 y − 0.3 v is 0 at downright
+    rest, inside S1' and outside G, so "reaches G from S1'" is refuted at θ = π exactly."""
+    from btlang.check import Checker
+
+    text = (SPECS / "pendulum.yaml").read_text().replace(
+        "- (1 - w_rest)*0.05*y - 0.3*v + 0.5*w_rest", "- 0.05*y - 0.3*v")
+    path = SPECS / "_swing_up.yaml"
+    spec = resolve(load_text(text, str(path), "yaml", path))
+    checker = Checker(spec)
+    inner = spec.node("safety").success.inner.predicate
+    starts = checker.sample(inner, 20, 0)
+    result = checker._rest_point("u_MB", inner, spec.regions["G"], starts, "MB reaches G from S1'")
+    assert result is not None and result.verdict is Verdict.REFUTED
+    assert result.counterexample["theta"] == pytest.approx(np.pi) and result.counterexample["omega"] == 0
+    assert "theta = pi" in result.detail
+    # The repaired law (the shipped spec) has no rest point there.
+    shipped = Checker(load_spec(SPECS / "pendulum.yaml"))
+    assert shipped._rest_point("u_MB", inner, spec.regions["G"], starts, "MB reaches G from S1'") is None

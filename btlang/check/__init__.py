@@ -50,5 +50,5 @@ class Checker(WellFormedness, TreeSafety, Contracts, LeafGraph, PaperTemplate, A
         return self.report
 
 
-def check(spec: Spec, seed: int = 0, samples: int | None = None) -> Report:
-    return Checker(spec, seed=seed, samples=samples).run()
+def check(spec: Spec, seed: int = 0, samples: int | None = None, validated: bool = False) -> Report:
+    return Checker(spec, seed=seed, samples=samples, validated=validated).run()

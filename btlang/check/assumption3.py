@@ -130,13 +130,20 @@ class Assumption3(SampledChecks):
         # FTS of the safety leaf: reaches S1' from B1 — by the leaf's own proved contract if it
         # covers B1, else tested by simulating the safety law alone.
         assert isinstance(inner, Region)
+        # The target is S1' or the goal: reaching G ends the tree's claim as well, and it must be
+        # allowed — a continuous safety law on the pendulum's circle cannot make one point
+        # globally attractive (Bhat & Bernstein 2000), so it keeps a rest point elsewhere (upright,
+        # inside G), and from there S1' is never reached.
+        target = sp.Or(inner.predicate, self.region(g.goal)) if g.goal is not None else inner.predicate
         result = self._by_contract(safety.name, not_O, None)
         if result is None:
             starts = self.sample(not_O, self.samples, self.seed + 1)
-            result = self._reach(starts, safety.controller, inner.predicate, g.horizon, "safety reaches S1' from B1")
-        rep.add("safety-FTS", "safety action reaches S1 from B1 in finite time τ1", "Lemma 1 / Assumption 3", result)
+            result = self._reach(starts, safety.controller, target, g.horizon,
+                                 "safety reaches S1' (or the goal) from B1", entry=not_O)
+        rep.add("safety-FTS", "safety action reaches S1 (or the goal) from B1 in finite time τ1",
+                "Lemma 1 / Assumption 3", result)
         if "contract" not in result.method:  # a proved contract is in the leaf graph already
-            self._activity(safety.name, "from Oᶜ", not_O, not_O, inner.predicate, ("B1-invariant", "safety-FTS"))
+            self._activity(safety.name, "from Oᶜ", not_O, not_O, target, ("B1-invariant", "safety-FTS"))
 
     @timed
     def _exp_stable(self, f: dict[sp.Symbol, Any], eq: dict[sp.Symbol, Any], claim: str) -> Result:
@@ -213,7 +220,7 @@ class Assumption3(SampledChecks):
                 starts = self.sample(entry, self.samples, self.seed + 3)
                 result = self._reach(starts, mb.controller, G, g.horizon,
                                      f"{label}, the model-based leaf reaches G staying in "
-                                     f"{'B5' if g.b5 is not None else 'S1′′'}", stay_in=within)
+                                     f"{'B5' if g.b5 is not None else 'S1′′'}", stay_in=within, entry=entry)
         rep.add("MB-FTS", "model-based action FTS: reaches G from B5 in finite time τ5", "Assumption 3", result)
         if result.verdict.passes and entry is not None:
             self.report.bounds["tau5"] = result.extra["worst_time"]
@@ -268,7 +275,8 @@ class Assumption3(SampledChecks):
         g = self.spec.guarantees
         assert g is not None
         result = self._reach(starts, mb.controller, sp.Or(G, sp.Not(region)), g.horizon,
-                             "the model-based leaf's turn ends: it reaches G or leaves where it is active")
+                             "the model-based leaf's turn ends: it reaches G or leaves where it is active",
+                             entry=sp.And(region, B0))
         self.report.add("MB-turn", "model-based turn from anywhere it can take over ends within τ5' (reaches G or "
                         "hands over)", "Theorem 3 (its proof assumes entry from S1')", result)
         if result.verdict is Verdict.TESTED:
@@ -294,8 +302,8 @@ class Assumption3(SampledChecks):
         from region_checker.quadratic import NotApplicable, sector_lyapunov
 
         bounds = D.float_bounds()
-        good, bad = sp.Rational(1, 100), sp.Integer(2)
-        for _ in range(7):
+        good, bad = sp.Rational(1, 100), _linear_rate_bound(V, f, eq, D.symbols)
+        for _ in range(7 if bad >= 2 else 5):
             mid = sp.Rational(round(float(good + bad) / 2 * 1000), 1000)
             try:
                 ok = sector_lyapunov(V, f, c, mid, eq, bounds)["proved"]
@@ -331,3 +339,24 @@ class Assumption3(SampledChecks):
         return Result(unknown.claim, Verdict.TESTED, "dense sampling after the proof was undecided",
                       detail=f"no proof ({unknown.evidence()}); max of V̇ + 0.01 V over samples {values.max():.3g}",
                       samples=len(X))
+
+
+def _linear_rate_bound(V: Any, f: dict[sp.Symbol, Any], eq: dict[sp.Symbol, Any], symbols: Any) -> Any:
+    """An upper bracket for the decay rate a quadratic V can prove: at the equilibrium V̇ ≈ xᵀ(AᵀP +
+    PA)x, so no λ above the smallest eigenvalue of P^(-1/2) Q P^(-1/2), Q = −(AᵀP + PA), holds near
+    it. Floats suffice: the bracket only steers the bisection, each try is its own proof. Falls back
+    to 2 when the linearization is not at hand."""
+    try:
+        xs = [s for s in symbols if s in f]
+        at = {s: eq.get(s, sp.Integer(0)) for s in symbols}
+        A = np.array(sp.Matrix([f[s] for s in xs]).jacobian(xs).xreplace(at).evalf(), dtype=float)
+        P = np.array(sp.hessian(V, xs).xreplace(at).evalf(), dtype=float) / 2
+        Q = -(A.T @ P + P @ A)
+        w, U = np.linalg.eigh(P)
+        root_inv = U @ np.diag(1 / np.sqrt(w)) @ U.T
+        rate = float(np.linalg.eigvalsh(root_inv @ Q @ root_inv).min())
+    except (TypeError, ValueError, np.linalg.LinAlgError):
+        return sp.Integer(2)
+    if not np.isfinite(rate) or rate <= 0.01:
+        return sp.Integer(2)
+    return sp.Rational(int(rate * 1000) + 1, 1000)

@@ -29,8 +29,9 @@ class CheckContext:
     """The spec, its compiled regions and domain, and the report being filled."""
 
     def __init__(self, spec: Spec, compiled: CompiledTree | None = None, seed: int = 0,
-                 samples: int | None = None):
+                 samples: int | None = None, validated: bool = False):
         self.spec = spec
+        self.validated = validated  # also try validated integration on the tested reach claims
         self.compiled = compiled or compile_tree(spec)
         self.seed = seed
         g = spec.guarantees
@@ -42,6 +43,7 @@ class CheckContext:
         self.activities: list[Activity] = []  # what the leaf graph composes (contracts.py, assumption3.py)
         self._invariance: dict[str, Result] = {}  # each fts contract's B-invariance proof, by leaf
         self._corner_proofs: dict[Any, Result | None] = {}
+        self._fields: dict[tuple[str | None, bool], dict[sp.Symbol, Any]] = {}
 
     # --- helpers -----------------------------------------------------------------------------
     def _domain(self) -> Domain | None:
@@ -87,7 +89,14 @@ class CheckContext:
         return self.spec.node(name) if name else None
 
     def field_under(self, controller: str | None, with_cost: bool = False) -> dict[sp.Symbol, Any]:
-        """ẋ = f(x, u(x)) with u saturated to its bounds: the non-cost states, or all states."""
+        """ẋ = f(x, u(x)) with u saturated to its bounds: the non-cost states, or all states
+        (built once per controller: sympy's Min/Max construction is slow)."""
+        key = (controller, with_cost)
+        if key not in self._fields:
+            self._fields[key] = self._field_under(controller, with_cost)
+        return dict(self._fields[key])
+
+    def _field_under(self, controller: str | None, with_cost: bool) -> dict[sp.Symbol, Any]:
         spec = self.spec
         ctrl = spec.controllers[controller] if controller else None
         subs = {}

@@ -203,7 +203,7 @@ class Contracts(SampledChecks):
         horizon = g.horizon if g is not None else 150.0
         starts = self.sample(B, self.samples, self.seed + 7)
         reach = self._reach(starts, leaf.controller, S, horizon, f"{leaf.name} reaches S from B staying in B",
-                            stay_in=B)
+                            stay_in=B, entry=B)
         if reach.verdict is not Verdict.TESTED:
             return Result(claim, reach.verdict, f"simulation: {reach.method}", detail=reach.detail,
                           counterexample=reach.counterexample)

@@ -3,6 +3,7 @@ refutes only when certified by intervals) and for reaching a target."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -13,6 +14,28 @@ from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown, timed
 from region_checker import Result, Verdict
 from region_checker.evaluate import float_function
+
+
+VALIDATED_BOXES = 256   # start boxes, all rounds together
+VALIDATED_ROUNDS = 3     # bisections of the failed boxes
+
+
+def _with(result: Result, note: str) -> Result:
+    """The result with a note added to its detail."""
+    return dataclasses.replace(result, detail=f"{result.detail}; {note}")
+
+
+def _bisect(lo: NDArray[np.float64], hi: NDArray[np.float64], domain: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Halve each box along its widest side relative to the domain."""
+    dlo, dhi = domain.float_box
+    rel = (hi - lo) / np.where(dhi > dlo, dhi - dlo, 1.0)
+    axis = np.argmax(rel, axis=1)
+    rows = np.arange(len(lo))
+    mid = (lo[rows, axis] + hi[rows, axis]) / 2
+    left_hi, right_lo = hi.copy(), lo.copy()
+    left_hi[rows, axis] = mid
+    right_lo[rows, axis] = mid
+    return np.vstack([lo, right_lo]), np.vstack([left_hi, hi])
 
 
 class SampledChecks(CheckContext):
@@ -73,11 +96,45 @@ class SampledChecks(CheckContext):
                               "against invariance, not certified)"),
                       counterexample={s.name: float(v) for s, v in zip(self.domain.symbols, starts[k])})
 
+    def _rest_point(self, controller: str | None, entry: Any, target: Any, starts: NDArray[np.float64],
+                    claim: str) -> Result | None:
+        """Refuted exactly when the controller's closed loop has a rest point in the start set and
+        outside the target (see :mod:`btlang.check.equilibria`)."""
+        from btlang.check.equilibria import rest_point
+
+        assert self.domain is not None
+        field = self.field_under(controller)
+        g = self.spec.guarantees
+        named = []
+        for eq in (g.safety_equilibrium, g.goal_equilibrium) if g is not None else ():
+            if eq:
+                named.append({self.spec.states[k].symbol: v for k, v in eq.items()})
+        lo, hi = self.domain.float_box
+        sim = self.simulator()
+
+        def numeric(X: NDArray[np.float64]) -> NDArray[np.float64]:
+            return sim.plant(X, sim.inputs(X, np.full(len(X), -1), only=controller))
+
+        point = rest_point(list(self.domain.symbols), field, numeric, entry, target, lo, hi, starts, named)
+        if point is None:
+            return None
+        text = ", ".join(f"{s.name} = {sp.sstr(v)}" for s, v in point.items())
+        return Result(claim, Verdict.REFUTED, "exact: a rest point of the leaf's closed loop",
+                      detail=(f"f(x*, u(x*)) = 0 exactly at {text}, which lies in the start set and not in the "
+                              "target: from there the leaf holds the state forever (sampling cannot see this "
+                              "measure-zero set; a float simulation from the rounded point may drift off it "
+                              "through round-off)"),
+                      counterexample={s.name: float(v) for s, v in point.items()})
+
     @timed
     def _reach(self, starts: NDArray[np.float64], controller: str | None, target: Any, horizon: float,
-               claim: str, stay_in: Any = None) -> Result:
+               claim: str, stay_in: Any = None, entry: Any = None) -> Result:
         if len(starts) == 0:
             return assumed_unknown(claim, "no sample states found")
+        if entry is not None:
+            stuck = self._rest_point(controller, entry, target, starts, claim)
+            if stuck is not None:
+                return stuck
         from btlang.dispatch import vectorize_predicate
 
         sim = self.simulator()
@@ -114,6 +171,66 @@ class SampledChecks(CheckContext):
                                   "(evidence against, not a proof)"),
                           counterexample={s.name: float(v) for s, v in zip(self.domain.symbols, starts[k])})
         worst = float(np.nanmax(t_hit))
-        return Result(claim, Verdict.TESTED, "simulation of sampled starts (RK4, dt = 0.01 s)",
-                      detail=f"all {n} arrived; worst time {worst:.1f} s, mean {float(np.nanmean(t_hit)):.1f} s",
-                      samples=n, extra={"worst_time": worst})
+        tested = Result(claim, Verdict.TESTED, "simulation of sampled starts (RK4, dt = 0.01 s)",
+                        detail=f"all {n} arrived; worst time {worst:.1f} s, mean {float(np.nanmean(t_hit)):.1f} s",
+                        samples=n, extra={"worst_time": worst})
+        if self.validated and entry is not None:
+            return self._validated_reach(tested, controller, entry, target, stay_in, horizon)
+        return tested
+
+    def _validated_reach(self, tested: Result, controller: str | None, entry: Any, target: Any, stay: Any,
+                         horizon: float) -> Result:
+        """Validated integration (:mod:`region_checker.flow`) from a box cover of the start set,
+        failed boxes bisected for a few rounds: proved when every box is, else the tested result
+        with the fraction of the cover's volume proved and where the proof stopped."""
+        from region_checker.evaluate import UnsupportedExpression
+        from region_checker.flow import SampledLoop, reach_avoid
+        from region_checker.search import cover
+
+        assert self.domain is not None
+        spec = self.spec
+        ctrl = spec.controllers.get(controller) if controller else None
+        if ctrl is None or not hasattr(ctrl, "outputs"):
+            return _with(tested, "validated integration: not tried (the controller is not an expression)")
+        controls = []
+        for name, inp in spec.inputs.items():
+            u = ctrl.outputs[name]
+            if inp.bounds is not None:
+                u = sp.Min(sp.Max(u, inp.bounds[0]), inp.bounds[1])
+            controls.append(u)
+        try:
+            loop = SampledLoop(self.domain.symbols, [spec.dynamics[n] for n in spec.states],
+                               [i.symbol for i in spec.inputs.values()], controls, 0.01)
+        except UnsupportedExpression as err:
+            return _with(tested, f"validated integration: not tried ({err})")
+        lo, hi = cover(entry, self.domain, max_boxes=VALIDATED_BOXES // 4)
+        total = float(np.prod(hi - lo, axis=1).sum()) or 1.0
+        proved_volume, worst, seconds, reasons = 0.0, 0.0, 0.0, []
+        for round_ in range(VALIDATED_ROUNDS):
+            try:
+                result = reach_avoid(loop, lo, hi, target, stay if stay is not None else sp.true, horizon)
+            except UnsupportedExpression as err:
+                return _with(tested, f"validated integration: not tried ({err})")
+            seconds += result.seconds
+            volume = np.prod(hi - lo, axis=1)
+            proved_volume += float(volume[result.proved].sum())
+            if result.proved.any():
+                worst = max(worst, float(np.nanmax(result.time)))
+            failed = ~result.proved
+            reasons = [result.reason[k] for k in np.flatnonzero(failed)]
+            if not failed.any() or round_ == VALIDATED_ROUNDS - 1 or 2 * failed.sum() > VALIDATED_BOXES:
+                break
+            lo, hi = _bisect(lo[failed], hi[failed], self.domain)
+        fraction = proved_volume / total
+        if not reasons:
+            return Result(tested.claim, Verdict.PROVED,
+                          "validated integration (Lohner sets, outward rounding, zero-order hold at dt = 0.01 s)",
+                          detail=(f"every box of a cover of the start set reaches the target, the whole flow "
+                                  f"staying where it must; worst time {worst:.2f} s ({seconds:.1f} s of "
+                                  f"integration); {tested.detail}"),
+                          samples=tested.samples, extra={"worst_time": worst})
+        common = max(set(r.split(" at t")[0] for r in reasons), key=lambda w: sum(r.startswith(w) for r in reasons))
+        first = min(reasons, key=lambda r: float(r.rsplit("= ", 1)[1].split(" s")[0]))
+        return _with(tested, f"validated integration proved {100 * fraction:.1f} % of the start set's cover "
+                             f"({seconds:.1f} s); the rest stops, mostly: {common}; earliest: {first}")
+
