@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import tempfile
@@ -30,20 +31,79 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_INVALID)
 
 
-def _write_output(text: str, out: str | None, stdout: TextIO) -> None:
-    """Write to ``out`` atomically (temp file + rename), or to stdout: nothing half-written."""
-    if out is None:
-        stdout.write(text)
-        return
+def _check_output_path(out: str, what: str = "-o") -> Path:
+    """Refuse, before anything runs, an output that is not a regular file or a new name in an
+    existing folder: btlang never replaces a symlink, FIFO, device or folder."""
     target = Path(out)
-    fd, tmp = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".", prefix=".btlang-")
+    if target.is_symlink() or (target.exists() and not target.is_file()):
+        raise BtlangError(f"{what} {out}: not a regular file; btlang writes only regular files (give a new path)")
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir():
+        raise BtlangError(f"{what} {out}: the folder {parent} does not exist")
+    return target
+
+
+def _write_output(text: str | bytes, out: str | None, stdout: TextIO, what: str = "-o") -> None:
+    """Write to ``out`` atomically (temp file + rename), or to stdout: nothing half-written. The
+    file gets the mode a plain open() would give it (0666 minus the umask), or keeps the mode of
+    the file it replaces."""
+    if out is None:
+        stdout.write(text if isinstance(text, str) else text.decode())
+        return
+    target = _check_output_path(out, what)
+    if target.exists():
+        mode = target.stat().st_mode & 0o777
+    else:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".btlang-")
+    except OSError as err:
+        raise BtlangError(f"{what} {out}: cannot write there ({err.strerror or err})") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(text.encode("utf-8") if isinstance(text, str) else text)
+        os.chmod(tmp, mode)
         os.replace(tmp, target)
+    except OSError as err:
+        Path(tmp).unlink(missing_ok=True)
+        raise BtlangError(f"{what} {out}: cannot write there ({err.strerror or err})") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _finite_in(lo: float, hi: float, strict_lo: bool = True) -> Any:
+    """An argparse type: a finite float in (lo, hi] (or [lo, hi])."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+        if not math.isfinite(value) or value > hi or (value <= lo if strict_lo else value < lo):
+            raise argparse.ArgumentTypeError(f"'{text}': give a number {'>' if strict_lo else '>='} {lo:g} "
+                                             f"and <= {hi:g}")
+        return value
+    return parse
+
+
+def _count_in(lo: int, hi: int) -> Any:
+    """An argparse type: an integer in [lo, hi]."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"'{text}': give an integer from {lo} to {hi:,}")
+        return value
+    return parse
+
+
+MAX_T = 1e6            # s of simulated time
+MIN_DT, MAX_DT = 1e-6, 1.0
+MAX_SAMPLES = 10_000_000
 
 
 def _cmd_fmt(args: argparse.Namespace, stdout: TextIO) -> int:
@@ -156,7 +216,7 @@ def _cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.check import check
     from btlang.spec import load_spec
 
-    report = check(load_spec(args.spec), seed=args.seed, samples=args.samples)
+    report = check(load_spec(args.spec), seed=args.seed, samples=args.samples, validated=args.validated)
     text = json.dumps(check_json(report), indent=2, ensure_ascii=False) + "\n" if args.format == "json" \
         else check_text(report)
     _write_output(text, args.out, stdout)
@@ -179,14 +239,42 @@ def _parse_x0(text: str, spec) -> "list[float]":  # type: ignore[no-untyped-def]
             raise SpecValidationError(f"--x0: '{n}' is not a constant", loc)
 
         value = build_expression(expr.strip(), Location("--x0", 1, 1, expr), resolve).value
+        if not getattr(value, "is_number", False) or not value.is_real or not value.is_finite:
+            raise SpecValidationError(f"--x0: '{part}': the value of {name} must be a finite real number",
+                                      Location("--x0"))
         values[name] = float(value)
     return [values[n] for n in spec.states]
+
+
+TRACE_SUFFIXES = (".csv", ".npz", ".json")
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def _check_simulate_outputs(args: argparse.Namespace) -> None:
+    """Every output of a run is checked before the run: a bad one costs nothing and writes nothing."""
+    if (args.trace or args.plot) and args.samples:
+        raise BtlangError("--trace and --plot record one run: drop --samples, or drop them")
+    if args.trace:
+        if Path(args.trace).suffix not in TRACE_SUFFIXES:
+            raise BtlangError(f"--trace {args.trace}: give a file ending in {', '.join(TRACE_SUFFIXES)}")
+        _check_output_path(args.trace, "--trace")
+    if args.plot:
+        if Path(args.plot).suffix not in PLOT_SUFFIXES:
+            raise BtlangError(f"--plot {args.plot}: give a file ending in {', '.join(PLOT_SUFFIXES)}")
+        _check_output_path(args.plot, "--plot")
+        _check_output_path(str(_phase_path(Path(args.plot))), "--plot")
+    if args.out:
+        _check_output_path(args.out)
+    outputs = [p for p in (args.trace, args.plot, args.out) if p]
+    if len({str(Path(p).resolve()) for p in outputs}) < len(outputs):
+        raise BtlangError("--trace, --plot and -o name the same file: give each its own")
 
 
 def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     if args.integrator == "events" and args.samples:
         raise BtlangError("--integrator events runs one trajectory: drop --samples, or use the batch "
                           "integrator (--integrator rk4) for Monte Carlo campaigns")
+    _check_simulate_outputs(args)
 
     from btlang.check import Checker
     from btlang.regions import compile_tree
@@ -219,6 +307,9 @@ def _monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, sim, checker, r
     import numpy as np
 
     g = spec.guarantees
+    if args.starts and args.starts not in spec.regions:
+        raise BtlangError(f"--starts {args.starts}: no region of that name; the spec has "
+                          + (", ".join(spec.regions) or "no regions"))
     where = spec.regions[args.starts] if args.starts else (~spec.regions[g.unsafe] if g and g.unsafe else None)
     if where is None:
         raise BtlangError("--samples needs guarantees.unsafe or --starts REGION")
@@ -294,11 +385,16 @@ def _single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str)
         label = f"{label}controller {args.only} alone (no tree): "
     leaf_names = {leaf.id: leaf.name for leaf in spec.leaves}
     reached = not np.isnan(res.time_to_goal[0])
+    g = spec.guarantees
+    goal_line = (f"  reached G: {'yes, at t = %.2f s' % res.time_to_goal[0] if reached else 'no'}"
+                 f"; in G at the end: {'yes' if res.in_goal_at_end[0] else 'no'}"
+                 if g is not None and g.goal else "  reached G: — (the spec names no guarantees.goal)")
+    unsafe_line = (f"  entered O: {'YES' if res.entered_unsafe[0] else 'no'}"
+                   + (f"; smallest margin to O: {res.min_margin[0]:.4g}" if np.isfinite(res.min_margin[0]) else "")
+                   if g is not None and g.unsafe else "  entered O: — (the spec names no guarantees.unsafe)")
     lines = [f"{label}simulation of {args.spec} from " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, x0[0])),
-             f"  reached G: {'yes, at t = %.2f s' % res.time_to_goal[0] if reached else 'no'}"
-             f"; in G at the end: {'yes' if res.in_goal_at_end[0] else 'no'}",
-             f"  entered O: {'YES' if res.entered_unsafe[0] else 'no'}"
-             + (f"; smallest margin to O: {res.min_margin[0]:.4g}" if np.isfinite(res.min_margin[0]) else ""),
+             goal_line,
+             unsafe_line,
              "  max |state|: " + ", ".join(f"{n} {res.max_abs[n][0]:.3g}" for n in names),
              "  time per leaf: " + ", ".join(f"{n} {t[0]:.1f} s" for n, t in res.leaf_time.items() if t[0] > 0),
              f"  switches: {int(res.switches[0])} (max {int(res.max_switches_per_second[0])} in any 1 s)",
@@ -310,12 +406,15 @@ def _single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str)
                      "at a region boundary, which has no classical solution; the run is not continued")
     elif res.max_switches_per_second[0] >= 20:
         lines.append("  warning: chattering (20 or more switches within 1 s): a sliding mode at a region boundary")
+    # Every figure is rendered before anything is written: a failing plot leaves no trace file.
+    figures = _plot(Path(args.plot), trace, names, leaf_names, label, sim, x0[0]) if args.plot else []
     if args.trace:
         _write_trace(Path(args.trace), trace, names, spec, leaf_names, label)
         lines.append(f"  trace written to {args.trace}")
-    if args.plot:
-        written = _plot(Path(args.plot), trace, names, leaf_names, label, sim, x0[0])
-        lines.append(f"  figures written to {', '.join(str(w) for w in written)}")
+    for path, data in figures:
+        _write_output(data, str(path), stdout, "--plot")
+    if figures:
+        lines.append(f"  figures written to {', '.join(str(p) for p, _ in figures)}")
     summary = {"label": label.strip(), "x0": dict(zip(names, x0[0].tolist())), "reached_goal": bool(reached),
                "time_to_goal": float(res.time_to_goal[0]) if reached else None,
                "entered_unsafe": bool(res.entered_unsafe[0]), "switches": int(res.switches[0]),
@@ -337,23 +436,27 @@ def _write_trace(path: Path, trace, names, spec, leaf_names, label) -> None:  # 
     inputs = list(spec.inputs)
     bits = [str(m) for m in spec.memory_symbols]
     if path.suffix == ".npz":
-        np.savez(path, t=t, x=x, u=u, leaf=leaf, memory=mem, states=np.array(names), inputs=np.array(inputs))
+        import io
+
+        buffer = io.BytesIO()
+        np.savez(buffer, t=t, x=x, u=u, leaf=leaf, memory=mem, states=np.array(names), inputs=np.array(inputs))
+        _write_output(buffer.getvalue(), str(path), sys.stdout, "--trace")
         return
     if path.suffix == ".json":
         rows = [{"t": float(t[k]), **dict(zip(names, x[k].tolist())), **dict(zip(inputs, u[k].tolist())),
                  "leaf": leaf_names.get(int(leaf[k]), ""), **{b: bool(mem[k, j]) for j, b in enumerate(bits)}}
                 for k in range(len(t))]
-        _write_output(json.dumps({"label": label.strip(), "trace": rows}) + "\n", str(path), sys.stdout)
+        _write_output(json.dumps({"label": label.strip(), "trace": rows}) + "\n", str(path), sys.stdout, "--trace")
         return
     header = ",".join(["t", *names, *inputs, "leaf", *bits])
     body = "\n".join(",".join([f"{t[k]:.4f}", *(f"{v:.8g}" for v in x[k]), *(f"{v:.8g}" for v in u[k]),
                                 leaf_names.get(int(leaf[k]), ""), *(str(int(b)) for b in mem[k])])
                       for k in range(len(t)))
     prefix = f"# {label.strip()}\n" if label else ""
-    _write_output(prefix + header + "\n" + body + "\n", str(path), sys.stdout)
+    _write_output(prefix + header + "\n" + body + "\n", str(path), sys.stdout, "--trace")
 
 
-def _plot(path: Path, trace, names, leaf_names, label, sim=None, x0=None) -> list[Path]:  # type: ignore[no-untyped-def]
+def _plot(path: Path, trace, names, leaf_names, label, sim=None, x0=None) -> list[tuple[Path, bytes]]:  # type: ignore[no-untyped-def]
     try:
         import matplotlib
 
@@ -374,14 +477,14 @@ def _plot(path: Path, trace, names, leaf_names, label, sim=None, x0=None) -> lis
         bounds = [0, *changes, len(t) - 1]
         for a, b in zip(bounds, bounds[1:]):
             ax.axvspan(t[a], t[b], color=colors.get(int(leaf[a]), "white"), alpha=0.15, lw=0)
-    handles = [plt.Rectangle((0, 0), 1, 1, color=c, alpha=0.3) for c in colors.values()]
-    axes[0].legend(handles, [leaf_names[k] for k in colors], loc="upper right", fontsize=7, ncol=3)
+    ran = [k for k in colors if np.any(leaf == k)]   # the legend names the leaves that ran
+    handles = [plt.Rectangle((0, 0), 1, 1, color=colors[k], alpha=0.3) for k in ran]
+    axes[0].legend(handles, [leaf_names[k] for k in ran], loc="upper right", fontsize=7, ncol=3)
     axes[0].set_title((label + "states against time, shaded by the active leaf").strip())
     axes[-1].set_xlabel("t [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    written = [(path, _figure_bytes(fig, path))]
     plt.close(fig)
-    written = [path]
     spec = sim.spec if sim is not None else None
     angle = next((n for n, st in spec.states.items() if st.angle), None) if spec else None
     if spec is None or angle is None:
@@ -421,11 +524,23 @@ def _plot(path: Path, trace, names, leaf_names, label, sim=None, x0=None) -> lis
     handles = [plt.Rectangle((0, 0), 1, 1, color=colors[i], alpha=0.6) for i in ids]
     ax2.legend(handles, [leaf_names[i] for i in ids], fontsize=7, loc="upper right")
     fig.tight_layout()
-    extra = path.with_name(path.stem + "-phase" + path.suffix)
-    fig.savefig(extra, dpi=110)
+    extra = _phase_path(path)
+    written.append((extra, _figure_bytes(fig, extra)))
     plt.close(fig)
-    written.append(extra)
     return written
+
+
+def _phase_path(path: Path) -> Path:
+    return path.with_name(path.stem + "-phase" + path.suffix)
+
+
+def _figure_bytes(fig: Any, path: Path) -> bytes:
+    """The figure rendered in memory, so that nothing is written until every output is ready."""
+    import io
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=110, format=path.suffix.lstrip("."))
+    return buffer.getvalue()
 
 
 
@@ -463,6 +578,13 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     trajectories = args.trajectories or (4 if quick else 348)
     iterations = args.iterations or (300 if quick else 354_918)
     out = Path(args.out) if args.out else ctrl.path
+    if args.out is None:
+        # A spec someone sends you must not make `train` write outside the spec's own folder.
+        folder = Path(args.spec).resolve().parent
+        if not Path(out).resolve().is_relative_to(folder):
+            raise SpecValidationError(f"the mlp path of controller '{name}' ({ctrl.path}) points outside the spec's "
+                                      f"folder {folder}; name the output with --out to write there")
+    _check_output_path(str(out), "--out")
     command = "btlang train " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["train"] else "btlang train"
 
     def progress(message: str) -> None:
@@ -577,26 +699,31 @@ def build_parser() -> argparse.ArgumentParser:
     chk = sub.add_parser("check", help="establish the paper's assumptions and theorems for a spec")
     chk.add_argument("spec")
     chk.add_argument("--format", choices=["text", "json"], default="text")
-    chk.add_argument("--samples", type=int, help="samples/simulations for tested checks (default: the spec's)")
+    chk.add_argument("--samples", type=_count_in(1, MAX_SAMPLES),
+                     help="samples/simulations for tested checks (default: the spec's)")
     chk.add_argument("--seed", type=int, default=0)
+    chk.add_argument("--validated", action="store_true",
+                     help="also try to prove the tested reach claims by validated integration (slower)")
     chk.add_argument("-o", "--out")
     chk.set_defaults(run=_cmd_check)
 
     sim = sub.add_parser("simulate", help="execute the tree on the plant (single run or Monte Carlo)")
     sim.add_argument("spec")
     sim.add_argument("--x0", help="start state, e.g. 'theta=pi' (other states 0; default: the safety equilibrium)")
-    sim.add_argument("--t-max", type=float, default=150.0)
-    sim.add_argument("--dt", type=float, default=0.01, help="BT tick period and RK4 step (zero-order hold)")
+    sim.add_argument("--t-max", type=_finite_in(0.0, MAX_T), default=150.0, help=f"simulated time (s, at most {MAX_T:g})")
+    sim.add_argument("--dt", type=_finite_in(MIN_DT, MAX_DT, strict_lo=False), default=0.01,
+                     help=f"BT tick period and RK4 step (zero-order hold; {MIN_DT:g} to {MAX_DT:g} s)")
     sim.add_argument("--integrator", choices=["rk4", "events"], default="rk4",
                      help="rk4: fixed step with a zero-order hold at the tick (how BTs run on robots, the "
                           "default); events: continuous control, switches located by solve_ivp events "
                           "(single runs; --dt is then the trace's sampling period)")
-    sim.add_argument("--samples", type=int, help="Monte Carlo: number of random starts")
+    sim.add_argument("--samples", type=_count_in(1, MAX_SAMPLES), help="Monte Carlo: number of random starts")
     sim.add_argument("--starts", help="Monte Carlo: a region to draw starts from (default: outside O)")
     sim.add_argument("--compare", action="store_true", help="also run each controller alone from the same starts")
     sim.add_argument("--only", help="single run: drive the plant with this controller alone (no tree)")
     sim.add_argument("--seed", type=int, default=0)
-    sim.add_argument("--check-samples", type=int, default=40, help="samples for the checks run first")
+    sim.add_argument("--check-samples", type=_count_in(1, MAX_SAMPLES), default=40,
+                     help="samples for the checks run first")
     sim.add_argument("--force", action="store_true", help="simulate even if a check is refuted")
     sim.add_argument("--trace", help="write the trace (.csv, .npz or .json)")
     sim.add_argument("--plot", help="write a figure (.png; needs the plot extra)")

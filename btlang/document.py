@@ -223,7 +223,7 @@ class Guarantees(Model):
         default=None, description="rest state of the safety leaf inside S1 (Lemma 1)")
     goal_equilibrium: dict[str, ExprText] | None = Field(
         default=None, description="rest state of the model-based leaf inside G")
-    samples: int = Field(default=200, ge=1, description="samples/simulations for tested checks")
+    samples: int = Field(default=200, ge=1, le=1_000_000, description="samples/simulations for tested checks")
     horizon: ExprText = Field(default="120", description="simulation horizon (s) for tested checks")
 
 

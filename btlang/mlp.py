@@ -63,19 +63,33 @@ class Mlp:
         np.savez(path, **arrays)  # type: ignore[arg-type]
 
 
+MAX_WEIGHTS_BYTES = 256 * 2**20   # uncompressed: a small file that inflates to gigabytes is refused
+
+
 def load_mlp(path: str | Path, display: str | None = None) -> Mlp:
     """Load and validate a weights file; every problem is an :class:`MlpFormatError`.
 
     ``display`` is how messages name the file (the path as the spec wrote it).
     """
     p = Path(path)
-    if not p.is_file():
-        raise MlpFormatError(f"weights file '{display or p}' does not exist (looked for {p})")
     p_shown = display or str(p)
     try:
+        exists = p.is_file()
+    except (OSError, RuntimeError) as err:   # a symlink loop, a name too long, ...
+        raise MlpFormatError(f"weights file '{p_shown}' cannot be opened ({err})") from None
+    if not exists:
+        raise MlpFormatError(f"weights file '{display or p}' does not exist (looked for {p})")
+    try:
+        if not zipfile.is_zipfile(p):
+            raise MlpFormatError(f"weights file '{p_shown}' is not an .npz archive (save it with numpy.savez)")
+        with zipfile.ZipFile(p) as archive:
+            inflated = sum(info.file_size for info in archive.infolist())
+        if inflated > MAX_WEIGHTS_BYTES:
+            raise MlpFormatError(f"weights file '{p_shown}' inflates to {inflated / 2**20:.0f} MiB, more than the "
+                                 f"{MAX_WEIGHTS_BYTES // 2**20} MiB btlang reads")
         with np.load(p, allow_pickle=False) as data:
             arrays = {k: np.asarray(data[k]) for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, RuntimeError) as err:
         raise MlpFormatError(f"weights file '{p_shown}' is not a readable .npz file ({err})") from None
     layers = 0
     while f"W{layers}" in arrays:
@@ -105,6 +119,8 @@ def load_mlp(path: str | Path, display: str | None = None) -> Mlp:
     n_in = weights[0].shape[0]
     mean = arrays.get("input_mean", np.zeros(n_in)).astype(np.float64)
     std = arrays.get("input_std", np.ones(n_in)).astype(np.float64)
-    if mean.shape != (n_in,) or std.shape != (n_in,) or np.any(std <= 0):
-        raise MlpFormatError(f"weights file '{p_shown}': input_mean/input_std must be ({n_in},), std > 0")
+    if mean.shape != (n_in,) or std.shape != (n_in,) or not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std))
+                                                              and np.all(std > 0)):
+        raise MlpFormatError(f"weights file '{p_shown}': input_mean/input_std must be finite, of shape ({n_in},), "
+                             "with std > 0")
     return Mlp(tuple(weights), tuple(biases), mean, std)

@@ -135,6 +135,9 @@ class ResolvedGuarantees:
     start: Any | None = None  # B₀, the start set of the tree's guarantees (None: not unsafe)
 
 
+MAX_HORIZON = 1e5   # s: the tested checks simulate this long at dt = 0.01 s
+
+
 @dataclass
 class Spec:
     """A validated spec: symbols, exact constants, sympy expressions and the numbered tree."""
@@ -579,7 +582,11 @@ class _Resolver:
                                               did_you_mean(state, self.doc.system.states))
                 point[state] = self.constant(where, text, "an equilibrium")
             equilibria[which] = point
-        horizon = float(self.constant(base + ("horizon",), g.horizon, "the horizon"))
+        horizon_value = self.constant(base + ("horizon",), g.horizon, "the horizon")
+        if not (horizon_value.is_real and horizon_value.is_finite and 0 < horizon_value <= MAX_HORIZON):
+            raise SpecValidationError(f"the horizon must be a number of seconds in (0, {MAX_HORIZON:g}], got "
+                                      f"{sp.sstr(horizon_value)}", self.smap.location(base + ("horizon",)))
+        horizon = float(horizon_value)
         start = self.predicate(base + ("from",), g.from_, "guarantees.from") if g.from_ is not None else None
         return ResolvedGuarantees(g.theorem, g.unsafe, g.goal, g.high_cost, roles, b5,
                                   equilibria["safety"], equilibria["goal"], g.samples, horizon, start)

@@ -1,0 +1,186 @@
+"""What a fuzzer and a hostile user found (#18): no traceback, nothing written half-way, no file
+clobbered that the user did not name, and limits that are enforced with a clear error."""
+
+from __future__ import annotations
+
+import io
+import os
+import stat
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import btlang.mlp as mlp_module
+from btlang.cli import main
+from btlang.errors import SpecValidationError
+from btlang.mlp import MlpFormatError, load_mlp
+from btlang.spec import load_spec
+
+from conftest import SPECS
+
+ROBOT = SPECS / "robot_door.bt"
+
+
+def run(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    code = main(list(argv), stdout=out, stderr=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+# --- command-line values ------------------------------------------------------------------------------
+@pytest.mark.parametrize("argv", [
+    ["--dt", "0"], ["--dt", "nan"], ["--dt", "1e-300"], ["--dt", "-1"], ["--dt", "inf"],
+    ["--t-max", "nan"], ["--t-max", "inf"], ["--t-max", "-1"], ["--t-max", "1e300"], ["--t-max", "0"],
+    ["--samples", "-5"], ["--samples", "0"], ["--samples", "1000000000"], ["--samples", "x"],
+    ["--integrator", "events", "--t-max", "-1"], ["--check-samples", "0"],
+])
+def test_odd_simulate_values_are_usage_errors(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, _ = run("simulate", str(ROBOT), *argv)
+    assert code == 2
+    assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--x0", "px=1>0"], "must be a finite real number"),
+    (["--x0", "px=sqrt(-1)"], "not real"),
+    (["--x0", "px"], "--x0"),
+    (["--samples", "5", "--starts", "Q"], "--starts Q: no region of that name"),
+    (["--plot", "p.xyz"], "--plot p.xyz: give a file ending in .png"),
+    (["--plot", "p"], "--plot p: give a file ending in .png"),
+    (["--trace", "t.txt"], "--trace t.txt: give a file ending in .csv"),
+    (["--samples", "5", "--trace", "t.csv"], "--trace and --plot record one run"),
+])
+def test_bad_simulate_arguments_say_what_to_write(argv: list[str], message: str, tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run("simulate", str(ROBOT), *argv)
+    assert code == 2 and message in err, err
+    assert list(tmp_path.iterdir()) == []   # nothing written
+
+
+def test_a_failing_plot_leaves_no_trace_file(tmp_path: Path) -> None:
+    trace = tmp_path / "t.csv"
+    code, _, err = run("simulate", str(ROBOT), "--trace", str(trace), "--plot", str(tmp_path / "no" / "p.png"))
+    assert code == 2 and "does not exist" in err
+    assert not trace.exists()
+
+
+# --- outputs: never replace what is not a regular file; the umask decides the mode --------------------
+def test_output_onto_a_symlink_is_refused_and_the_link_survives(tmp_path: Path) -> None:
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    link = tmp_path / "link.yaml"
+    link.symlink_to(victim)
+    code, _, err = run("fmt", str(SPECS / "pendulum_paper.bt"), "--to", "yaml", "-o", str(link))
+    assert code == 2 and "not a regular file" in err
+    assert link.is_symlink() and victim.read_text() == "keep me"
+
+
+def test_output_onto_a_fifo_or_folder_is_refused(tmp_path: Path) -> None:
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    for target in (fifo, tmp_path):
+        code, _, err = run("fmt", str(SPECS / "pendulum_paper.bt"), "--to", "yaml", "-o", str(target))
+        assert code == 2 and "not a regular file" in err and str(target) in err
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_outputs_follow_the_umask_and_errors_name_the_users_path(tmp_path: Path) -> None:
+    old = os.umask(0o022)
+    try:
+        target = tmp_path / "out.yaml"
+        assert run("fmt", str(SPECS / "pendulum_paper.bt"), "--to", "yaml", "-o", str(target))[0] == 0
+        assert stat.S_IMODE(os.stat(target).st_mode) == 0o644
+    finally:
+        os.umask(old)
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):   # root writes anyway
+            pytest.skip("running as root")
+        code, _, err = run("fmt", str(SPECS / "pendulum_paper.bt"), "--to", "yaml", "-o", str(locked / "x.yaml"))
+        assert code == 2 and str(locked / "x.yaml") in err and ".btlang-" not in err
+    finally:
+        locked.chmod(0o700)
+
+
+def test_train_never_writes_outside_the_specs_folder_unless_told(tmp_path: Path) -> None:
+    folder = tmp_path / "sent"
+    folder.mkdir()
+    text = (SPECS / "pendulum_paper.yaml").read_text()
+    spec_path = folder / "evil.yaml"
+    spec_path.write_text(text.replace("pendulum/mlp.npz", "../clobbered.npz"))
+    code, _, err = run("train", str(spec_path), "--quick", "--quiet")
+    assert code == 2 and "points outside the spec's folder" in err and "--out" in err
+    assert not (tmp_path / "clobbered.npz").exists()
+
+
+# --- weights files -------------------------------------------------------------------------------------
+def _weights(tmp_path: Path, **overrides: np.ndarray) -> Path:
+    arrays = {"W0": np.ones((5, 3)), "b0": np.zeros(3), "W1": np.ones((3, 1)), "b1": np.zeros(1),
+              "input_mean": np.zeros(5), "input_std": np.ones(5)}
+    arrays.update(overrides)
+    path = tmp_path / "w.npz"
+    np.savez(path, **arrays)
+    return path
+
+
+@pytest.mark.parametrize("bad", [{"input_mean": np.full(5, np.nan)}, {"input_std": np.full(5, np.inf)},
+                                 {"input_std": np.zeros(5)}, {"b1": np.array([np.nan])}])
+def test_non_finite_weights_are_refused_at_load(bad: dict, tmp_path: Path) -> None:
+    with pytest.raises(MlpFormatError):
+        load_mlp(_weights(tmp_path, **bad))
+
+
+def test_an_npy_under_an_npz_name_and_a_symlink_loop_are_clear_errors(tmp_path: Path) -> None:
+    npy = tmp_path / "w.npz"
+    with open(npy, "wb") as fh:
+        np.save(fh, np.ones(3))
+    with pytest.raises(MlpFormatError, match="not an .npz archive"):
+        load_mlp(npy)
+    loop = tmp_path / "loop.npz"
+    loop.symlink_to(loop)
+    with pytest.raises(MlpFormatError):
+        load_mlp(loop)
+
+
+def test_a_decompression_bomb_is_refused_before_it_is_inflated(tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    path = tmp_path / "w.npz"
+    np.savez_compressed(path, W0=np.zeros((5, 4000)), b0=np.zeros(4000), W1=np.zeros((4000, 1)), b1=np.zeros(1))
+    assert path.stat().st_size < 10_000   # zeros compress: the file is small, the arrays are not
+    monkeypatch.setattr(mlp_module, "MAX_WEIGHTS_BYTES", 100_000)
+    with pytest.raises(MlpFormatError, match="inflates to"):
+        load_mlp(path)
+
+
+# --- spec limits and honest output ---------------------------------------------------------------------
+@pytest.mark.parametrize("change, message", [
+    ("horizon 60", "horizon 0"), ("horizon 60", "horizon -5"),
+])
+def test_a_horizon_that_is_not_positive_is_a_located_error(change: str, message: str, tmp_path: Path) -> None:
+    path = tmp_path / "r.bt"
+    path.write_text(ROBOT.read_text().replace(change, message))
+    with pytest.raises(SpecValidationError, match="the horizon must be a number of seconds") as info:
+        load_spec(path)
+    assert info.value.format().startswith(f"{path}:")
+
+
+def test_a_huge_sample_count_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "d.yaml"
+    path.write_text((SPECS / "double_integrator.yaml").read_text().replace("samples: 200", "samples: 1000000000"))
+    code, _, err = run("check", str(path))
+    assert code == 2 and "samples" in err and "Traceback" not in err
+
+
+def test_simulate_without_a_goal_says_so_instead_of_no(tmp_path: Path) -> None:
+    path = tmp_path / "r.bt"
+    text = ROBOT.read_text()
+    start = text.index("guarantees {")
+    path.write_text(text[:start])
+    code, out, err = run("simulate", str(path), "--x0", "px=-5,py=0", "--t-max", "5")
+    assert code == 0, err
+    assert "reached G: — (the spec names no guarantees.goal)" in out
+    assert "entered O: — (the spec names no guarantees.unsafe)" in out
