@@ -7,6 +7,8 @@ reported the same way, at the line and column it comes from.
 
 from __future__ import annotations
 
+import re
+
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -106,7 +108,44 @@ class _NoAliasLoader(yaml.SafeLoader):
                 None, None, "anchors and aliases (&name, *name) are not supported in specs",
                 event.start_mark,
             )
+        if getattr(event, "tag", None) not in (None, "!"):
+            raise yaml.MarkedYAMLError(
+                None, None, f"explicit YAML tags ({event.tag}) are not supported in specs: write the value "
+                "as plain text", event.start_mark,
+            )
         return super().compose_node(parent, index)
+
+
+# YAML 1.2's core schema: PyYAML resolves YAML 1.1, where 12:30:00 is the integer 45000, 0x1F is
+# 31, 017 is 15, yes/no/on/off are booleans and 2001-12-14 is a date. A plain scalar is taken as a
+# number, boolean or null only when YAML 1.2 says so; otherwise it stays text (an expression, which
+# the grammar then parses or rejects with a located error).
+_CORE = {
+    "tag:yaml.org,2002:int": re.compile(r"[-+]?[0-9]+"),
+    "tag:yaml.org,2002:float": re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?"
+                                          r"|[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN)"),
+    "tag:yaml.org,2002:bool": re.compile(r"true|True|TRUE|false|False|FALSE"),
+    "tag:yaml.org,2002:null": re.compile(r"~|null|Null|NULL|"),
+}
+
+
+def _core_value(node: yaml.ScalarNode) -> Any:
+    """The scalar's value under YAML 1.2's core schema (quoted and block scalars are text)."""
+    text = node.value
+    if node.style is not None or node.tag == "tag:yaml.org,2002:str":
+        return _CONSTRUCTOR.construct_object(node, deep=True)
+    for tag, pattern in _CORE.items():
+        if pattern.fullmatch(text) is None:
+            continue
+        if tag.endswith(":int"):
+            return int(text, 10)          # 017 is seventeen (YAML 1.1 read it as octal 15)
+        if tag.endswith(":float"):
+            return float(text.replace(".inf", "inf").replace(".Inf", "inf").replace(".INF", "inf")
+                         .replace(".nan", "nan").replace(".NaN", "nan").replace(".NAN", "nan"))
+        if tag.endswith(":bool"):
+            return text.lower() == "true"
+        return None
+    return text
 
 
 def _yaml_error(err: yaml.YAMLError, file: str, lines: list[str]) -> SpecSyntaxError:
@@ -127,7 +166,7 @@ def _yaml_to_data(node: yaml.Node, path: DataPath, smap: SourceMap) -> Any:
         if node.style in ("|", ">"):
             smap.values[path] = Location(smap.file, line + 1, col, _line(smap.lines, line + 1))
         # YAML's resolver gives plain scalars their types (numbers, booleans, null).
-        value = _CONSTRUCTOR.construct_object(node, deep=True)
+        value = _core_value(node)
         if isinstance(value, str) and node.style not in ("|", ">") and "\n" not in value:
             smap.texts[path] = value
         return value

@@ -155,7 +155,11 @@ def _leaf_atoms(spec: Spec) -> tuple[dict[int, LeafAtoms], dict[sp.Symbol, Any]]
         if leaf.kind == "condition":
             failure, running = sp.Not(success), sp.false
         else:
-            failure = atom_for(leaf.failure, f"F{i}")
+            # Success is tested first (docs/semantics.md §1): F = Q ∖ S, so that a state in both the
+            # success and the failure predicate is success here as in the tick walker.
+            # The raw predicate gets its own atom (Q_i): F_i is the metadata symbol of Q ∖ S.
+            raw = atom_for(leaf.failure, f"Q{i}")
+            failure = sp.false if raw is sp.false else sp.And(raw, sp.Not(success))
             running = sp.And(sp.Not(success), sp.Not(failure))
         result[i] = LeafAtoms(R, S, F, success, failure, running)
     return result, atoms

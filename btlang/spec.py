@@ -7,6 +7,8 @@ the reference that closes them, and the tree numbered in pre-order from 0 (the p
 
 from __future__ import annotations
 
+import re
+
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -135,6 +137,19 @@ class ResolvedGuarantees:
     start: Any | None = None  # B₀, the start set of the tree's guarantees (None: not unsafe)
 
 
+IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
+
+
+def _require_identifier(name: str, kind: str, loc: Any) -> None:
+    """Names are identifiers, as in the .bt grammar: a YAML key may hold any text, and a quote,
+    newline or escape sequence in a name would break out of a DOT or Mermaid label or reach the
+    terminal through `regions`."""
+    if not isinstance(name, str) or IDENTIFIER.fullmatch(name) is None:
+        shown = repr(name)[:40]
+        raise SpecValidationError(f"{shown} cannot name a {kind}", loc,
+                                  "use letters, digits and _ (not first a digit), at most 64 characters")
+
+
 MAX_HORIZON = 1e5   # s: the tested checks simulate this long at dt = 0.01 s
 
 
@@ -199,6 +214,7 @@ class _Resolver:
     # --- names -------------------------------------------------------------------------------
     def _declare(self, name: str, kind: NameKind, path: DataPath) -> None:
         loc = self.smap.location(path, key=True)
+        _require_identifier(name, kind, loc)
         if name in RESERVED:
             raise SpecValidationError(
                 f"'{name}' is a reserved word and cannot name a {kind}", loc, "choose another name"
@@ -530,6 +546,7 @@ class _Resolver:
     def _leaf_name(self, name: str, path: DataPath, names: dict[str, DataPath],
                    key: str | None) -> None:
         loc = self.smap.location(path + (key,) if key else path)
+        _require_identifier(name, "node", loc)
         if name in names:
             first = self.smap.location(names[name])
             raise SpecValidationError(

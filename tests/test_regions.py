@@ -130,7 +130,7 @@ def test_ticking_picks_the_unique_leaf_on_3000_trees(tree: dict, seed: int) -> N
 
 
 def _ticking_picks_the_unique_leaf(tree: dict, seed: int) -> None:
-    # Every leaf predicate is inline, so every leaf has atoms of its own (S_i, F_i).
+    # Every leaf predicate is inline, so every leaf has atoms of its own (S_i, Q_i).
     spec = spec_from_data({"btlang": 1, "system": system({"x": {}}), "controllers": {"c": "0"},
                            "tree": tree})
     compiled = compile_tree(spec)
@@ -146,8 +146,10 @@ def _ticking_picks_the_unique_leaf(tree: dict, seed: int) -> None:
         meta[la.R], meta[la.S], meta[la.F] = col == "R", col == "S", col == "F"
         if isinstance(la.success, sp.Symbol):
             masks[la.success] = col == "S"
-        if isinstance(la.failure, sp.Symbol):
-            masks[la.failure] = col == "F"
+        # F_i = Q_i ∖ S_i (success first): the raw failure atom Q_i holds where the status is F.
+        raw_failure = la.failure.atoms(sp.Symbol) - {la.success}
+        if len(raw_failure) == 1:
+            masks[next(iter(raw_failure))] = col == "F"
     masks.update(meta)  # large trees keep some regions at the metadata level
     cache: dict = {}
     meta_cache: dict = {}
@@ -282,3 +284,37 @@ def test_fused_step_equals_update_then_dispatch(paper_spec, paper_compiled) -> N
         M_ref = d.update_memory(X, M)
         np.testing.assert_array_equal(M_fused, M_ref)
         np.testing.assert_array_equal(active, d.active(X, M_ref))
+
+
+# --- one semantics where a leaf's success and failure predicates overlap ------------------------------
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(trees(_half_planes, max_depth=4), st.integers(0, 2**32 - 1))
+def test_dispatcher_agrees_with_ticking_when_success_and_failure_overlap(tree: dict, seed: int) -> None:
+    """Success is tested first (F = Q ∖ S) by the compiler as by the tick walker, whatever the
+    predicates: the failure regions here are not made disjoint from the success regions."""
+    spec = spec_from_data({"btlang": 1, "system": system({"x1": {"bounds": [-2, 2]}, "x2": {"bounds": [-2, 2]}}),
+                           "controllers": {"c": "0"}, "tree": tree})
+    dispatcher = Dispatcher(compile_tree(spec))
+    walker = TickWalker(spec)
+    X = np.random.default_rng(seed).uniform(-2, 2, (150, 2))
+    M = np.zeros((150, len(spec.memory_symbols)), dtype=bool)
+    assert (dispatcher.omega_masks(X, M).sum(axis=1) == 1).all()
+    active = dispatcher.active(X, M)
+    for i in range(len(X)):
+        assert walker.tick(X[i], {})[1].id == active[i]
+
+
+def test_the_issue_example_success_wins_in_the_dispatcher_and_in_regions() -> None:
+    """Fal[a0 (success g > 1, failure z < -1), a1] at z = -2, g = 2: a0 has succeeded, so the
+    fallback returns success with a0 active — not a1 (#18)."""
+    spec = spec_from_data({"btlang": 1, "system": system({"z": {"bounds": [-5, 5]}, "g": {"bounds": [-5, 5]}}),
+                           "controllers": {"c": "0"},
+                           "tree": {"fallback": [{"action": "a0", "controller": "c", "success": "g > 1",
+                                                  "failure": "z < -1"},
+                                                 {"action": "a1", "controller": "c", "success": "g > 2"}]}})
+    compiled = compile_tree(spec)
+    x = np.array([[-2.0, 2.0]])
+    active = Dispatcher(compiled).active(x, np.zeros((1, 0), dtype=bool))[0]
+    assert active == spec.node("a0").id == TickWalker(spec).tick(x[0], {})[1].id
+    a1 = next(r for r in compiled.partition if r.node.name == "a1")
+    assert compiled.concrete(a1.omega).subs({spec.states["z"].symbol: -2, spec.states["g"].symbol: 2}) is sp.false

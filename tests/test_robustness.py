@@ -184,3 +184,19 @@ def test_simulate_without_a_goal_says_so_instead_of_no(tmp_path: Path) -> None:
     assert code == 0, err
     assert "reached G: — (the spec names no guarantees.goal)" in out
     assert "entered O: — (the spec names no guarantees.unsafe)" in out
+
+
+# --- YAML: the 1.2 core schema, names that are identifiers ---------------------------------------------
+@pytest.mark.parametrize("text, value", [("0x1F", "0x1F"), ("017", 17), ("12:30:00", "12:30:00"), ("yes", "yes"),
+                                         ("2001-12-14", "2001-12-14"), ("1_000", "1_000"), ("7", 7), ("-2.5", -2.5),
+                                         ("true", True), ("~", None)])
+def test_plain_yaml_scalars_follow_the_yaml_1_2_core_schema(text: str, value: object) -> None:
+    from btlang.loader import parse_yaml
+
+    data, _ = parse_yaml(f"key: {text}\n", "t.yaml")
+    assert data["key"] == value and type(data["key"]) is type(value)
+
+
+def test_graph_output_cannot_be_broken_out_of_by_a_name() -> None:
+    code, out, err = run("graph", str(SPECS.parent / "tests" / "data" / "bad" / "y_name_injection.yaml"))
+    assert code == 2 and out == "" and "cannot name a node" in err

@@ -55,17 +55,14 @@ class WellFormedness(CheckContext):
         for a in atoms:
             if a in metadata and a not in cols:
                 cols[a] = evaluate_formula(metadata[a], cols, cache, len(rows))
-        possible = np.ones(len(rows), dtype=bool)
-        for la in self.compiled.leaf_atoms.values():
-            if isinstance(la.success, sp.Symbol) and isinstance(la.failure, sp.Symbol) and \
-                    la.success in cols and la.failure in cols:
-                possible &= ~(cols[la.success] & cols[la.failure])
         masks = np.stack([evaluate_formula(r.omega, cols, cache, len(rows)) for r in leaves])
-        counts = masks[:, possible].sum(axis=0)
+        counts = masks.sum(axis=0)
         if np.all(counts == 1):
+            # Every assignment, with no precondition: success is tested before failure (F = Q ∖ S),
+            # so a leaf's metadata is a partition even where its two predicates overlap.
             return Result("Ω partition", Verdict.PROVED, "exact truth table over the abstract atoms",
-                          detail=f"{len(leaves)} leaves, {len(atoms)} atoms, given S_i ∩ F_i = ∅ (checked above)")
-        bad = int(np.flatnonzero(possible)[np.flatnonzero(counts != 1)[0]])
+                          detail=f"{len(leaves)} leaves, {len(atoms)} atoms, every assignment")
+        bad = int(np.flatnonzero(counts != 1)[0])
         assignment = {str(a): bool(cols[a][bad]) for a in atoms}
         return Result("Ω partition", Verdict.REFUTED, "exact truth table", counterexample=assignment,
                       detail="an assignment of the atoms in no or several operating regions")

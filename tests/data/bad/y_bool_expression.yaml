@@ -6,7 +6,7 @@ system:
   inputs:
     u: {bounds: [-1, 1]}
   params:
-    k: yes
+    k: true
   dynamics:
     x: u
 regions:
