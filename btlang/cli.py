@@ -135,6 +135,28 @@ def _compiled(path: str):  # type: ignore[no-untyped-def]
     return compile_tree(load_spec(path))
 
 
+def _cmd_export(args: argparse.Namespace, stdout: TextIO) -> int:
+    from btlang.interop.btcpp_xml import to_btcpp_xml
+    from btlang.spec import load_spec
+
+    if args.out:
+        _check_output_path(args.out)
+    _write_output(to_btcpp_xml(load_spec(args.spec)), args.out, stdout)
+    return EXIT_OK
+
+
+def _cmd_import(args: argparse.Namespace, stdout: TextIO) -> int:
+    from btlang.interop.btcpp_import import import_btcpp, to_yaml
+
+    if args.out:
+        _check_output_path(args.out)
+    imported = import_btcpp(args.xml, args.regions)
+    _write_output(to_yaml(imported, args.xml), args.out, stdout)
+    if imported.todo:
+        args.stderr.write(f"btlang: {len(imported.todo)} leaves need their regions (TODO in the spec)\n")
+    return EXIT_OK
+
+
 def _cmd_regions(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang import render
 
@@ -690,6 +712,19 @@ def build_parser() -> argparse.ArgumentParser:
     regions.set_defaults(level="abstract")
     regions.add_argument("-o", "--out")
     regions.set_defaults(run=_cmd_regions)
+
+    export = sub.add_parser("export", help="the tree for another runtime (BehaviorTree.CPP v4 XML, for Groot2 too)")
+    export.add_argument("spec")
+    export.add_argument("--to", choices=["btcpp"], required=True)
+    export.add_argument("-o", "--out")
+    export.set_defaults(run=_cmd_export)
+
+    imp = sub.add_parser("import", help="a BehaviorTree.CPP v4 XML file as a btlang spec skeleton")
+    imp.add_argument("xml")
+    imp.add_argument("--regions", help="sidecar YAML: system, regions, controllers, guarantees and, under "
+                                       "leaves:, each leaf's success/failure/controller")
+    imp.add_argument("-o", "--out")
+    imp.set_defaults(run=_cmd_import)
 
     graph = sub.add_parser("graph", help="the tree as Graphviz DOT or Mermaid")
     graph.add_argument("spec")

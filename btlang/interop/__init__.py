@@ -1,0 +1,1 @@
+"""Files other tools read and write: BehaviorTree.CPP v4 XML (export and import)."""

@@ -1,0 +1,71 @@
+"""Run a btlang tree in BehaviorTree.CPP v4 through its Python bindings (``btlang[btcpp]``:
+behaviortreepy).
+
+The XML is :func:`btlang.interop.btcpp_xml.to_btcpp_xml`'s. Each condition is registered as a
+simple condition, each action as a stateful action (on_start and on_running both return the
+status btlang's regions give it: RUNNING while it runs, SUCCESS or FAILURE otherwise, as BT.CPP's
+reactive composites expect); BT.CPP's own ReactiveSequence/ReactiveFallback do the ticking. The
+active leaf is the last one BT.CPP ticked, and its controller writes u.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from btlang.errors import BtlangError
+from btlang.interop.btcpp_xml import to_btcpp_xml
+from btlang.runtime.common import LeafOracle, Trajectory, closed_loop
+from btlang.semantics import Status
+from btlang.spec import Spec
+
+
+def _bindings() -> Any:
+    try:
+        import behaviortreepy
+    except ImportError:
+        raise BtlangError("running in BehaviorTree.CPP needs its bindings: pip install 'btlang[btcpp]'") from None
+    return behaviortreepy
+
+
+class BtcppTree:
+    """The spec's tree, built by BT.CPP's factory from the exported XML."""
+
+    def __init__(self, spec: Spec):
+        bt = _bindings()
+        self.spec = spec
+        self.oracle = LeafOracle(spec)
+        self.xml = to_btcpp_xml(spec)
+        statuses = {Status.RUNNING: bt.NodeStatus.RUNNING, Status.SUCCESS: bt.NodeStatus.SUCCESS,
+                    Status.FAILURE: bt.NodeStatus.FAILURE}
+        factory = bt.BehaviorTreeFactory()
+        for leaf in spec.leaves:
+            def status(_node: Any, leaf: Any = leaf) -> Any:
+                return statuses[self.oracle.status(leaf)]
+
+            if leaf.kind == "condition":
+                factory.register_simple_condition(leaf.name, status)
+            else:
+                factory.register_simple_stateful_action(leaf.name, status, status, lambda _node: None)
+        self.tree = factory.create_tree_from_text(self.xml)
+        self._blackboard = self.tree.root_blackboard()
+        self._bits = [leaf for leaf in spec.leaves if leaf.success is not None
+                      and getattr(leaf.success, "memory", None) is not None]
+
+    def tick(self, x: NDArray[np.float64], bits: NDArray[np.bool_]) -> int:
+        """One BT.CPP tick at state x with the memory bits latched: the active leaf's id."""
+        self.oracle.set_state(x, bits)
+        # The bits travel on the blackboard, where a BT.CPP application would keep them.
+        for k, leaf in enumerate(self._bits):
+            self._blackboard.set_bool(f"{leaf.name}_bit", bool(bits[k]))
+        self.tree.tick_once()
+        assert self.oracle.last is not None
+        return int(self.oracle.last.id)
+
+
+def run(spec: Spec, x0: NDArray[np.float64], t_max: float, dt: float = 0.01) -> Trajectory:
+    """The closed loop with BT.CPP ticking the tree (see :func:`btlang.runtime.common.closed_loop`)."""
+    tree = BtcppTree(spec)
+    return closed_loop(spec, tree.tick, x0, t_max, dt)

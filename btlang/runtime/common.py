@@ -1,0 +1,66 @@
+"""What every runtime adapter shares: a leaf's status at one state (btlang's own predicates, the
+tick walker's), the memory bits latched before each tick, and the closed loop with the zero-order
+hold that ``btlang simulate`` runs — so that a foreign tick can be compared with btlang's."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from btlang.regions import compile_tree
+from btlang.semantics import Status, TickWalker
+from btlang.simulate import Simulator
+from btlang.spec import Spec, TreeNode
+
+Array = NDArray[np.float64]
+
+
+class LeafOracle:
+    """Leaf statuses at the state and memory bits last set; records the last leaf ticked (the
+    active leaf of a memoryless tree: ticking stops at it)."""
+
+    def __init__(self, spec: Spec):
+        self.spec = spec
+        self.walker = TickWalker(spec)
+        self.args: list[float | bool] = []
+        self.last: TreeNode | None = None
+
+    def set_state(self, x: Array, bits: NDArray[np.bool_]) -> None:
+        self.args = [float(v) for v in x] + [bool(b) for b in bits]
+        self.last = None
+
+    def status(self, leaf: TreeNode) -> Status:
+        self.last = leaf
+        return self.walker.leaf_status(leaf, self.args)
+
+
+@dataclass
+class Trajectory:
+    t: Array
+    x: Array         # (steps, n): the state at each tick, before the step
+    u: Array
+    leaf: NDArray[np.int64]
+
+
+def closed_loop(spec: Spec, tick: Callable[[Array, NDArray[np.bool_]], int], x0: Array, t_max: float,
+                dt: float = 0.01) -> Trajectory:
+    """Run the plant under a foreign tick, exactly as :meth:`Simulator.run` does for one state:
+    bits latched, then the tick picks the active leaf, its controller gives u, held for dt (RK4)."""
+    sim = Simulator(compile_tree(spec))
+    X = np.array([x0], dtype=float)
+    M = sim.dispatcher.initial_memory(X)
+    steps = int(round(t_max / dt))
+    ts, xs, us, leaves = [], [], [], []
+    for step in range(steps):
+        M = sim.dispatcher.update_memory(X, M)
+        active = np.array([tick(X[0], M[0])])
+        U = sim.inputs(X, active)
+        ts.append(step * dt)
+        xs.append(X[0].copy())
+        us.append(U[0].copy())
+        leaves.append(int(active[0]))
+        X = sim._rk4(X, U, dt, active, None)
+    return Trajectory(np.array(ts), np.array(xs), np.array(us), np.array(leaves))

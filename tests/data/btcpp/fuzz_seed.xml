@@ -1,0 +1,1 @@
+<root BTCPP_format="4"><BehaviorTree ID="MainTree"><Sequence name="root"><AlwaysSuccess/></Sequence></BehaviorTree></root>
