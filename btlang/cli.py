@@ -157,6 +157,37 @@ def _cmd_import(args: argparse.Namespace, stdout: TextIO) -> int:
     return EXIT_OK
 
 
+def _evaluate_weights(args: argparse.Namespace, stdout: TextIO, ctrl: Any, features: Any, scale: float,
+                      out: Path, progress: Any) -> int:
+    """train --evaluate N: the weights' error on fresh trajectories, printed and recorded."""
+    from btlang.evaluate_mlp import fresh_trajectory_error
+    from btlang.mlp import load_mlp
+
+    mlp = load_mlp(out).with_scale(scale)
+    provenance_path = out.with_suffix(".provenance.json")
+    provenance = json.loads(provenance_path.read_text()) if provenance_path.is_file() else {}
+    if provenance.get("seed") == args.seed:
+        raise BtlangError(f"--seed {args.seed} is the seed the weights were trained on: give another one")
+    result = fresh_trajectory_error(mlp, features, scale, args.evaluate, args.seed, args.workers,
+                                    None if args.quiet else progress)
+    evaluations = [e for e in provenance.get("fresh_evaluations", [])
+                   if (e["seed"], e["trajectories"]) != (result["seed"], result["trajectories"])]
+    provenance["fresh_evaluations"] = evaluations + [result]
+    _write_output(json.dumps(provenance, indent=2) + "\n", str(provenance_path), stdout, "provenance")
+    q = result["per_trajectory_mse"]
+    lines = [f"{out}: MSE(u) on {result['trajectories']} fresh optimal trajectories (seed {result['seed']}, "
+             f"{result['pairs']} pairs): {result['mse']:.3g}"
+             + (f" (the pair-split test MSE recorded at training: {provenance['test_mse']:.3g})"
+                if "test_mse" in provenance else ""),
+             f"  per trajectory: median {q['median']:.3g}, p90 {q['p90']:.3g}, max {q['max']:.3g}"]
+    for name, row in result["by_phase"].items():
+        mse = f"{row['mse']:.3g}" if row["mse"] is not None else "—"
+        lines.append(f"  {name:<30} {row['share_of_pairs']:6.1%} of pairs, MSE {mse}")
+    lines.append(f"  recorded in {provenance_path}")
+    stdout.write("\n".join(lines) + "\n")
+    return EXIT_OK
+
+
 def _cmd_regions(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang import render
 
@@ -612,6 +643,8 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     def progress(message: str) -> None:
         sys.stderr.write(f"[train] {message}\n")
 
+    if args.evaluate:
+        return _evaluate_weights(args, stdout, ctrl, features, scale, out, progress)
     data_path = Path(args.data) if args.data else None
     provenance = run_pipeline(features=features, scale=scale, out=out, trajectories=trajectories,
                               iterations=iterations, seed=args.seed, workers=args.workers,
@@ -791,6 +824,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--mirror", action="store_true",
                        help="add the mirror image of every pair, (x, u) -> (-x, -u) (default: the pairs as "
                             "generated, as in the paper)")
+    train.add_argument("--evaluate", type=_count_in(1, 2000), metavar="N",
+                       help="do not train: measure the spec's weights on N fresh optimal trajectories from "
+                            "--seed (a seed other than the training's) and record it in the provenance file")
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(run=_cmd_train)
     return p

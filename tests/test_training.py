@@ -135,3 +135,30 @@ def test_shipped_weights_have_provenance() -> None:
     assert provenance["max_terminal_residual"] < 1e-8
     # The shipped weights match the paper's reported fit (2.27e-3 test MSE) or better.
     assert provenance["mirrored"] is False and provenance["test_mse"] < 2.3e-3
+
+
+def test_evaluate_measures_the_weights_on_fresh_trajectories_and_records_it(tmp_path: Path) -> None:
+    """train --evaluate: the shipped weights on 2 fresh optimal trajectories from seed 5; the result
+    is the error against the solver's controls, recorded in the provenance file (#16)."""
+    import shutil
+
+    shutil.copytree(SPECS / "pendulum", tmp_path / "pendulum")
+    spec = tmp_path / "pendulum.yaml"
+    shutil.copy(SPECS / "pendulum.yaml", spec)
+    out = io.StringIO()
+    assert main(["train", str(spec), "--evaluate", "2", "--seed", "5", "--workers", "1", "--quiet"], out,
+                io.StringIO()) == 0
+    recorded = json.loads((tmp_path / "pendulum" / "mlp.provenance.json").read_text())["fresh_evaluations"]
+    result = next(e for e in recorded if e["seed"] == 5)
+    assert result["trajectories"] == 2 and result["pairs"] > 1000
+    # Recompute the error directly: the solver's controls against the network's.
+    data = generate_dataset(2, 5, 1)
+    mlp = load_mlp(tmp_path / "pendulum" / "mlp.npz").with_scale(2.0)
+    S = data["states"]
+    X = np.column_stack([S[:, 0], S[:, 1], np.sin(S[:, 2]), np.cos(S[:, 2]), S[:, 3]])
+    assert result["mse"] == pytest.approx(float(np.mean((mlp(X).ravel() - data["controls"].ravel()) ** 2)))
+    assert "MSE(u) on 2 fresh optimal trajectories" in out.getvalue()
+    # The training seed is refused: that would not be fresh data.
+    err = io.StringIO()
+    assert main(["train", str(spec), "--evaluate", "2", "--seed", "0", "--quiet"], io.StringIO(), err) == 2
+    assert "the seed the weights were trained on" in err.getvalue()
