@@ -356,62 +356,117 @@ def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     return _single_run(args, stdout, spec, sim, label)
 
 
+def _campaign_executor(args: argparse.Namespace, chunks: int) -> Any:
+    """The executor the campaign's chunks run on: here (one chunk, or --workers 1), a local process
+    pool (--workers N, default: one per core), or Dask (--scheduler tcp://HOST:PORT or local:N)."""
+    if args.scheduler:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise BtlangError("--scheduler needs dask.distributed: pip install 'btlang[dask]'") from None
+        if args.scheduler.startswith("local:"):
+            n = int(args.scheduler.split(":", 1)[1])
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None)
+            return Client(cluster).get_executor()
+        return Client(args.scheduler).get_executor()
+    workers = args.workers or min(os.cpu_count() or 1, chunks)
+    if workers <= 1 or chunks <= 1:
+        return None
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # Spawned workers inherit the environment: one BLAS thread each, or N processes × N threads
+    # oversubscribe the cores (measured: 2 workers slower than 1 on the MLP-heavy pendulum).
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+
 def _monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, sim, checker, report, label: str) -> int:  # type: ignore[no-untyped-def]
     import numpy as np
+
+    from btlang.campaign import bootstrap_quantiles, clopper_pearson, combine, execute, paired_difference, plan
 
     g = spec.guarantees
     if args.starts and args.starts not in spec.regions:
         raise BtlangError(f"--starts {args.starts}: no region of that name; the spec has "
                           + (", ".join(spec.regions) or "no regions"))
-    where = spec.regions[args.starts] if args.starts else (~spec.regions[g.unsafe] if g and g.unsafe else None)
-    if where is None:
+    if not args.starts and not (g and g.unsafe):
         raise BtlangError("--samples needs guarantees.unsafe or --starts REGION")
-    X0 = checker.sample(where, args.samples, args.seed + 17)
     runs: dict[str, str | None] = {"tree": None}
     if args.compare:
         roles = report.roles
         for role in ("data_driven", "model_based"):
             if role in roles:
                 runs[f"{role} alone"] = spec.node(roles[role]).controller
-    lines = [f"{label}Monte Carlo: {len(X0)} starts in {args.starts or 'B1 = complement of O'}, "
-             f"t_max = {args.t_max:g} s, dt = {args.dt:g} s, seed {args.seed}"]
+    chunks = plan(args.samples, args.seed)
+
+    def progress(done: int, total: int) -> None:
+        if not args.quiet and args.format != "json" and total > 1:
+            args.stderr.write(f"[simulate] {done}/{total} chunks\n")
+            args.stderr.flush()
+
+    def run_progress(run_name: str, fraction: float) -> None:
+        args.stderr.write(f"\r[simulate] {run_name}: {fraction:4.0%}" + ("\n" if fraction >= 1.0 else ""))
+        args.stderr.flush()
+
+    long = args.samples * args.t_max / args.dt > 5e6 and not args.quiet and args.format != "json"
+    executor = _campaign_executor(args, len(chunks))
+    try:
+        results = execute(executor, str(Path(args.spec).resolve()), args.starts, chunks, args.t_max, args.dt,
+                          tuple(runs.items()), progress, run_progress if long and len(chunks) == 1 else None)
+    finally:
+        if executor is not None:
+            executor.shutdown()
+    merged = combine(results)
+    n = len(merged["tree"]["time_to_goal"])
+    lines = [f"{label}Monte Carlo: {n} starts in {args.starts or 'B1 = complement of O'}, "
+             f"t_max = {args.t_max:g} s, dt = {args.dt:g} s, seed {args.seed}"
+             + (f", {len(chunks)} chunks" if len(chunks) > 1 else "")]
     header = (f"{'run':<22}{'reached G':>10}{'in G at end':>12}{'t_G mean':>10}{'t_G p90':>9}{'t_G max':>9}"
               f"{'entered O':>10}{'min margin':>11}")
     lines.append(header)
+    intervals = []
     summary = {}
     for run_name, only in runs.items():
-        def progress(fraction: float, run_name: str = run_name) -> None:
-            args.stderr.write(f"\r[simulate] {run_name}: {fraction:4.0%}")
-            if fraction >= 1.0:
-                args.stderr.write("\n")
-            args.stderr.flush()
-
-        long = len(X0) * args.t_max / args.dt > 5e6 and not args.quiet
-        res = sim.run(X0, args.t_max, args.dt, only=only, progress=progress if long else None)
-        if long:
-            args.stderr.write("\n")
-        reached = ~np.isnan(res.time_to_goal)
-        jcol = [i for i, st in enumerate(spec.states.values()) if st.cost]
-        final_j = float(np.mean(res.final[:, jcol[0]])) if jcol else float("nan")
-        tg = res.time_to_goal[reached]
-        row = {"reached_goal": int(reached.sum()), "in_goal_at_end": int(res.in_goal_at_end.sum()),
+        res = merged[run_name]
+        reached = ~np.isnan(res["time_to_goal"])
+        tg = res["time_to_goal"][reached]
+        margins = res["min_margin"]
+        row: dict[str, Any] = {"reached_goal": int(reached.sum()), "in_goal_at_end": int(res["in_goal_at_end"].sum()),
                "time_to_goal_mean": float(tg.mean()) if len(tg) else None,
                "time_to_goal_max": float(tg.max()) if len(tg) else None,
-               "entered_unsafe": int(res.entered_unsafe.sum()), "final_cost_mean": final_j,
+               "entered_unsafe": int(res["entered_unsafe"].sum()),
+               "final_cost_mean": float(np.mean(res["final_cost"])),
                "time_to_goal_percentiles": ({p: float(np.percentile(tg, p)) for p in (10, 50, 90)}
                                             if len(tg) else None),
-               "smallest_margin_to_unsafe": float(np.nanmin(res.min_margin)) if np.isfinite(res.min_margin).any() else None,
-               "switches_median": float(np.median(res.switches)) if only is None else None,
-               "max_switches_per_second": int(res.max_switches_per_second.max()) if only is None else None}
+               "smallest_margin_to_unsafe": float(np.nanmin(margins)) if np.isfinite(margins).any() else None,
+               "switches_median": float(np.median(res["switches"])) if only is None else None,
+               "max_switches_per_second": int(res["max_switches_per_second"].max()) if only is None else None}
+        row["intervals_95"] = {key: clopper_pearson(row[key], n)
+                               for key in ("reached_goal", "in_goal_at_end", "entered_unsafe")}
+        row["time_to_goal_quantiles"] = bootstrap_quantiles(tg, (0.5, 0.9), args.seed)
+        if only is not None:
+            row["paired_difference_reached_goal_tree_minus_this"] = paired_difference(
+                ~np.isnan(merged["tree"]["time_to_goal"]), reached, args.seed)
         summary[run_name] = row
         mean = f"{row['time_to_goal_mean']:.1f}" if tg.size else "—"
         mx = f"{row['time_to_goal_max']:.1f}" if tg.size else "—"
         p90 = f"{np.percentile(tg, 90):.1f}" if tg.size else "—"
         margin = row["smallest_margin_to_unsafe"]
         margin_text = f"{margin:.3g}" if margin is not None else "—"
-        lines.append(f"{run_name:<22}{row['reached_goal']:>6}/{len(X0):<3}{row['in_goal_at_end']:>8}/{len(X0):<3}"
+        lines.append(f"{run_name:<22}{row['reached_goal']:>6}/{n:<3}{row['in_goal_at_end']:>8}/{n:<3}"
                      f"{mean:>10}{p90:>9}{mx:>9}{row['entered_unsafe']:>10}{margin_text:>11}")
-    text = json.dumps({"label": label.strip(), "starts": len(X0), "runs": summary}, indent=2) + "\n" \
+        ci = row["intervals_95"]
+        paired = row.get("paired_difference_reached_goal_tree_minus_this")
+        intervals.append(f"  {run_name}: reached G {ci['reached_goal'][0]:.3f}–{ci['reached_goal'][1]:.3f}, "
+                         f"entered O {ci['entered_unsafe'][0]:.3f}–{ci['entered_unsafe'][1]:.3f}"
+                         + (f"; tree − this, reached G: {paired['value']:+.3f} [{paired['low']:+.3f}, "
+                            f"{paired['high']:+.3f}]" if paired is not None else ""))
+    lines.append("95 % intervals (rates: Clopper–Pearson; differences: paired bootstrap):")
+    lines += intervals
+    text = json.dumps({"label": label.strip(), "starts": n, "chunks": len(chunks), "runs": summary}, indent=2) + "\n" \
         if args.format == "json" else "\n".join(lines) + "\n"
     _write_output(text, args.out, stdout)
     return EXIT_OK
@@ -797,6 +852,10 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--plot", help="write a figure (.png; needs the plot extra)")
     sim.add_argument("--format", choices=["text", "json"], default="text")
     sim.add_argument("--quiet", action="store_true", help="no progress output")
+    sim.add_argument("--workers", type=_count_in(1, 1024),
+                     help="Monte Carlo: local worker processes (default: one per core, when there are several "
+                          "chunks of 10 000 starts)")
+    sim.add_argument("--scheduler", help="Monte Carlo on Dask: tcp://HOST:PORT, or local:N for a local cluster")
     sim.add_argument("-o", "--out")
     sim.set_defaults(run=_cmd_simulate)
 

@@ -1,0 +1,155 @@
+"""Monte Carlo campaigns through one execution seam (#14): chunks of starts, each seeded from the
+campaign's seed, run on any ``concurrent.futures.Executor`` — inline, a local process pool
+(``--workers N``), or a Dask cluster (``client.get_executor()``) — and combined in chunk order.
+
+The chunks and their seeds depend only on the number of starts and the seed, never on how many
+workers run them, so the summary is bit-identical for 1, 2 or 4 workers. A campaign of at most one
+chunk draws its starts with the seed ``simulate`` always used (seed + 17), so its numbers are those
+of earlier releases.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from concurrent.futures import Executor, Future
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+CHUNK = 10_000
+START_SEED_OFFSET = 17
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Chunk:
+    index: int
+    size: int
+    seed: int
+
+
+def plan(samples: int, seed: int, chunk: int = CHUNK) -> list[Chunk]:
+    """The campaign's chunks: sizes and seeds from the sample count and the seed alone."""
+    count = max(1, math.ceil(samples / chunk))
+    sizes = [samples // count + (1 if k < samples % count else 0) for k in range(count)]
+    if count == 1:
+        return [Chunk(0, samples, seed + START_SEED_OFFSET)]
+    children = np.random.SeedSequence(seed).spawn(count)
+    return [Chunk(k, n, int(c.generate_state(1)[0])) for k, (n, c) in enumerate(zip(sizes, children))]
+
+
+@lru_cache(maxsize=4)
+def _loaded(spec_path: str, check_samples: int) -> tuple[Any, Any, Any]:
+    """Spec, checker (for sampling) and simulator, once per worker process."""
+    from btlang.check import Checker
+    from btlang.regions import compile_tree
+    from btlang.simulate import Simulator
+    from btlang.spec import load_spec
+
+    spec = load_spec(spec_path)
+    compiled = compile_tree(spec)
+    return spec, Checker(spec, compiled, samples=check_samples), Simulator(compiled)
+
+
+def run_chunk(spec_path: str, starts: str | None, chunk: Chunk, t_max: float, dt: float,
+              runs: tuple[tuple[str, str | None], ...],
+              run_progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
+    """One chunk: its starts drawn from ``starts`` (a region name; None: outside the unsafe region)
+    with the chunk's seed, then every run (the tree, or a controller alone) from the same starts."""
+    spec, checker, sim = _loaded(spec_path, 40)
+    g = spec.guarantees
+    where = spec.regions[starts] if starts else ~spec.regions[g.unsafe]
+    X0 = checker.sample(where, chunk.size, chunk.seed)
+    out: dict[str, Any] = {"index": chunk.index, "starts": X0, "runs": {}}
+    cost = [j for j, st in enumerate(spec.states.values()) if st.cost]
+    for name, only in runs:
+        step = (lambda f, name=name: run_progress(name, f)) if run_progress is not None else None
+        res = sim.run(X0, t_max, dt, only=only, progress=step)
+        out["runs"][name] = {
+            "time_to_goal": res.time_to_goal, "in_goal_at_end": res.in_goal_at_end,
+            "entered_unsafe": res.entered_unsafe, "min_margin": res.min_margin,
+            "final_cost": res.final[:, cost[0]] if cost else np.full(len(X0), np.nan),
+            "switches": res.switches, "max_switches_per_second": res.max_switches_per_second,
+        }
+    return out
+
+
+def execute(executor: Executor | None, spec_path: str, starts: str | None, chunks: list[Chunk], t_max: float,
+            dt: float, runs: tuple[tuple[str, str | None], ...],
+            progress: Callable[[int, int], None] | None = None,
+            run_progress: Callable[[str, float], None] | None = None) -> list[dict[str, Any]]:
+    """Every chunk, on ``executor`` (None: here), returned in chunk order. A chunk that fails is
+    retried once; a second failure stops the campaign with the chunk's seed in the message.
+    ``run_progress`` (run name, fraction) follows each run inside a chunk, when run here."""
+    from btlang.errors import BtlangError
+
+    if executor is None:
+        results = []
+        for k, c in enumerate(chunks):
+            results.append(run_chunk(spec_path, starts, c, t_max, dt, runs, run_progress))
+            if progress:
+                progress(k + 1, len(chunks))
+        return results
+    futures: dict[int, Future[Any]] = {c.index: executor.submit(run_chunk, spec_path, starts, c, t_max, dt, runs)
+                                       for c in chunks}
+    results = []
+    for done, c in enumerate(chunks):
+        try:
+            results.append(futures[c.index].result())
+        except Exception as first:  # noqa: BLE001 - a worker's failure of any kind: retry once
+            try:
+                results.append(executor.submit(run_chunk, spec_path, starts, c, t_max, dt, runs).result())
+            except Exception as second:  # noqa: BLE001
+                raise BtlangError(f"chunk {c.index} ({c.size} starts, seed {c.seed}) failed twice: {second} "
+                                  f"(first: {first})") from None
+        if progress:
+            progress(done + 1, len(chunks))
+    return results
+
+
+# --- statistics users can quote -------------------------------------------------------------------------
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """The exact (Clopper–Pearson) interval for a binomial rate k/n."""
+    from scipy.stats import beta
+
+    alpha = 1 - level
+    lo = 0.0 if k == 0 else float(beta.ppf(alpha / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(1 - alpha / 2, k + 1, n - k))
+    return lo, hi
+
+
+def bootstrap_quantiles(values: Array, quantiles: tuple[float, ...], seed: int, resamples: int = 1000,
+                        level: float = 0.95) -> dict[str, dict[str, float]]:
+    """Each quantile of ``values`` with a percentile-bootstrap interval (seeded)."""
+    if len(values) == 0:
+        return {}
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(values), (resamples, len(values)))
+    boot = np.quantile(values[idx], quantiles, axis=1)
+    a = (1 - level) / 2
+    return {f"p{round(q * 100)}": {"value": float(np.quantile(values, q)), "low": float(np.quantile(b, a)),
+                                   "high": float(np.quantile(b, 1 - a))}
+            for q, b in zip(quantiles, boot)}
+
+
+def paired_difference(a: NDArray[np.bool_], b: NDArray[np.bool_], seed: int, resamples: int = 2000,
+                      level: float = 0.95) -> dict[str, float]:
+    """Rate(a) − rate(b) over the same starts, with a paired percentile-bootstrap interval."""
+    diff = a.astype(float) - b.astype(float)
+    rng = np.random.default_rng(seed)
+    boot = diff[rng.integers(0, len(diff), (resamples, len(diff)))].mean(axis=1)
+    alpha = (1 - level) / 2
+    return {"value": float(diff.mean()), "low": float(np.quantile(boot, alpha)),
+            "high": float(np.quantile(boot, 1 - alpha))}
+
+
+def combine(results: list[dict[str, Any]]) -> dict[str, dict[str, Array]]:
+    """The chunks' per-start arrays, concatenated in chunk order, per run."""
+    names = list(results[0]["runs"])
+    return {name: {key: np.concatenate([r["runs"][name][key] for r in results])
+                   for key in results[0]["runs"][name]} for name in names}
