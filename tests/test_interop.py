@@ -284,3 +284,24 @@ def _fill_todo(data: dict) -> dict:
 
     walk(data["tree"])
     return data
+
+
+def test_py_trees_own_xml_loader_reads_the_export_and_ticks_like_btlang(tmp_path: Path) -> None:
+    pytest.importorskip("py_trees")
+    import warnings
+
+    from btlang.runtime.py_trees import PyTreesTree
+
+    spec = load_spec(SPECS / "pendulum.yaml")
+    path = tmp_path / "pendulum.xml"
+    path.write_text(to_btcpp_xml(spec))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # py_trees' global port registry: re-registration
+        tree = PyTreesTree(spec, xml=str(path))
+    sim = Simulator(compile_tree(spec))
+    from btlang.check import Checker
+
+    X = np.vstack([Checker(spec).sample(spec.regions[r], 300, 1) for r in ("S1_out", "S1_in")])
+    for bit in (False, True):
+        M = np.full((len(X), 1), bit)
+        assert [tree.tick(X[k], M[k]) for k in range(len(X))] == sim.dispatcher.active(X, M).tolist()
