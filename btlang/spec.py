@@ -150,6 +150,10 @@ def _require_identifier(name: str, kind: str, loc: Any) -> None:
                                   "use letters, digits and _ (not first a digit), at most 64 characters")
 
 
+# Weights paths print into .bt and YAML and reach the file system: plain path characters only
+# (a quote or newline made `fmt --to bt` print an unparsable file, a NUL byte was a traceback).
+MLP_PATH = re.compile(r"[A-Za-z0-9._/-][A-Za-z0-9._/ -]{0,254}")
+
 MAX_HORIZON = 1e5   # s: the tested checks simulate this long at dt = 0.01 s
 
 
@@ -427,8 +431,17 @@ class _Resolver:
         if len(inputs) != 1:
             raise SpecValidationError(f"an mlp controller drives one input; the system has "
                                       f"{len(inputs)}", self.smap.location(path))
+        if MLP_PATH.fullmatch(ctrl.mlp) is None:
+            raise SpecValidationError(f"{repr(ctrl.mlp)[:60]} is not a weights path btlang reads",
+                                      self.smap.location(path + ("mlp",)),
+                                      "use letters, digits and . _ - / (at most 255 characters), e.g. "
+                                      "pendulum/mlp.npz")
         base = self.loaded.path.parent if self.loaded.path is not None else Path.cwd()
-        weights_path = (base / ctrl.mlp).resolve()
+        try:
+            weights_path = (base / ctrl.mlp).resolve()
+        except (OSError, RuntimeError) as err:   # a symlink loop on the way
+            raise SpecValidationError(f"the weights path '{ctrl.mlp}' cannot be resolved ({err})",
+                                      self.smap.location(path + ("mlp",))) from None
         features = []
         for i, feature in enumerate(ctrl.inputs):
             features.append(self.expression(path + ("inputs", i), feature,

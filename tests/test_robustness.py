@@ -200,3 +200,13 @@ def test_plain_yaml_scalars_follow_the_yaml_1_2_core_schema(text: str, value: ob
 def test_graph_output_cannot_be_broken_out_of_by_a_name() -> None:
     code, out, err = run("graph", str(SPECS.parent / "tests" / "data" / "bad" / "y_name_injection.yaml"))
     assert code == 2 and out == "" and "cannot name a node" in err
+
+
+@pytest.mark.parametrize("path", ['pendulum/m\\"lp.npz', "pendulum/a\\nb.npz", "a\\u0000b.npz", "x" * 300 + ".npz"])
+def test_a_weights_path_with_quotes_newlines_nul_or_300_characters_is_a_located_error(path: str,
+                                                                                       tmp_path: Path) -> None:
+    spec = tmp_path / "p.yaml"
+    spec.write_text((SPECS / "pendulum.yaml").read_text().replace("mlp: pendulum/mlp.npz", f'mlp: "{path}"'))
+    code, out, err = run("fmt", str(spec), "--to", "bt")
+    assert code == 2 and out == "" and "is not a weights path btlang reads" in err
+    assert err.startswith(f"{spec}:")
