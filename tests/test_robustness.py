@@ -210,3 +210,15 @@ def test_a_weights_path_with_quotes_newlines_nul_or_300_characters_is_a_located_
     code, out, err = run("fmt", str(spec), "--to", "bt")
     assert code == 2 and out == "" and "is not a weights path btlang reads" in err
     assert err.startswith(f"{spec}:")
+
+
+def test_python_m_btlang_runs_from_the_checkout_root() -> None:
+    """With a normal (non-editable) install, the checkout's btlang/ folder shadows the installed
+    package there; the grammar must still be found (it is not inside btlang/ in the source tree)."""
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-m", "btlang", "fmt", "specs/robot_door.bt", "--to", "yaml"],
+                            cwd=SPECS.parent, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("btlang: 1")
