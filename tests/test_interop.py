@@ -119,7 +119,7 @@ def test_the_active_leaf_matches_the_dispatcher_on_sampled_states(runtime: str) 
 @pytest.mark.slow
 @pytest.mark.parametrize("runtime", RUNTIMES)
 def test_the_active_leaf_matches_the_dispatcher_on_a_hundred_thousand_states(runtime: str) -> None:
-    _active_leaf_agrees(runtime, "pendulum.yaml", 50_000, 1)   # × 2 bit values = 10⁵ ticks
+    _active_leaf_agrees(runtime, "pendulum.yaml", 100_000, 1)   # 10⁵ states, each with both bit values
 
 
 def test_the_memory_bit_is_carried_on_the_btcpp_blackboard() -> None:
