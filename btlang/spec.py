@@ -154,6 +154,43 @@ def _require_identifier(name: str, kind: str, loc: Any) -> None:
 # (a quote or newline made `fmt --to bt` print an unparsable file, a NUL byte was a traceback).
 MLP_PATH = re.compile(r"[A-Za-z0-9._/-][A-Za-z0-9._/ -]{0,254}")
 
+MAX_EXPANDED_NODES = 200_000   # a named value's expression tree with every name substituted
+MAX_CONSTANT_BITS = 33_220     # about 10 000 decimal digits
+
+
+def _tree_size(e: Any, memo: dict[Any, int]) -> int:
+    """Nodes of the expression tree with shared subexpressions counted each time they occur
+    (computed on the DAG, so it costs its number of distinct nodes, not the tree's)."""
+    stack = [e]
+    while stack:
+        node = stack[-1]
+        if node in memo:
+            stack.pop()
+            continue
+        pending = [a for a in node.args if a not in memo]
+        if pending:
+            stack.extend(pending)
+            continue
+        memo[node] = 1 + sum(memo[a] for a in node.args)
+        stack.pop()
+    return memo[e]
+
+
+def _finite_float(e: Any) -> float | None:
+    """The value of a constant expression as a finite float, or None (overflow, not real): from
+    the sympy tree our grammar built, with math's functions, which raise on overflow instead of
+    building exp(exp(exp(100))) exactly."""
+    import math
+
+    try:
+        value = complex(sp.lambdify((), e, modules="math")())
+    except (OverflowError, ValueError, ZeroDivisionError, TypeError):
+        return None
+    if value.imag != 0 or not math.isfinite(value.real):
+        return None
+    return value.real
+
+
 MAX_HORIZON = 1e5   # s: the tested checks simulate this long at dt = 0.01 s
 
 
@@ -213,6 +250,7 @@ class _Resolver:
         self.symbols: dict[str, sp.Symbol] = {}
         self.done: dict[str, Typed] = {}
         self.stack: list[str] = []
+        self._sizes: dict[Any, int] = {}
         self._declare_names()
 
     # --- names -------------------------------------------------------------------------------
@@ -287,11 +325,13 @@ class _Resolver:
                                         self.doc.system.params[name], {"param"}, "a param")
                 if value.free_symbols:  # pragma: no cover - params only see params
                     raise SpecValidationError("params must be constants", self._loc(name))
+                self._require_small(value, name, "param")
                 typed = Typed(value, False)
             elif kind == "definition":
                 typed = Typed(self.expression(("system", "definitions", name),
                                               self.doc.system.definitions[name],
                                               {"state", "param", "definition"}, "a definition"), False)
+                self._require_small(typed.value, name, "definition")
             elif kind == "region":
                 typed = Typed(self.predicate(("regions", name), self.doc.regions[name], "a region"),
                               True)
@@ -308,6 +348,21 @@ class _Resolver:
             return typed
         finally:
             self.stack.pop()
+
+    def _require_small(self, value: Any, name: str, kind: str) -> None:
+        """Refuse, before anything builds on it, a named value that is too large to work with:
+        chained definitions double an expression at each step (d_i = sin(d_{i-1}) + cos(d_{i-1})),
+        and chained products double a constant's digits (p_i = p_{i-1}**2 from 1e300)."""
+        nodes = _tree_size(value, self._sizes)
+        if nodes > MAX_EXPANDED_NODES:
+            raise SpecValidationError(
+                f"{kind} {name} expands to {nodes:,} nodes once the names in it are substituted, more than "
+                f"{MAX_EXPANDED_NODES:,}", self._loc(name), "split the computation, or use fewer nested definitions")
+        for atom in value.atoms(sp.Rational):
+            if max(abs(atom.p).bit_length(), atom.q.bit_length()) > MAX_CONSTANT_BITS:
+                raise SpecValidationError(
+                    f"{kind} {name} is an exact number of more than {MAX_CONSTANT_BITS * 30103 // 100000:,} digits",
+                    self._loc(name), "write it as a float, or keep exact products small")
 
     def stack_location(self) -> DataPath:
         return self.paths[self.stack[-1]] if self.stack else ()
@@ -393,6 +448,11 @@ class _Resolver:
             return None
         lo = self.constant(path + (0,), bounds[0], f"the bounds of {what}")
         hi = self.constant(path + (1,), bounds[1], f"the bounds of {what}")
+        for k, value in enumerate((lo, hi)):
+            if _finite_float(value) is None:
+                raise SpecValidationError(
+                    f"a bound of {what} is not a finite number a float can hold", self.smap.location(path + (k,)),
+                    "bounds are compared and sampled in floats: keep them within ±1.8e308")
         if bool(lo > hi):
             raise SpecValidationError(
                 f"empty bounds for {what}: {lo} > {hi}", self.smap.location(path),
