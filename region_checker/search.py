@@ -676,14 +676,20 @@ def cover(p: Any, domain: Domain, max_boxes: int = 4096, max_depth: int = 40) ->
         if len(lo) == 0 or 2 * len(lo) > max_boxes:
             break
         rel = np.where(used[None, :], (hi - lo) / widths0, -1.0)
-        axis = np.argmax(rel, axis=1)
-        rows = np.arange(len(lo))
-        mid = (lo[rows, axis] + hi[rows, axis]) / 2
-        left_hi, right_lo = hi.copy(), lo.copy()
-        left_hi[rows, axis] = mid
-        right_lo[rows, axis] = mid
-        lo, hi = np.vstack([lo, right_lo]), np.vstack([left_hi, hi])
+        lo, hi = halve_boxes(lo, hi, np.argmax(rel, axis=1))
     return lo, hi
+
+
+def halve_boxes(lo: NDArray[np.float64], hi: NDArray[np.float64],
+                axis: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each box [lo_k, hi_k] cut in two at the midpoint of coordinate axis[k]: all the left halves,
+    then all the right halves."""
+    rows = np.arange(len(lo))
+    mid = (lo[rows, axis] + hi[rows, axis]) / 2
+    left_hi, right_lo = hi.copy(), lo.copy()
+    left_hi[rows, axis] = mid
+    right_lo[rows, axis] = mid
+    return np.vstack([lo, right_lo]), np.vstack([left_hi, hi])
 
 
 def sample_region(p: Any, domain: Domain, n: int, seed: int, attempts: int = 40) -> NDArray[np.float64]:

@@ -27,15 +27,10 @@ def _with(result: Result, note: str) -> Result:
 
 def _bisect(lo: NDArray[np.float64], hi: NDArray[np.float64], domain: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Halve each box along its widest side relative to the domain."""
+    from region_checker.search import halve_boxes
+
     dlo, dhi = domain.float_box
-    rel = (hi - lo) / np.where(dhi > dlo, dhi - dlo, 1.0)
-    axis = np.argmax(rel, axis=1)
-    rows = np.arange(len(lo))
-    mid = (lo[rows, axis] + hi[rows, axis]) / 2
-    left_hi, right_lo = hi.copy(), lo.copy()
-    left_hi[rows, axis] = mid
-    right_lo[rows, axis] = mid
-    return np.vstack([lo, right_lo]), np.vstack([left_hi, hi])
+    return halve_boxes(lo, hi, np.argmax((hi - lo) / np.where(dhi > dlo, dhi - dlo, 1.0), axis=1))
 
 
 class SampledChecks(CheckContext):
