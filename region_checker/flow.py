@@ -424,11 +424,13 @@ class SampledLoop:
                 M_lo[:, i, j], M_hi[:, i, j] = acc
         MA = imatmul((M_lo, M_hi), point(sets.A))
         # Lohner: the new axes are the orthogonalised midpoint of M·A, longest image first.
-        mid = (MA[0] + MA[1]) / 2
-        rad_r = (sets.R[1] - sets.R[0]) / 2
-        order = np.argsort(-(np.linalg.norm(mid, axis=1) * rad_r), axis=1)
-        ordered = np.take_along_axis(mid, order[:, None, :], axis=2)
-        Q, _ = np.linalg.qr(np.where(np.isfinite(ordered), ordered, 0.0))
+        # An enclosure that blew up gives inf/NaN here; such a set is marked lost below (not finite).
+        with np.errstate(invalid="ignore", over="ignore"):
+            mid = (MA[0] + MA[1]) / 2
+            rad_r = (sets.R[1] - sets.R[0]) / 2
+            order = np.argsort(-(np.linalg.norm(mid, axis=1) * rad_r), axis=1)
+            ordered = np.take_along_axis(mid, order[:, None, :], axis=2)
+            Q, _ = np.linalg.qr(np.where(np.isfinite(ordered), ordered, 0.0))
         Qinv = inverse_enclosure(Q)
         Zlo = np.stack([z[0] for z in Z], axis=1)
         Zhi = np.stack([z[1] for z in Z], axis=1)
