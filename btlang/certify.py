@@ -10,7 +10,14 @@ first (each verified, the shortest proved τ kept):
    sampled states of S), as an exponential certificate (rate λ, bisected);
 2. its square root, a distance-like V, with a linear decrease ε (saturated laws: far from x* the
    field is bounded, so V̇ is bounded away from 0 while V grows linearly);
-3. the quadratic with a linear decrease.
+3. the quadratic with a linear decrease;
+4. a polynomial W of degree 4, then 6, in the scaled offsets from x*, fitted by a linear program
+   (scipy's HiGHS, no extra dependency): Ẇ + λW ≤ −η|z|² and W ≥ δ|z|² at sampled states of
+   B ∖ S, η maximized. Both constraints are linear in W's coefficients because the closed-loop
+   field is evaluated at the samples. The coefficients are rounded to exact rationals, and the
+   candidate is verified; when the proof refutes it at a state, that state and a cloud of its
+   neighbours join the samples and the LP is solved again (counterexample-guided, a few rounds).
+   This is what the saturated and braking-filtered laws need: no quadratic proves them far from x*.
 
 A candidate that fails is reported with the verified state where it fails (counterexample-guided:
 the next candidate, or a smaller rate, is tried).
@@ -55,6 +62,8 @@ class Certified:
     equilibrium: dict[str, float]
     attempts: list[Attempt] = field(default_factory=list)
     seconds: float = 0.0
+    exits: bool = False
+    hopeless: str | None = None  # the contract's own claim that failed, whatever the certificate
 
     @property
     def best(self) -> Attempt | None:
@@ -67,13 +76,16 @@ class Certified:
         assert best is not None
         V, value = to_source(best.certificate), to_source(best.value)
         if fmt == "bt":
-            return f"fts(from = {self.start_text}, certificate = {V}, {best.form} = {value})"
-        return f"fts: {{from: {self.start_text}, certificate: {V}, {best.form}: {value}}}"
+            return f"fts(from = {self.start_text}, certificate = {V}, {best.form} = {value}{', exits' * self.exits})"
+        return (f"fts: {{from: {self.start_text}, certificate: {V}, {best.form}: {value}"
+                f"{', exits: true' * self.exits}}}")
 
 
-def certify(spec: Spec, leaf_name: str, seed: int = 0, deadline: float = 60.0, start: str | None = None) -> Certified:
+def certify(spec: Spec, leaf_name: str, seed: int = 0, deadline: float = 180.0, start: str | None = None,
+            exits: bool = False) -> Certified:
     """Certificates for ``leaf_name`` from B = the region named ``start``, else its contract's B,
-    else the tree's start set B₀; each candidate verified by the contract proof of `check`."""
+    else the tree's start set B₀; each candidate verified by the contract proof of `check`. With
+    ``exits``, the contract is the weaker "reaches S or leaves B" (no invariance of B)."""
     start_clock = time.perf_counter()
     try:
         node = spec.node(leaf_name)
@@ -99,20 +111,194 @@ def certify(spec: Spec, leaf_name: str, seed: int = 0, deadline: float = 60.0, s
     states = [st for st in spec.states.values() if not st.cost]
     symbols = [st.symbol for st in states]
     x_star = _equilibrium(checker, field_all, symbols, target, seed)
-    out = Certified(leaf_name, start_text, {st.name: float(v) for st, v in zip(states, x_star)})
-    V = _quadratic(field_all, symbols, x_star, [st.angle for st in states])
+    out = Certified(leaf_name, start_text, {st.name: float(v) for st, v in zip(states, x_star)}, exits=exits)
+    angles = [st.angle for st in states]
+
+    def verify(form: str, certificate: Any, value: Any) -> Result:
+        contract = FtsSpec(Region(B), certificate, value if form == "decrease" else None,
+                           rate=value if form == "rate" else None, exits=exits)
+        result = checker._fts(node, contract)  # noqa: SLF001 - the very proof `check` runs
+        out.attempts.append(Attempt(form, certificate, value, result))
+        if result.verdict is Verdict.REFUTED and not result.method.startswith("V"):
+            # B meets the failure region or is not invariant: no certificate can help.
+            out.hopeless = result.method.split(":")[0]
+        return result
+
+    V = _quadratic(field_all, symbols, x_star, angles)
     for form, certificate in (("rate", V), ("decrease", sp.sqrt(V)), ("decrease", V)):
-        if time.perf_counter() - start_clock > deadline:
+        if time.perf_counter() - start_clock > deadline or out.best is not None or out.hopeless:
             break
         for value in _values(checker, field_all, certificate, form, B, target, seed):
-            contract = FtsSpec(Region(B), certificate, value if form == "decrease" else None,
-                               rate=value if form == "rate" else None)
-            result = checker._fts(node, contract)  # noqa: SLF001 - the very proof `check` runs
-            out.attempts.append(Attempt(form, certificate, value, result))
-            if result.verdict is Verdict.PROVED or time.perf_counter() - start_clock > deadline:
+            result = verify(form, certificate, value)
+            if result.verdict is Verdict.PROVED or time.perf_counter() - start_clock > deadline or out.hopeless:
                 break
+    if out.best is None and not out.hopeless:
+        polynomial = PolynomialFit(checker, node, symbols, x_star, angles, B, target, seed)
+        for degree in (4, 6):
+            if out.best is not None or time.perf_counter() - start_clock > deadline:
+                break
+            polynomial.search(degree, verify, start_clock + deadline)
     out.seconds = time.perf_counter() - start_clock
     return out
+
+
+CEGIS_ROUNDS = 8          # LP solves per degree and rate
+POOL_SAMPLES = 100_000    # states where each LP solution is tried in floats before a proof
+MAX_VIOLATIONS = 2000     # of those, the worst that join the LP's samples
+FIT_SAMPLES = 6000        # sampled states of B ∖ S the first LP sees
+NEIGHBOURS = 400          # states added around each refuting state
+COEFFICIENT_BOUND = 100.0  # |c_m| ≤ this: keeps the LP bounded and the rounded W tame
+
+
+class PolynomialFit:
+    """A polynomial ranking certificate W(z) = Σ_m c_m z^m, 2 ≤ |m| ≤ degree, z the offsets from x*
+    scaled by the domain's half-widths (angles wrapped), fitted by a linear program on sampled
+    states of B ∖ S and refined on the states where its proof fails. Floats and guesses live here
+    only; the proof is `check`'s."""
+
+    def __init__(self, checker: Checker, node: TreeNode, symbols: list[Any], x_star: np.ndarray,
+                 angles: list[bool], B: Any, target: Any, seed: int):
+        from btlang.dispatch import vectorize_predicate
+
+        assert checker.domain is not None
+        self.checker, self.node, self.seed = checker, node, seed
+        names = list(checker.domain.symbols)
+        self.columns = [names.index(s) for s in symbols]
+        self.angles = angles
+        lo, hi = checker.domain.float_box
+        half = [(hi[k] - lo[k]) / 2 for k in self.columns]
+        # Exact scales (3 significant digits) so that the certificate is a plain polynomial in the spec.
+        self.scale = [sp.Rational(f"{h:.3g}") if np.isfinite(h) and h > 0 else sp.Integer(1) for h in half]
+        self.centre = [sp.Rational(f"{v:.6g}") if abs(v) > 1e-12 else sp.Integer(0) for v in x_star]
+        self.outside = sp.And(B, sp.Not(target))
+        self.inside_fn = vectorize_predicate(names, self.outside)
+        self.lo, self.hi = lo, hi
+        sim = checker.simulator()
+        controller = node.controller
+
+        def field(X: np.ndarray) -> np.ndarray:
+            return sim.plant(X, sim.inputs(X, np.full(len(X), -1), only=controller))
+
+        self.field = field
+        self.X = checker.sample(self.outside, FIT_SAMPLES, seed + 21)
+        # A denser pool to look for violations between LP rounds: the decrease is worst on the
+        # controller's kinks (a saturation switching on), thin sets the LP's samples straddle.
+        self.pool = checker.sample(self.outside, POOL_SAMPLES, seed + 22)
+        self.margin = 0.0
+        self.f = checker.field_under(controller, with_cost=True)
+        self.names = names
+        d = [sp.atan2(sp.sin(s - c), sp.cos(s - c)) if a else s - c for s, c, a in zip(symbols, self.centre, angles)]
+        self.z = [di / h for di, h in zip(d, self.scale)]
+
+    def _scaled(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """z at the states and ż = (dz/dx) f: the wrapped angle's derivative is the angle's."""
+        centre = np.array([float(c) for c in self.centre])
+        scale = np.array([float(h) for h in self.scale])
+        D = X[:, self.columns] - centre
+        for k, a in enumerate(self.angles):
+            if a:
+                D[:, k] = np.arctan2(np.sin(D[:, k]), np.cos(D[:, k]))
+        with np.errstate(all="ignore"):
+            F = self.field(X)[:, self.columns]
+        return D / scale, F / scale
+
+    def _fit(self, monomials: list[tuple[int, ...]], rate: float) -> np.ndarray | None:
+        """Coefficients with Ẇ + λW + η|z|² ≤ 0 and W ≥ |z|²/100 at the samples, η maximized (≤ 1)."""
+        Z, Zdot = self._scaled(self.X)
+        ok = np.all(np.isfinite(Z), axis=1) & np.all(np.isfinite(Zdot), axis=1)
+        Z, Zdot = Z[ok], Zdot[ok]
+        if len(Z) == 0:
+            return None
+        powers = np.array(monomials)  # (m, n)
+        Phi = np.prod(Z[:, None, :] ** powers[None, :, :], axis=2)
+        dPhi = np.zeros_like(Phi)
+        for k in range(Z.shape[1]):
+            lowered = powers.copy()
+            lowered[:, k] = np.maximum(lowered[:, k] - 1, 0)
+            dPhi += powers[None, :, k] * np.prod(Z[:, None, :] ** lowered[None, :, :], axis=2) * Zdot[:, k:k + 1]
+        r2 = np.sum(Z ** 2, axis=1)
+        # Rows scaled to unit size: states far from x* would otherwise dominate the LP's tolerances.
+        w = 1.0 / np.maximum(np.abs(dPhi + rate * Phi).max(axis=1), 1e-12)
+        A_decrease = np.hstack([(dPhi + rate * Phi) * w[:, None], (r2 * w)[:, None]])
+        v = 1.0 / np.maximum(np.abs(Phi).max(axis=1), 1e-12)
+        A_positive = np.hstack([-Phi * v[:, None], np.zeros((len(Z), 1))])
+        A = np.vstack([A_decrease, A_positive])
+        b = np.concatenate([np.zeros(len(Z)), -0.01 * r2 * v])
+        cost = np.zeros(len(monomials) + 1)
+        cost[-1] = -1.0
+        bounds = [(-COEFFICIENT_BOUND, COEFFICIENT_BOUND)] * len(monomials) + [(None, 1.0)]
+        res = scipy.optimize.linprog(cost, A_ub=A, b_ub=b, bounds=bounds, method="highs")
+        if res.status != 0 or -res.fun <= 0:
+            return None  # no W of this degree decreases at every sample with a margin
+        self.margin = float(-res.fun)
+        return np.asarray(res.x[:-1])
+
+    def _expression(self, monomials: list[tuple[int, ...]], c: np.ndarray) -> Any:
+        """W with coefficients rounded to 6 significant digits (exact rationals): 3 digits can break a
+        margin of 1 % of the largest coefficient."""
+        top = float(np.max(np.abs(c))) or 1.0
+        terms = []
+        for m, cm in zip(monomials, c):
+            if abs(cm) > 1e-6 * top:
+                terms.append(sp.Rational(f"{cm:.6g}") * sp.Mul(*[zk ** e for zk, e in zip(self.z, m)]))
+        return sp.Add(*terms)
+
+    def _add_neighbours(self, point: dict[str, Any]) -> None:
+        """The refuting state and a cloud around it (2 % of the domain's widths), kept in B ∖ S."""
+        assert self.checker.domain is not None
+        x0 = np.array([float(point.get(s.name, 0.0)) for s in self.checker.domain.symbols])
+        width = np.where(np.isfinite(self.hi - self.lo), self.hi - self.lo, 1.0)
+        rng = np.random.default_rng(self.seed + len(self.X))
+        cloud = np.clip(x0 + rng.normal(0.0, 0.02, (NEIGHBOURS, len(x0))) * width, self.lo, self.hi)
+        cloud = np.vstack([x0[None, :], cloud])
+        for j, st in enumerate(self.checker.spec.states.values()):
+            if st.cost:
+                cloud[:, j] = x0[j]
+        with np.errstate(all="ignore"):
+            keep = np.broadcast_to(np.asarray(self.inside_fn(*cloud.T), dtype=bool), (len(cloud),))
+        self.X = np.vstack([self.X, cloud[keep]])
+
+    def _violations(self, W: Any, rate: Any) -> np.ndarray:
+        """States of the pool where Ẇ + λW ≥ 0 in floats, worst first (a guess: only steers the LP)."""
+        from region_checker.vector_field import lie_derivative
+
+        fn = sp.lambdify(self.names, lie_derivative(W, self.f) + rate * W, modules="numpy", cse=True)
+        with np.errstate(all="ignore"):
+            values = np.broadcast_to(np.asarray(fn(*self.pool.T), dtype=float), (len(self.pool),))
+        bad = np.flatnonzero(~(values < 0))
+        return self.pool[bad[np.argsort(-np.nan_to_num(values[bad], nan=np.inf))][:MAX_VIOLATIONS]]
+
+    def search(self, degree: int, verify: Any, deadline: float) -> None:
+        """Per rate: LP, then violations in a dense pool join the samples until there are none,
+        then the proof; a refuting state joins them too."""
+        n = len(self.columns)
+        monomials = [m for m in _exponents(n, degree) if sum(m) >= 2]
+        for rate in (0.2, 0.1, 0.05):
+            value = sp.Rational(f"{rate:.3g}") * sp.Rational(9, 10)  # the LP's rate, less a margin
+            for _ in range(CEGIS_ROUNDS):
+                if time.perf_counter() > deadline:
+                    return
+                c = self._fit(monomials, rate)
+                if c is None:
+                    break
+                W = self._expression(monomials, c)
+                bad = self._violations(W, value)
+                if len(bad):
+                    self.X = np.vstack([self.X, bad])
+                    continue
+                result = verify("rate", W, value)
+                if result.verdict is Verdict.PROVED:
+                    return
+                if result.verdict is not Verdict.REFUTED or not result.counterexample:
+                    break
+                self._add_neighbours(result.counterexample)
+
+
+def _exponents(n: int, degree: int) -> list[tuple[int, ...]]:
+    """Every exponent tuple of n variables with total degree ≤ degree."""
+    if n == 0:
+        return [()]
+    return [(k,) + rest for k in range(degree + 1) for rest in _exponents(n - 1, degree - k)]
 
 
 def _start_set(spec: Spec, node: TreeNode, checker: Checker) -> tuple[Any, str]:

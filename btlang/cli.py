@@ -720,7 +720,7 @@ def _cmd_certify(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.spec import load_spec
 
     spec = load_spec(args.spec)
-    found = certify(spec, args.leaf, seed=args.seed, start=args.start)
+    found = certify(spec, args.leaf, seed=args.seed, start=args.start, exits=args.exits)
     for a in found.attempts:
         r = a.result
         where = f"; fails at {_state_text(r.counterexample)}" if r.counterexample else ""
@@ -730,8 +730,15 @@ def _cmd_certify(args: argparse.Namespace, stdout: TextIO) -> int:
     eq = ", ".join(f"{k}={v:.4g}" for k, v in found.equilibrium.items())
     best = found.best
     if best is None:
-        stdout.write(f"no candidate proved for leaf {args.leaf} (equilibrium {eq}; {found.seconds:.1f} s): write "
-                     "the certificate by hand, or a smaller B\n")
+        if found.hopeless:
+            hint = ("the leaf alone leaves B: certify the weaker contract with --exits (reach S or leave B), or "
+                    "choose a B that is invariant" if "invariant" in found.hopeless
+                    else "choose a B that does not meet the leaf's failure region")
+            stdout.write(f"no certificate can prove this contract for leaf {args.leaf}: {found.hopeless} is "
+                         f"refuted ({found.seconds:.1f} s); {hint}\n")
+        else:
+            stdout.write(f"no candidate proved for leaf {args.leaf} (equilibrium {eq}; {found.seconds:.1f} s): "
+                         "write the certificate by hand, or a smaller B\n")
         return EXIT_FAILED
     stdout.write(f"proved for leaf {args.leaf}: τ ≤ {best.result.extra['tau']:.4g} s (equilibrium {eq}; "
                  f"{found.seconds:.1f} s). Add to the leaf:\n  {found.clause(fmt)}\n")
@@ -765,7 +772,8 @@ def _with_contract(doc: Any, leaf: str, found: Any) -> Any:
             contract = FtsContract.model_validate({
                 "from": found.start_text, "certificate": to_source(best.certificate),
                 best.form: to_source(best.value),
-                "safe": bool(old and old.safe), "safeguarding": bool(old and old.safeguarding)})
+                "safe": bool(old and old.safe) and not found.exits,
+                "safeguarding": bool(old and old.safeguarding) and not found.exits, "exits": found.exits})
             return node.model_copy(update={"fts": contract})
         return node
 
@@ -864,6 +872,9 @@ def build_parser() -> argparse.ArgumentParser:
     cert.add_argument("--leaf", required=True, help="the action to certify")
     cert.add_argument("--from", dest="start", help="a region name: the start set B (default: the leaf's fts B, "
                       "else the tree's start set)")
+    cert.add_argument("--exits", action="store_true",
+                      help="certify the weaker contract: reaches its success region or leaves B (B need not be "
+                           "invariant; what a preempted leaf's turn needs)")
     cert.add_argument("--seed", type=int, default=0)
     cert.add_argument("-o", "--out", help="write a copy of the spec with the contract")
     cert.set_defaults(run=_cmd_certify)

@@ -139,6 +139,9 @@ class FtsContract(Model):
     safe: bool = Field(default=False, description="also promise B ∩ O = ∅: the leaf alone never enters O from B")
     safeguarding: bool = Field(default=False, description="safe, and the success region lies inside B "
                                "(the paper's safety leaf)")
+    exits: bool = Field(default=False, description="the weaker promise: from B it reaches its success region "
+                        "or leaves B within τ (B need not be invariant); what a leaf that other nodes preempt "
+                        "needs, e.g. the model-based leaf's turn")
 
 
 class Action(Model):

@@ -108,7 +108,7 @@ def _bt_node(node: TreeNode, indent: str) -> list[str]:
             c = node.fts
             items = [f"from = {c.from_}"] + [f"{k} = {getattr(c, k)}" for k in ("certificate", "decrease", "rate")
                                              if getattr(c, k) is not None]
-            items += [flag for flag in ("safe", "safeguarding") if getattr(c, flag)]
+            items += [flag for flag in ("safe", "safeguarding", "exits") if getattr(c, flag)]
             lines.append(f"{indent}  fts({', '.join(items)})")
         return lines
     assert isinstance(node, Condition)

@@ -361,8 +361,8 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
         for key, value in children:
             if key in contract:
                 raise SpecValidationError(f"`{key}` given twice in fts(...)", value.location,
-                                          "give each of from, certificate, decrease, safe and safeguarding once")
-            contract[key] = True if key in ("safe", "safeguarding") else value
+                                          "give each of from, certificate, decrease (or rate), safe, safeguarding and exits once")
+            contract[key] = True if key in ("safe", "safeguarding", "exits") else value
         return ("fts", contract)
 
     def _leaf(self, kind: str, name: Token, clauses: list[Any], extra: dict[str, Any]) -> Any:

@@ -93,6 +93,7 @@ class FtsSpec:
     safe: bool = False  # also B ∩ O = ∅
     safeguarding: bool = False  # safe, and S ⊆ B
     rate: sp.Expr | None = None  # λ: V̇ ≤ −λV on B ∖ S (then decrease is None)
+    exits: bool = False  # reaches S *or leaves B* within τ; B need not be invariant
 
 
 @dataclass(eq=False)
@@ -586,6 +587,12 @@ class _Resolver:
             raise SpecValidationError(f"fts of leaf '{node.action}' has both a decrease and a rate",
                                       self.smap.location(base + ("rate",), key=True),
                                       "give `decrease = ε` (V̇ ≤ −ε) or `rate = λ` (V̇ ≤ −λV), not both")
+        if contract.exits and (contract.safe or contract.safeguarding):
+            flag = "safeguarding" if contract.safeguarding else "safe"
+            raise SpecValidationError(f"fts of leaf '{node.action}' is both `exits` and `{flag}`",
+                                      self.smap.location(base + ("exits",), key=True),
+                                      f"`{flag}` rests on B being invariant, which `exits` does not promise: "
+                                      "drop one of them")
         has_rate = contract.decrease is not None or contract.rate is not None
         if (contract.certificate is None) != (not has_rate):
             given, missing = (("certificate", "decrease or rate") if contract.certificate is not None
@@ -595,7 +602,8 @@ class _Resolver:
                                       "give `certificate` with `decrease` (or `rate`), or none of them (then "
                                       "the reach claim is tested by simulation)")
         if contract.certificate is None:
-            return FtsSpec(start, None, None, contract.safe or contract.safeguarding, contract.safeguarding)
+            return FtsSpec(start, None, None, contract.safe or contract.safeguarding, contract.safeguarding,
+                           exits=contract.exits)
         if contract.rate is not None:
             V = self.expression(base + ("certificate",), contract.certificate, {"state", "param", "definition"},
                                 f"the certificate of leaf '{node.action}'")
@@ -605,7 +613,7 @@ class _Resolver:
                                           self.smap.expression_base(base + ("rate",)),
                                           "write a rate λ > 0, e.g. `rate: 1/2`")
             return FtsSpec(start, V, None, safe=contract.safe or contract.safeguarding,
-                           safeguarding=contract.safeguarding, rate=lam)
+                           safeguarding=contract.safeguarding, rate=lam, exits=contract.exits)
         V = self.expression(base + ("certificate",), contract.certificate, {"state", "param", "definition"},
                             f"the certificate of leaf '{node.action}'")
         assert contract.decrease is not None
@@ -614,7 +622,8 @@ class _Resolver:
             raise SpecValidationError(f"the decrease rate of leaf '{node.action}' must be a positive number",
                                       self.smap.expression_base(base + ("decrease",)),
                                       "write a rate ε > 0, e.g. `decrease: 1/2`")
-        return FtsSpec(start, V, eps, contract.safe or contract.safeguarding, contract.safeguarding)
+        return FtsSpec(start, V, eps, contract.safe or contract.safeguarding, contract.safeguarding,
+                       exits=contract.exits)
 
     def _leaf_name(self, name: str, path: DataPath, names: dict[str, DataPath],
                    key: str | None) -> None:

@@ -41,6 +41,9 @@ tree:
       controller: u_S
       success: {switching: {inner: S1_in, outer: S1_out}}
       failure: O
+      # Ranking certificate written by `btlang certify specs/double_integrator.yaml --leaf safety`
+      # (a degree-6 polynomial fitted by an LP); `btlang check` only verifies it.
+      fts: {from: not O, certificate: (3733/306250)*v**2 + (443167/343000000)*v**3 + (161233/48020000)*v**4 - (140873/1680700000)*v**5 + (100/117649)*v**6 + (22141/1200000)*x**2 - (1043/18000000)*x**3 + (11687/230400000)*x**4 + (27589/62208000000)*x**5 + (565733/298598400000)*x**6 + (269321/42000000)*v*x + (411/2000000)*v*x**2 + (261853/120960000)*v*x**3 - (435277/145152000000)*v*x**4 - (27259/1935360000)*v*x**5 + (699361/588000000)*x*v**2 + (45947/7056000)*v**2*x**2 - (12883/705600000)*v**2*x**3 + (243169/10160640000)*v**2*x**4 + (165773/13720000)*x*v**3 - (42433/1234800000)*v**3*x**2 - (25/148176)*v**3*x**3 - (15717/120050000)*x*v**4 + (786577/3457440000)*v**4*x**2 + (25/50421)*x*v**5, rate: 9/100}
     - fallback:
         - condition: high_cost
           success: C
@@ -50,6 +53,9 @@ tree:
     - action: model_based
       controller: u_MB
       success: G
+      # Its turn ends: from S1'' it reaches G or leaves S1'' (then the safety leaf runs). Written by
+      # `btlang certify specs/double_integrator.yaml --leaf model_based --from S1_out --exits`.
+      fts: {from: S1_out, certificate: (453771/24500000)*v**2 + (510233/3430000000)*v**3 + (634821/24010000)*v**4 + (750823/14400000)*x**2 + (9731/144000000)*x**3 - (303073/2073600000)*x**4 + (451033/8400000)*v*x - (713/40320000)*v*x**2 + (959221/1209600000)*v*x**3 + (4553/16800000)*x*v**2 + (138251/11760000)*v**2*x**2 + (25/1029)*x*v**3, rate: 9/50, exits: true}
 guarantees:
   theorem: switching
   unsafe: O

@@ -6,6 +6,8 @@ the same engine, and without the model-based turn its Theorem 3 gap is reported.
 from __future__ import annotations
 
 import runpy
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -70,16 +72,34 @@ def test_the_paper_template_is_composed_by_the_leaf_graph_with_the_clock() -> No
     spec = load_spec(SPECS / "double_integrator.yaml")
     checks = _checks(spec)
     convergence = checks["tree-convergence"]
-    assert convergence.verdict is Verdict.TESTED  # it rests on simulated reach claims, and says so
+    # Proved: the clock, and the two certified contracts (the safety leaf's from B1, the model-based
+    # leaf's "reach G or leave S1''"), each in the graph with its proved τ.
+    assert convergence.verdict is Verdict.PROVED
     assert "data_driven (while J < 20) never run" in convergence.result.detail
     assert convergence.result.extra["T"] == pytest.approx(20.0) and convergence.result.extra["T"] >= 20.0
+    assert "model_based [fts contract] → safety" in convergence.result.detail
+    tau = {k: checks[f"fts:{k}"].result.extra["tau"] for k in ("safety", "model_based")}
+    assert convergence.result.extra["tau0"] >= convergence.result.extra["T"] + tau["safety"] + tau["model_based"]
+    # Without the certificates the same composition rests on simulated reach claims, and says so.
+    spec = _without_contracts(SPECS / "double_integrator.yaml")
+    convergence = _checks(spec)["tree-convergence"]
+    assert convergence.verdict is Verdict.TESTED
     assert "MB-turn" in convergence.result.detail and "safety-FTS" in convergence.result.detail
+
+
+def _without_contracts(path: Path) -> Any:
+    """The spec with every `fts:` line removed (the shipped certificates are one line each)."""
+    from btlang.loader import load_text
+    from btlang.spec import resolve
+
+    text = "".join(line for line in path.read_text().splitlines(keepends=True) if not line.lstrip().startswith("fts:"))
+    return resolve(load_text(text, str(path), "yaml", path))
 
 
 def test_theorem_3_gap_is_reported_without_the_model_based_turn() -> None:
     # Without the activity from anywhere, the model-based leaf can take over from the learned
     # leaf when the clock runs out, at states of S1'' outside S1': nothing covers them.
-    checker = Checker(load_spec(SPECS / "double_integrator.yaml"), samples=20)
+    checker = Checker(_without_contracts(SPECS / "double_integrator.yaml"), samples=20)
     for stage in ("well_formedness", "tree_safety", "contracts", "structure", "metadata", "stability", "theorem"):
         getattr(checker, stage)()
     checker.activities = [a for a in checker.activities if a.label != "any entry"]
@@ -232,7 +252,8 @@ def test_template_reach_claims_are_proved_where_sets_or_contracts_allow() -> Non
     assert mb.verdict is Verdict.PROVED and mb.extra["worst_time"] == 0.0
     # A proved contract of the leaf replaces the simulation when its B covers the start set and
     # lies in the set to stay in; here B = G (the quadratic V as an exponential certificate).
-    text = (SPECS / "double_integrator.yaml").read_text().replace(
+    text = "".join(line for line in (SPECS / "double_integrator.yaml").read_text().splitlines(keepends=True)
+                   if not line.lstrip().startswith("fts:")).replace(
         "      controller: u_MB\n      success: G\n",
         "      controller: u_MB\n      success: G\n      fts: {from: G, certificate: V, rate: 1/2}\n")
     from btlang.loader import load_text
@@ -273,9 +294,13 @@ def test_certify_reports_where_a_candidate_fails_and_refuses_a_learned_leaf() ->
     from btlang.cli import main
 
     out, err = io.StringIO(), io.StringIO()
-    # The model-based law alone does not keep the cart braking-feasible: B = K is not invariant.
-    code = main(["certify", str(SPECS / "double_integrator.yaml"), "--leaf", "model_based"], stdout=out, stderr=err)
+    # The model-based law alone does not keep the cart braking-feasible: B = K is not invariant, and
+    # certify says so at once (no certificate can help) and points to the weaker contract.
+    code = main(["certify", str(SPECS / "double_integrator.yaml"), "--leaf", "model_based", "--from", "K"],
+                stdout=out, stderr=err)
     assert code == 1 and "refuted" in out.getvalue() and "fails at x=" in out.getvalue()
+    assert "B invariant is refuted" in out.getvalue() and "--exits" in out.getvalue()
+    assert len(out.getvalue().splitlines()) == 2  # one attempt, then the verdict
     out, err = io.StringIO(), io.StringIO()
     assert main(["certify", str(SPECS / "learned_leaf.yaml"), "--leaf", "learned_leaf"], stdout=out, stderr=err) == 2
     assert "no closed form" in err.getvalue() and "Traceback" not in err.getvalue()

@@ -229,13 +229,27 @@ class Assumption3(SampledChecks):
         if isinstance(safety.success, SwitchingRegion):
             self._model_based_turn(mb, G)
 
-    def _by_contract(self, leaf: str, entry: Any, within: Any) -> Result | None:
-        """The template's reach claim from ``entry`` (staying in ``within``), proved by the leaf's
-        own fts contract when its B covers the entry and lies in ``within``."""
+    def _by_contract(self, leaf: str, entry: Any, within: Any, exits: bool = False) -> Result | None:
+        """The template's reach claim from ``entry`` (staying in ``within``; with ``exits``, reach
+        or leave ``within``), proved by the leaf's own fts contract when its B covers the entry and
+        lies in ``within`` (with ``exits``: contains it, so that leaving B means leaving ``within``).
+        An exits contract proves only a claim that allows exits."""
         check = next((c for c in self.report.checks if c.key == f"fts:{leaf}"), None)
         node = self.spec.node(leaf)
         if check is None or check.verdict is not Verdict.PROVED or node.fts is None:
             return None
+        if node.fts.exits and not exits:
+            return None
+        assert self.domain is not None
+        if exits:
+            B = node.fts.start.predicate
+            if subset(sp.Or(entry, within), B, self.domain, seed=self.seed).verdict is not Verdict.PROVED:
+                return None
+            tau = check.result.extra["tau"]
+            return Result(check.result.claim, Verdict.PROVED,
+                          f"the leaf's proved fts contract ({check.result.method})",
+                          detail=f"its B contains where the leaf is active; {check.result.detail}",
+                          extra={"worst_time": tau})
         assert self.domain is not None
         B = node.fts.start.predicate
         if subset(entry, B, self.domain, seed=self.seed).verdict is not Verdict.PROVED:
@@ -271,17 +285,22 @@ class Assumption3(SampledChecks):
         B0 = self.start_set()
         region = sp.Or(*[sp.And(bits.refined(omega, m), B0) for m in bits.assignments()])
         entry = sp.And(closure_superset(region, self.domain_box), B0)
-        starts = self.sample(entry, self.samples, self.seed + 4)
         g = self.spec.guarantees
         assert g is not None
-        result = self._reach(starts, mb.controller, sp.Or(G, sp.Not(region)), g.horizon,
-                             "the model-based leaf's turn ends: it reaches G or leaves where it is active",
-                             entry=sp.And(region, B0))
+        # Proved by the leaf's contract when its B contains everywhere the leaf can be active: reaching
+        # its success region G, or leaving B (so leaving where it is active), ends the turn.
+        result = self._by_contract(mb.name, entry, entry, exits=True)
+        if result is None:
+            starts = self.sample(entry, self.samples, self.seed + 4)
+            result = self._reach(starts, mb.controller, sp.Or(G, sp.Not(region)), g.horizon,
+                                 "the model-based leaf's turn ends: it reaches G or leaves where it is active",
+                                 entry=sp.And(region, B0))
         self.report.add("MB-turn", "model-based turn from anywhere it can take over ends within τ5' (reaches G or "
                         "hands over)", "Theorem 3 (its proof assumes entry from S1')", result)
-        if result.verdict is Verdict.TESTED:
+        if result.verdict.passes:
             self.report.bounds["tau5_turn"] = result.extra["worst_time"]
-            self._activity(mb.name, "any entry", entry, region, G, ("MB-turn",), exits=True)
+            if "contract" not in result.method:  # a proved contract is in the leaf graph already
+                self._activity(mb.name, "any entry", entry, region, G, ("MB-turn",), exits=True)
 
     def _activity(self, leaf: str, label: str, entry: Any, within: Any, target: Any, keys: tuple[str, ...],
                   exits: bool = False) -> None:

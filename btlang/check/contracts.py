@@ -11,6 +11,13 @@ under its own controller, from every state of B, the state reaches the leaf's su
 
 Then a solution from B stays in B (2); while it is outside S_i, V(x(t)) decreases at rate ≥ ε (3),
 and V stays ≥ a (4), so it cannot stay outside S_i longer than (b − a)/ε: τ_i ≤ (b − a)/ε.
+With ``rate = λ`` instead, (3) is V̇ ≤ −λV and (4) is 0 < c ≤ V on B ∖ S_i: V(x(t)) ≤ V(x(0))e^{−λt},
+so τ_i ≤ ln(sup_B V / c)/λ.
+
+An ``exits`` contract promises less: from B the leaf reaches S_i *or leaves B* within τ_i. Claim 2
+is dropped; the argument is the same up to the first time the solution leaves B. It is the
+activity bound of a leaf that the tree preempts outside B (the model-based leaf's turn, which ends
+when it reaches G or leaves S1''), where B is not invariant under the leaf alone.
 """
 
 from __future__ import annotations
@@ -41,8 +48,9 @@ class Contracts(SampledChecks):
             if leaf.kind == "action" and leaf.fts is not None:
                 result = self._fts(leaf, leaf.fts)
                 tau = result.extra.get("tau")
-                title = (f"{leaf.name} reaches its success region from B within τ = {tau:.4g} s" if tau is not None
-                         else f"{leaf.name} reaches its success region from B in finite time")
+                reach = "reaches its success region or leaves B" if leaf.fts.exits else "reaches its success region"
+                title = (f"{leaf.name} {reach} from B within τ = {tau:.4g} s" if tau is not None
+                         else f"{leaf.name} {reach} from B in finite time")
                 how = "ranking certificate" if leaf.fts.certificate is not None else "no certificate: simulated"
                 self.report.add(f"fts:{leaf.name}", title, f"FTS contract ({how})", result)
                 if tau is not None:
@@ -53,7 +61,8 @@ class Contracts(SampledChecks):
                     B = leaf.fts.start.predicate
                     self.activities.append(Activity(leaf.name, "fts contract", entry=B, within=B,
                                                     target=self._target(leaf), tau=result.extra["tau"],
-                                                    verdict=result.verdict, source=f"fts:{leaf.name}"))
+                                                    verdict=result.verdict, source=f"fts:{leaf.name}",
+                                                    exits=leaf.fts.exits))
 
     def _safe(self, leaf: TreeNode, c: FtsSpec, fts: Result) -> None:
         """The paper's *safe* (B ⊆ Oᶜ, B invariant) and *safeguarding* (also FTS, and S ⊆ B)."""
@@ -112,15 +121,20 @@ class Contracts(SampledChecks):
 
         steps.append(("B ∩ F = ∅", disjoint(B, F, D, "B ∩ F = ∅", seed=self.seed)))
         h = as_constraints(sp.to_nnf(B))
-        if h is None:
+        if c.exits:
+            pass  # reach S or leave B: nothing to prove about staying in B
+        elif h is None:
             steps.append(("B invariant", assumed_unknown("B invariant", "B is not a conjunction of inequalities")))
         else:
             steps.append(("B invariant", invariant(h, f, D, "B invariant under the leaf", seed=self.seed,
                                                    max_boxes=200_000)))
-        self._invariance[leaf.name] = steps[-1][1]  # the safe promise rests on it too
+            self._invariance[leaf.name] = steps[-1][1]  # the safe promise rests on it too
         V, eps, lam = c.certificate, c.decrease, c.rate
         if V is None:  # no certificate: the reach claim is simulated, and says so
             return self._tested_fts(leaf, claim, B, S, steps)
+        refuted = _first_refuted(claim, steps)
+        if refuted is not None:  # the certificate cannot save a contract whose B fails or leaks
+            return refuted
         singular = singular_sets(V)
         outside = sp.And(B, sp.Not(S))
         if singular is None or any(find_point(sp.And(outside, s), D, max_boxes=50_000, deadline=10.0,
@@ -142,10 +156,12 @@ class Contracts(SampledChecks):
         if undecided is not None:
             name, result = undecided
             return Result(claim, Verdict.UNKNOWN, f"{name}: {result.method}", detail=result.detail or result.evidence())
-        invariance = steps[1][1]
-        caveat = f"; B invariant: {invariance.detail.split('; ')[-1]}" if invariance.detail else ""
+        invariance = steps[1][1] if not c.exits else None
+        caveat = (f"; B invariant: {invariance.detail.split('; ')[-1]}" if invariance is not None and invariance.detail
+                  else "; reaches S or leaves B (exits)" if c.exits else "")
         if is_empty(outside, D, seed=self.seed, max_boxes=2_000, deadline=1.0).verdict is Verdict.PROVED:
-            return Result(claim, Verdict.PROVED, "B ⊆ S: B ∩ F = ∅, B invariant", extra={"tau": 0.0},
+            return Result(claim, Verdict.PROVED, "B ⊆ S: B ∩ F = ∅" + ("" if c.exits else ", B invariant"),
+                          extra={"tau": 0.0},
                           detail=f"τ = 0: every state of B is in S already{caveat}")
         if lam is not None:
             bound = self._log_time_bound(B, outside, V, lam)
@@ -153,14 +169,15 @@ class Contracts(SampledChecks):
                 return assumed_unknown(claim, "no positive lower bound of V on B ∖ S, or no upper bound on B, "
                                        "by intervals")
             log_tau, low, high = bound
-            return Result(claim, Verdict.PROVED, "exponential ranking certificate: B ∩ F = ∅, B invariant, "
-                          "V̇ ≤ −λV on B ∖ S, 0 < c ≤ V on B ∖ S", extra={"tau": log_tau},
+            return Result(claim, Verdict.PROVED, "exponential ranking certificate: B ∩ F = ∅, "
+                          + ("" if c.exits else "B invariant, ") + "V̇ ≤ −λV on B ∖ S, 0 < c ≤ V on B ∖ S",
+                          extra={"tau": log_tau},
                           detail=f"τ ≤ ln(sup_B V / c)/λ = ln({high:.4g}/{low:.4g})/λ = {log_tau:.4g} s{caveat}")
         tau = self._time_bound(B, V, eps)
         if tau is None:
             return assumed_unknown(claim, "V is not bounded on B by intervals")
-        return Result(claim, Verdict.PROVED, "ranking certificate: B ∩ F = ∅, B invariant, V̇ ≤ −ε on B ∖ S, "
-                      "V bounded on B", detail=f"τ ≤ (sup_B V − inf_B V)/ε = {tau:.4g} s{caveat}",
+        return Result(claim, Verdict.PROVED, "ranking certificate: B ∩ F = ∅, " + ("" if c.exits else "B invariant, ")
+                      + "V̇ ≤ −ε on B ∖ S, V bounded on B", detail=f"τ ≤ (sup_B V − inf_B V)/ε = {tau:.4g} s{caveat}",
                       extra={"tau": tau})
 
     def _log_time_bound(self, B: Any, outside: Any, V: Any, lam: Any) -> tuple[float, float, float] | None:
@@ -175,7 +192,7 @@ class Contracts(SampledChecks):
         except UnsupportedExpression:
             return None
         top = float(np.max(vhi)) if len(vhi) else 0.0
-        X = self.sample(outside, 512, self.seed + 11)
+        X = self.sample(outside, 4096, self.seed + 11)
         if len(X) == 0:
             return None
         with np.errstate(all="ignore"):
@@ -183,7 +200,9 @@ class Contracts(SampledChecks):
         smallest = float(np.nanmin(values)) if np.isfinite(values).any() else 0.0
         if not (smallest > 0 and np.isfinite(top) and lam_lo > 0):
             return None
-        for share in (0.9, 0.5, 0.25):
+        # The infimum sits on S's boundary, which samples rarely come close to; the bound grows only
+        # with ln(1/share), so small shares cost little.
+        for share in (0.9, 0.5, 0.25, 0.1, 0.01, 0.001):
             c = sp.Rational(f"{smallest * share:.3g}")
             if c > 0 and is_empty(sp.And(outside, V < c), self.domain, seed=self.seed, max_boxes=50_000,
                                   deadline=10.0).verdict is Verdict.PROVED:
@@ -202,8 +221,12 @@ class Contracts(SampledChecks):
         g = self.spec.guarantees
         horizon = g.horizon if g is not None else 150.0
         starts = self.sample(B, self.samples, self.seed + 7)
-        reach = self._reach(starts, leaf.controller, S, horizon, f"{leaf.name} reaches S from B staying in B",
-                            stay_in=B, entry=B)
+        if leaf.fts is not None and leaf.fts.exits:
+            reach = self._reach(starts, leaf.controller, sp.Or(S, sp.Not(B)), horizon,
+                                f"{leaf.name} reaches S or leaves B", entry=B)
+        else:
+            reach = self._reach(starts, leaf.controller, S, horizon, f"{leaf.name} reaches S from B staying in B",
+                                stay_in=B, entry=B)
         if reach.verdict is not Verdict.TESTED:
             return Result(claim, reach.verdict, f"simulation: {reach.method}", detail=reach.detail,
                           counterexample=reach.counterexample)

@@ -1,0 +1,136 @@
+"""Polynomial ranking certificates (LP-fitted by `btlang certify`, verified by `check`) and the
+weaker `exits` contract: the double integrator proved in full, the proved times never exceeded
+in simulation, a wrong certificate refuted at a verified state."""
+
+from __future__ import annotations
+
+import functools
+import io
+import re
+
+import pytest
+import sympy as sp
+
+from btlang.check import Checker, check
+from btlang.cli import main
+from btlang.emit import to_bt, to_yaml
+from btlang.errors import SpecValidationError
+from btlang.loader import load_text
+from btlang.spec import load_spec, resolve
+from region_checker import Verdict
+from region_checker.evaluate import exact_truth
+from region_checker.vector_field import lie_derivative
+
+from conftest import SPECS
+
+DI = SPECS / "double_integrator.yaml"
+
+
+@functools.lru_cache(maxsize=1)
+def _di_checks() -> dict:
+    return {c.key: c for c in check(load_spec(DI), samples=20).checks}
+
+
+def _spec_with(text: str):
+    return resolve(load_text(text, str(DI), "yaml", DI))
+
+
+def test_the_double_integrator_is_proved_in_full_with_its_certificates() -> None:
+    checks = _di_checks()
+    assert all(c.verdict is Verdict.PROVED for c in checks.values()), \
+        {k: c.result.evidence() for k, c in checks.items() if c.verdict is not Verdict.PROVED}
+    # The template's two finite-time claims come from the contracts, not from simulation.
+    assert "fts contract" in checks["safety-FTS"].result.method
+    assert "fts contract" in checks["MB-turn"].result.method
+    safety, mb = checks["fts:safety"].result, checks["fts:model_based"].result
+    assert safety.method.startswith("exponential ranking certificate") and "B invariant" in safety.method
+    assert "B invariant" not in mb.method and "reaches S or leaves B" in mb.detail
+    assert 0 < mb.extra["tau"] < safety.extra["tau"] < 400
+
+
+def _certified_times_hold(n: int) -> None:
+    """n starts of each contract's B under the leaf alone: the safety leaf reaches S1' within its
+    proved τ without leaving B1; the model-based leaf reaches G or leaves S1'' within its τ."""
+    spec = load_spec(DI)
+    checks = _di_checks()
+    checker = Checker(spec, samples=n)
+    for leaf in ("safety", "model_based"):
+        tau = checks[f"fts:{leaf}"].result.extra["tau"]
+        node = spec.node(leaf)
+        B = node.fts.start.predicate
+        target = node.success.inner.predicate if leaf == "safety" else node.success.predicate
+        starts = checker.sample(B, n, seed=99)
+        assert len(starts) == n
+        if node.fts.exits:
+            run = checker._reach(starts, node.controller, sp.Or(target, sp.Not(B)), tau + 0.02, leaf)
+        else:
+            run = checker._reach(starts, node.controller, target, tau + 0.02, leaf, stay_in=B)
+        assert run.verdict is Verdict.TESTED, (leaf, run.detail)
+        assert run.extra["worst_time"] <= tau
+
+
+def test_proved_certificate_times_hold_for_1000_simulated_starts_each() -> None:
+    _certified_times_hold(1000)
+
+
+@pytest.mark.slow
+def test_proved_certificate_times_hold_for_ten_thousand_simulated_starts_each() -> None:
+    _certified_times_hold(10_000)
+
+
+def test_a_polynomial_certificate_with_a_rate_it_does_not_have_is_refuted_at_a_verified_state() -> None:
+    text = DI.read_text()
+    line = next(ln for ln in text.splitlines() if ln.lstrip().startswith("fts: {from: not O"))
+    wrong = _spec_with(text.replace(line, re.sub(r"rate: [0-9/]+", "rate: 5", line)))
+    checker = Checker(wrong, samples=20)
+    checker.contracts()
+    result = next(c for c in checker.report.checks if c.key == "fts:safety").result
+    assert result.verdict is Verdict.REFUTED and "V̇ ≤ −λV" in result.method
+    c = wrong.node("safety").fts
+    f = checker.field_under("u_S", with_cost=True)
+    violation = sp.And(c.start.predicate, sp.Not(wrong.node("safety").success.inner.predicate),
+                       lie_derivative(c.certificate, f) + c.rate * c.certificate > 0)
+    point = [result.counterexample[s.name] for s in wrong.state_symbols]
+    assert exact_truth(violation, wrong.state_symbols, point) is True
+
+
+def test_an_exits_contract_proves_only_claims_that_allow_leaving() -> None:
+    spec = load_spec(DI)
+    checker = Checker(spec, samples=20)
+    checker.contracts()
+    inner, outer = spec.regions["S1_in"], spec.regions["S1_out"]
+    # "Reach G staying in S1''" needs an invariant B: the exits contract does not give it ...
+    assert checker._by_contract("model_based", inner, outer) is None
+    # ... but "reach G or leave S1''" it does, and only where B contains the set left.
+    proved = checker._by_contract("model_based", inner, outer, exits=True)
+    assert proved is not None and proved.verdict is Verdict.PROVED
+    assert checker._by_contract("model_based", spec.regions["K"], spec.regions["K"], exits=True) is None
+
+
+def test_certify_fits_an_exits_certificate_that_check_then_proves(tmp_path) -> None:
+    text = "".join(ln for ln in DI.read_text().splitlines(keepends=True)
+                   if not ln.lstrip().startswith("fts: {from: S1_out"))
+    source = tmp_path / "di.yaml"
+    source.write_text(text)
+    target = tmp_path / "certified.yaml"
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["certify", str(source), "--leaf", "model_based", "--from", "S1_out", "--exits", "-o", str(target)],
+                stdout=out, stderr=err)
+    assert code == 0, err.getvalue() + out.getvalue()
+    assert "exits: true" in out.getvalue() and "proved for leaf model_based" in out.getvalue()
+    spec = load_spec(target)
+    assert spec.node("model_based").fts.exits
+    checker = Checker(spec, samples=20)
+    checker.contracts()
+    assert next(c for c in checker.report.checks if c.key == "fts:model_based").verdict is Verdict.PROVED
+
+
+def test_the_exits_flag_round_trips_and_is_refused_with_safe() -> None:
+    doc = load_text(DI.read_text(), str(DI), "yaml", DI).document
+    for text, fmt in ((to_bt(doc), "bt"), (to_yaml(doc), "yaml")):
+        again = resolve(load_text(text, f"x.{fmt}", fmt, DI))
+        assert again.node("model_based").fts.exits and not again.node("safety").fts.exits
+    bad = DI.read_text().replace("exits: true}", "exits: true, safe: true}")
+    with pytest.raises(SpecValidationError) as err:
+        _spec_with(bad)
+    assert "both `exits` and `safe`" in str(err.value) and "drop one of them" in str(err.value)
