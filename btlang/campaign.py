@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from concurrent.futures import Executor, Future
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -81,35 +81,58 @@ def run_chunk(spec_path: str, starts: str | None, chunk: Chunk, t_max: float, dt
 
 def execute(executor: Executor | None, spec_path: str, starts: str | None, chunks: list[Chunk], t_max: float,
             dt: float, runs: tuple[tuple[str, str | None], ...],
-            progress: Callable[[int, int], None] | None = None,
-            run_progress: Callable[[str, float], None] | None = None) -> list[dict[str, Any]]:
-    """Every chunk, on ``executor`` (None: here), returned in chunk order. A chunk that fails is
-    retried once; a second failure stops the campaign with the chunk's seed in the message.
-    ``run_progress`` (run name, fraction) follows each run inside a chunk, when run here."""
+            progress: Callable[[int, int, int], None] | None = None,
+            run_progress: Callable[[str, float], None] | None = None,
+            finished: dict[int, dict[str, Any]] | None = None,
+            on_result: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """Every chunk, on ``executor`` (None: here), returned in chunk order. Chunks already in
+    ``finished`` (by index) are not run again; each newly finished one goes to ``on_result`` as
+    soon as it is done (a campaign folder writes it), and to ``progress`` (chunks done, total,
+    starts run here). A chunk that fails is retried once; a second failure stops the campaign with
+    the chunk's seed range in the message. ``run_progress`` (run name, fraction) follows each run
+    inside a chunk, when run here."""
     from btlang.errors import BtlangError
 
-    if executor is None:
-        results = []
-        for k, c in enumerate(chunks):
-            results.append(run_chunk(spec_path, starts, c, t_max, dt, runs, run_progress))
-            if progress:
-                progress(k + 1, len(chunks))
-        return results
-    futures: dict[int, Future[Any]] = {c.index: executor.submit(run_chunk, spec_path, starts, c, t_max, dt, runs)
-                                       for c in chunks}
-    results = []
-    for done, c in enumerate(chunks):
-        try:
-            results.append(futures[c.index].result())
-        except Exception as first:  # noqa: BLE001 - a worker's failure of any kind: retry once
-            try:
-                results.append(executor.submit(run_chunk, spec_path, starts, c, t_max, dt, runs).result())
-            except Exception as second:  # noqa: BLE001
-                raise BtlangError(f"chunk {c.index} ({c.size} starts, seed {c.seed}) failed twice: {second} "
-                                  f"(first: {first})") from None
+    results = dict(finished or {})
+    todo = [c for c in chunks if c.index not in results]
+    ran = 0
+
+    def record(c: Chunk, result: dict[str, Any]) -> None:
+        nonlocal ran
+        results[c.index] = result
+        ran += c.size
+        if on_result is not None:
+            on_result(result)
         if progress:
-            progress(done + 1, len(chunks))
-    return results
+            progress(len(results), len(chunks), ran)
+
+    if progress and results:
+        progress(len(results), len(chunks), 0)
+    if executor is None:
+        for c in todo:
+            record(c, run_chunk(spec_path, starts, c, t_max, dt, runs, run_progress))
+        return [results[c.index] for c in chunks]
+    submitted: dict[Future[Any], Chunk] = {executor.submit(run_chunk, spec_path, starts, c, t_max, dt, runs): c
+                                           for c in todo}
+    failed_once: dict[int, BaseException] = {}
+    pending = set(submitted)
+    while pending:
+        done, pending = wait(pending, return_when=FIRST_COMPLETED)
+        for future in sorted(done, key=lambda f: submitted[f].index):
+            c = submitted[future]
+            try:
+                result = future.result()
+            except Exception as err:  # noqa: BLE001 - a worker's failure of any kind: retry once
+                if c.index in failed_once:
+                    raise BtlangError(f"chunk {c.index} ({c.size} starts, seed {c.seed}) failed twice: {err} "
+                                      f"(first: {failed_once[c.index]})") from None
+                failed_once[c.index] = err
+                again = executor.submit(run_chunk, spec_path, starts, c, t_max, dt, runs)
+                submitted[again] = c
+                pending.add(again)
+                continue
+            record(c, result)
+    return [results[c.index] for c in chunks]
 
 
 # --- statistics users can quote -------------------------------------------------------------------------
@@ -153,3 +176,55 @@ def combine(results: list[dict[str, Any]]) -> dict[str, dict[str, Array]]:
     names = list(results[0]["runs"])
     return {name: {key: np.concatenate([r["runs"][name][key] for r in results])
                    for key in results[0]["runs"][name]} for name in names}
+
+
+def summarize(merged: dict[str, dict[str, Array]], runs: dict[str, str | None], seed: int, label: str,
+              starts_name: str | None, t_max: float, dt: float, chunks: int,
+              partial: str = "") -> tuple[dict[str, Any], list[str]]:
+    """The campaign's summary (JSON-able) and its text table, from the per-start arrays: what
+    `simulate --samples` prints and `btlang report` prints again from the files."""
+    n = len(merged["tree"]["time_to_goal"])
+    lines = [f"{partial}{label}Monte Carlo: {n} starts in {starts_name or 'B1 = complement of O'}, "
+             f"t_max = {t_max:g} s, dt = {dt:g} s, seed {seed}" + (f", {chunks} chunks" if chunks > 1 else "")]
+    lines.append(f"{'run':<22}{'reached G':>10}{'in G at end':>12}{'t_G mean':>10}{'t_G p90':>9}{'t_G max':>9}"
+                 f"{'entered O':>10}{'min margin':>11}")
+    intervals = []
+    summary: dict[str, Any] = {}
+    for run_name, only in runs.items():
+        res = merged[run_name]
+        reached = ~np.isnan(res["time_to_goal"])
+        tg = res["time_to_goal"][reached]
+        margins = res["min_margin"]
+        row: dict[str, Any] = {
+            "reached_goal": int(reached.sum()), "in_goal_at_end": int(res["in_goal_at_end"].sum()),
+            "time_to_goal_mean": float(tg.mean()) if len(tg) else None,
+            "time_to_goal_max": float(tg.max()) if len(tg) else None,
+            "entered_unsafe": int(res["entered_unsafe"].sum()),
+            "final_cost_mean": float(np.mean(res["final_cost"])),
+            "time_to_goal_percentiles": ({p: float(np.percentile(tg, p)) for p in (10, 50, 90)} if len(tg) else None),
+            "smallest_margin_to_unsafe": float(np.nanmin(margins)) if np.isfinite(margins).any() else None,
+            "switches_median": float(np.median(res["switches"])) if only is None else None,
+            "max_switches_per_second": int(res["max_switches_per_second"].max()) if only is None else None}
+        row["intervals_95"] = {key: clopper_pearson(row[key], n)
+                               for key in ("reached_goal", "in_goal_at_end", "entered_unsafe")}
+        row["time_to_goal_quantiles"] = bootstrap_quantiles(tg, (0.5, 0.9), seed)
+        if only is not None:
+            row["paired_difference_reached_goal_tree_minus_this"] = paired_difference(
+                ~np.isnan(merged["tree"]["time_to_goal"]), reached, seed)
+        summary[run_name] = row
+        mean = f"{row['time_to_goal_mean']:.1f}" if tg.size else "—"
+        mx = f"{row['time_to_goal_max']:.1f}" if tg.size else "—"
+        p90 = f"{np.percentile(tg, 90):.1f}" if tg.size else "—"
+        margin = row["smallest_margin_to_unsafe"]
+        margin_text = f"{margin:.3g}" if margin is not None else "—"
+        lines.append(f"{run_name:<22}{row['reached_goal']:>6}/{n:<3}{row['in_goal_at_end']:>8}/{n:<3}"
+                     f"{mean:>10}{p90:>9}{mx:>9}{row['entered_unsafe']:>10}{margin_text:>11}")
+        ci = row["intervals_95"]
+        paired = row.get("paired_difference_reached_goal_tree_minus_this")
+        intervals.append(f"  {run_name}: reached G {ci['reached_goal'][0]:.3f}–{ci['reached_goal'][1]:.3f}, "
+                         f"entered O {ci['entered_unsafe'][0]:.3f}–{ci['entered_unsafe'][1]:.3f}"
+                         + (f"; tree − this, reached G: {paired['value']:+.3f} [{paired['low']:+.3f}, "
+                            f"{paired['high']:+.3f}]" if paired is not None else ""))
+    lines.append("95 % intervals (rates: Clopper–Pearson; differences: paired bootstrap):")
+    lines += intervals
+    return {"label": label.strip(), "starts": n, "chunks": chunks, "runs": summary}, lines

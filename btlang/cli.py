@@ -11,15 +11,17 @@ import json
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
 from btlang import __version__
 from btlang.errors import BtlangError
+from btlang.output import check_output_path as _check_output_path
+from btlang.output import write_output as _write_output
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
+EXIT_INTERRUPTED = 130  # the shell's convention for SIGINT
 
 
 class _Parser(argparse.ArgumentParser):
@@ -29,49 +31,6 @@ class _Parser(argparse.ArgumentParser):
         self.print_usage(sys.stderr)
         sys.stderr.write(f"btlang: error: {message}\n")
         raise SystemExit(EXIT_INVALID)
-
-
-def _check_output_path(out: str, what: str = "-o") -> Path:
-    """Refuse, before anything runs, an output that is not a regular file or a new name in an
-    existing folder: btlang never replaces a symlink, FIFO, device or folder."""
-    target = Path(out)
-    if target.is_symlink() or (target.exists() and not target.is_file()):
-        raise BtlangError(f"{what} {out}: not a regular file; btlang writes only regular files (give a new path)")
-    parent = target.parent if str(target.parent) else Path(".")
-    if not parent.is_dir():
-        raise BtlangError(f"{what} {out}: the folder {parent} does not exist")
-    return target
-
-
-def _write_output(text: str | bytes, out: str | None, stdout: TextIO, what: str = "-o") -> None:
-    """Write to ``out`` atomically (temp file + rename), or to stdout: nothing half-written. The
-    file gets the mode a plain open() would give it (0666 minus the umask), or keeps the mode of
-    the file it replaces."""
-    if out is None:
-        stdout.write(text if isinstance(text, str) else text.decode())
-        return
-    target = _check_output_path(out, what)
-    if target.exists():
-        mode = target.stat().st_mode & 0o777
-    else:
-        umask = os.umask(0)
-        os.umask(umask)
-        mode = 0o666 & ~umask
-    try:
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".btlang-")
-    except OSError as err:
-        raise BtlangError(f"{what} {out}: cannot write there ({err.strerror or err})") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(text.encode("utf-8") if isinstance(text, str) else text)
-        os.chmod(tmp, mode)
-        os.replace(tmp, target)
-    except OSError as err:
-        Path(tmp).unlink(missing_ok=True)
-        raise BtlangError(f"{what} {out}: cannot write there ({err.strerror or err})") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _finite_in(lo: float, hi: float, strict_lo: bool = True) -> Any:
@@ -306,7 +265,10 @@ PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 def _check_simulate_outputs(args: argparse.Namespace) -> None:
     """Every output of a run is checked before the run: a bad one costs nothing and writes nothing."""
     if (args.trace or args.plot) and args.samples:
-        raise BtlangError("--trace and --plot record one run: drop --samples, or drop them")
+        raise BtlangError("--trace and --plot record one run: drop --samples, or drop them (a campaign's "
+                          "figures: simulate --campaign DIR, then btlang report DIR --plot FILE)")
+    if args.campaign and not args.samples:
+        raise BtlangError("--campaign DIR keeps a Monte Carlo campaign: give --samples N")
     if args.trace:
         if Path(args.trace).suffix not in TRACE_SUFFIXES:
             raise BtlangError(f"--trace {args.trace}: give a file ending in {', '.join(TRACE_SUFFIXES)}")
@@ -335,6 +297,15 @@ def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.spec import load_spec
 
     spec = load_spec(args.spec)
+    # Names the run needs, before the checks run: a typo costs nothing.
+    if args.only is not None and args.only not in spec.controllers:
+        raise BtlangError(f"--only: no controller named '{args.only}'; the spec has "
+                          + ", ".join(spec.controllers))
+    if args.starts and args.starts not in spec.regions:
+        raise BtlangError(f"--starts {args.starts}: no region of that name; the spec has "
+                          + (", ".join(spec.regions) or "no regions"))
+    if args.x0:
+        _parse_x0(args.x0, spec)
     compiled = compile_tree(spec)
     checker = Checker(spec, compiled, seed=args.seed, samples=args.check_samples)
     report = checker.run()
@@ -384,9 +355,8 @@ def _campaign_executor(args: argparse.Namespace, chunks: int) -> Any:
 
 
 def _monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, sim, checker, report, label: str) -> int:  # type: ignore[no-untyped-def]
-    import numpy as np
-
-    from btlang.campaign import bootstrap_quantiles, clopper_pearson, combine, execute, paired_difference, plan
+    from btlang.campaign import combine, execute, plan, summarize
+    from btlang.progress import ChunkProgress
 
     g = spec.guarantees
     if args.starts and args.starts not in spec.regions:
@@ -400,76 +370,142 @@ def _monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, sim, checker, r
         for role in ("data_driven", "model_based"):
             if role in roles:
                 runs[f"{role} alone"] = spec.node(roles[role]).controller
-    chunks = plan(args.samples, args.seed)
+    chunks = plan(args.samples, args.seed, args.chunk_size)
+    spec_path = str(Path(args.spec).resolve())
+    store = None
+    if args.campaign:
+        from btlang.campaign_store import CampaignDir, manifest_for
 
-    def progress(done: int, total: int) -> None:
-        if not args.quiet and args.format != "json" and total > 1:
-            args.stderr.write(f"[simulate] {done}/{total} chunks\n")
-            args.stderr.flush()
+        store = CampaignDir.open(args.campaign, manifest_for(
+            spec, spec_path, args.seed, args.samples, args.chunk_size, args.starts, args.t_max, args.dt,
+            tuple(runs.items()), chunks, label))
+    finished = {}
+    if store is not None:
+        for c in chunks:
+            loaded = store.load(c)
+            if loaded is not None:
+                finished[c.index] = loaded
+    quiet = args.quiet or args.format == "json"
+    progress = ChunkProgress(args.stderr, args.samples, len(runs) * round(args.t_max / args.dt), enabled=not quiet)
 
     def run_progress(run_name: str, fraction: float) -> None:
         args.stderr.write(f"\r[simulate] {run_name}: {fraction:4.0%}" + ("\n" if fraction >= 1.0 else ""))
         args.stderr.flush()
 
-    long = args.samples * args.t_max / args.dt > 5e6 and not args.quiet and args.format != "json"
-    executor = _campaign_executor(args, len(chunks))
+    long = args.samples * args.t_max / args.dt > 5e6 and not quiet
+    executor = _campaign_executor(args, len(chunks) - len(finished))
+    interrupted = False
     try:
-        results = execute(executor, str(Path(args.spec).resolve()), args.starts, chunks, args.t_max, args.dt,
-                          tuple(runs.items()), progress, run_progress if long and len(chunks) == 1 else None)
+        results = execute(executor, spec_path, args.starts, chunks, args.t_max, args.dt, tuple(runs.items()),
+                          progress, run_progress if long and len(chunks) == 1 else None, finished,
+                          store.save if store is not None else None)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
     finally:
         if executor is not None:
-            executor.shutdown()
-    merged = combine(results)
-    n = len(merged["tree"]["time_to_goal"])
-    lines = [f"{label}Monte Carlo: {n} starts in {args.starts or 'B1 = complement of O'}, "
-             f"t_max = {args.t_max:g} s, dt = {args.dt:g} s, seed {args.seed}"
-             + (f", {len(chunks)} chunks" if len(chunks) > 1 else "")]
-    header = (f"{'run':<22}{'reached G':>10}{'in G at end':>12}{'t_G mean':>10}{'t_G p90':>9}{'t_G max':>9}"
-              f"{'entered O':>10}{'min margin':>11}")
-    lines.append(header)
-    intervals = []
-    summary = {}
-    for run_name, only in runs.items():
-        res = merged[run_name]
-        reached = ~np.isnan(res["time_to_goal"])
-        tg = res["time_to_goal"][reached]
-        margins = res["min_margin"]
-        row: dict[str, Any] = {"reached_goal": int(reached.sum()), "in_goal_at_end": int(res["in_goal_at_end"].sum()),
-               "time_to_goal_mean": float(tg.mean()) if len(tg) else None,
-               "time_to_goal_max": float(tg.max()) if len(tg) else None,
-               "entered_unsafe": int(res["entered_unsafe"].sum()),
-               "final_cost_mean": float(np.mean(res["final_cost"])),
-               "time_to_goal_percentiles": ({p: float(np.percentile(tg, p)) for p in (10, 50, 90)}
-                                            if len(tg) else None),
-               "smallest_margin_to_unsafe": float(np.nanmin(margins)) if np.isfinite(margins).any() else None,
-               "switches_median": float(np.median(res["switches"])) if only is None else None,
-               "max_switches_per_second": int(res["max_switches_per_second"].max()) if only is None else None}
-        row["intervals_95"] = {key: clopper_pearson(row[key], n)
-                               for key in ("reached_goal", "in_goal_at_end", "entered_unsafe")}
-        row["time_to_goal_quantiles"] = bootstrap_quantiles(tg, (0.5, 0.9), args.seed)
-        if only is not None:
-            row["paired_difference_reached_goal_tree_minus_this"] = paired_difference(
-                ~np.isnan(merged["tree"]["time_to_goal"]), reached, args.seed)
-        summary[run_name] = row
-        mean = f"{row['time_to_goal_mean']:.1f}" if tg.size else "—"
-        mx = f"{row['time_to_goal_max']:.1f}" if tg.size else "—"
-        p90 = f"{np.percentile(tg, 90):.1f}" if tg.size else "—"
-        margin = row["smallest_margin_to_unsafe"]
-        margin_text = f"{margin:.3g}" if margin is not None else "—"
-        lines.append(f"{run_name:<22}{row['reached_goal']:>6}/{n:<3}{row['in_goal_at_end']:>8}/{n:<3}"
-                     f"{mean:>10}{p90:>9}{mx:>9}{row['entered_unsafe']:>10}{margin_text:>11}")
-        ci = row["intervals_95"]
-        paired = row.get("paired_difference_reached_goal_tree_minus_this")
-        intervals.append(f"  {run_name}: reached G {ci['reached_goal'][0]:.3f}–{ci['reached_goal'][1]:.3f}, "
-                         f"entered O {ci['entered_unsafe'][0]:.3f}–{ci['entered_unsafe'][1]:.3f}"
-                         + (f"; tree − this, reached G: {paired['value']:+.3f} [{paired['low']:+.3f}, "
-                            f"{paired['high']:+.3f}]" if paired is not None else ""))
-    lines.append("95 % intervals (rates: Clopper–Pearson; differences: paired bootstrap):")
-    lines += intervals
-    text = json.dumps({"label": label.strip(), "starts": n, "chunks": len(chunks), "runs": summary}, indent=2) + "\n" \
-        if args.format == "json" else "\n".join(lines) + "\n"
+            _shutdown(executor, cancel=interrupted)
+        if interrupted and store is not None:
+            saved = sum(store.chunk_file(c.index).is_file() for c in chunks)
+            args.stderr.write(f"\nbtlang: interrupted; {saved} of {len(chunks)} chunks are saved in {args.campaign}: "
+                             "run the same command again to finish the rest\n")
+    summary, lines = summarize(combine(results), runs, args.seed, label, args.starts, args.t_max, args.dt,
+                               len(chunks))
+    if store is not None:
+        lines.append(f"campaign folder: {args.campaign} (`btlang report {args.campaign}` prints this again)")
+    text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
     _write_output(text, args.out, stdout)
     return EXIT_OK
+
+
+def _shutdown(executor: Any, cancel: bool) -> None:
+    """Stop the pool; on an interrupt, drop the chunks not started (Dask's executor has no
+    cancel_futures)."""
+    try:
+        executor.shutdown(wait=True, cancel_futures=cancel)
+    except TypeError:
+        executor.shutdown(wait=True)
+
+
+def _cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
+    from btlang.campaign import combine, summarize
+    from btlang.campaign_store import CampaignDir
+
+    root = Path(args.campaign)
+    if not root.is_dir():
+        raise BtlangError(f"{args.campaign}: not a campaign folder (`btlang simulate SPEC --samples N --campaign "
+                          "DIR` makes one)")
+    if args.plot:
+        if Path(args.plot).suffix not in PLOT_SUFFIXES:
+            raise BtlangError(f"--plot {args.plot}: give a file ending in {', '.join(PLOT_SUFFIXES)}")
+        _check_output_path(args.plot, "--plot")
+    if args.out:
+        _check_output_path(args.out)
+    store = CampaignDir(root, CampaignDir.read_manifest(root))
+    m = store.manifest
+    chunks = store.chunks
+    results = [r for r in (store.load(c) for c in chunks) if r is not None]
+    if not results:
+        raise BtlangError(f"{args.campaign}: none of its {len(chunks)} chunks has finished yet")
+    complete = len(results) == len(chunks)
+    partial = "" if complete else f"PARTIAL ({len(results)} of {len(chunks)} chunks finished): "
+    runs = {name: only for name, only in m["runs"]}
+    merged = combine(results)
+    summary, lines = summarize(merged, runs, m["seed"], m.get("label", ""), m["starts"], m["t_max"], m["dt"],
+                               len(chunks), partial)
+    summary["complete"] = complete
+    summary["spec"], summary["spec_sha256"] = m["spec"], m["spec_sha256"]
+    lines.append(f"spec {m['spec']} (sha256 {m['spec_sha256'][:12]}…), btlang {m['versions']['btlang']}")
+    if not complete:
+        lines.append("run the campaign's command again to finish it (finished chunks are kept)")
+    figures = _campaign_figures(Path(args.plot), merged, runs, summary, m) if args.plot else []
+    for path, data in figures:
+        _write_output(data, str(path), stdout, "--plot")
+    if figures:
+        lines.append(f"figures written to {', '.join(str(p) for p, _ in figures)}")
+    text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    _write_output(text, args.out, stdout)
+    return EXIT_OK if complete else EXIT_FAILED
+
+
+def _campaign_figures(path: Path, merged, runs, summary, manifest) -> list[tuple[Path, bytes]]:  # type: ignore[no-untyped-def]
+    """Time to G as an empirical CDF per run, and the rates with their 95 % intervals."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise BtlangError("--plot needs matplotlib: pip install 'btlang[plot]'") from None
+    import numpy as np
+
+    fig, (ax, bars) = plt.subplots(1, 2, figsize=(11, 4))
+    for name in runs:
+        t = np.sort(merged[name]["time_to_goal"])
+        n = len(t)
+        reached = t[~np.isnan(t)]
+        ax.step(np.r_[0.0, reached, manifest["t_max"]], np.r_[0.0, np.arange(1, len(reached) + 1) / n,
+                                                             len(reached) / n], where="post", label=name)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("fraction of starts in G by t")
+    ax.set_title(f"time to G, {summary['starts']} starts")
+    ax.legend(fontsize=8)
+    keys = [("reached_goal", "reached G"), ("in_goal_at_end", "in G at end"), ("entered_unsafe", "entered O")]
+    width = 0.8 / max(len(runs), 1)
+    for j, name in enumerate(runs):
+        row = summary["runs"][name]
+        rates = [row[k] / summary["starts"] for k, _ in keys]
+        lo = [rates[i] - row["intervals_95"][k][0] for i, (k, _) in enumerate(keys)]
+        hi = [row["intervals_95"][k][1] - rates[i] for i, (k, _) in enumerate(keys)]
+        bars.bar(np.arange(len(keys)) + j * width, rates, width, yerr=[lo, hi], capsize=3, label=name)
+    bars.set_xticks(np.arange(len(keys)) + width * (len(runs) - 1) / 2, [label for _, label in keys])
+    bars.set_ylim(0, 1.05)
+    bars.set_title("rates with 95 % Clopper–Pearson intervals")
+    bars.legend(fontsize=8)
+    fig.tight_layout()
+    data = _figure_bytes(fig, path)
+    plt.close(fig)
+    return [(path, data)]
 
 
 def _single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) -> int:  # type: ignore[no-untyped-def]
@@ -864,8 +900,21 @@ def build_parser() -> argparse.ArgumentParser:
                      help="Monte Carlo: local worker processes (default: one per core, when there are several "
                           "chunks of 10 000 starts)")
     sim.add_argument("--scheduler", help="Monte Carlo on Dask: tcp://HOST:PORT, or local:N for a local cluster")
+    sim.add_argument("--campaign", metavar="DIR",
+                     help="Monte Carlo: keep a manifest and each finished chunk in DIR; the same command again "
+                          "skips the finished chunks (resume), `btlang report DIR` summarizes the files")
+    sim.add_argument("--chunk-size", type=_count_in(1, MAX_SAMPLES), default=10_000,
+                     help="Monte Carlo: starts per chunk (default 10 000; it fixes the chunks' seeds, so a "
+                          "different size draws different starts)")
     sim.add_argument("-o", "--out")
     sim.set_defaults(run=_cmd_simulate)
+
+    rep = sub.add_parser("report", help="summarize a campaign folder (simulate --campaign DIR) from its files")
+    rep.add_argument("campaign", metavar="DIR")
+    rep.add_argument("--format", choices=["text", "json"], default="text")
+    rep.add_argument("--plot", help="write the campaign's figures (.png; needs the plot extra)")
+    rep.add_argument("-o", "--out")
+    rep.set_defaults(run=_cmd_report)
 
     cert = sub.add_parser("certify", help="synthesize a ranking certificate for a leaf, verified as check does")
     cert.add_argument("spec")
@@ -924,6 +973,9 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
     except OSError as exc:  # an output path that cannot be written, say
         err.write(f"btlang: error: {exc.strerror or exc}: {exc.filename or ''}\n")
         return EXIT_INVALID
+    except KeyboardInterrupt:  # Ctrl-C: what was written stays whole (atomic writes), nothing else
+        err.write("btlang: interrupted\n")
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -74,3 +74,82 @@ def test_monte_carlo_prints_the_intervals_and_the_paired_difference() -> None:
     row = next(line for line in text.splitlines() if line.startswith("tree "))
     assert "/50" in row
     assert np.isfinite(float(row.split()[3]))
+
+
+# --- campaign folders: resumable, inspectable -------------------------------------------------------
+CAMPAIGN = ["simulate", ROBOT, "--samples", "1200", "--chunk-size", "100", "--t-max", "8", "--seed", "8",
+            "--workers", "1", "--format", "json"]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted() -> dict:
+    out, err = io.StringIO(), io.StringIO()
+    assert main([*CAMPAIGN, "--quiet"], out, err) == 0, err.getvalue()
+    return json.loads(out.getvalue())
+
+
+def test_an_interrupted_campaign_resumes_to_the_identical_summary(tmp_path, uninterrupted) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "campaign"
+    # SIGINT restored to its default in the child: a test runner's worker may ignore it, and an
+    # ignored SIGINT is inherited (Python then installs no KeyboardInterrupt handler).
+    proc = subprocess.Popen([sys.executable, "-m", "btlang", *CAMPAIGN, "--campaign", str(folder)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 120
+    while not list(folder.glob("chunk-*.npz")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)  # Ctrl-C in the middle of the campaign
+    _, err = proc.communicate(timeout=120)
+    saved = sorted(folder.glob("chunk-*.npz"))
+    assert proc.returncode == 130, err
+    assert 1 <= len(saved) < 12 and "chunks are saved in" in err and "Traceback" not in err
+    assert not list(folder.glob(".btlang-*"))  # no half-written chunk left behind
+    # A damaged chunk file is run again, not trusted.
+    saved[0].write_bytes(b"not an npz")
+    out, err2 = io.StringIO(), io.StringIO()
+    assert main([*CAMPAIGN, "--campaign", str(folder)], out, err2) == 0, err2.getvalue()
+    assert json.loads(out.getvalue()) == uninterrupted
+    assert err2.getvalue() == ""  # --format json: no progress output
+    assert len(list(folder.glob("chunk-*.npz"))) == 12
+
+
+def test_report_prints_the_summary_from_the_files_and_labels_a_partial_one(tmp_path, uninterrupted) -> None:
+    folder = tmp_path / "c"
+    text_run = [a for a in CAMPAIGN if a not in ("--format", "json")]
+    out, err = io.StringIO(), io.StringIO()
+    assert main([*text_run, "--campaign", str(folder)], out, err) == 0
+    assert "12/12 chunks" in err.getvalue() and "starts/s" in err.getvalue() and "ETA" in err.getvalue()
+    table = out.getvalue().splitlines()[:-1]  # all but the campaign-folder line
+    report = io.StringIO()
+    assert main(["report", str(folder)], report, io.StringIO()) == 0
+    assert report.getvalue().splitlines()[:len(table)] == table
+    as_json = io.StringIO()
+    assert main(["report", str(folder), "--format", "json"], as_json, io.StringIO()) == 0
+    summary = json.loads(as_json.getvalue())
+    assert summary["complete"] and summary["runs"] == uninterrupted["runs"]
+    (folder / "chunk-00007.npz").unlink()
+    partial = io.StringIO()
+    assert main(["report", str(folder)], partial, io.StringIO()) == 1
+    assert partial.getvalue().startswith("PARTIAL (11 of 12 chunks finished): Monte Carlo: 1100 starts")
+    # Another campaign's command is refused on this folder, and nothing in it changes.
+    err = io.StringIO()
+    assert main([*CAMPAIGN[:-6], "--seed", "9", "--workers", "1", "--campaign", str(folder)],
+                io.StringIO(), err) == 2
+    assert "holds a different campaign (seed differ)" in err.getvalue()
+    assert len(list(folder.glob("chunk-*.npz"))) == 11
+
+
+def test_report_refuses_what_is_not_a_campaign(tmp_path) -> None:
+    err = io.StringIO()
+    assert main(["report", str(tmp_path)], io.StringIO(), err) == 2 and "no readable campaign manifest" in err.getvalue()
+    (tmp_path / "other.txt").write_text("x")
+    err = io.StringIO()
+    assert main([*CAMPAIGN, "--campaign", str(tmp_path)], io.StringIO(), err) == 2
+    assert "not empty and holds no campaign" in err.getvalue()

@@ -1,6 +1,7 @@
 """Polynomial ranking certificates (LP-fitted by `btlang certify`, verified by `check`) and the
-weaker `exits` contract: the double integrator proved in full, the proved times never exceeded
-in simulation, a wrong certificate refuted at a verified state."""
+weaker `exits` contract: the double integrator's contracts proved (its full check, every verdict
+proved: test_check.py), the proved times never exceeded in simulation, a wrong certificate
+refuted at a verified state."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import re
 import pytest
 import sympy as sp
 
-from btlang.check import Checker, check
+from btlang.check import Checker
 from btlang.cli import main
 from btlang.emit import to_bt, to_yaml
 from btlang.errors import SpecValidationError
@@ -27,22 +28,25 @@ DI = SPECS / "double_integrator.yaml"
 
 
 @functools.lru_cache(maxsize=1)
-def _di_checks() -> dict:
-    return {c.key: c for c in check(load_spec(DI), samples=20).checks}
+def _di_contracts() -> Checker:
+    """The shipped double integrator's contracts, proved once (the full check: test_check.py)."""
+    checker = Checker(load_spec(DI), samples=20)
+    checker.contracts()
+    return checker
+
+
+def _contract(checker: Checker, leaf: str):
+    return next(c for c in checker.report.checks if c.key == f"fts:{leaf}").result
 
 
 def _spec_with(text: str):
     return resolve(load_text(text, str(DI), "yaml", DI))
 
 
-def test_the_double_integrator_is_proved_in_full_with_its_certificates() -> None:
-    checks = _di_checks()
-    assert all(c.verdict is Verdict.PROVED for c in checks.values()), \
-        {k: c.result.evidence() for k, c in checks.items() if c.verdict is not Verdict.PROVED}
-    # The template's two finite-time claims come from the contracts, not from simulation.
-    assert "fts contract" in checks["safety-FTS"].result.method
-    assert "fts contract" in checks["MB-turn"].result.method
-    safety, mb = checks["fts:safety"].result, checks["fts:model_based"].result
+def test_the_shipped_certificates_prove_both_contracts() -> None:
+    checker = _di_contracts()
+    safety, mb = _contract(checker, "safety"), _contract(checker, "model_based")
+    assert safety.verdict is Verdict.PROVED and mb.verdict is Verdict.PROVED
     assert safety.method.startswith("exponential ranking certificate") and "B invariant" in safety.method
     assert "B invariant" not in mb.method and "reaches S or leaves B" in mb.detail
     assert 0 < mb.extra["tau"] < safety.extra["tau"] < 400
@@ -51,11 +55,10 @@ def test_the_double_integrator_is_proved_in_full_with_its_certificates() -> None
 def _certified_times_hold(n: int) -> None:
     """n starts of each contract's B under the leaf alone: the safety leaf reaches S1' within its
     proved τ without leaving B1; the model-based leaf reaches G or leaves S1'' within its τ."""
-    spec = load_spec(DI)
-    checks = _di_checks()
-    checker = Checker(spec, samples=n)
+    checker = _di_contracts()
+    spec = checker.spec
     for leaf in ("safety", "model_based"):
-        tau = checks[f"fts:{leaf}"].result.extra["tau"]
+        tau = _contract(checker, leaf).extra["tau"]
         node = spec.node(leaf)
         B = node.fts.start.predicate
         target = node.success.inner.predicate if leaf == "safety" else node.success.predicate
@@ -83,8 +86,7 @@ def test_a_polynomial_certificate_with_a_rate_it_does_not_have_is_refuted_at_a_v
     line = next(ln for ln in text.splitlines() if ln.lstrip().startswith("fts: {from: not O"))
     wrong = _spec_with(text.replace(line, re.sub(r"rate: [0-9/]+", "rate: 5", line)))
     checker = Checker(wrong, samples=20)
-    checker.contracts()
-    result = next(c for c in checker.report.checks if c.key == "fts:safety").result
+    result = checker._fts(wrong.node("safety"), wrong.node("safety").fts)  # the proof `check` runs
     assert result.verdict is Verdict.REFUTED and "V̇ ≤ −λV" in result.method
     c = wrong.node("safety").fts
     f = checker.field_under("u_S", with_cost=True)
@@ -95,9 +97,8 @@ def test_a_polynomial_certificate_with_a_rate_it_does_not_have_is_refuted_at_a_v
 
 
 def test_an_exits_contract_proves_only_claims_that_allow_leaving() -> None:
-    spec = load_spec(DI)
-    checker = Checker(spec, samples=20)
-    checker.contracts()
+    checker = _di_contracts()
+    spec = checker.spec
     inner, outer = spec.regions["S1_in"], spec.regions["S1_out"]
     # "Reach G staying in S1''" needs an invariant B: the exits contract does not give it ...
     assert checker._by_contract("model_based", inner, outer) is None
@@ -119,10 +120,9 @@ def test_certify_fits_an_exits_certificate_that_check_then_proves(tmp_path) -> N
     assert code == 0, err.getvalue() + out.getvalue()
     assert "exits: true" in out.getvalue() and "proved for leaf model_based" in out.getvalue()
     spec = load_spec(target)
-    assert spec.node("model_based").fts.exits
-    checker = Checker(spec, samples=20)
-    checker.contracts()
-    assert next(c for c in checker.report.checks if c.key == "fts:model_based").verdict is Verdict.PROVED
+    node = spec.node("model_based")
+    assert node.fts.exits
+    assert Checker(spec, samples=20)._fts(node, node.fts).verdict is Verdict.PROVED
 
 
 def test_the_exits_flag_round_trips_and_is_refused_with_safe() -> None:

@@ -35,9 +35,22 @@ def literal():
 
 def test_double_integrator_passes_every_check() -> None:
     out, err = io.StringIO(), io.StringIO()
-    code = main(["check", str(SPECS / "double_integrator.yaml"), "--samples", "60"], stdout=out, stderr=err)
+    code = main(["check", str(SPECS / "double_integrator.yaml"), "--samples", "60", "--format", "json"],
+                stdout=out, stderr=err)
     assert code == 0, out.getvalue()
-    assert "guarantees hold" in out.getvalue()
+    report = json.loads(out.getvalue())
+    checks = {c["key"]: c for c in report["checks"]}
+    # Every check proved: the two finite-time claims by the certificates the spec carries (polynomial
+    # ranking functions from `btlang certify`), the tree's convergence by the leaf graph over them.
+    assert {c["verdict"] for c in checks.values()} == {"proved"}, \
+        {k: c["evidence"] for k, c in checks.items() if c["verdict"] != "proved"}
+    assert "fts contract" in checks["safety-FTS"]["method"] and "fts contract" in checks["MB-turn"]["method"]
+    assert checks["fts:safety"]["method"].startswith("exponential ranking certificate")
+    assert "B invariant" not in checks["fts:model_based"]["method"]  # the exits contract
+    bounds = report["bounds"]
+    assert 0 < bounds["tau_model_based"] < bounds["tau_safety"] < 400
+    assert bounds["tau0"] >= bounds["T"] + bounds["tau_safety"] + bounds["tau_model_based"]
+    assert "model_based [fts contract] → safety" in checks["tree-convergence"]["evidence"]
 
 
 def test_repaired_pendulum_passes_every_check(repaired) -> None:

@@ -69,21 +69,13 @@ def test_learned_weights_are_regenerated_by_their_script() -> None:
 
 
 def test_the_paper_template_is_composed_by_the_leaf_graph_with_the_clock() -> None:
-    spec = load_spec(SPECS / "double_integrator.yaml")
-    checks = _checks(spec)
-    convergence = checks["tree-convergence"]
-    # Proved: the clock, and the two certified contracts (the safety leaf's from B1, the model-based
-    # leaf's "reach G or leave S1''"), each in the graph with its proved τ.
-    assert convergence.verdict is Verdict.PROVED
-    assert "data_driven (while J < 20) never run" in convergence.result.detail
-    assert convergence.result.extra["T"] == pytest.approx(20.0) and convergence.result.extra["T"] >= 20.0
-    assert "model_based [fts contract] → safety" in convergence.result.detail
-    tau = {k: checks[f"fts:{k}"].result.extra["tau"] for k in ("safety", "model_based")}
-    assert convergence.result.extra["tau0"] >= convergence.result.extra["T"] + tau["safety"] + tau["model_based"]
-    # Without the certificates the same composition rests on simulated reach claims, and says so.
+    # The double integrator without its certificates (with them, every check is proved:
+    # test_check.py): the composition rests on simulated reach claims, and says so.
     spec = _without_contracts(SPECS / "double_integrator.yaml")
     convergence = _checks(spec)["tree-convergence"]
     assert convergence.verdict is Verdict.TESTED
+    assert "data_driven (while J < 20) never run" in convergence.result.detail
+    assert convergence.result.extra["T"] == pytest.approx(20.0) and convergence.result.extra["T"] >= 20.0
     assert "MB-turn" in convergence.result.detail and "safety-FTS" in convergence.result.detail
 
 

@@ -140,10 +140,31 @@ class Assumption3(SampledChecks):
             starts = self.sample(not_O, self.samples, self.seed + 1)
             result = self._reach(starts, safety.controller, target, g.horizon,
                                  "safety reaches S1' (or the goal) from B1", entry=not_O)
+            if result.verdict is Verdict.TESTED:
+                result = dataclasses.replace(result, detail=f"{result.detail}; {self._why_no_contract(safety, not_O, starts)}")
         rep.add("safety-FTS", "safety action reaches S1 (or the goal) from B1 in finite time τ1",
                 "Lemma 1 / Assumption 3", result)
         if "contract" not in result.method:  # a proved contract is in the leaf graph already
             self._activity(safety.name, "from Oᶜ", not_O, not_O, target, ("B1-invariant", "safety-FTS"))
+
+    def _why_no_contract(self, safety: Any, B1: Any, starts: Any) -> str:
+        """Why τ1 is not proved: no proved contract covers B1 — and none can, when the safety law
+        has a rest point in B1 outside S1' (then every ranking function fails there)."""
+        inner = safety.success.inner if isinstance(safety.success, SwitchingRegion) else safety.success
+        stuck = self._rest_point(safety.controller, B1, inner.predicate, starts, "rest point")
+        if stuck is not None and stuck.counterexample:
+            from region_checker.evaluate import exact_truth
+
+            assert self.domain is not None
+            where = ", ".join(f"{k} = {v:.4g}" for k, v in stuck.counterexample.items())
+            g = self.spec.guarantees
+            point = [stuck.counterexample[s.name] for s in self.domain.symbols]
+            in_goal = (g is not None and g.goal is not None
+                       and exact_truth(self.region(g.goal), self.domain.symbols, point) is True)
+            return (f"not proved: no fts contract from B1 to S1' can exist, the safety law rests at {where} "
+                    "(exactly), outside S1'" + (" (in the goal, which is why the claim allows it)" if in_goal else ""))
+        return (f"not proved: no proved fts contract of {safety.name} covers B1 (`btlang certify SPEC --leaf "
+                f"{safety.name}` looks for one)")
 
     @timed
     def _exp_stable(self, f: dict[sp.Symbol, Any], eq: dict[sp.Symbol, Any], claim: str) -> Result:

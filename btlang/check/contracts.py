@@ -164,7 +164,7 @@ class Contracts(SampledChecks):
                           extra={"tau": 0.0},
                           detail=f"τ = 0: every state of B is in S already{caveat}")
         if lam is not None:
-            bound = self._log_time_bound(B, outside, V, lam)
+            bound = self._log_time_bound(B, outside, V, lam, S)
             if bound is None:
                 return assumed_unknown(claim, "no positive lower bound of V on B ∖ S, or no upper bound on B, "
                                        "by intervals")
@@ -180,7 +180,7 @@ class Contracts(SampledChecks):
                       + "V̇ ≤ −ε on B ∖ S, V bounded on B", detail=f"τ ≤ (sup_B V − inf_B V)/ε = {tau:.4g} s{caveat}",
                       extra={"tau": tau})
 
-    def _log_time_bound(self, B: Any, outside: Any, V: Any, lam: Any) -> tuple[float, float, float] | None:
+    def _log_time_bound(self, B: Any, outside: Any, V: Any, lam: Any, S: Any = None) -> tuple[float, float, float] | None:
         """ln(b / c)/λ, rounded up, with b ≥ sup_B V (intervals on a box cover of B) and c > 0 proved
         ≤ V on B ∖ S (an emptiness claim, for c a little below the smallest sampled value): while
         outside S, V(t) ≤ V(0)e^{−λt}, and a state of B with V < c is in S."""
@@ -193,6 +193,8 @@ class Contracts(SampledChecks):
             return None
         top = float(np.max(vhi)) if len(vhi) else 0.0
         X = self.sample(outside, 4096, self.seed + 11)
+        if S is not None:  # the infimum sits just outside S: states of a shell around S's cover
+            X = np.vstack([X, self._shell_samples(S, outside, 4096)]) if len(X) else X
         if len(X) == 0:
             return None
         with np.errstate(all="ignore"):
@@ -211,6 +213,29 @@ class Contracts(SampledChecks):
                 tau = float(np.nextafter(np.nextafter(np.log(ratio), np.inf) / lam_lo, np.inf)) if ratio > 1 else 0.0
                 return tau, c_low, top
         return None
+
+    def _shell_samples(self, S: Any, outside: Any, n: int) -> np.ndarray:
+        """States of ``outside`` in S's box cover widened by a quarter of each box's width: where
+        a certificate centred in S takes its smallest values outside S (a guess for c only)."""
+        from btlang.dispatch import vectorize_predicate
+
+        assert self.domain is not None
+        try:
+            lo, hi = cover(S, self.domain, max_boxes=256)
+        except UnsupportedExpression:
+            return np.zeros((0, len(self.domain.symbols)))
+        if len(lo) == 0:
+            return np.zeros((0, len(self.domain.symbols)))
+        dlo, dhi = self.domain.float_box
+        pad = (hi - lo) / 4 + 1e-9 * np.maximum(np.abs(lo), 1.0)
+        lo, hi = np.maximum(lo - pad, dlo), np.minimum(hi + pad, dhi)
+        rng = np.random.default_rng(self.seed + 12)
+        k = rng.integers(0, len(lo), n)
+        X = lo[k] + rng.random((n, lo.shape[1])) * (hi[k] - lo[k])
+        with np.errstate(all="ignore"):
+            keep = np.broadcast_to(np.asarray(vectorize_predicate(list(self.domain.symbols), outside)(*X.T),
+                                              dtype=bool), (n,))
+        return X[keep]
 
     def _tested_fts(self, leaf: TreeNode, claim: str, B: Any, S: Any, steps: list[tuple[str, Result]]) -> Result:
         """B ∩ F = ∅ and B invariant as proved (or not); reaching S from B within τ by simulating

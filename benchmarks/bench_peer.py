@@ -1,0 +1,267 @@
+"""btlang against a fair peer: the pendulum tree as a user would hand-write it with py_trees.
+
+    python benchmarks/bench_peer.py [N]        (needs py_trees: pip install 'btlang[py_trees]')
+
+The peer is what a robotics engineer would write without btlang: py_trees' memoryless Sequence
+and Selector (reactive, as btlang ticks), leaves whose statuses are the spec's regions written
+with `math` on one state, the two expression controllers with `math`, the shipped MLP in numpy on
+one 5-vector, and a float RK4 with the input held over the step (zero-order hold). It is checked
+against btlang before it is timed: the same starts, the same active leaves, final states equal to
+round-off. (`bench_simulate.py`'s py_trees row calls btlang's own compiled functions on 1-row
+arrays: a slower peer, kept there and labelled as such.)
+
+Workloads, each from its own set of starts and timed for btlang's batch at N (default 10 000)
+against the peer per state:
+  safety  — starts outside S1 near the track's ends: the safety leaf (braking filter) is active;
+  mlp     — starts in S1'' ∖ (C ∪ G) with the switching bit on: the learned leaf is active;
+  mixed   — a Monte Carlo from B1 as `simulate --samples` draws it, over its first 20 s.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from btlang.regions import compile_tree
+from btlang.simulate import Simulator
+from btlang.spec import load_spec
+
+SPEC = Path(__file__).resolve().parent.parent / "specs" / "pendulum.yaml"
+DT = 0.01
+
+# specs/pendulum.yaml, by hand.
+U_M, ALPHA, T_C, GAMMA, V_EPS = 2.0, 1.0, 30.0, 1.0, 0.01
+Y_M = math.pi ** 2 * (math.pi + U_M)
+V_M = math.pi * U_M
+V_O = math.sqrt(U_M * Y_M)
+
+
+def wrap(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def sat(a: float, m: float) -> float:
+    return min(max(a, -m), m)
+
+
+def lyapunov(y: float, v: float, th: float, w: float) -> float:
+    t = wrap(th)
+    return (4.0729 * y * y + 23.4787 * v * v + 36.8822 * t * t + 35.8184 * w * w
+            + 2 * (7.7943 * y * v + 8.2668 * y * t + 8.7943 * y * w + 24.8756 * v * t + 27.5516 * v * w
+                   + 33.6699 * t * w))
+
+
+def braking_point(y: float, v: float) -> float:
+    return y + v * abs(v) / (2 * U_M)
+
+
+def in_K(y: float, v: float) -> bool:
+    return abs(y) <= Y_M and abs(braking_point(y, v)) <= Y_M
+
+
+def in_G(x: list[float]) -> bool:
+    return lyapunov(x[0], x[1], x[2], x[3]) <= 1
+
+
+def in_C(x: list[float]) -> bool:
+    return x[4] >= T_C and in_K(x[0], x[1])
+
+
+def in_S1_in(x: list[float]) -> bool:
+    return abs(x[0]) <= 0.5 and abs(x[1]) <= 0.1 and abs(wrap(x[2] - math.pi)) <= 0.05 and abs(x[3]) <= 0.05
+
+
+def in_S1_out(x: list[float]) -> bool:
+    y, v = x[0], x[1]
+    if not in_K(y, v):
+        return False
+    g_or_c = in_G(x) or in_C(x)
+    return (abs(y) <= Y_M and abs(v) <= V_M and g_or_c) or (abs(y) <= Y_M / 2 and abs(v) <= V_O and not g_or_c)
+
+
+def u_safety(x: list[float]) -> float:
+    y, v, th, w = x[0], x[1], x[2], x[3]
+    energy = 0.5 * w * w + math.cos(th) - 1
+    s = braking_point(y, v)
+    nominal = -0.1 * y - 0.6 * v + 0.25 * math.sin(th) + (1 + (energy + 2)) * w * math.cos(th)
+    hi = U_M * (GAMMA * (Y_M - s) / max(v, V_EPS) - 1)
+    lo = -U_M * (GAMMA * (Y_M + s) / max(-v, V_EPS) - 1)
+    return sat(min(max(nominal, lo), hi), U_M)
+
+
+def u_model_based(x: list[float]) -> float:
+    y, v, th, w = x[0], x[1], x[2], x[3]
+    up = wrap(th)
+    if abs(up) < 0.5:
+        return sat(y + 4.0729 * v + 8.7943 * up + 8.2668 * w, U_M)
+    energy = 0.5 * w * w + math.cos(th) - 1
+    rest = max(0.0, 1 - 20 * (energy + 2))
+    return sat(5 * energy * w * math.cos(th) - (1 - rest) * 0.05 * y - 0.3 * v + 0.5 * rest, U_M)
+
+
+class Network:
+    """The shipped MLP on one state, in numpy: what a user would write around the weights file."""
+
+    def __init__(self, path: Path):
+        with np.load(path) as data:
+            layers = sum(1 for k in data.files if k.startswith("W"))
+            self.weights = [data[f"W{i}"] for i in range(layers)]
+            self.biases = [data[f"b{i}"] for i in range(layers)]
+            self.mean, self.std = data["input_mean"], data["input_std"]
+
+    def __call__(self, x: list[float]) -> float:
+        h = (np.array([x[0], x[1], math.sin(x[2]), math.cos(x[2]), x[3]]) - self.mean) / self.std
+        for w, b in zip(self.weights[:-1], self.biases[:-1]):
+            z = h @ w + b
+            h = np.maximum(z, 0.0) + np.log1p(np.exp(-np.abs(z)))
+        return float(U_M * math.tanh(float((h @ self.weights[-1] + self.biases[-1])[0])))
+
+
+def field(x: list[float], u: float) -> list[float]:
+    return [x[1], u, x[3], math.sin(x[2]) - u * math.cos(x[2]), ALPHA + (1 - ALPHA) * u * u]
+
+
+def rk4(x: list[float], u: float) -> list[float]:
+    k1 = field(x, u)
+    k2 = field([a + 0.5 * DT * k for a, k in zip(x, k1)], u)
+    k3 = field([a + 0.5 * DT * k for a, k in zip(x, k2)], u)
+    k4 = field([a + DT * k for a, k in zip(x, k3)], u)
+    return [a + (DT / 6.0) * (p + 2 * q + 2 * r + s) for a, p, q, r, s in zip(x, k1, k2, k3, k4)]
+
+
+class PeerTree:
+    """Seq[safety, Fal[high_cost?, data_driven], model_based] in py_trees, ticked per state."""
+
+    def __init__(self, network: Network):
+        import py_trees
+
+        status = py_trees.common.Status
+        self.state: list[float] = []
+        self.bit = False
+        self.active: str = ""
+        peer = self
+
+        class Leaf(py_trees.behaviour.Behaviour):
+            def __init__(self, name: str, success, failure):  # type: ignore[no-untyped-def]
+                super().__init__(name)
+                self.success, self.failure = success, failure
+
+            def update(self):  # type: ignore[no-untyped-def]
+                peer.active = self.name
+                if self.success(peer.state):
+                    return status.SUCCESS
+                if self.failure(peer.state):
+                    return status.FAILURE
+                return status.RUNNING
+
+        never = lambda x: False  # noqa: E731
+        safety = Leaf("safety", lambda x: in_S1_out(x) if peer.bit else in_S1_in(x),
+                      lambda x: not in_K(x[0], x[1]))
+        high_cost = Leaf("high_cost", in_C, lambda x: not in_C(x))
+        data_driven = Leaf("data_driven", in_G, never)
+        model_based = Leaf("model_based", in_G, never)
+        fallback = py_trees.composites.Selector("fallback", memory=False, children=[high_cost, data_driven])
+        self.root = py_trees.composites.Sequence("root", memory=False, children=[safety, fallback, model_based])
+        self.root.setup_with_descendants()
+        self.controllers = {"safety": u_safety, "data_driven": network, "model_based": u_model_based}
+
+    def step(self, x: list[float], bit: bool) -> tuple[list[float], bool, str]:
+        """One tick: the switching bit updated first, then the tree, then RK4 under the leaf's input."""
+        if in_S1_in(x):
+            bit = True
+        elif not in_S1_out(x):
+            bit = False
+        self.state, self.bit = x, bit
+        self.root.tick_once()
+        u = sat(self.controllers[self.active](x), U_M)
+        return rk4(x, u), bit, self.active
+
+
+def peer_run(peer: PeerTree, X0: np.ndarray, bits: np.ndarray, steps: int) -> tuple[np.ndarray, float]:
+    out = np.empty_like(X0)
+    start = time.perf_counter()
+    for i in range(len(X0)):
+        x, bit = [float(v) for v in X0[i]], bool(bits[i])
+        for _ in range(steps):
+            x, bit, _ = peer.step(x, bit)
+        out[i] = x
+    return out, len(X0) * steps / (time.perf_counter() - start)
+
+
+def btlang_run(sim: Simulator, X0: np.ndarray, bits: np.ndarray, steps: int) -> tuple[np.ndarray, float, float]:
+    """The batch loop of Simulator.run, timed, with the controllers' share of the step."""
+    X = X0.copy()
+    M = np.asarray(bits, dtype=bool)[:, None].copy()
+    controllers = 0.0
+    start = time.perf_counter()
+    for _ in range(steps):
+        M, active = sim.dispatcher.step(X, M)
+        t = time.perf_counter()
+        U = sim.inputs(X, active)
+        controllers += time.perf_counter() - t
+        X = sim._rk4(X, U, DT, active, None)
+    total = time.perf_counter() - start
+    return X, len(X0) * steps / total, controllers / total
+
+
+def workload(sim: Simulator, name: str, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Starts where the workload's leaf is active, and their switching bits."""
+    spec = sim.spec
+    if name == "safety":  # near the track's ends, cart moving: outside S1, inside K
+        X = np.column_stack([rng.uniform(20, 40, n) * rng.choice([-1, 1], n), rng.uniform(-2, 2, n),
+                             rng.uniform(-np.pi, np.pi, n), rng.uniform(-1, 1, n), np.zeros(n)])
+        return X, np.zeros(n, bool)
+    if name == "mlp":  # S1'' without C or G, bit on: the learned leaf runs (the swing-up's states)
+        X = np.column_stack([rng.uniform(-5, 5, n), rng.uniform(-1, 1, n), rng.uniform(1.5, 4.7, n),
+                             rng.uniform(-1, 1, n), np.zeros(n)])
+        return X, np.ones(n, bool)
+    from btlang.check import Checker
+
+    X = Checker(spec, samples=10).sample(~spec.regions["O"], n, 17)
+    return X, np.zeros(n, bool)
+
+
+def main() -> None:
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 10_000
+    try:
+        import py_trees  # noqa: F401
+    except ImportError:
+        print("py_trees is not installed: pip install 'btlang[py_trees]'")
+        return
+    spec = load_spec(SPEC)
+    sim = Simulator(compile_tree(spec))
+    mlp_path = spec.controllers["u_DD"].path
+    peer = PeerTree(Network(mlp_path))
+    rng = np.random.default_rng(0)
+    leaf_of = {leaf.id: leaf.name for leaf in spec.leaves}
+    print(f"specs/pendulum.yaml, RK4, dt = {DT} s; btlang batch at N = {n} vs the hand-written py_trees peer")
+    # Agreement first: 20 starts per workload, 300 ticks, same active leaf at every tick.
+    worst = 0.0
+    for name in ("safety", "mlp", "mixed"):
+        X0, bits = workload(sim, name, 20, rng)
+        X, M = X0.copy(), bits[:, None].copy()
+        xs = [[float(v) for v in row] for row in X0]
+        bs = [bool(b) for b in bits]
+        for _ in range(300):
+            M, active = sim.dispatcher.step(X, M)
+            X = sim._rk4(X, sim.inputs(X, active), DT, active, None)
+            for i in range(len(xs)):
+                xs[i], bs[i], leaf = peer.step(xs[i], bs[i])
+                assert leaf == leaf_of[int(active[i])], (name, i, leaf, leaf_of[int(active[i])])
+        worst = max(worst, float(np.max(np.abs(X - np.array(xs)))))
+    print(f"  agreement: same active leaf at every tick; max |x_btlang − x_peer| after 300 ticks = {worst:.2g}")
+    for name, steps_batch, peer_states, steps_peer in (("safety", 200, 40, 100), ("mlp", 200, 40, 100),
+                                                       ("mixed", 2000, 20, 500)):
+        X0, bits = workload(sim, name, n, rng)
+        _, rate, share = btlang_run(sim, X0, bits, steps_batch)
+        _, peer_rate = peer_run(peer, X0[:peer_states], bits[:peer_states], steps_peer)
+        print(f"  {name:<7} btlang {rate:12,.0f} state-steps/s (controllers {share:5.1%} of the step)   "
+              f"peer {peer_rate:9,.0f}   ratio {rate / peer_rate:7.1f}x")
+
+
+if __name__ == "__main__":
+    main()
