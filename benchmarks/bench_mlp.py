@@ -1,21 +1,31 @@
-"""The shipped MLP's forward pass at N states, measured side by side in one run:
+"""The shipped MLP's forward pass at N states, measured side by side in one run (one BLAS thread):
 
 - the plain softplus (max(z, 0) + log1p(exp(-|z|)), where exp underflows into subnormals past
   |z| = 708) against btlang's (the tail clipped at |z| = 40, computed in place);
-- both against the matmul-only bound: the same matmuls and bias adds with no activation at all.
+- btlang's in float64 and in float32 (``precision: float32`` on the spec's mlp controller), each
+  against its own matmul-only bound: the same matmuls and bias adds with no activation at all;
+- the closed loop in float32 against float64: the pendulum tree from the same starts (B1 and near
+  downright, 150 s), the states' divergence over time and the Monte Carlo summary side by side.
 
 States are drawn from B1 (the safe set) and near downright rest, where the pre-activations differ.
-Run: python benchmarks/bench_mlp.py
+Run: python benchmarks/bench_mlp.py [STARTS]   (closed-loop starts per set, default 200)
 """
 
 from __future__ import annotations
 
-import time
-from pathlib import Path
+import os
 
-import numpy as np
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"  # one core: the forward pass against its bound, not BLAS threading
 
-from btlang.mlp import load_mlp
+import dataclasses  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from btlang.mlp import load_mlp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,11 +39,48 @@ def plain_softplus_forward(mlp, x):  # type: ignore[no-untyped-def]
 
 
 def matmul_only(mlp, x):  # type: ignore[no-untyped-def]
-    h = x
+    h = x.astype(mlp.weights[0].dtype)
     for w, b in zip(mlp.weights, mlp.biases):
         h = h @ w
         h += b
     return h
+
+
+def closed_loop(starts: int) -> None:
+    """The tree with the MLP in float32 against float64, from the same starts."""
+    from btlang.check import Checker
+    from btlang.regions import compile_tree
+    from btlang.simulate import Simulator
+    from btlang.spec import load_spec
+
+    spec = load_spec(ROOT / "specs" / "pendulum.yaml")
+    ctrl = spec.controllers["u_DD"]
+    spec32 = dataclasses.replace(spec, controllers={**spec.controllers,
+                                                    "u_DD": dataclasses.replace(ctrl, mlp=ctrl.mlp.with_precision("float32"))})
+    sims = {"float64": Simulator(compile_tree(spec)), "float32": Simulator(compile_tree(spec32))}
+    checker = Checker(spec, samples=10)
+    sets = {"B1": checker.sample(~spec.regions["O"], starts, 18),
+            "near downright": checker.sample(spec.regions["S1_in"], starts, 19)}
+    for name, X0 in sets.items():
+        runs = {}
+        for label, sim in sims.items():
+            t = time.perf_counter()
+            runs[label] = (sim.run(X0, 150.0, 0.01, record=True), time.perf_counter() - t)
+        r64, r32 = runs["float64"][0], runs["float32"][0]
+        x64, x32 = r64.trace["x"], r32.trace["x"]
+        dev = np.max(np.abs(x64[..., :4] - x32[..., :4]), axis=(1, 2))
+        at = {t: float(dev[int(t / 0.01)]) for t in (1.0, 10.0, 150.0) if int(t / 0.01) < len(dev)}
+        same_leaf = float(np.mean(r64.trace["leaf"] == r32.trace["leaf"]))
+        both = ~np.isnan(r64.time_to_goal) & ~np.isnan(r32.time_to_goal)
+        dt_goal = float(np.max(np.abs(r64.time_to_goal[both] - r32.time_to_goal[both]))) if both.any() else 0.0
+        summary = {label: (int((~np.isnan(r.time_to_goal)).sum()), float(np.nanmean(r.time_to_goal)),
+                           int(r.entered_unsafe.sum())) for label, (r, _) in runs.items()}
+        print(f"closed loop from {len(X0)} starts in {name}, 150 s: max |Δx| at t = "
+              + ", ".join(f"{t:g} s: {v:.1e}" for t, v in at.items())
+              + f"; same active leaf at {same_leaf:.2%} of ticks; max |Δ t_G| {dt_goal:.3g} s")
+        for label, (reached, mean, unsafe) in summary.items():
+            print(f"  {label}: reached G {reached}/{len(X0)}, mean t_G {mean:.2f} s, entered O {unsafe}, "
+                  f"wall {runs[label][1]:.2f} s")
 
 
 def best(fn, x, repeats: int = 7) -> float:  # type: ignore[no-untyped-def]
@@ -47,6 +94,7 @@ def best(fn, x, repeats: int = 7) -> float:  # type: ignore[no-untyped-def]
 
 def main() -> None:
     mlp = load_mlp(ROOT / "specs" / "pendulum" / "mlp.npz").with_scale(2.0)
+    mlp32 = mlp.with_precision("float32")
     rng = np.random.default_rng(0)
     n = 10_000
     wide = np.column_stack([rng.uniform(-25, 25, n), rng.uniform(-20, 20, n), rng.uniform(-np.pi, np.pi, n),
@@ -67,7 +115,12 @@ def main() -> None:
         print(f"{label:16s} N={n}: plain {t_plain * 1e3:7.2f} ms, btlang {t_new * 1e3:7.2f} ms "
               f"({t_plain / t_new:4.2f}x), matmul-only bound {t_mm * 1e3:6.2f} ms "
               f"(btlang at {t_mm / t_new:4.2f} of it); hidden |z| > 708: {big:.0%}; max |Δu| {err:.1e}")
+        t32, t_mm32 = best(mlp32, X), best(lambda x: matmul_only(mlp32, x), X)
+        err32 = float(np.max(np.abs(mlp32(X) - mlp(X))))
+        print(f"{'':16s} float32: {t32 * 1e3:7.2f} ms ({t_new / t32:4.2f}x float64), its matmul-only bound "
+              f"{t_mm32 * 1e3:6.2f} ms (at {t_mm32 / t32:4.2f} of it); max |Δu| vs float64 {err32:.1e}")
 
 
 if __name__ == "__main__":
     main()
+    closed_loop(int(sys.argv[1]) if len(sys.argv) > 1 else 200)

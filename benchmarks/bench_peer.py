@@ -19,16 +19,24 @@ against the peer per state:
 
 from __future__ import annotations
 
-import math
-import sys
-import time
-from pathlib import Path
+import os
 
-import numpy as np
+# One core each: the peer is single-threaded, so btlang's matmuls get one BLAS thread too (set
+# before numpy loads).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
 
-from btlang.regions import compile_tree
-from btlang.simulate import Simulator
-from btlang.spec import load_spec
+import dataclasses  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from btlang.regions import compile_tree  # noqa: E402
+from btlang.simulate import Simulator  # noqa: E402
+from btlang.spec import load_spec  # noqa: E402
 
 SPEC = Path(__file__).resolve().parent.parent / "specs" / "pendulum.yaml"
 DT = 0.01
@@ -234,7 +242,11 @@ def main() -> None:
         return
     spec = load_spec(SPEC)
     sim = Simulator(compile_tree(spec))
-    mlp_path = spec.controllers["u_DD"].path
+    ctrl = spec.controllers["u_DD"]
+    spec32 = dataclasses.replace(spec, controllers={**spec.controllers, "u_DD": dataclasses.replace(
+        ctrl, mlp=ctrl.mlp.with_precision("float32"))})
+    sim32 = Simulator(compile_tree(spec32))
+    mlp_path = ctrl.path
     peer = PeerTree(Network(mlp_path))
     rng = np.random.default_rng(0)
     leaf_of = {leaf.id: leaf.name for leaf in spec.leaves}
@@ -261,6 +273,10 @@ def main() -> None:
         _, peer_rate = peer_run(peer, X0[:peer_states], bits[:peer_states], steps_peer)
         print(f"  {name:<7} btlang {rate:12,.0f} state-steps/s (controllers {share:5.1%} of the step)   "
               f"peer {peer_rate:9,.0f}   ratio {rate / peer_rate:7.1f}x")
+        if name == "mlp":  # the same spec with `precision: float32` on the MLP controller
+            _, rate32, share32 = btlang_run(sim32, X0, bits, steps_batch)
+            print(f"  {'':<7} float32 {rate32:11,.0f} state-steps/s (controllers {share32:5.1%} of the step)   "
+                  f"{'':>16}ratio {rate32 / peer_rate:7.1f}x")
 
 
 if __name__ == "__main__":

@@ -65,6 +65,9 @@ class MlpController(Model):
     mlp: str = Field(description="weights file, relative to the spec")
     inputs: tuple[ExprText, ...] = Field(description="the network's input features, as expressions")
     scale: ExprText = "1"
+    precision: Literal["float64", "float32"] = Field(
+        default="float64", description="arithmetic of the forward pass: float32 is about 1.7x faster and "
+        "moves u by ~1e-4 (benchmarks/bench_mlp.py); the inputs are normalized in float64 first")
 
 
 class OutputsController(Model):

@@ -179,7 +179,8 @@ def to_bt(doc: Document) -> str:
     for name, ctrl in doc.controllers.items():
         if isinstance(ctrl, MlpController):
             scale = "" if ctrl.scale == "1" else f" scale {_one_line(ctrl.scale)}"
-            out.append(f'controller {name} = mlp "{ctrl.mlp}" inputs [{", ".join(ctrl.inputs)}]{scale}')
+            precision = "" if ctrl.precision == "float64" else f" precision {ctrl.precision}"
+            out.append(f'controller {name} = mlp "{ctrl.mlp}" inputs [{", ".join(ctrl.inputs)}]{scale}{precision}')
         elif isinstance(ctrl, OutputsController):
             body = " ".join(f"{k} = {_one_line(v)}" for k, v in ctrl.outputs.items())
             out.append(f"controller {name} = {{ {body} }}")

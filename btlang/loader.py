@@ -311,6 +311,9 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
     def mlp_scale(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("scale", children[0])
 
+    def mlp_precision(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        return ("precision", self._tok(children[0]))
+
     def ctrl_mlp(self, meta: Any, children: list[Any]) -> dict[str, Any]:
         path, *opts = children
         out: dict[str, Any] = {"mlp": _Located(str(path)[1:-1], self._loc(path.start_pos + 1))}
@@ -548,7 +551,7 @@ def parse_bt(text: str, file: str) -> tuple[Any, SourceMap]:
 # --- validation shared by both formats ----------------------------------------------------------
 _KNOWN_KEYS = sorted(
     {"btlang", "system", "regions", "controllers", "tree", "guarantees", "states", "inputs",
-     "params", "definitions", "dynamics", "bounds", "angle", "cost", "mlp", "inputs", "scale",
+     "params", "definitions", "dynamics", "bounds", "angle", "cost", "mlp", "inputs", "scale", "precision",
      "outputs", "switching", "inner", "outer", "initial", "action", "controller", "success",
      "failure", "condition", "sequence", "fallback", "name", "theorem", "unsafe", "goal",
      "high_cost", "roles", "safety", "data_driven", "model_based", "b5", "domain", "fts", "from",

@@ -22,7 +22,7 @@ class MlpFormatError(ValueError):
 SOFTPLUS_TAIL = 40.0   # exp(-40) = 4.2e-18: a normal float; below it e^-|z| would go subnormal
 
 
-def softplus(z: NDArray[np.float64], out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+def softplus(z: NDArray[np.floating], out: NDArray[np.floating] | None = None) -> NDArray[np.floating]:
     """log(1 + e^z) without overflow and without subnormals: max(z, 0) + log1p(e^-min(|z|, 40)).
 
     Past |z| = 40 the true tail e^-|z| is below 4.3e-18 and is replaced by log1p(e^-40) ≈ 4.2e-18,
@@ -41,11 +41,12 @@ def softplus(z: NDArray[np.float64], out: NDArray[np.float64] | None = None) -> 
 
 @dataclass(frozen=True)
 class Mlp:
-    weights: tuple[NDArray[np.float64], ...]
-    biases: tuple[NDArray[np.float64], ...]
+    weights: tuple[NDArray[np.floating], ...]
+    biases: tuple[NDArray[np.floating], ...]
     input_mean: NDArray[np.float64]
     input_std: NDArray[np.float64]
     scale: float = 1.0
+    precision: str = "float64"  # the layers' arithmetic; inputs are normalized in float64 first
 
     @property
     def n_inputs(self) -> int:
@@ -61,22 +62,34 @@ class Mlp:
 
     def __call__(self, x: NDArray[np.floating]) -> NDArray[np.float64]:
         """Outputs for a batch ``x`` of shape (N, n_inputs): shape (N, n_outputs)."""
-        h: NDArray[np.float64] = (np.asarray(x, dtype=np.float64) - self.input_mean) / self.input_std
+        h: NDArray[np.floating] = (np.asarray(x, dtype=np.float64) - self.input_mean) / self.input_std
+        if self.precision != "float64":
+            h = h.astype(self.precision)
         for w, b in zip(self.weights[:-1], self.biases[:-1]):
             z = h @ w
             z += b
             h = softplus(z, out=z)   # in place: one buffer per layer, no temporaries for the sum
-        out: NDArray[np.float64] = h @ self.weights[-1]
+        out = h @ self.weights[-1]
         out += self.biases[-1]
         np.tanh(out, out=out)
         out *= self.scale
-        return out
+        return out.astype(np.float64, copy=False)
 
     def with_scale(self, scale: float) -> "Mlp":
-        return Mlp(self.weights, self.biases, self.input_mean, self.input_std, float(scale))
+        return Mlp(self.weights, self.biases, self.input_mean, self.input_std, float(scale), self.precision)
+
+    def with_precision(self, precision: str) -> "Mlp":
+        """The same network computing in ``precision`` ("float64" or "float32"): the weights are
+        cast once, here. float32 halves the memory traffic and uses numpy's SIMD exp; the
+        closed-loop effect is measured in benchmarks/bench_mlp.py."""
+        if precision == self.precision:
+            return self
+        dtype = np.dtype(precision)
+        return Mlp(tuple(w.astype(dtype) for w in self.weights), tuple(b.astype(dtype) for b in self.biases),
+                   self.input_mean, self.input_std, self.scale, precision)
 
     def save(self, path: str | Path) -> None:
-        arrays: dict[str, NDArray[np.float64]] = {}
+        arrays: dict[str, NDArray[np.floating]] = {}
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
             arrays[f"W{i}"], arrays[f"b{i}"] = w, b
         arrays["input_mean"], arrays["input_std"] = self.input_mean, self.input_std

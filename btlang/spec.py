@@ -524,7 +524,7 @@ class _Resolver:
                 self.smap.location(path + ("inputs",)),
             )
         return MlpControllerSpec(name, weights_path, tuple(features), tuple(ctrl.inputs),
-                                 inputs[0], scale, mlp.with_scale(float(scale)))
+                                 inputs[0], scale, mlp.with_scale(float(scale)).with_precision(ctrl.precision))
 
     def _region(self, path: DataPath, value: Any, leaf: str) -> Region | SwitchingRegion:
         if isinstance(value, d.Switching):

@@ -151,7 +151,9 @@ class Assumption3(SampledChecks):
         """Why τ1 is not proved: no proved contract covers B1 — and none can, when the safety law
         has a rest point in B1 outside S1' (then every ranking function fails there)."""
         inner = safety.success.inner if isinstance(safety.success, SwitchingRegion) else safety.success
-        stuck = self._rest_point(safety.controller, B1, inner.predicate, starts, "rest point")
+        # Only the spec's named equilibria (the goal's, typically, where the law may also rest): a
+        # search from sampled starts was just run for the claim itself and costs ~0.4 s more.
+        stuck = self._rest_point(safety.controller, B1, inner.predicate, starts[:0], "rest point")
         if stuck is not None and stuck.counterexample:
             from region_checker.evaluate import exact_truth
 
@@ -337,19 +339,32 @@ class Assumption3(SampledChecks):
 
     def _best_decay_rate(self, V: Any, f: dict[sp.Symbol, Any], c: Any, D: Domain, eq: dict[sp.Symbol, Any],
                          proved: Result) -> Result:
-        """The largest decay rate the quadratic certificate proves, by a short bisection (each try
-        is a proof of its own; the reported rate is one that was proved)."""
+        """A large decay rate the quadratic certificate proves (each try is a proof of its own; the
+        reported rate is one that was proved). With the linearization's bracket, rates just below it
+        are tried first, since the saturation rarely costs much near the equilibrium: one proof
+        instead of a bisection's five, when the first holds. Without one, a short bisection."""
         from region_checker.quadratic import NotApplicable, sector_lyapunov
 
         bounds = D.float_bounds()
         good, bad = sp.Rational(1, 100), _linear_rate_bound(V, f, eq, D.symbols)
-        for _ in range(7 if bad >= 2 else 5):
-            mid = sp.Rational(round(float(good + bad) / 2 * 1000), 1000)
+
+        def proves(rate: Any) -> bool:
             try:
-                ok = sector_lyapunov(V, f, c, mid, eq, bounds)["proved"]
+                return bool(sector_lyapunov(V, f, c, rate, eq, bounds)["proved"])
             except (NotApplicable, TypeError, ValueError, ZeroDivisionError):
-                ok = False
-            good, bad = (mid, bad) if ok else (good, mid)
+                return False
+
+        if bad < 2:  # a bracket from the linearization, not the fallback
+            for share in ("19/20", "4/5", "1/2"):
+                rate = sp.Rational(int(bad * sp.Rational(share) * 1000), 1000)
+                if rate > good and proves(rate):
+                    good = rate
+                    break
+                bad = rate
+        else:
+            for _ in range(7):
+                mid = sp.Rational(round(float(good + bad) / 2 * 1000), 1000)
+                good, bad = (mid, bad) if proves(mid) else (good, mid)
         detail = f"{proved.detail}; the same certificate proves V̇ ≤ -{float(good):g} V"
         return dataclasses.replace(proved, detail=detail, extra={**proved.extra, "decay_rate": float(good)})
 
