@@ -719,6 +719,8 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
 
     scale = float(ctrl.scale)
     quick = args.quick
+    if args.closed_loop is None:
+        args.closed_loop = 10 if quick else 200
     trajectories = args.trajectories or (4 if quick else 348)
     iterations = args.iterations or (300 if quick else 354_918)
     out = Path(args.out) if args.out else ctrl.path
@@ -741,11 +743,29 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
                               iterations=iterations, seed=args.seed, workers=args.workers,
                               command=command, data_path=data_path,
                               final_learning_rate=1e-5 if args.lr_decay else None, mirrored=args.mirror,
-                              progress=None if args.quiet else progress)
+                              split=args.split, progress=None if args.quiet else progress)
+    held = provenance["heldout_trajectories"]
+    if args.closed_loop:
+        from btlang.evaluate_mlp import closed_loop
+        from btlang.mlp import load_mlp
+
+        if not args.quiet:
+            progress(f"closed loop: {args.closed_loop} starts per set, alone and in the tree")
+        loop = closed_loop(spec, name, load_mlp(out), args.closed_loop,
+                           args.seed + 100, 30.0 if quick else 150.0)
+        provenance["closed_loop"] = loop
+        _write_output(json.dumps(provenance, indent=2) + "\n", str(out.with_suffix(".provenance.json")), stdout,
+                      "provenance")
+        for set_name, rows in loop.items():
+            if isinstance(rows, dict) and "tree" in rows:
+                stdout.write(f"  closed loop from {rows['starts']} starts {set_name}: " + "; ".join(
+                    f"{run} reached G {r['reached_goal']}, entered O {r['entered_unsafe']}"
+                    for run, r in rows.items() if run != "starts") + "\n")
     stdout.write(f"wrote {out} and {out.with_suffix('.provenance.json').name}: {provenance['trajectories']} "
                  f"trajectories, {provenance['pairs']} pairs, train MSE {provenance['train_mse']:.4e}, "
-                 f"test MSE {provenance['test_mse']:.4e} (paper: 2.1445e-03 / 2.2745e-03), "
-                 f"{provenance['wall_seconds']:.0f} s\n")
+                 f"pair-split test MSE {provenance['test_mse']:.4e} (paper: 2.1445e-03 / 2.2745e-03)"
+                 + (f", held-out trajectories ({held['trajectories']}) MSE {held['mse']:.4e}" if held else "")
+                 + f", data sha256 {provenance['data_sha256'][:12]}…, {provenance['wall_seconds']:.0f} s\n")
     return EXIT_OK
 
 
@@ -946,6 +966,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--evaluate", type=_count_in(1, 2000), metavar="N",
                        help="do not train: measure the spec's weights on N fresh optimal trajectories from "
                             "--seed (a seed other than the training's) and record it in the provenance file")
+    train.add_argument("--closed-loop", type=_count_in(0, 100_000), default=None, metavar="N",
+                       help="after training, run the controller alone and in the tree from N fixed starts near "
+                            "downright and in B1, recorded in the provenance (default 200; 10 with --quick; 0: skip)")
+    train.add_argument("--split", choices=["trajectories", "pairs"], default="trajectories",
+                       help="trajectories (default): hold out 10 %% of the trajectories whole, then the paper's "
+                            "90/10 of the remaining pairs, and report both; pairs: the paper's split alone")
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(run=_cmd_train)
     return p

@@ -52,3 +52,62 @@ def fresh_trajectory_error(predict: Callable[[Array], Array], features: Callable
                      for name, mask in phases.items()},
         "seconds": round(time.perf_counter() - start, 1),
     }
+
+
+def closed_loop(spec: Any, controller: str, weights: Any, starts: int, seed: int, t_max: float) -> dict[str, Any]:
+    """The learned controller in closed loop (#16), where its design is meant to pay off: alone
+    and inside the tree, from the same fixed starts near downright rest (S1') and in B1 = Oᶜ.
+    ``weights`` is the trained network (it replaces the one the spec points to). Rates of reaching
+    G, being in G at the end and entering O; the mean time to G; the mean cost J at t_max."""
+    import dataclasses
+
+    from btlang.check import Checker
+    from btlang.regions import compile_tree
+    from btlang.simulate import Simulator
+
+    g = spec.guarantees
+    if g is None or g.unsafe is None or g.goal is None:
+        return {"skipped": "the spec names no guarantees.unsafe and goal"}
+    ctrl = spec.controllers[controller]
+    spec = dataclasses.replace(spec, controllers={**spec.controllers, controller: dataclasses.replace(
+        ctrl, mlp=weights.with_scale(float(ctrl.scale)))})
+    sim = Simulator(compile_tree(spec))
+    checker = Checker(spec, samples=10)
+    safety = next((leaf for leaf in spec.leaves if leaf.success is not None
+                   and hasattr(leaf.success, "inner")), None)
+    sets = {"B1": ~spec.regions[g.unsafe]}
+    if safety is not None:
+        sets = {"near downright (S1')": safety.success.inner.predicate, **sets}  # type: ignore[union-attr]
+    cost = [j for j, st in enumerate(spec.states.values()) if st.cost]
+    out: dict[str, Any] = {"seed": seed, "starts": starts, "t_max": t_max}
+    for k, (name, region) in enumerate(sets.items()):
+        X0 = checker.sample(region, starts, seed + k)
+        if len(X0) < starts and k == 0 and g.safety_equilibrium:
+            # S1' a single point (the literal paper): a box of 1 % of the domain around it instead.
+            X0, name = _around(spec, checker, g.safety_equilibrium, starts, seed + k), "near the safety equilibrium"
+        if len(X0) == 0:
+            out[name] = {"starts": 0}
+            continue
+        rows = {}
+        for run, only in (("tree", None), (f"{controller} alone", controller)):
+            res = sim.run(X0, t_max, 0.01, only=only)
+            reached = ~np.isnan(res.time_to_goal)
+            rows[run] = {"reached_goal": int(reached.sum()), "in_goal_at_end": int(res.in_goal_at_end.sum()),
+                         "entered_unsafe": int(res.entered_unsafe.sum()),
+                         "time_to_goal_mean": float(res.time_to_goal[reached].mean()) if reached.any() else None,
+                         "cost_at_end_mean": float(res.final[:, cost[0]].mean()) if cost else None}
+        out[name] = {"starts": int(len(X0)), **rows}
+    return out
+
+
+def _around(spec: Any, checker: Any, point: dict[str, Any], n: int, seed: int) -> Array:
+    """n states uniform in a box of 1 % of the domain's widths around ``point`` (cost states 0)."""
+    assert checker.domain is not None
+    lo, hi = checker.domain.float_box
+    centre = np.array([float(point.get(name, 0.0)) for name in spec.states])
+    half = 0.005 * np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+    X = np.random.default_rng(seed).uniform(centre - half, centre + half, (n, len(centre)))
+    for j, st in enumerate(spec.states.values()):
+        if st.cost:
+            X[:, j] = 0.0
+    return np.clip(X, lo, hi)

@@ -87,17 +87,23 @@ def _record(traj: Any) -> dict[str, Any]:
             "hamiltonian_spread": traj.hamiltonian_spread, "x0": traj.x0}
 
 
+WALKS = 2  # random walks per dataset, whatever the worker count: the data depend on the seed only
+
+
 def generate_dataset(trajectories: int, seed: int, workers: int = 2, u_max: float = 2.0,
-                     alpha: float = 0.0, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """State–control pairs from optimal trajectories, in parallel random walks."""
-    per = [trajectories // workers + (1 if k < trajectories % workers else 0) for k in range(workers)]
+                     alpha: float = 0.0, progress: Callable[[str], None] | None = None,
+                     walks: int = WALKS) -> dict[str, Any]:
+    """State–control pairs from optimal trajectories: ``walks`` random walks (walk k seeded
+    seed·1000 + k, its share of the trajectories fixed), run on up to ``workers`` processes and
+    concatenated in walk order, so the dataset does not depend on the worker count."""
+    per = [trajectories // walks + (1 if k < trajectories % walks else 0) for k in range(walks)]
     settings = [WalkSettings(n, seed * 1000 + k, u_max=u_max, alpha=alpha) for k, n in enumerate(per) if n > 0]
     start = time.perf_counter()
-    if len(settings) == 1:
-        results = [_walk(settings[0])]
+    if len(settings) == 1 or workers <= 1:
+        results = [_walk(s) for s in settings]
     else:
         ctx = mp.get_context("spawn")
-        with ctx.Manager() as manager, ctx.Pool(len(settings)) as pool:
+        with ctx.Manager() as manager, ctx.Pool(min(workers, len(settings))) as pool:
             queue = manager.Queue()
             pending = [pool.apply_async(_walk, (s, queue)) for s in settings]
             done = 0
@@ -121,7 +127,18 @@ def generate_dataset(trajectories: int, seed: int, workers: int = 2, u_max: floa
         "max_residual": float(max(t["residual"] for t in trajs)),
         "max_hamiltonian_spread": float(max(t["hamiltonian_spread"] for t in trajs)),
         "seconds": time.perf_counter() - start,
+        "sha256": dataset_digest(states, controls),
     }
+
+
+def dataset_digest(states: Array, controls: Array) -> str:
+    """SHA-256 of the pairs as float64 bytes: what the provenance records, what a rerun must match."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for a in (states, controls):
+        digest.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return digest.hexdigest()
 
 
 # --- the network: forward, backward, Adam ----------------------------------------------------------
@@ -180,21 +197,33 @@ class TrainResult:
     test_mse: float
     iterations: int
     seconds: float
+    heldout: dict[str, Any] | None = None  # the held-out trajectories' errors (trajectory-level split)
 
 
 def train(features: Array, targets: Array, scale: float, *, iterations: int, seed: int,
           batch: int = 256, learning_rate: float = 1e-3, hidden: tuple[int, ...] = (50, 50, 50),
-          final_learning_rate: float | None = None,
-          progress: Callable[[str], None] | None = None) -> TrainResult:
+          final_learning_rate: float | None = None, groups: NDArray[np.int64] | None = None,
+          held_out: float = 0.1, progress: Callable[[str], None] | None = None) -> TrainResult:
     """Adam on mini-batches; 90 % of the pairs train, 10 % test (split by a seeded permutation).
 
-    With ``final_learning_rate`` the rate decays from ``learning_rate`` along a cosine (a constant
-    rate leaves the loss at Adam's noise floor).
+    With ``groups`` (the trajectory of each pair), a share ``held_out`` of the *trajectories* is
+    set aside first (seeded), whole: the pair split is made on the rest, as the paper's, and the
+    held-out trajectories measure what the pair split cannot (every pair-split test pair has a
+    training neighbour 0.01 s away). With ``final_learning_rate`` the rate decays from
+    ``learning_rate`` along a cosine (a constant rate leaves the loss at Adam's noise floor).
     """
     start = time.perf_counter()
     rng = np.random.default_rng(seed)
-    order = rng.permutation(len(targets))
-    n_train = int(0.9 * len(targets))
+    pool = np.arange(len(targets))
+    held = np.zeros(0, dtype=np.int64)
+    if groups is not None:
+        names = np.unique(groups)
+        k = max(1, round(held_out * len(names))) if len(names) > 1 else 0
+        out_groups = np.random.default_rng(seed + 1).choice(names, size=k, replace=False)
+        mask = np.isin(groups, out_groups)
+        held, pool = np.flatnonzero(mask), np.flatnonzero(~mask)
+    order = pool[rng.permutation(len(pool))]
+    n_train = int(0.9 * len(order))
     tr, te = order[:n_train], order[n_train:]
     mean = features[tr].mean(axis=0)
     std = features[tr].std(axis=0)
@@ -231,8 +260,16 @@ def train(features: Array, targets: Array, scale: float, *, iterations: int, see
         out, _ = forward(params, X[rows], scale)
         return float(np.mean((out - targets[rows]) ** 2))
 
+    heldout: dict[str, Any] | None = None
+    if groups is not None and len(held):
+        out, _ = forward(params, X[held], scale)
+        error = (out - targets[held]) ** 2
+        per = np.array([error[groups[held] == g].mean() for g in np.unique(groups[held])])
+        heldout = {"trajectories": int(len(per)), "pairs": int(len(held)), "mse": float(error.mean()),
+                   "per_trajectory_mse": {"median": float(np.median(per)), "p90": float(np.quantile(per, 0.9)),
+                                          "max": float(per.max())}}
     return TrainResult([p.copy() for p in params], mean, std, mse(tr), mse(te) if len(te) else float("nan"),
-                       iterations, time.perf_counter() - start)
+                       iterations, time.perf_counter() - start, heldout)
 
 
 def to_mlp(result: TrainResult, scale: float) -> Mlp:
@@ -264,13 +301,17 @@ def load_dataset(path: Path) -> dict[str, Any]:
         data[key] = int(data[key])
     for key in ("max_residual", "max_hamiltonian_spread", "seconds"):
         data[key] = float(data[key])
+    if "sha256" in data:
+        data["sha256"] = str(data["sha256"])
     return data
 
 
 def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path, trajectories: int,
                  iterations: int, seed: int, workers: int, command: str, data_path: Path | None = None,
                  final_learning_rate: float | None = None, mirrored: bool = False,
-                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+                 split: str = "pairs", progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Data, training, artifacts. ``split``: "pairs" is the paper's 90/10 of the pairs;
+    "trajectories" holds out 10 % of the trajectories whole first (then 90/10 of the rest's pairs)."""
     wall = time.perf_counter()
     reused = data_path is not None and data_path.exists()
     if reused:
@@ -287,12 +328,16 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
     # 5.02e-3 (seed 0, same dataset), so they are opt-in.
     states, controls = (mirror(data["states"], data["controls"]) if mirrored
                         else (data["states"], data["controls"]))
+    groups = np.asarray(data["trajectory_index"], dtype=np.int64)
+    if mirrored:
+        groups = np.concatenate([groups, groups])  # a mirror image belongs to its trajectory
     X = features(states)
     if progress:
         progress(f"{data['trajectories']} trajectories ({data['solves']} solves), {len(controls)} pairs"
                  f"{' with mirror images' if mirrored else ''}, in {data['seconds']:.1f} s; training")
     result = train(X, controls, scale, iterations=iterations, seed=seed,
-                   final_learning_rate=final_learning_rate, progress=progress)
+                   final_learning_rate=final_learning_rate, groups=groups if split == "trajectories" else None,
+                   progress=progress)
     mlp = to_mlp(result, scale)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".tmp.npz")
@@ -311,8 +356,12 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
                       "schedule": "cosine" if final_learning_rate is not None else "constant",
                       "batch": 256, "iterations": iterations},
         "dataset": str(data_path) if data_path is not None else None, "dataset_reused": reused,
-        "split": "90/10 of the pairs (seeded permutation)",
+        "split": ("90/10 of the pairs (seeded permutation)" if split == "pairs" else
+                  "10 % of the trajectories held out whole (seed + 1), then 90/10 of the remaining pairs"),
         "train_mse": result.train_mse, "test_mse": result.test_mse, "paper": PAPER,
+        "heldout_trajectories": result.heldout,
+        "data_sha256": dataset_digest(data["states"], data["controls"]),
+        "walks": WALKS,
         "data_seconds": round(data["seconds"], 1), "train_seconds": round(result.seconds, 1),
         "wall_seconds": round(time.perf_counter() - wall, 1),
         "python": sys.version.split()[0], "numpy": np.__version__, "machine": platform.machine(),
