@@ -156,6 +156,10 @@ def _require_identifier(name: str, kind: str, loc: Any) -> None:
 MLP_PATH = re.compile(r"[A-Za-z0-9._/-][A-Za-z0-9._/ -]{0,254}")
 
 MAX_EXPANDED_NODES = 200_000   # a named value's expression tree with every name substituted
+# The region compiler builds each node's influence region from its earlier siblings', so its work
+# grows about as n² in sympy (measured: `btlang regions` on a 401-node fallback 14 s, on 2 001
+# nodes more than 200 s). Past this many nodes a user gets this limit, not a silent wait.
+MAX_TREE_NODES = 600
 MAX_CONSTANT_BITS = 33_220     # about 10 000 decimal digits
 
 
@@ -541,6 +545,13 @@ class _Resolver:
               names: dict[str, DataPath]) -> TreeNode:
         node_id = counter[0]
         counter[0] += 1
+        if node_id == MAX_TREE_NODES:
+            raise SpecValidationError(
+                f"the tree has more than {MAX_TREE_NODES} nodes; btlang compiles its regions symbolically, and "
+                f"that work grows about as the square of the size (401 nodes: 14 s)",
+                self.smap.location(path, key=True),
+                "split the tree into subtrees specified and checked on their own, or merge leaves that share "
+                "a controller and regions")
         if isinstance(node, d.Sequence | d.Fallback):
             kind: Literal["sequence", "fallback"] = (
                 "sequence" if isinstance(node, d.Sequence) else "fallback"

@@ -222,3 +222,30 @@ def test_python_m_btlang_runs_from_the_checkout_root() -> None:
                             cwd=SPECS.parent, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith("btlang: 1")
+
+
+def _fallback_of(leaves: int) -> str:
+    head = ["btlang: 1", "system:", "  states:", "    x: {bounds: [-10, 10]}", "  inputs:", "    u: {bounds: [-1, 1]}",
+            "  dynamics:", "    x: u", "regions:", "  A: x >= 0", "  B: x <= 1", "controllers:", "  c: -x", "tree:",
+            "  fallback:"]
+    body = [f"    - action: a{i}\n      controller: c\n      success: {'AB'[i % 2]}\n      failure: {'BA'[i % 2]}"
+            for i in range(leaves)]
+    return "\n".join(head + body) + "\n"
+
+
+def test_a_tree_too_big_for_the_symbolic_compiler_is_a_clear_limit_not_a_silent_wait(tmp_path: Path) -> None:
+    from btlang.spec import MAX_TREE_NODES
+
+    big = tmp_path / "big.yaml"
+    big.write_text(_fallback_of(2000))  # took more than 200 s in `regions` before the limit
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["regions", str(big)], out, err) == 2
+    text = err.getvalue()
+    assert f"more than {MAX_TREE_NODES} nodes" in text and "split the tree into subtrees" in text
+    # Located at the first node past the limit: node 600 is leaf a599, after 15 header lines and 599
+    # leaves of 4 lines each.
+    assert f"big.yaml:{16 + 4 * (MAX_TREE_NODES - 1)}:7:" in text.splitlines()[0]
+    assert out.getvalue() == "" and "Traceback" not in text
+    fits = tmp_path / "fits.yaml"
+    fits.write_text(_fallback_of(MAX_TREE_NODES - 1))  # the fallback and its leaves: exactly the limit
+    assert len(load_spec(fits).leaves) == MAX_TREE_NODES - 1
