@@ -739,11 +739,17 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     if args.evaluate:
         return _evaluate_weights(args, stdout, ctrl, features, scale, out, progress)
     data_path = Path(args.data) if args.data else None
-    provenance = run_pipeline(features=features, scale=scale, out=out, trajectories=trajectories,
-                              iterations=iterations, seed=args.seed, workers=args.workers,
-                              command=command, data_path=data_path,
-                              final_learning_rate=1e-5 if args.lr_decay else None, mirrored=args.mirror,
-                              split=args.split, progress=None if args.quiet else progress)
+    executor = _campaign_executor(args, args.walks) if args.scheduler else None
+    try:
+        provenance = run_pipeline(features=features, scale=scale, out=out, trajectories=trajectories,
+                                  iterations=iterations, seed=args.seed, workers=args.workers,
+                                  command=command, data_path=data_path,
+                                  final_learning_rate=1e-5 if args.lr_decay else None, mirrored=args.mirror,
+                                  split=args.split, walks=args.walks, executor=executor,
+                                  progress=None if args.quiet else progress)
+    finally:
+        if executor is not None:
+            executor.shutdown()
     held = provenance["heldout_trajectories"]
     if args.closed_loop:
         from btlang.evaluate_mlp import closed_loop
@@ -955,7 +961,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--trajectories", type=int, help="optimal trajectories to generate (default 348)")
     train.add_argument("--iterations", type=int, help="Adam iterations (default 354918, the paper's)")
     train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--workers", type=int, default=2)
+    train.add_argument("--workers", type=_count_in(1, 1024), default=2, help="local processes for the walks")
+    train.add_argument("--walks", type=_count_in(1, 10_000), default=2,
+                       help="seeded random walks the trajectories are split over (default 2; the data depend on "
+                            "it and the seed, not on the workers; more walks keep a cluster busy)")
+    train.add_argument("--scheduler", help="run the walks on Dask: tcp://HOST:PORT, or local:N for a local cluster")
     train.add_argument("--out", help="weights file (default: the path the spec names)")
     train.add_argument("--data", help="dataset .npz: reused if it exists, written otherwise")
     train.add_argument("--lr-decay", action="store_true",

@@ -22,6 +22,7 @@ import queue as queue_module
 import sys
 import time
 from collections.abc import Callable
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -92,14 +93,22 @@ WALKS = 2  # random walks per dataset, whatever the worker count: the data depen
 
 def generate_dataset(trajectories: int, seed: int, workers: int = 2, u_max: float = 2.0,
                      alpha: float = 0.0, progress: Callable[[str], None] | None = None,
-                     walks: int = WALKS) -> dict[str, Any]:
+                     walks: int = WALKS, executor: Executor | None = None) -> dict[str, Any]:
     """State–control pairs from optimal trajectories: ``walks`` random walks (walk k seeded
-    seed·1000 + k, its share of the trajectories fixed), run on up to ``workers`` processes and
-    concatenated in walk order, so the dataset does not depend on the worker count."""
+    seed·1000 + k, its share of the trajectories fixed), run on up to ``workers`` processes (or on
+    ``executor``: a Dask cluster's, say, with progress per finished walk) and concatenated in walk
+    order, so the dataset depends on the seed and the walk count, never on who ran the walks."""
     per = [trajectories // walks + (1 if k < trajectories % walks else 0) for k in range(walks)]
     settings = [WalkSettings(n, seed * 1000 + k, u_max=u_max, alpha=alpha) for k, n in enumerate(per) if n > 0]
     start = time.perf_counter()
-    if len(settings) == 1 or workers <= 1:
+    if executor is not None:
+        futures = [executor.submit(_walk, s) for s in settings]
+        results = []
+        for k, future in enumerate(futures):
+            results.append(future.result())
+            if progress:
+                progress(f"walk {k + 1}/{len(futures)} done ({sum(len(w) for w, _ in results)} trajectories)")
+    elif len(settings) == 1 or workers <= 1:
         results = [_walk(s) for s in settings]
     else:
         ctx = mp.get_context("spawn")
@@ -309,7 +318,8 @@ def load_dataset(path: Path) -> dict[str, Any]:
 def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path, trajectories: int,
                  iterations: int, seed: int, workers: int, command: str, data_path: Path | None = None,
                  final_learning_rate: float | None = None, mirrored: bool = False,
-                 split: str = "pairs", progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+                 split: str = "pairs", walks: int = WALKS, executor: Executor | None = None,
+                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Data, training, artifacts. ``split``: "pairs" is the paper's 90/10 of the pairs;
     "trajectories" holds out 10 % of the trajectories whole first (then 90/10 of the rest's pairs)."""
     wall = time.perf_counter()
@@ -320,7 +330,8 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
         if progress:
             progress(f"reusing the dataset {data_path}")
     else:
-        data = generate_dataset(trajectories, seed, workers, u_max=scale, progress=progress)
+        data = generate_dataset(trajectories, seed, workers, u_max=scale, progress=progress, walks=walks,
+                                executor=executor)
         if data_path is not None:
             save_dataset(data_path, data)
     # The paper trains on the pairs as generated. Mirror images double the data but make the
@@ -361,7 +372,7 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
         "train_mse": result.train_mse, "test_mse": result.test_mse, "paper": PAPER,
         "heldout_trajectories": result.heldout,
         "data_sha256": dataset_digest(data["states"], data["controls"]),
-        "walks": WALKS,
+        "walks": walks,
         "data_seconds": round(data["seconds"], 1), "train_seconds": round(result.seconds, 1),
         "wall_seconds": round(time.perf_counter() - wall, 1),
         "python": sys.version.split()[0], "numpy": np.__version__, "machine": platform.machine(),

@@ -186,3 +186,17 @@ def test_the_dataset_depends_on_the_seed_not_on_the_worker_count() -> None:
     assert one["sha256"] == two["sha256"]
     assert np.array_equal(one["states"], two["states"]) and np.array_equal(one["controls"], two["controls"])
     assert generate_dataset(4, seed=4, workers=1)["sha256"] != one["sha256"]
+
+
+def test_walks_on_a_dask_cluster_give_the_same_data() -> None:
+    """The execution seam (#14) for train: the walks on a 2-worker Dask LocalCluster (loopback)."""
+    pytest.importorskip("dask.distributed")
+    from dask.distributed import Client, LocalCluster
+
+    from btlang.train import generate_dataset
+
+    local = generate_dataset(4, seed=3, workers=1)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        remote = generate_dataset(4, seed=3, executor=client.get_executor())
+    assert remote["sha256"] == local["sha256"] and remote["trajectories"] == 4
