@@ -112,7 +112,12 @@ def run_events(sim: Any, x0: Array, t_max: float, dt: float, only: str | None = 
         sol = solve_ivp(rhs, (t, t_max), x, method="DOP853", events=crossings, rtol=rtol, atol=atol,
                         dense_output=True)
         if not sol.success:
-            raise SimulationError(f"the integrator failed at t = {t:.6g}: {sol.message}")
+            # Where it stopped, not where the segment began (a blow-up at t = 0.5 s read "t = 0").
+            where = float(sol.t[-1]) if len(sol.t) else t
+            who = only or (sim.leaves[leaf].name if leaf >= 0 else "the tree")
+            raise SimulationError(f"the integrator failed at t = {where:.6g} under "
+                                  f"{'controller' if only else 'leaf'} '{who}' (the segment began at "
+                                  f"t = {t:.6g}): {sol.message}")
         t_end = float(sol.t[-1])
         # The trace on the global grid k·dt inside this segment.
         grid = np.arange(np.ceil(t / dt - 1e-9), np.floor(t_end / dt + 1e-9) + 1) * dt

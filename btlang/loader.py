@@ -459,7 +459,8 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
             else:
                 if key in out:
                     raise SpecValidationError(f"`{key}` given twice in guarantees",
-                                              getattr(value, "location", None))
+                                              getattr(value, "location", None) or self._loc(meta.start_pos),
+                                              f"give `{key}` once")
                 out[key] = value
         if roles:
             out["roles"] = roles
@@ -655,5 +656,14 @@ def load_document(path: str | Path) -> LoadedDocument:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise SpecSyntaxError(f"spec is not UTF-8 text (byte {err.start})", Location(str(p))) from None
+        # Located like any other error: the line (decoded as far as it is valid) and a caret under
+        # the first bad byte's character position.
+        start = raw.rfind(b"\n", 0, err.start) + 1
+        end = raw.find(b"\n", err.start)
+        before = raw[start:err.start].decode("utf-8", errors="replace")
+        shown = raw[start:end if end >= 0 else len(raw)].decode("utf-8", errors="replace")
+        line = raw.count(b"\n", 0, err.start) + 1
+        raise SpecSyntaxError(f"spec is not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start})",
+                              Location(str(p), line, len(before) + 1, shown),
+                              "save the file as UTF-8 (btlang reads no other encoding)") from None
     return load_text(text, str(path), fmt, p)

@@ -77,10 +77,25 @@ def regions_text(compiled: CompiledTree, level: str = "abstract") -> str:
                  f"failure pathway 𝔉 = {_pathway_text(compiled.failure_pathway)}")
     lines.append("partition P = " + _pathway_text([r.id for r in compiled.partition]) +
                  "  (leaves with a non-empty operating region)")
-    if level != "concrete":
+    atoms = atom_descriptions(compiled)
+    if level == "concrete":
+        # A region too big to substitute stays in metadata symbols (S1, F2, R3): name each one shown.
+        import re
+
+        shown = set(re.findall(r"\b[A-Za-z_][A-Za-z0-9_]*\b", "\n".join(row[5] + " " + row[6] for row in rows[1:])))
+        nodes = {str(r.node.id): r.node.name for r in compiled.nodes}
+        words = {"S": "success", "F": "failure", "R": "running"}
+        for name in sorted(shown):
+            m = re.fullmatch(r"([SFR])(\d+)", name)
+            if m and m.group(2) in nodes and name not in atoms:
+                atoms[name] = f"{words[m.group(1)]} region of node {m.group(2)} ({nodes[m.group(2)]})"
+        atoms = {name: text for name, text in atoms.items() if name in shown}
+        if atoms:
+            lines.append("metadata symbols left in regions too large to substitute:")
+    else:
         lines.append("atoms:")
-        for name, text in atom_descriptions(compiled).items():
-            lines.append(f"  {name}: {text}")
+    for name, text in atoms.items():
+        lines.append(f"  {name}: {text}")
     if any(not r.simplified for r in compiled.nodes):
         lines.append("note: some regions have too many atoms to minimise and are shown as derived")
     for w in compiled.warnings:

@@ -249,3 +249,56 @@ def test_a_tree_too_big_for_the_symbolic_compiler_is_a_clear_limit_not_a_silent_
     fits = tmp_path / "fits.yaml"
     fits.write_text(_fallback_of(MAX_TREE_NODES - 1))  # the fallback and its leaves: exactly the limit
     assert len(load_spec(fits).leaves) == MAX_TREE_NODES - 1
+
+
+def test_non_utf8_bytes_and_a_repeated_guarantee_are_located(tmp_path: Path) -> None:
+    bad = tmp_path / "latin1.yaml"
+    bad.write_bytes(b"btlang: 1\nsystem:\n  states:\n    x: {bounds: [-1, 1]}\n  dynamics:\n    x: caf\xe9\n")
+    err = io.StringIO()
+    assert main(["fmt", str(bad), "--to", "bt"], io.StringIO(), err) == 2
+    first = err.getvalue().splitlines()[0]
+    assert first.startswith(f"{bad}:6:11: syntax error: spec is not UTF-8 text (byte 0xe9")
+    assert "save the file as UTF-8" in err.getvalue() and "Traceback" not in err.getvalue()
+    text = (SPECS / "robot_door.bt").read_text().replace("guarantees {", "guarantees {\n  samples 20\n  samples 30", 1)
+    twice = tmp_path / "twice.bt"
+    twice.write_text(text)
+    err = io.StringIO()
+    assert main(["fmt", str(twice), "--to", "yaml"], io.StringIO(), err) == 2
+    line = 1 + text[:text.index("guarantees {")].count("\n")
+    assert err.getvalue().startswith(f"{twice}:{line}:1: invalid spec: `samples` given twice in guarantees")
+
+
+def test_the_events_integrator_names_the_time_it_failed(tmp_path: Path) -> None:
+    # ẋ = x² + 1 from x = 2 blows up at t = π/2 − atan 2 ≈ 0.4636 s, not at the segment's start.
+    spec = tmp_path / "blow.yaml"
+    spec.write_text("btlang: 1\nsystem:\n  states:\n    x: {bounds: [-1e30, 1e30]}\n  inputs:\n"
+                    "    u: {bounds: [-1, 1]}\n  dynamics:\n    x: x**2 + u\nregions:\n  G: x >= 1e29\n"
+                    "  O: x <= -1e29\ncontrollers:\n  c: 1\ntree:\n  sequence:\n    - action: go\n"
+                    "      controller: c\n      success: G\nguarantees:\n  unsafe: O\n  goal: G\n")
+    err = io.StringIO()
+    code = main(["simulate", str(spec), "--integrator", "events", "--x0", "x=2", "--t-max", "5", "--force"],
+                io.StringIO(), err)
+    assert code == 2 and "Traceback" not in err.getvalue()
+    t = float(err.getvalue().split("failed at t = ")[1].split()[0])
+    assert abs(t - (np.pi / 2 - np.arctan(2.0))) < 1e-3 and "under leaf 'go'" in err.getvalue()
+
+
+def test_concrete_regions_name_the_metadata_symbols_they_keep(tmp_path: Path) -> None:
+    # 16 leaves in a sequence: the later influence regions are too large to substitute and keep
+    # node metadata symbols (S1, F2, R2, ...); each one printed is explained.
+    import re
+
+    head = ["btlang: 1", "system:", "  states:", "    x: {bounds: [-10, 10]}", "  inputs:", "    u: {bounds: [-1, 1]}",
+            "  dynamics:", "    x: u", "regions:"] + [f"  A{i}: x >= {i}/10" for i in range(16)]
+    body = [f"    - action: a{i}\n      controller: c\n      success: A{i}\n      failure: A{(i + 1) % 16}"
+            for i in range(16)]
+    spec = tmp_path / "mid.yaml"
+    spec.write_text("\n".join(head + ["controllers:", "  c: -x", "tree:", "  sequence:"] + body) + "\n")
+    out = io.StringIO()
+    assert main(["regions", str(spec), "--concrete"], out, io.StringIO()) == 0
+    text = out.getvalue()
+    table, legend = text.split("metadata symbols left in regions too large to substitute:\n")
+    used = set(re.findall(r"\b[SFR]\d+\b", table))
+    explained = set(re.findall(r"^  ([SFR]\d+): ", legend, flags=re.M))
+    assert used and used <= explained
+    assert "  F1: failure region of node 1 (a0)" in legend
