@@ -126,8 +126,8 @@ def certify(spec: Spec, leaf_name: str, seed: int = 0, deadline: float = 180.0, 
 
     V = _quadratic(field_all, symbols, x_star, angles)
     for form, certificate in (("rate", V), ("decrease", sp.sqrt(V)), ("decrease", V)):
-        if time.perf_counter() - start_clock > deadline or out.best is not None or out.hopeless:
-            break
+        if time.perf_counter() - start_clock > deadline or out.hopeless:
+            break  # (a proved form does not stop the others: the shortest proved τ is kept)
         for value in _values(checker, field_all, certificate, form, B, target, seed):
             result = verify(form, certificate, value)
             if result.verdict is Verdict.PROVED or time.perf_counter() - start_clock > deadline or out.hopeless:
