@@ -18,7 +18,6 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"  # one core: the forward pass against its bound, not BLAS threading
 
-import dataclasses  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -55,8 +54,7 @@ def closed_loop(starts: int) -> None:
 
     spec = load_spec(ROOT / "specs" / "pendulum.yaml")
     ctrl = spec.controllers["u_DD"]
-    spec32 = dataclasses.replace(spec, controllers={**spec.controllers,
-                                                    "u_DD": dataclasses.replace(ctrl, mlp=ctrl.mlp.with_precision("float32"))})
+    spec32 = spec.with_mlp("u_DD", ctrl.mlp.with_precision("float32"))
     sims = {"float64": Simulator(compile_tree(spec)), "float32": Simulator(compile_tree(spec32))}
     checker = Checker(spec, samples=10)
     sets = {"B1": checker.sample(~spec.regions["O"], starts, 18),

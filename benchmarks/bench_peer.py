@@ -26,7 +26,6 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
-import dataclasses  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -243,8 +242,7 @@ def main() -> None:
     spec = load_spec(SPEC)
     sim = Simulator(compile_tree(spec))
     ctrl = spec.controllers["u_DD"]
-    spec32 = dataclasses.replace(spec, controllers={**spec.controllers, "u_DD": dataclasses.replace(
-        ctrl, mlp=ctrl.mlp.with_precision("float32"))})
+    spec32 = spec.with_mlp("u_DD", ctrl.mlp.with_precision("float32"))
     sim32 = Simulator(compile_tree(spec32))
     mlp_path = ctrl.path
     peer = PeerTree(Network(mlp_path))

@@ -16,9 +16,8 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
 import platform
-import tempfile
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ import numpy as np
 from btlang import __version__
 from btlang.campaign import Chunk
 from btlang.errors import BtlangError
+from btlang.output import write_output  # temp file + rename: a chunk file is whole or absent
 
 MANIFEST = "manifest.json"
 FORMAT = 1
@@ -60,21 +60,6 @@ def manifest_for(spec: Any, spec_path: str, seed: int, samples: int, chunk_size:
     }
 
 
-def _atomic_write(target: Path, data: bytes) -> None:
-    """Temp file in the same folder, then rename: the target is whole or absent."""
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".btlang-")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 @dataclass
 class CampaignDir:
     path: Path
@@ -103,7 +88,7 @@ class CampaignDir:
             if not root.parent.is_dir():
                 raise BtlangError(f"--campaign {path}: the folder {root.parent} does not exist")
             root.mkdir()
-        _atomic_write(existing, (json.dumps(manifest, indent=2) + "\n").encode())
+        write_output(json.dumps(manifest, indent=2) + "\n", str(existing), sys.stdout, "--campaign")
         return cls(root, manifest)
 
     @staticmethod
@@ -132,7 +117,7 @@ class CampaignDir:
                 arrays[f"run{j}.{key}"] = np.asarray(value)
         buffer = io.BytesIO()
         np.savez(buffer, **arrays)
-        _atomic_write(self.chunk_file(result["index"]), buffer.getvalue())
+        write_output(buffer.getvalue(), str(self.chunk_file(result["index"])), sys.stdout, "--campaign")
 
     def load(self, chunk: Chunk) -> dict[str, Any] | None:
         """The chunk's result, or None when its file is absent or does not hold this chunk."""

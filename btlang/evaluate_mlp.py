@@ -59,8 +59,6 @@ def closed_loop(spec: Any, controller: str, weights: Any, starts: int, seed: int
     and inside the tree, from the same fixed starts near downright rest (S1') and in B1 = Oᶜ.
     ``weights`` is the trained network (it replaces the one the spec points to). Rates of reaching
     G, being in G at the end and entering O; the mean time to G; the mean cost J at t_max."""
-    import dataclasses
-
     from btlang.check import Checker
     from btlang.regions import compile_tree
     from btlang.simulate import Simulator
@@ -68,9 +66,7 @@ def closed_loop(spec: Any, controller: str, weights: Any, starts: int, seed: int
     g = spec.guarantees
     if g is None or g.unsafe is None or g.goal is None:
         return {"skipped": "the spec names no guarantees.unsafe and goal"}
-    ctrl = spec.controllers[controller]
-    spec = dataclasses.replace(spec, controllers={**spec.controllers, controller: dataclasses.replace(
-        ctrl, mlp=weights.with_scale(float(ctrl.scale)))})
+    spec = spec.with_mlp(controller, weights)
     sim = Simulator(compile_tree(spec))
     checker = Checker(spec, samples=10)
     safety = next((leaf for leaf in spec.leaves if leaf.success is not None

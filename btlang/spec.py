@@ -7,6 +7,8 @@ the reference that closes them, and the tree numbered in pre-order from 0 (the p
 
 from __future__ import annotations
 
+import dataclasses
+
 import re
 
 from collections.abc import Callable, Iterator
@@ -232,6 +234,14 @@ class Spec:
             if n.name == name:
                 return n
         raise KeyError(name)
+
+    def with_mlp(self, controller: str, mlp: Mlp) -> "Spec":
+        """The same spec with the network of the mlp controller ``controller`` replaced (freshly
+        trained weights, another precision), its scale kept."""
+        ctrl = self.controllers[controller]
+        assert isinstance(ctrl, MlpControllerSpec)
+        swapped = dataclasses.replace(ctrl, mlp=mlp.with_scale(float(ctrl.scale)))
+        return dataclasses.replace(self, controllers={**self.controllers, controller: swapped})
 
     @property
     def state_symbols(self) -> list[sp.Symbol]:

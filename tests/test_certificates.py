@@ -72,13 +72,9 @@ def _certified_times_hold(n: int) -> None:
         assert run.extra["worst_time"] <= tau
 
 
-def test_proved_certificate_times_hold_for_1000_simulated_starts_each() -> None:
-    _certified_times_hold(1000)
-
-
-@pytest.mark.slow
-def test_proved_certificate_times_hold_for_ten_thousand_simulated_starts_each() -> None:
-    _certified_times_hold(10_000)
+@pytest.mark.parametrize("n", [1000, pytest.param(10_000, marks=pytest.mark.slow)])
+def test_proved_certificate_times_hold_for_simulated_starts(n: int) -> None:
+    _certified_times_hold(n)
 
 
 def test_a_polynomial_certificate_with_a_rate_it_does_not_have_is_refuted_at_a_verified_state() -> None:
@@ -92,6 +88,23 @@ def test_a_polynomial_certificate_with_a_rate_it_does_not_have_is_refuted_at_a_v
     f = checker.field_under("u_S", with_cost=True)
     violation = sp.And(c.start.predicate, sp.Not(wrong.node("safety").success.inner.predicate),
                        lie_derivative(c.certificate, f) + c.rate * c.certificate > 0)
+    point = [result.counterexample[s.name] for s in wrong.state_symbols]
+    assert exact_truth(violation, wrong.state_symbols, point) is True
+
+
+def test_an_exits_contract_with_a_rate_it_does_not_have_is_refuted_at_a_verified_state() -> None:
+    # Dropping the invariance claim must not weaken the decrease proof: rate 5 is false on S1'' ∖ G.
+    text = DI.read_text()
+    line = next(ln for ln in text.splitlines() if ln.lstrip().startswith("fts: {from: S1_out"))
+    wrong = _spec_with(text.replace(line, re.sub(r"rate: [0-9/]+", "rate: 5", line)))
+    node = wrong.node("model_based")
+    assert node.fts.exits
+    checker = Checker(wrong, samples=20)
+    result = checker._fts(node, node.fts)
+    assert result.verdict is Verdict.REFUTED and "V̇ ≤ −λV" in result.method
+    f = checker.field_under("u_MB", with_cost=True)
+    violation = sp.And(node.fts.start.predicate, sp.Not(node.success.predicate),
+                       lie_derivative(node.fts.certificate, f) + node.fts.rate * node.fts.certificate > 0)
     point = [result.counterexample[s.name] for s in wrong.state_symbols]
     assert exact_truth(violation, wrong.state_symbols, point) is True
 
