@@ -11,7 +11,9 @@ of earlier releases.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass
 from functools import lru_cache
@@ -61,6 +63,13 @@ def run_chunk(spec_path: str, starts: str | None, chunk: Chunk, t_max: float, dt
               run_progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
     """One chunk: its starts drawn from ``starts`` (a region name; None: outside the unsafe region)
     with the chunk's seed, then every run (the tree, or a controller alone) from the same starts."""
+    with worker_allocator():
+        return _run_chunk(spec_path, starts, chunk, t_max, dt, runs, run_progress)
+
+
+def _run_chunk(spec_path: str, starts: str | None, chunk: Chunk, t_max: float, dt: float,
+               runs: tuple[tuple[str, str | None], ...],
+               run_progress: Callable[[str, float], None] | None) -> dict[str, Any]:
     spec, checker, sim = _loaded(spec_path, 40)
     g = spec.guarantees
     where = spec.regions[starts] if starts else ~spec.regions[g.unsafe]
@@ -91,14 +100,13 @@ def execute(executor: Executor | None, spec_path: str, starts: str | None, chunk
     starts run here). A chunk that fails is retried once; a second failure stops the campaign with
     the chunk's seed range in the message. ``run_progress`` (run name, fraction) follows each run
     inside a chunk, when run here."""
-    from btlang.errors import BtlangError
-
     results = dict(finished or {})
     todo = [c for c in chunks if c.index not in results]
     ran = 0
 
-    def record(c: Chunk, result: dict[str, Any]) -> None:
+    def record(k: int, result: dict[str, Any]) -> None:
         nonlocal ran
+        c = todo[k]
         results[c.index] = result
         ran += c.size
         if on_result is not None:
@@ -109,30 +117,139 @@ def execute(executor: Executor | None, spec_path: str, starts: str | None, chunk
     if progress and results:
         progress(len(results), len(chunks), 0)
     if executor is None:
-        for c in todo:
-            record(c, run_chunk(spec_path, starts, c, t_max, dt, runs, run_progress))
-        return [results[c.index] for c in chunks]
-    submitted: dict[Future[Any], Chunk] = {executor.submit(run_chunk, spec_path, starts, c, t_max, dt, runs): c
-                                           for c in todo}
+        for k, c in enumerate(todo):
+            record(k, run_chunk(spec_path, starts, c, t_max, dt, runs, run_progress))
+    else:
+        run_tasks(executor, run_chunk, [(spec_path, starts, c, t_max, dt, runs) for c in todo],
+                  lambda k: f"chunk {todo[k].index} ({todo[k].size} starts, seed {todo[k].seed})", record)
+    return [results[c.index] for c in chunks]
+
+
+def run_tasks(executor: Executor | None, fn: Callable[..., Any], tasks: list[tuple[Any, ...]],
+              describe: Callable[[int], str],
+              on_done: Callable[[int, Any], None] | None = None) -> list[Any]:
+    """``fn(*task)`` for every task, on ``executor`` (None: here, in order), results in task order.
+    ``on_done(k, result)`` is called as each finishes (in finishing order on an executor). A task
+    that fails is retried once; a second failure raises a BtlangError naming it by ``describe(k)``
+    and both errors — never a silent partial result."""
+    from btlang.errors import BtlangError
+
+    results: dict[int, Any] = {}
+    if executor is None:
+        for k, task in enumerate(tasks):
+            results[k] = fn(*task)
+            if on_done is not None:
+                on_done(k, results[k])
+        return [results[k] for k in range(len(tasks))]
+    submitted: dict[Future[Any], int] = {executor.submit(fn, *task): k for k, task in enumerate(tasks)}
     failed_once: dict[int, BaseException] = {}
     pending = set(submitted)
     while pending:
         done, pending = wait(pending, return_when=FIRST_COMPLETED)
-        for future in sorted(done, key=lambda f: submitted[f].index):
-            c = submitted[future]
+        for future in sorted(done, key=lambda f: submitted[f]):
+            k = submitted[future]
             try:
                 result = future.result()
             except Exception as err:  # noqa: BLE001 - a worker's failure of any kind: retry once
-                if c.index in failed_once:
-                    raise BtlangError(f"chunk {c.index} ({c.size} starts, seed {c.seed}) failed twice: {err} "
-                                      f"(first: {failed_once[c.index]})") from None
-                failed_once[c.index] = err
-                again = executor.submit(run_chunk, spec_path, starts, c, t_max, dt, runs)
-                submitted[again] = c
+                if k in failed_once:
+                    raise BtlangError(f"{describe(k)} failed twice: {err} (first: {failed_once[k]})") from None
+                failed_once[k] = err
+                again = executor.submit(fn, *tasks[k])
+                submitted[again] = k
                 pending.add(again)
                 continue
-            record(c, result)
-    return [results[c.index] for c in chunks]
+            results[k] = result
+            if on_done is not None:
+                on_done(k, result)
+    return [results[k] for k in range(len(tasks))]
+
+
+class DaskExecutor(Executor):
+    """A Dask cluster as a ``concurrent.futures.Executor`` (``Client.get_executor()``) that also
+    closes its client — and the local cluster it started, for ``local:N`` — on shutdown."""
+
+    def __init__(self, client: Any, cluster: Any = None):
+        self._client, self._cluster = client, cluster
+        self._inner = client.get_executor()
+
+    @classmethod
+    def connect(cls, scheduler: str) -> DaskExecutor:
+        """``tcp://HOST:PORT`` (a running scheduler) or ``local:N`` (N single-threaded worker
+        processes on this machine, loopback only)."""
+        from btlang.errors import BtlangError
+
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise BtlangError("--scheduler needs dask.distributed: pip install 'btlang[dask]'") from None
+        if scheduler.startswith("local:"):
+            count = scheduler.split(":", 1)[1]
+            if not count.isdigit() or not 1 <= int(count) <= 1024:
+                raise BtlangError(f"--scheduler {scheduler}: write local:N with N a worker count from 1 to 1024")
+            cluster = LocalCluster(n_workers=int(count), threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None)
+            return cls(Client(cluster), cluster)
+        try:
+            return cls(Client(scheduler, timeout=30))
+        except (OSError, TimeoutError) as err:
+            raise BtlangError(f"--scheduler {scheduler}: cannot reach the scheduler ({err}); write "
+                              "tcp://HOST:PORT of a running `dask scheduler`, or local:N") from None
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        return self._inner.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._inner.shutdown(wait=wait and not cancel_futures)
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+# glibc's mallopt parameters (malloc.h) and the sizes a chunk runs with: big enough that the
+# simulator's per-step temporaries (a few hundred kB each at 10^4 states) come from the heap.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_CHUNK_MMAP_THRESHOLD, _CHUNK_TRIM_THRESHOLD = 32 << 20, 256 << 20
+_GLIBC_DEFAULT_THRESHOLD = 128 << 10  # both thresholds' default
+
+
+@contextmanager
+def worker_allocator() -> Iterator[None]:
+    """glibc's default allocator behaviour for the length of one chunk, on workers that changed it.
+
+    A Dask nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (to return memory to the
+    system), and any such variable also fixes glibc's mmap threshold at 128 kB: every temporary
+    array of the simulator is then mmap'ed and unmapped, page faults included. Measured on one
+    10^4-start chunk of the pendulum tree: 5.0–5.3 s by default, 6.2–8.1 s with the variable, 5.2–5.4 s
+    with it and the thresholds below — the 73 % parallel efficiency of the Dask runs. The worker's
+    setting is restored afterwards and the memory trimmed, as the nanny intends. Elsewhere
+    (no such variable, or not glibc) this does nothing."""
+    trim = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    libc = _glibc() if trim is not None else None
+    if libc is None:
+        yield
+        return
+    libc.mallopt(_M_MMAP_THRESHOLD, _CHUNK_MMAP_THRESHOLD)
+    libc.mallopt(_M_TRIM_THRESHOLD, _CHUNK_TRIM_THRESHOLD)
+    try:
+        yield
+    finally:
+        libc.mallopt(_M_TRIM_THRESHOLD, int(trim) if trim and trim.isdigit() else _GLIBC_DEFAULT_THRESHOLD)
+        libc.mallopt(_M_MMAP_THRESHOLD, _GLIBC_DEFAULT_THRESHOLD)
+        libc.malloc_trim(0)
+
+
+@lru_cache(maxsize=1)
+def _glibc() -> Any:
+    import ctypes
+    import ctypes.util
+    import platform
+
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return None
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+    except OSError:
+        return None
 
 
 # --- statistics users can quote -------------------------------------------------------------------------

@@ -226,10 +226,19 @@ def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
 
 
 def _cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:
-    from btlang.check import check
+    from btlang.check import Checker
     from btlang.spec import load_spec
 
-    report = check(load_spec(args.spec), seed=args.seed, samples=args.samples, validated=args.validated)
+    spec = load_spec(args.spec)
+    samples = args.samples or (spec.guarantees.samples if spec.guarantees else 200)
+    # The tested reach claims' simulations run on the campaign seam, in pieces of --chunk-size.
+    executor = _campaign_executor(args, math.ceil(samples / args.chunk_size))
+    try:
+        report = Checker(spec, seed=args.seed, samples=args.samples, validated=args.validated, executor=executor,
+                         spec_path=str(Path(args.spec).resolve()), chunk_size=args.chunk_size).run()
+    finally:
+        if executor is not None:
+            _shutdown(executor, cancel=True)
     text = json.dumps(check_json(report), indent=2, ensure_ascii=False) + "\n" if args.format == "json" \
         else check_text(report)
     _write_output(text, args.out, stdout)
@@ -332,16 +341,9 @@ def _campaign_executor(args: argparse.Namespace, chunks: int) -> Any:
     """The executor the campaign's chunks run on: here (one chunk, or --workers 1), a local process
     pool (--workers N, default: one per core), or Dask (--scheduler tcp://HOST:PORT or local:N)."""
     if args.scheduler:
-        try:
-            from dask.distributed import Client, LocalCluster
-        except ImportError:
-            raise BtlangError("--scheduler needs dask.distributed: pip install 'btlang[dask]'") from None
-        if args.scheduler.startswith("local:"):
-            n = int(args.scheduler.split(":", 1)[1])
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None)
-            return Client(cluster).get_executor()
-        return Client(args.scheduler).get_executor()
+        from btlang.campaign import DaskExecutor
+
+        return DaskExecutor.connect(args.scheduler)
     workers = args.workers or min(os.cpu_count() or 1, chunks)
     if workers <= 1 or chunks <= 1:
         return None
@@ -741,6 +743,12 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--seed", type=int, default=0)
     chk.add_argument("--validated", action="store_true",
                      help="also try to prove the tested reach claims by validated integration (slower)")
+    chk.add_argument("--workers", type=_count_in(1, 1024),
+                     help="local worker processes for the tested checks' simulations (default: one per core, "
+                          "when --samples makes several pieces of --chunk-size starts)")
+    chk.add_argument("--scheduler", help="run the tested checks' simulations on Dask: tcp://HOST:PORT, or local:N")
+    chk.add_argument("--chunk-size", type=_count_in(1, MAX_SAMPLES), default=10_000,
+                     help="starts per piece of a tested check (default 10 000)")
     chk.add_argument("-o", "--out")
     chk.set_defaults(run=_cmd_check)
 

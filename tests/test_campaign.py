@@ -153,3 +153,77 @@ def test_report_refuses_what_is_not_a_campaign(tmp_path) -> None:
     err = io.StringIO()
     assert main([*CAMPAIGN, "--campaign", str(tmp_path)], io.StringIO(), err) == 2
     assert "not empty and holds no campaign" in err.getvalue()
+
+
+def _check_json(spec: str, *extra: str) -> dict:
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["check", spec, "--samples", "3000", "--chunk-size", "1000", "--format", "json", *extra], out, err)
+    assert code == 0, err.getvalue()
+    report = json.loads(out.getvalue())
+    for c in report["checks"]:
+        c.pop("seconds", None)
+    report.pop("seconds", None)
+    return report
+
+
+def test_checks_tested_on_the_seam_give_the_same_report_for_one_and_two_workers_and_dask(tmp_path) -> None:
+    # robot_door without its certificates: each leaf's reach claim is simulated from 3000 starts,
+    # three pieces of 1000 each, on whatever runs them.
+    text = (SPECS / "robot_door.bt").read_text()
+    text = text.replace(", certificate = -px, decrease = 1/2", "").replace(
+        ", certificate = sqrt((px - goal_x)**2 + (py - goal_y)**2), decrease = 1/4", "")
+    spec = tmp_path / "door_tested.bt"
+    spec.write_text(text)
+    one = _check_json(str(spec), "--workers", "1")
+    tested = [c for c in one["checks"] if c["verdict"] == "tested" and c.get("samples") == 3000]
+    assert len(tested) >= 2, [c["claim"] for c in one["checks"]]
+    assert _check_json(str(spec), "--workers", "2") == one
+    pytest.importorskip("dask.distributed")
+    assert _check_json(str(spec), "--scheduler", "local:2") == one
+
+
+def test_a_task_that_fails_once_is_retried_and_its_result_kept() -> None:
+    from btlang.campaign import run_tasks
+
+    calls: list[int] = []
+
+    def flaky(k: int) -> int:
+        calls.append(k)
+        if k == 1 and calls.count(1) == 1:
+            raise RuntimeError("worker lost")
+        return 10 * k
+
+    seen: list[tuple[int, int]] = []
+    with ThreadPoolExecutor(2) as pool:
+        assert run_tasks(pool, flaky, [(0,), (1,), (2,)], str, lambda k, r: seen.append((k, r))) == [0, 10, 20]
+    assert calls.count(1) == 2 and sorted(seen) == [(0, 0), (1, 10), (2, 20)]
+
+
+def test_the_worker_allocator_restores_what_the_worker_had(monkeypatch) -> None:
+    # Dask's nanny sets MALLOC_TRIM_THRESHOLD_; a chunk runs with glibc's defaults and hands the
+    # worker's setting back. Here: the calls made, through a stand-in for libc's two functions.
+    import btlang.campaign as campaign
+
+    made: list[tuple[str, int, int]] = []
+
+    class Libc:
+        def mallopt(self, param: int, value: int) -> int:
+            made.append(("mallopt", param, value))
+            return 1
+
+        def malloc_trim(self, pad: int) -> int:
+            made.append(("malloc_trim", pad, 0))
+            return 1
+
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    with campaign.worker_allocator():   # the real libc (a no-op where it is not glibc)
+        np.ones(10**6).sum()
+    monkeypatch.setattr(campaign, "_glibc", lambda: Libc())
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    with campaign.worker_allocator():
+        pass
+    assert made == []
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    with campaign.worker_allocator():
+        assert made == [("mallopt", -3, 32 << 20), ("mallopt", -1, 256 << 20)]
+    assert made[2:] == [("mallopt", -1, 65536), ("mallopt", -3, 128 << 10), ("malloc_trim", 0, 0)]

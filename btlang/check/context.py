@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
@@ -13,6 +14,7 @@ import sympy as sp
 from numpy.typing import NDArray
 
 from btlang.check.activity import Activity
+from btlang.campaign import CHUNK
 from btlang.check.report import Report
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.spec import Spec, TreeNode
@@ -29,8 +31,14 @@ class CheckContext:
     """The spec, its compiled regions and domain, and the report being filled."""
 
     def __init__(self, spec: Spec, compiled: CompiledTree | None = None, seed: int = 0,
-                 samples: int | None = None, validated: bool = False):
+                 samples: int | None = None, validated: bool = False, executor: Executor | None = None,
+                 spec_path: str | None = None, chunk_size: int = CHUNK):
         self.spec = spec
+        # The campaign seam (#14): the tested reach claims' simulations run on ``executor`` in
+        # pieces of ``chunk_size`` starts; its workers load the spec from ``spec_path``.
+        self.executor = executor
+        self.spec_path = spec_path
+        self.chunk_size = chunk_size
         self.validated = validated  # also try validated integration on the tested reach claims
         self.compiled = compiled or compile_tree(spec)
         self.seed = seed

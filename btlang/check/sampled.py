@@ -18,6 +18,7 @@ from region_checker.evaluate import float_function
 
 VALIDATED_BOXES = 256   # start boxes, all rounds together
 VALIDATED_ROUNDS = 3     # bisections of the failed boxes
+REACH_DT = 0.01          # the tested reach claims' RK4 step (and the BT tick)
 
 
 def _with(result: Result, note: str) -> Result:
@@ -33,7 +34,71 @@ def _bisect(lo: NDArray[np.float64], hi: NDArray[np.float64], domain: Any) -> tu
     return halve_boxes(lo, hi, np.argmax((hi - lo) / np.where(dhi > dlo, dhi - dlo, 1.0), axis=1))
 
 
+def reach_times(sim: Any, symbols: list[Any], starts: NDArray[np.float64], controller: str | None, target: Any,
+                stay_in: Any, horizon: float, dt: float = REACH_DT) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """RK4 under ``controller`` from each start until it is in ``target`` (its time, NaN if never
+    within ``horizon``) or leaves ``stay_in`` first (escaped). Each row is integrated on its own
+    terms: the result for a start does not depend on the others in the array."""
+    from btlang.dispatch import vectorize_predicate
+
+    reach = vectorize_predicate(symbols, target)
+    stay = vectorize_predicate(symbols, stay_in) if stay_in is not None else None
+    X = starts.copy()
+    n = len(X)
+    t_hit = np.full(n, np.nan)
+    escaped = np.zeros(n, dtype=bool)
+    alive = np.arange(n)  # the starts still on their way: only these are integrated further
+    for step in range(int(horizon / dt) + 1):
+        Xa = X[alive]
+        with np.errstate(all="ignore"):
+            hit = np.broadcast_to(np.asarray(reach(*Xa.T), dtype=bool), (len(alive),))
+            t_hit[alive[hit]] = step * dt
+            if stay is not None:
+                inside = np.broadcast_to(np.asarray(stay(*Xa.T), dtype=bool), (len(alive),))
+                escaped[alive[~hit & ~inside]] = True
+        alive = alive[~hit & ~escaped[alive]]
+        if len(alive) == 0:
+            break
+        Xa = X[alive]
+        m = len(alive)
+        U = sim.inputs(Xa, np.full(m, -1), only=controller)
+        X[alive] = sim._rk4(Xa, U, dt, np.full(m, -1), controller)
+    return t_hit, escaped
+
+
+def reach_piece(spec_path: str, controller: str | None, target: Any, stay_in: Any, starts: NDArray[np.float64],
+                horizon: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`reach_times` for one piece of a tested check's starts, on a campaign worker: the
+    spec loaded (once per worker process) from ``spec_path``."""
+    from btlang.campaign import _loaded, worker_allocator
+
+    _, checker, sim = _loaded(spec_path, 40)
+    with worker_allocator():
+        return reach_times(sim, list(checker.domain.symbols), starts, controller, target, stay_in, horizon)
+
+
 class SampledChecks(CheckContext):
+    def _reach_times(self, starts: NDArray[np.float64], controller: str | None, target: Any, stay_in: Any,
+                     horizon: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """:func:`reach_times` over pieces of ``chunk_size`` starts (fixed by the sample count, never
+        by the workers: the verdict and its numbers are the same on 1 or N workers), on the
+        context's executor when it has one (the campaign seam: a process pool or Dask)."""
+        assert self.domain is not None
+        pieces = [starts[k:k + self.chunk_size] for k in range(0, len(starts), self.chunk_size)]
+        if self.executor is None or len(pieces) == 1:
+            sim, symbols = self.simulator(), list(self.domain.symbols)
+            parts = [reach_times(sim, symbols, piece, controller, target, stay_in, horizon) for piece in pieces]
+        else:
+            from btlang.campaign import run_tasks
+
+            if self.spec_path is None:
+                raise ValueError("a Checker with an executor needs spec_path (the workers load the spec)")
+            tasks = [(self.spec_path, controller, target, stay_in, piece, horizon) for piece in pieces]
+            parts = run_tasks(self.executor, reach_piece, tasks,
+                              lambda k: f"tested check: starts {k * self.chunk_size}–"
+                                        f"{k * self.chunk_size + len(pieces[k]) - 1} of seed {self.seed}")
+        return np.concatenate([t for t, _ in parts]), np.concatenate([e for _, e in parts])
+
     @timed
     def _tested_invariance(self, inside: Any, controller: str | None, unknown: Result,
                            constraints: list[Any] | None = None, f: dict[sp.Symbol, Any] | None = None) -> Result:
@@ -130,33 +195,9 @@ class SampledChecks(CheckContext):
             stuck = self._rest_point(controller, entry, target, starts, claim)
             if stuck is not None:
                 return stuck
-        from btlang.dispatch import vectorize_predicate
-
-        sim = self.simulator()
         assert self.domain is not None
-        reach = vectorize_predicate(list(self.domain.symbols), target)
-        stay = vectorize_predicate(list(self.domain.symbols), stay_in) if stay_in is not None else None
-        X = starts.copy()
-        n = len(X)
-        dt = 0.01
-        t_hit = np.full(n, np.nan)
-        escaped = np.zeros(n, dtype=bool)
-        alive = np.arange(n)  # the starts still on their way: only these are integrated further
-        for step in range(int(horizon / dt) + 1):
-            Xa = X[alive]
-            with np.errstate(all="ignore"):
-                hit = np.broadcast_to(np.asarray(reach(*Xa.T), dtype=bool), (len(alive),))
-                t_hit[alive[hit]] = step * dt
-                if stay is not None:
-                    inside = np.broadcast_to(np.asarray(stay(*Xa.T), dtype=bool), (len(alive),))
-                    escaped[alive[~hit & ~inside]] = True
-            alive = alive[~hit & ~escaped[alive]]
-            if len(alive) == 0:
-                break
-            Xa = X[alive]
-            m = len(alive)
-            U = sim.inputs(Xa, np.full(m, -1), only=controller)
-            X[alive] = sim._rk4(Xa, U, dt, np.full(m, -1), controller)
+        n = len(starts)
+        t_hit, escaped = self._reach_times(starts, controller, target, stay_in, horizon)
         missed = np.isnan(t_hit) | escaped
         if missed.any():
             k = int(np.flatnonzero(missed)[0])
