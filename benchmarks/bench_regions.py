@@ -5,6 +5,10 @@
 1. Dispatcher vs reference tick walker on the pendulum tree, N = 10 000 states (goal ≥ 100×).
 2. Compile time and dispatch cost for random trees of 10, 50 and 200 nodes (goal: ≤ 2 s to
    compile 200 nodes; dispatch cost about linear in the number of leaves).
+3. Big trees (#17): generated trees of 100, 300 and 1 000 nodes, leaves with atoms of their own
+   and leaves that all name two shared regions: compile time and its growth per node (goal:
+   1 000 nodes ≤ 1 s, per-node time from 100 to 1 000 nodes grows ≤ 1.5×), and `btlang regions`
+   on the 1 000-node tree as a user runs it, a fresh process (goal ≤ 2 s), with its output size.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from btlang.dispatch import Dispatcher  # noqa: E402
 from btlang.regions import compile_tree  # noqa: E402
 from btlang.semantics import TickWalker  # noqa: E402
 from btlang.spec import load_spec  # noqa: E402
-from helpers import spec_from_data, system  # noqa: E402
+from helpers import sized_tree, spec_from_data, system  # noqa: E402
 
 
 def best_of(fn, repeat: int = 5) -> float:
@@ -88,6 +92,40 @@ def scaling() -> None:
               f"{t_dispatch * 1e6 / leaves:>12.1f}")
 
 
+def big_trees() -> None:
+    import subprocess
+    import tempfile
+
+    import yaml
+
+    print("big generated trees: compile (best of 3) and `btlang regions` (a fresh process)")
+    print(f"  {'leaves':>14} {'nodes':>6} {'compile s':>10} {'ms/node':>8} {'regions s':>10} {'output kB':>10}")
+    for label, shared in (("own atoms", ()), ("2 shared", ("A", "B"))):
+        per_node = {}
+        for nodes in (100, 300, 1000):
+            data = {"btlang": 1, "system": system({"x1": {}, "x2": {}}), "controllers": {"c": "0"},
+                    "tree": sized_tree(nodes, np.random.default_rng(1), shared)}
+            if shared:
+                data["regions"] = {"A": "x1 > 0", "B": "x2 > 1"}
+            spec = spec_from_data(data)
+            t_compile = best_of(lambda: compile_tree(spec), repeat=3)
+            per_node[nodes] = t_compile / nodes
+            t_cli, size = float("nan"), float("nan")
+            if nodes == 1000:
+                with tempfile.TemporaryDirectory() as tmp:
+                    path = Path(tmp) / "big.yaml"
+                    path.write_text(yaml.safe_dump(data, sort_keys=False))
+                    start = time.perf_counter()
+                    out = subprocess.run([sys.executable, "-m", "btlang", "regions", str(path)], check=True,
+                                         capture_output=True, cwd=tmp).stdout
+                    t_cli, size = time.perf_counter() - start, len(out) / 1e3
+            print(f"  {label:>14} {nodes:>6} {t_compile:>10.3f} {t_compile / nodes * 1e3:>8.2f} {t_cli:>10.2f} "
+                  f"{size:>10.0f}")
+        print(f"  {label}: per-node compile time, 1 000 vs 100 nodes: {per_node[1000] / per_node[100]:.2f}x "
+              "(goal <= 1.5x)")
+
+
 if __name__ == "__main__":
     pendulum()
     scaling()
+    big_trees()

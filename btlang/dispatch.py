@@ -15,7 +15,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
-from btlang.formula import BoolArray, evaluate_formula
+from btlang.formula import BoolArray
 from btlang.regions import CompiledTree
 from btlang.spec import SwitchingRegion
 
@@ -38,18 +38,11 @@ class Dispatcher:
         self.leaves = compiled.partition
         self.leaf_ids = np.array([r.id for r in self.leaves], dtype=np.int64)
         symbols = self.state_symbols + self.memory_symbols
-        # Regions of large trees may stay at the metadata level (R_i, S_i, F_i): those symbols
-        # are evaluated from the abstract atoms they stand for.
-        metadata = compiled.metadata_map
-        self._metadata = {}
-        used: set[sp.Symbol] = set()
-        for r in self.leaves:
-            for sym in r.omega.atoms(sp.Symbol):
-                if sym in compiled.atoms:
-                    used.add(sym)
-                elif sym in metadata:
-                    self._metadata[sym] = metadata[sym]
-                    used |= metadata[sym].atoms(sp.Symbol)
+        # Regions of large trees may stay as derived (metadata symbols R_i, S_i, F_i and shared
+        # names): those are evaluated from the abstract atoms they stand for, each once per tick.
+        self._omegas = [r.omega for r in self.leaves]
+        self._evaluate_omegas = compiled.evaluator(self._omegas)
+        used = compiled.abstract_atoms_in(self._omegas)
         self._atoms = {a: vectorize_predicate(symbols, compiled.atoms[a]) for a in sorted(used, key=str)}
         self._switching: list[tuple[int, str, Any, Any]] = []
         switching_regions = []
@@ -91,18 +84,13 @@ class Dispatcher:
     def atom_masks(self, X: NDArray[np.float64], M: BoolArray | None = None) -> dict[sp.Symbol, BoolArray]:
         cols = self._columns(X, M)
         n = len(cols[0])
-        masks = {a: np.broadcast_to(np.asarray(f(*cols), dtype=bool), (n,)) for a, f in self._atoms.items()}
-        cache: dict[Any, BoolArray] = {}
-        for sym, expr in self._metadata.items():
-            masks[sym] = evaluate_formula(expr, masks, cache, n)
-        return masks
+        return {a: np.broadcast_to(np.asarray(f(*cols), dtype=bool), (n,)) for a, f in self._atoms.items()}
 
     def omega_masks(self, X: NDArray[np.float64], M: BoolArray | None = None) -> BoolArray:
         """Boolean matrix (N, number of partition leaves): membership in each Ω_i."""
         atoms = self.atom_masks(X, M)
         n = np.atleast_2d(X).shape[0]
-        cache: dict[Any, BoolArray] = {}
-        return np.stack([evaluate_formula(r.omega, atoms, cache, n) for r in self.leaves], axis=1)
+        return np.stack(self._evaluate_omegas(atoms, n), axis=1)
 
     def active(self, X: NDArray[np.float64], M: BoolArray | None = None) -> NDArray[np.int64]:
         """Pre-order id of the active leaf per state (the Ω's partition the state space)."""
@@ -127,10 +115,7 @@ class Dispatcher:
             masks[a] = np.where(M[:, bit], values[2 * k + 1], values[2 * k])
         for j, a in enumerate(self._plain_atoms):
             masks[a] = values[2 * regions + j]
-        cache: dict[Any, BoolArray] = {}
-        for sym, expr in self._metadata.items():
-            masks[sym] = evaluate_formula(expr, masks, cache, n)
-        omega = np.stack([evaluate_formula(r.omega, masks, cache, n) for r in self.leaves], axis=1)
+        omega = np.stack(self._evaluate_omegas(masks, n), axis=1)
         active: NDArray[np.int64] = self.leaf_ids[np.argmax(omega, axis=1)]
         return M, active
 

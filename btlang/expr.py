@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import sympy as sp
@@ -105,6 +106,24 @@ def tree_depth(tree: Tree) -> int:
     return deepest
 
 
+def too_deep_at(tree: Tree, limit: int) -> tuple[int, int] | None:
+    """(line, column) of the first token nested deeper than ``limit`` in a parse tree (None if
+    nothing is), found without recursion: where a "nested too deeply" error points."""
+    stack: list[tuple[Any, int]] = [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > limit:
+            while isinstance(node, Tree) and node.children:
+                node = node.children[0]
+            line, column = getattr(node, "line", None), getattr(node, "column", None)
+            if line is not None and column is not None:
+                return int(line), int(column)
+            continue
+        if isinstance(node, Tree):
+            stack.extend((child, depth + 1) for child in reversed(node.children))
+    return None
+
+
 def syntax_error_from_lark(err: UnexpectedInput, text: str, base: Location) -> SpecSyntaxError:
     """Turn a lark error into a located diagnostic that says what was expected."""
     pos = getattr(err, "pos_in_stream", None)
@@ -154,13 +173,21 @@ def _expected_hint(expected: Any) -> str | None:
     return "expected " + ", ".join(names)
 
 
+@lru_cache(maxsize=4096)
+def _parsed(text: str) -> Tree:
+    """The parse tree of one expression text, shared by every place that writes the same text (a
+    big tree's leaves repeat their predicates). Token positions are relative to the text, so the
+    same tree serves any location; the builders only read it. Failures are not cached."""
+    return parser().parse(text, start="expression")
+
+
 def parse_expression_tree(text: str, base: Location) -> Tree:
     """Parse one expression string into a lark tree (no sympy yet)."""
     check_text_limits(text, base)
     if not text.strip():
         raise SpecSyntaxError("empty expression", base, "write an expression such as `y <= 1`")
     try:
-        tree = parser().parse(text, start="expression")
+        tree = _parsed(text)
     except UnexpectedInput as err:
         raise syntax_error_from_lark(err, text, base) from None
     depth = tree_depth(tree)

@@ -25,10 +25,16 @@ def evaluate_formula(expr: Any, atoms: dict[sp.Symbol, BoolArray], cache: dict[A
         out = atoms[expr]
     elif isinstance(expr, sp.Not):
         out = ~evaluate_formula(expr.args[0], atoms, cache, n)
-    elif isinstance(expr, sp.And):
-        out = np.logical_and.reduce([evaluate_formula(a, atoms, cache, n) for a in expr.args])
-    elif isinstance(expr, sp.Or):
-        out = np.logical_or.reduce([evaluate_formula(a, atoms, cache, n) for a in expr.args])
+    elif isinstance(expr, sp.And | sp.Or):
+        # Pairwise into one new array: ufunc.reduce over a list first stacks it into a 2-D copy.
+        op = np.logical_and if isinstance(expr, sp.And) else np.logical_or
+        first, *rest = (evaluate_formula(a, atoms, cache, n) for a in expr.args)
+        if not rest:
+            out = first
+        else:
+            out = op(first, rest[0])
+            for mask in rest[1:]:
+                op(out, mask, out=out)
     else:  # pragma: no cover - abstract regions contain only the above
         raise TypeError(f"not an abstract region: {expr!r}")
     cache[expr] = out

@@ -8,6 +8,9 @@ reported the same way, at the line and column it comes from.
 from __future__ import annotations
 
 import re
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +24,7 @@ from pydantic import ValidationError
 
 from btlang.document import Document
 from btlang.errors import BtlangError, Location, SpecSyntaxError, SpecValidationError, did_you_mean
-from btlang.expr import MAX_TREE_DEPTH, syntax_error_from_lark, tree_depth
+from btlang.expr import MAX_TREE_DEPTH, syntax_error_from_lark, too_deep_at, tree_depth
 from btlang.grammar import parser
 
 MAX_SPEC_BYTES = 1_000_000
@@ -202,13 +205,38 @@ def _node_location(node: yaml.Node, smap: SourceMap) -> Location:
 _CONSTRUCTOR = yaml.SafeLoader("")
 
 
+# PyYAML composes nested collections by recursion, a few frames per level: Python's default limit
+# stops at ~250 levels, below a tree of MAX_TREE_LEVELS (a tree level is a mapping and a sequence).
+# Pure-Python frames use no C stack in CPython 3.11+, so a higher limit while composing is safe;
+# past it the error is located.
+YAML_RECURSION_LIMIT = 8000
+MAX_TREE_LEVELS = 200   # control nodes inside control nodes (as deep as expressions may nest)
+
+
+@contextmanager
+def _recursion_limit(limit: int) -> Iterator[None]:
+    old = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(old, limit))
+    try:
+        yield
+    finally:
+        sys.setrecursionlimit(old)
+
+
 def parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
     lines = _check_raw_text(text, file)
     smap = SourceMap(file, lines)
     try:
         loader = _NoAliasLoader(text)
         try:
-            root = loader.get_single_node()
+            with _recursion_limit(YAML_RECURSION_LIMIT):
+                root = loader.get_single_node()
+        except RecursionError:  # PyYAML composes nested collections recursively
+            mark = loader.get_mark()
+            raise SpecSyntaxError("the YAML is nested too deeply here (collections inside collections)",
+                                  Location(file, mark.line + 1, mark.column + 1, _line(lines, mark.line + 1)),
+                                  "flatten it: a sequence inside a sequence is one sequence with all their "
+                                  "children") from None
         finally:
             loader.dispose()
     except yaml.YAMLError as err:
@@ -217,7 +245,8 @@ def parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
         raise SpecValidationError("the spec is empty", Location(file, 1, 1, _line(lines, 1)),
                                   "start with `btlang: 1`")
     try:
-        data = _yaml_to_data(root, (), smap)
+        with _recursion_limit(YAML_RECURSION_LIMIT):
+            data = _yaml_to_data(root, (), smap)
     except yaml.YAMLError as err:
         raise _yaml_error(err, file, lines) from None
     if not isinstance(data, dict):
@@ -537,16 +566,28 @@ def parse_bt(text: str, file: str) -> tuple[Any, SourceMap]:
         tree = parser().parse(text, start="spec")
     except UnexpectedInput as err:
         raise syntax_error_from_lark(err, text, Location(file, 1, 1, _line(lines, 1))) from None
-    if tree_depth(tree) > 4 * MAX_TREE_DEPTH:
-        raise SpecSyntaxError("spec nested too deeply", Location(file, 1, 1, _line(lines, 1)))
+    depth = tree_depth(tree)
+
+    def too_deep(limit: int) -> SpecSyntaxError:
+        line, column = too_deep_at(tree, limit) or (1, 1)
+        return SpecSyntaxError("the spec is nested too deeply here (blocks inside blocks)",
+                               Location(file, line, column, _line(lines, line)),
+                               "flatten it: a sequence inside a sequence is one sequence with all their children")
+
+    if depth > 4 * MAX_TREE_DEPTH:
+        raise too_deep(4 * MAX_TREE_DEPTH)
     try:
         data = _BtToData(text, file, lines).transform(tree)
+        smap.values[()] = Location(file, 1, 1, _line(lines, 1))
+        return _strip_locations(data, (), smap), smap
     except VisitError as err:  # unwrap: the user's mistake, not our traceback
         if isinstance(err.orig_exc, BtlangError):
             raise err.orig_exc from None
+        if isinstance(err.orig_exc, RecursionError):
+            raise too_deep(depth - 1) from None
         raise
-    smap.values[()] = Location(file, 1, 1, _line(lines, 1))
-    return _strip_locations(data, (), smap), smap
+    except RecursionError:  # the conversion recurses per block: point at the innermost one
+        raise too_deep(depth - 1) from None
 
 
 # --- validation shared by both formats ----------------------------------------------------------
@@ -608,6 +649,13 @@ def _validation_error(err: ValidationError, data: Any, smap: SourceMap) -> SpecV
         where = path[:-1] if path and path[-1] == key else path
         return SpecValidationError(f"missing key '{key}'", smap.location(where, key=True),
                                    f"add `{key}:`")
+    deep = next((e for e in errors if e["type"] in ("recursion_loop", "recursion_depth_exceeded")), None)
+    if deep is not None:  # pydantic's validation depth: the tree is nested too deeply
+        path = _data_path(data, tuple(deep["loc"]))
+        return SpecValidationError(f"the tree is nested too deeply here (btlang takes at most {MAX_TREE_LEVELS} "
+                                   "levels)", smap.location(path),
+                                   "flatten it: a sequence inside a sequence is one sequence with all their "
+                                   "children")
     message = first["msg"]
     if message.startswith("Value error, "):
         message = message[len("Value error, "):]

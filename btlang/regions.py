@@ -14,7 +14,9 @@ For the paper's tree this yields Ω1 = S1ᶜ, Ω4 = S1 ∩ (C ∪ G)ᶜ, Ω5 = S
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -28,6 +30,9 @@ from btlang.spec import Region, Spec, SwitchingRegion, TreeNode
 # (correct, just not minimal), so a large tree never hangs the compiler.
 MAX_SIMPLIFY_ATOMS = 6
 MAX_CONSTANT_ATOMS = 12
+# A region that is not minimised is substituted into its atoms only if its expansion is at most
+# this many nodes; a larger one stays in names (linear in the tree).
+MAX_DERIVED_NODES = 200
 
 
 @dataclass(frozen=True)
@@ -44,17 +49,23 @@ class LeafAtoms:
 
 @dataclass
 class NodeRegions:
-    """Everything the compiler derives for one node."""
+    """Everything the compiler derives for one node.
+
+    The ``*_ref`` fields are the regions as compiled: small expressions over the leaves' metadata
+    symbols and the names of shared subexpressions (:class:`SharedRegions`), linear in the tree in
+    all. ``S``, ``F``, ``R``, ``influence`` and ``omega_metadata`` expand them in full (computed on
+    first use; large for big trees, so the dispatcher and the printers use the references)."""
 
     node: TreeNode
-    S: Any = None  # composite metadata, metadata level
-    F: Any = None
-    R: Any = None
-    influence: Any = None
+    shared: SharedRegions | None = None
+    S_ref: Any = None  # composite metadata, metadata level
+    F_ref: Any = None
+    R_ref: Any = None
+    influence_ref: Any = None
     in_success_pathway: bool = False
     in_failure_pathway: bool = False
-    omega_metadata: Any = None
-    omega: Any = None  # abstract, simplified
+    omega_ref: Any = None
+    omega: Any = None  # abstract, simplified (or, if not simplified, omega_ref)
     influence_abstract: Any = None
     simplified: bool = True
     # Leaves whose metadata the node's regions depend on (decides what is worth simplifying).
@@ -65,6 +76,113 @@ class NodeRegions:
     def id(self) -> int:
         return self.node.id
 
+    def _full(self, ref: Any) -> Any:
+        return self.shared.expand(ref) if self.shared is not None else ref
+
+    @property
+    def S(self) -> Any:  # noqa: N802 - the paper's names
+        return self._full(self.S_ref)
+
+    @property
+    def F(self) -> Any:  # noqa: N802
+        return self._full(self.F_ref)
+
+    @property
+    def R(self) -> Any:  # noqa: N802
+        return self._full(self.R_ref)
+
+    @property
+    def influence(self) -> Any:
+        return self._full(self.influence_ref)
+
+    @property
+    def omega_metadata(self) -> Any:
+        return self._full(self.omega_ref)
+
+
+class SharedRegions:
+    """The compiled regions' shared subexpressions, hash-consed: each distinct composite (a
+    node's 𝔖/𝔉/ℜ, an influence region, a sequence's prefix "children 1..k succeeded") is built
+    once from names and gets a name itself, so the regions of an n-node tree take O(n) symbols
+    instead of the O(n²) or more of their expansions. Definitions are kept in definition order:
+    each refers only to leaves' metadata symbols and earlier names."""
+
+    def __init__(self, taken: set[str]):
+        self.definitions: dict[sp.Symbol, Any] = {}
+        self.names: list[sp.Symbol] = []        # in definition order
+        self.order: dict[sp.Symbol, int] = {}
+        self.sizes: dict[sp.Symbol, int] = {}   # the expanded size of each name (DAG sizes)
+        self._names: dict[Any, sp.Symbol] = {}
+        self._expanded: dict[sp.Symbol, Any] = {}
+        self._taken = taken
+
+    def share(self, expr: Any, name: str) -> Any:
+        """``expr`` itself when it is a literal, else the name of its (unique) definition."""
+        if _is_literal(expr):
+            return expr
+        hit = self._names.get(expr)
+        if hit is not None:
+            return hit
+        sym = sp.Symbol(_unique(name, self._taken))
+        self.order[sym] = len(self.definitions)
+        self.names.append(sym)
+        self.definitions[sym] = expr
+        self.sizes[sym] = self.size(expr)
+        self._names[expr] = sym
+        return sym
+
+    def size(self, expr: Any) -> int:
+        """Nodes of the full expansion of ``expr`` (names count as what they stand for)."""
+        if isinstance(expr, sp.Symbol):
+            return self.sizes.get(expr, 1)
+        return 1 + sum(self.size(a) for a in expr.args)
+
+    def names_in(self, exprs: list[Any]) -> list[sp.Symbol]:
+        """Every name the expressions use, directly or through other names, in definition order."""
+        seen: set[sp.Symbol] = set()
+        stack = [s for e in exprs for s in e.free_symbols if s in self.definitions]
+        while stack:
+            sym = stack.pop()
+            if sym in seen:
+                continue
+            seen.add(sym)
+            stack.extend(s for s in self.definitions[sym].free_symbols if s in self.definitions and s not in seen)
+        return sorted(seen, key=self.order.__getitem__)
+
+    def expand(self, expr: Any) -> Any:
+        """``expr`` with every name replaced by what it stands for (over the leaves' metadata)."""
+        names = self.names_in([expr])
+        if not names:
+            return expr
+        for sym in names:  # definition order: what a definition refers to is expanded already
+            if sym not in self._expanded:
+                self._expanded[sym] = self.definitions[sym].xreplace(self._expanded)
+        return expr.xreplace({sym: self._expanded[sym] for sym in names})
+
+    def inline(self, expr: Any, limit: int) -> Any:
+        """``expr`` with the names whose expansion has at most ``limit`` nodes written out: what a
+        person reads. Larger names stay (and are listed with their definitions)."""
+        small = {sym: self.expand(sym) for sym in self.direct_names(expr) if self.sizes[sym] <= limit}
+        return expr.xreplace(small) if small else expr
+
+    def direct_names(self, expr: Any) -> list[sp.Symbol]:
+        """The names ``expr`` refers to itself (not through other names), in definition order."""
+        return sorted((s for s in expr.free_symbols if s in self.definitions), key=self.order.__getitem__)
+
+    def evaluate(self, exprs: list[Any], leaf_masks: dict[sp.Symbol, Any], n: int) -> list[Any]:
+        """Boolean masks of ``exprs`` given masks for the symbols they bottom out in: each name
+        evaluated once (linear in the DAG, not in the expansions)."""
+        masks = dict(leaf_masks)
+        cache: dict[Any, Any] = {}
+        for sym in self.names_in(exprs):
+            masks[sym] = evaluate_formula(self.definitions[sym], masks, cache, n)
+        return [evaluate_formula(e, masks, cache, n) for e in exprs]
+
+
+def _is_literal(expr: Any) -> bool:
+    return (isinstance(expr, sp.Symbol) or expr is sp.true or expr is sp.false
+            or (isinstance(expr, sp.Not) and isinstance(expr.args[0], sp.Symbol)))
+
 
 @dataclass
 class CompiledTree:
@@ -74,6 +192,7 @@ class CompiledTree:
     nodes: list[NodeRegions]
     atoms: dict[sp.Symbol, Any]  # abstract atom → concrete predicate (may contain memory bits)
     leaf_atoms: dict[int, LeafAtoms]
+    shared: SharedRegions = field(default_factory=lambda: SharedRegions(set()))
     warnings: list[str] = field(default_factory=list)
 
     def by_id(self, node_id: int) -> NodeRegions:
@@ -103,18 +222,60 @@ class CompiledTree:
         return [n.id for n in self.nodes if n.in_failure_pathway]
 
     def to_abstract(self, expr: Any) -> Any:
-        """Metadata level → abstract level (substitute R_i, S_i, F_i)."""
-        return expr.xreplace(self.metadata_map)
+        """Metadata level (names of shared subexpressions allowed) → abstract level."""
+        return self.shared.expand(expr).xreplace(self.metadata_map)
 
     def concrete(self, expr: Any) -> Any:
-        """Abstract level → predicates over the state (and memory bits)."""
+        """Abstract level → predicates over the state (and memory bits). A region that stayed as
+        derived (metadata symbols, shared names) is expanded first."""
+        if any(s in self.shared.definitions or s in self.metadata_map for s in expr.free_symbols):
+            expr = self.to_abstract(expr)
         return expr.xreplace(self.atoms)
 
-    @property
+    @functools.cached_property
     def metadata_map(self) -> dict[sp.Symbol, Any]:
         out: dict[sp.Symbol, Any] = {}
         for la in self.leaf_atoms.values():
             out[la.R], out[la.S], out[la.F] = la.running, la.success, la.failure
+        return out
+
+    def leaf_symbols_in(self, exprs: list[Any]) -> list[sp.Symbol]:
+        """The leaves' metadata symbols (R_i, S_i, F_i) the expressions use, through names too."""
+        metadata = self.metadata_map
+        found = {s for e in exprs for s in e.free_symbols if s in metadata}
+        for name in self.shared.names_in(exprs):
+            found |= {s for s in self.shared.definitions[name].free_symbols if s in metadata}
+        return sorted(found, key=str)
+
+    def evaluate(self, exprs: list[Any], atom_masks: dict[sp.Symbol, Any], n: int) -> list[Any]:
+        """Masks of abstract or as-derived regions from the abstract atoms' masks: the metadata
+        symbols and the shared names they use are each evaluated once."""
+        return self.evaluator(exprs)(atom_masks, n)
+
+    def evaluator(self, exprs: list[Any]) -> Callable[[dict[sp.Symbol, Any], int], list[Any]]:
+        """:meth:`evaluate` with the order of evaluation worked out once (the dispatcher runs it
+        every tick): the leaves' metadata symbols, then the shared names, then ``exprs``."""
+        metadata = self.metadata_map
+        steps = [(s, metadata[s]) for s in self.leaf_symbols_in(exprs)]
+        steps += [(name, self.shared.definitions[name]) for name in self.shared.names_in(exprs)]
+
+        def run(atom_masks: dict[sp.Symbol, Any], n: int) -> list[Any]:
+            masks = dict(atom_masks)
+            cache: dict[Any, Any] = {}
+            for sym, expr in steps:
+                masks[sym] = evaluate_formula(expr, masks, cache, n)
+            return [evaluate_formula(e, masks, cache, n) for e in exprs]
+
+        return run
+
+    def abstract_atoms_in(self, exprs: list[Any]) -> set[sp.Symbol]:
+        """The abstract atoms the regions depend on (through metadata symbols and names too)."""
+        metadata = self.metadata_map
+        out = {s for e in exprs for s in e.free_symbols if s in self.atoms}
+        for name in self.shared.names_in(exprs):
+            out |= {s for s in self.shared.definitions[name].free_symbols if s in self.atoms}
+        for sym in self.leaf_symbols_in(exprs):
+            out |= metadata[sym].atoms(sp.Symbol) & set(self.atoms)
         return out
 
 
@@ -165,56 +326,57 @@ def _leaf_atoms(spec: Spec) -> tuple[dict[int, LeafAtoms], dict[sp.Symbol, Any]]
     return result, atoms
 
 
-def _composite(node: TreeNode, regions: dict[int, NodeRegions], leafs: dict[int, LeafAtoms]) -> None:
-    """Bottom-up composite metadata (DESIGN §1.2), iteratively over a post-order."""
+def _composite(node: TreeNode, regions: dict[int, NodeRegions], leafs: dict[int, LeafAtoms],
+               shared: SharedRegions) -> None:
+    """Bottom-up composite metadata (DESIGN §1.2), iteratively over a post-order. Each composite
+    is built from its children's *names* and named itself, so its size is the child count."""
     order = list(node.walk())
     for n in reversed(order):
         r = regions[n.id]
         if n.is_leaf:
             la = leafs[n.id]
-            r.S, r.F, r.R = la.S, la.F, la.R
+            r.S_ref, r.F_ref, r.R_ref = la.S, la.F, la.R
             r.subtree_leaves = frozenset({n.id})
             continue
         kids = [regions[c.id] for c in n.children]
         r.subtree_leaves = frozenset().union(*(k.subtree_leaves for k in kids))
         # Sequence: success needs every child's success; the k-th child decides when all before
-        # it succeeded. Fallback is the dual with failure.
-        passed: list[Any] = []
+        # it succeeded. Fallback is the dual with failure. The prefix "all before k passed" is a
+        # chain of names (P_k = P_{k-1} ∧ passed_{k-1}), so a wide node stays linear too.
+        prefix: Any = sp.true
         decided_R, decided_other = [], []
-        for kid in kids:
-            prefix = sp.And(*passed)
-            decided_R.append(sp.And(prefix, kid.R))
-            if n.kind == "sequence":
-                decided_other.append(sp.And(prefix, kid.F))
-                passed.append(kid.S)
-            else:
-                decided_other.append(sp.And(prefix, kid.S))
-                passed.append(kid.F)
-        r.R = sp.Or(*decided_R)
+        for k, kid in enumerate(kids):
+            decided_R.append(sp.And(prefix, kid.R_ref))
+            passed = kid.S_ref if n.kind == "sequence" else kid.F_ref
+            decided_other.append(sp.And(prefix, kid.F_ref if n.kind == "sequence" else kid.S_ref))
+            name = f"P{n.id}_{k + 1}" if k < len(kids) - 1 else f"{'S' if n.kind == 'sequence' else 'F'}{n.id}"
+            prefix = shared.share(sp.And(prefix, passed), name)
+        r.R_ref = shared.share(sp.Or(*decided_R), f"R{n.id}")
+        other = shared.share(sp.Or(*decided_other), f"{'F' if n.kind == 'sequence' else 'S'}{n.id}")
         if n.kind == "sequence":
-            r.S, r.F = sp.And(*passed), sp.Or(*decided_other)
+            r.S_ref, r.F_ref = prefix, other
         else:
-            r.F, r.S = sp.And(*passed), sp.Or(*decided_other)
+            r.F_ref, r.S_ref = prefix, other
 
 
-def _influence_and_pathways(root: TreeNode, regions: dict[int, NodeRegions]) -> None:
-    regions[root.id].influence = sp.true
+def _influence_and_pathways(root: TreeNode, regions: dict[int, NodeRegions], shared: SharedRegions) -> None:
+    regions[root.id].influence_ref = sp.true
     regions[root.id].in_success_pathway = True
     regions[root.id].in_failure_pathway = True
     for n in root.walk():
         if n.is_leaf:
             continue
         parent = regions[n.id]
-        passed: list[Any] = [parent.influence]
+        influence: Any = parent.influence_ref
         depends = set(parent.influence_leaves)
         last = len(n.children) - 1
         for k, child in enumerate(n.children):
             c = regions[child.id]
-            c.influence = sp.And(*passed)
+            # I_child = I_parent ∧ (every earlier sibling passed): one name per child, chained.
+            c.influence_ref = shared.share(influence, f"I{child.id}")
             c.influence_leaves = frozenset(depends)
             depends |= c.subtree_leaves
-            kid_meta = regions[child.id]
-            passed.append(kid_meta.S if n.kind == "sequence" else kid_meta.F)
+            influence = sp.And(c.influence_ref, c.S_ref if n.kind == "sequence" else c.F_ref)
             if n.kind == "sequence":
                 c.in_success_pathway = parent.in_success_pathway and k == last
                 c.in_failure_pathway = parent.in_failure_pathway
@@ -224,14 +386,14 @@ def _influence_and_pathways(root: TreeNode, regions: dict[int, NodeRegions]) -> 
 
 
 def _leaf_omega(r: NodeRegions) -> Any:
-    pieces = [r.R]
+    pieces = [r.R_ref]
     if r.in_success_pathway:
-        pieces.append(r.S)
+        pieces.append(r.S_ref)
     if r.in_failure_pathway:
-        pieces.append(r.F)
+        pieces.append(r.F_ref)
     if len(pieces) == 3:  # R ∪ S ∪ F covers the state space
-        return r.influence
-    return sp.And(r.influence, sp.Or(*pieces))
+        return r.influence_ref
+    return sp.And(r.influence_ref, sp.Or(*pieces))
 
 
 def simplify_region(expr: Any, dontcare: Any) -> tuple[Any, bool]:
@@ -246,9 +408,19 @@ def simplify_region(expr: Any, dontcare: Any) -> tuple[Any, bool]:
         return expr, True
     if len(atoms) > MAX_CONSTANT_ATOMS:
         return expr, False
+    rows, columns = _truth_table_columns(atoms)
+    return _minimal(atoms, evaluate_formula(expr, columns, {}, len(rows)), columns, dontcare, expr)
+
+
+def _truth_table_columns(atoms: list[Any]) -> tuple[Any, dict[Any, Any]]:
     rows = np.arange(2 ** len(atoms))
-    columns = {a: ((rows >> (len(atoms) - 1 - k)) & 1).astype(bool) for k, a in enumerate(atoms)}
-    value = evaluate_formula(expr, columns, {}, len(rows))
+    return rows, {a: ((rows >> (len(atoms) - 1 - k)) & 1).astype(bool) for k, a in enumerate(atoms)}
+
+
+def _minimal(atoms: list[Any], value: Any, columns: dict[Any, Any], dontcare: Any, derived: Any) -> tuple[Any, bool]:
+    """The minimal form of the region whose truth table over ``atoms`` is ``value``; ``derived``
+    (with False) when there are too many atoms to minimise and the region is not constant."""
+    rows = np.arange(len(value))
     relevant = [t for t in _terms(dontcare) if t.atoms(sp.Symbol) <= set(atoms)]
     impossible = evaluate_formula(sp.Or(*relevant), columns, {}, len(rows)) if relevant else np.zeros(len(rows), bool)
     care = ~impossible
@@ -257,7 +429,7 @@ def simplify_region(expr: Any, dontcare: Any) -> tuple[Any, bool]:
     if value[care].all():
         return sp.true, True
     if len(atoms) > MAX_SIMPLIFY_ATOMS:
-        return expr, False
+        return derived, False
     minterms = [int(r) for r in rows[value & care]]
     dontcares = [int(r) for r in rows[impossible]]
     candidates = [SOPform(atoms, minterms, dontcares), POSform(atoms, minterms, dontcares)]
@@ -278,39 +450,80 @@ def _literal_count(expr: Any) -> int:
 
 
 def compile_tree(spec: Spec) -> CompiledTree:
-    """Derive I, 𝔖, 𝔉 and Ω for every node of ``spec``'s tree."""
+    """Derive I, 𝔖, 𝔉 and Ω for every node of ``spec``'s tree, in time linear in its size: the
+    regions are built from shared names (:class:`SharedRegions`), and each is minimised from a
+    truth table evaluated over the names rather than from its expansion."""
     leafs, atoms = _leaf_atoms(spec)
+    taken = (set(spec.regions) | set(spec.states) | set(spec.params) | set(spec.definitions)
+             | {str(a) for a in atoms} | {str(s) for la in leafs.values() for s in (la.R, la.S, la.F)}
+             | {str(m) for m in spec.memory_symbols})
+    shared = SharedRegions(taken)
     nodes = spec.nodes
-    regions = {n.id: NodeRegions(n) for n in nodes}
-    _composite(spec.root, regions, leafs)
-    _influence_and_pathways(spec.root, regions)
-    compiled = CompiledTree(spec, [regions[n.id] for n in nodes], atoms, leafs)
+    regions = {n.id: NodeRegions(n, shared) for n in nodes}
+    _composite(spec.root, regions, leafs, shared)
+    _influence_and_pathways(spec.root, regions, shared)
+    compiled = CompiledTree(spec, [regions[n.id] for n in nodes], atoms, leafs, shared)
     mapping = compiled.metadata_map
     # Metadata regions of one leaf are disjoint: S ∩ F never happens, so it is a don't-care.
     dontcare = sp.Or(*[
         sp.And(la.success, la.failure) for la in leafs.values()
         if isinstance(la.success, sp.Symbol) and isinstance(la.failure, sp.Symbol)
     ])
-    atoms_of = {i: (la.success.atoms(sp.Symbol) | la.failure.atoms(sp.Symbol)) for i, la in leafs.items()}
+    subtree_atoms, influence_atoms = _atom_sets(spec.root, leafs)
 
-    def abstract(expr: Any, leaves: frozenset[int]) -> tuple[Any, bool]:
-        # Substituting into and minimising a region over many atoms costs more than it gives:
-        # such a region stays at the metadata level (still exact; the dispatcher evaluates it).
-        count = len(set().union(*(atoms_of[i] for i in leaves))) if leaves else 0
-        if count > MAX_CONSTANT_ATOMS:
-            return expr, False
-        return simplify_region(expr.xreplace(mapping), dontcare)
+    # Few atoms in the whole tree (many leaves naming the same regions): one truth table over all
+    # of them, every shared name evaluated once, each region read off it — linear in the tree.
+    universe = sorted(set(atoms), key=str)
+    table: dict[Any, Any] | None = None
+    if len(universe) <= MAX_CONSTANT_ATOMS:
+        g_rows, g_columns = _truth_table_columns(universe)
+        cache: dict[Any, Any] = {}
+        table = {s: evaluate_formula(e, g_columns, cache, len(g_rows)) for s, e in mapping.items()}
+        table_cache = cache
+    evaluated = [0]  # names [0, evaluated) are in the table; compiling Ω adds names as it goes
+
+    def from_table(ref: Any) -> Any:
+        assert table is not None
+        for name in shared.names[evaluated[0]:]:
+            table[name] = evaluate_formula(shared.definitions[name], table, table_cache, len(g_rows))
+        evaluated[0] = len(shared.names)
+        return evaluate_formula(ref, table, table_cache, len(g_rows))
+
+    def abstract(ref: Any, leaves: frozenset[int], atom_set: frozenset[sp.Symbol] | None) -> tuple[Any, bool]:
+        # Minimising a region over many atoms costs more than it gives: such a region stays as
+        # derived (still exact; the dispatcher evaluates it through the shared names).
+        if atom_set is None:
+            return ref, False
+        used = sorted(atom_set, key=str)
+        rows, columns = _truth_table_columns(used)
+        if table is not None:
+            # The rows of the global table where the atoms outside the region's are false.
+            position = {a: len(universe) - 1 - k for k, a in enumerate(universe)}
+            index = np.zeros(len(rows), dtype=np.int64)
+            for k, a in enumerate(used):
+                index |= ((rows >> (len(used) - 1 - k)) & 1) << position[a]
+            value = from_table(ref)[index]
+        else:
+            cache: dict[Any, Any] = {}
+            masks = {s: evaluate_formula(mapping[s], columns, cache, len(rows)) for s, _ in _leaf_masks(leaves, leafs)}
+            value = shared.evaluate([ref], masks, len(rows))[0]
+        if not used:
+            return (sp.true if value[0] else sp.false), True
+        best, minimised = _minimal(used, value, columns, dontcare, None)
+        if best is None:  # not minimised (7–12 atoms): over the atoms when that is short, else as derived
+            best = compiled.to_abstract(ref) if shared.size(ref) <= MAX_DERIVED_NODES else ref
+        return best, minimised
 
     for n in reversed(nodes):
         r = regions[n.id]
         if n.is_leaf:
-            r.omega_metadata = _leaf_omega(r)
-            r.omega, r.simplified = abstract(r.omega_metadata, r.influence_leaves | {n.id})
+            r.omega_ref = _leaf_omega(r)
         else:
             kids = [regions[c.id] for c in n.children]
-            r.omega_metadata = sp.Or(*[k.omega_metadata for k in kids])
-            r.omega, r.simplified = abstract(r.omega_metadata, r.influence_leaves | r.subtree_leaves)
-        r.influence_abstract, _ = abstract(r.influence, r.influence_leaves)
+            r.omega_ref = shared.share(sp.Or(*[k.omega_ref for k in kids]), f"Omega{n.id}")
+        both = _capped_union(influence_atoms[n.id], subtree_atoms[n.id])
+        r.omega, r.simplified = abstract(r.omega_ref, r.influence_leaves | r.subtree_leaves, both)
+        r.influence_abstract, _ = abstract(r.influence_ref, r.influence_leaves, influence_atoms[n.id])
     for r in compiled.leaves:
         if r.omega is sp.false:
             compiled.warnings.append(
@@ -318,3 +531,47 @@ def compile_tree(spec: Spec) -> CompiledTree:
                 f"empty (Ω{r.id} = ∅), so it is dropped from the partition P"
             )
     return compiled
+
+
+def _capped_union(a: frozenset[sp.Symbol] | None, b: frozenset[sp.Symbol] | None) -> frozenset[sp.Symbol] | None:
+    """a ∪ b, or None ("more than MAX_CONSTANT_ATOMS") — what the compiler needs to know, in
+    constant time per node, instead of unions over every leaf below or before it."""
+    if a is None or b is None:
+        return None
+    union = a | b
+    return union if len(union) <= MAX_CONSTANT_ATOMS else None
+
+
+def _atom_sets(root: TreeNode, leafs: dict[int, LeafAtoms]) -> tuple[dict[int, Any], dict[int, Any]]:
+    """Per node, the abstract atoms of its subtree's leaves and of the leaves its influence region
+    depends on (the earlier siblings of it and of its ancestors), each capped (None: too many)."""
+    subtree: dict[int, frozenset[sp.Symbol] | None] = {}
+    order = list(root.walk())
+    for n in reversed(order):
+        if n.is_leaf:
+            la = leafs[n.id]
+            subtree[n.id] = _capped_union(frozenset(la.success.atoms(sp.Symbol)),
+                                          frozenset(la.failure.atoms(sp.Symbol)))
+        else:
+            acc: frozenset[sp.Symbol] | None = frozenset()
+            for c in n.children:
+                acc = _capped_union(acc, subtree[c.id])
+            subtree[n.id] = acc
+    influence: dict[int, frozenset[sp.Symbol] | None] = {root.id: frozenset()}
+    for n in order:
+        acc = influence[n.id]
+        for c in n.children:
+            influence[c.id] = acc
+            acc = _capped_union(acc, subtree[c.id])
+    return subtree, influence
+
+
+def _leaf_masks(leaves: frozenset[int], leafs: dict[int, LeafAtoms]) -> list[tuple[sp.Symbol, Any]]:
+    """The metadata symbols of ``leaves`` with what they stand for (abstract)."""
+    out = []
+    for i in sorted(leaves):
+        la = leafs[i]
+        out += [(la.R, la.running), (la.S, la.success), (la.F, la.failure)]
+    return out
+
+

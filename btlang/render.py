@@ -14,14 +14,41 @@ from btlang.regions import CompiledTree, NodeRegions
 from btlang.spec import Region, SwitchingRegion, TreeNode
 
 LEVELS = ("metadata", "abstract", "concrete")
+# A shared subexpression whose expansion has at most this many nodes is written out where it is
+# used; a larger one is printed by name, once, with its definition: the output stays linear in
+# the tree (a 400-node tree's expansions ran to 9 MB).
+INLINE_NODES = 40
 
 
 def _region_of(r: NodeRegions, compiled: CompiledTree, level: str, which: str) -> Any:
     if which == "influence":
-        expr = {"metadata": r.influence, "abstract": r.influence_abstract}.get(level, r.influence_abstract)
+        expr = r.influence_ref if level == "metadata" else r.influence_abstract
     else:
-        expr = {"metadata": r.omega_metadata, "abstract": r.omega}.get(level, r.omega)
-    return compiled.concrete(expr) if level == "concrete" else expr
+        expr = r.omega_ref if level == "metadata" else r.omega
+    return _readable(compiled, expr, level)
+
+
+def _readable(compiled: CompiledTree, expr: Any, level: str) -> Any:
+    """Small shared names written out; at the concrete level the atoms' predicates substituted
+    (metadata symbols and large names stay, and are listed)."""
+    expr = compiled.shared.inline(expr, INLINE_NODES)
+    return expr.xreplace(compiled.atoms) if level == "concrete" else expr
+
+
+def shared_definitions(compiled: CompiledTree, shown: list[Any], level: str) -> dict[str, Any]:
+    """The shared names the printed regions use, transitively, each with its definition (small
+    names inside written out), in definition order."""
+    shared = compiled.shared
+    out: dict[str, Any] = {}
+    todo = list(shown)
+    while todo:  # breadth first through the names each printed expression refers to directly
+        expr = todo.pop()
+        for name in shared.direct_names(expr):
+            if str(name) not in out:
+                out[str(name)] = _readable(compiled, shared.definitions[name], level)
+                todo.append(out[str(name)])
+    order = {str(n): k for n, k in shared.order.items()}
+    return dict(sorted(out.items(), key=lambda item: order[item[0]]))
 
 
 def atom_descriptions(compiled: CompiledTree) -> dict[str, str]:
@@ -54,12 +81,15 @@ def _pathway_text(ids: list[int]) -> str:
 def regions_text(compiled: CompiledTree, level: str = "abstract") -> str:
     show = (lambda e: to_source(e)) if level == "concrete" else (lambda e: to_set_notation(e))
     rows = [("id", "node", "kind", "𝔖", "𝔉", "influence I", "operating region Ω")]
+    printed = []
     for r in compiled.nodes:
         n = r.node
+        influence, omega = _region_of(r, compiled, level, "influence"), _region_of(r, compiled, level, "omega")
+        printed += [influence, omega]
         rows.append((str(n.id), "  " * _depth(compiled, n) + n.name, n.kind,
                      "✓" if r.in_success_pathway else "·", "✓" if r.in_failure_pathway else "·",
-                     show(_region_of(r, compiled, level, "influence")),
-                     show(_region_of(r, compiled, level, "omega"))))
+                     show(influence), show(omega)))
+    definitions = shared_definitions(compiled, printed, level)
     widths = [max(len(row[i]) for row in rows) for i in range(5)]
     lines = []
     for row in rows:
@@ -72,6 +102,10 @@ def regions_text(compiled: CompiledTree, level: str = "abstract") -> str:
             lines.append(f"{head}  {row[5]:<28}  {row[6]}")
     if level == "concrete":
         lines = lines[3:]
+    if definitions:
+        lines.append("")
+        lines.append("shared subexpressions (named once, used above):")
+        lines += [f"  {name} = {show(expr)}" for name, expr in definitions.items()]
     lines.append("")
     lines.append(f"success pathway 𝔖 = {_pathway_text(compiled.success_pathway)}, "
                  f"failure pathway 𝔉 = {_pathway_text(compiled.failure_pathway)}")
@@ -82,7 +116,8 @@ def regions_text(compiled: CompiledTree, level: str = "abstract") -> str:
         # A region too big to substitute stays in metadata symbols (S1, F2, R3): name each one shown.
         import re
 
-        shown = set(re.findall(r"\b[A-Za-z_][A-Za-z0-9_]*\b", "\n".join(row[5] + " " + row[6] for row in rows[1:])))
+        text = "\n".join([row[5] + " " + row[6] for row in rows[1:]] + [show(e) for e in definitions.values()])
+        shown = set(re.findall(r"\b[A-Za-z_][A-Za-z0-9_]*\b", text))
         nodes = {str(r.node.id): r.node.name for r in compiled.nodes}
         words = {"S": "success", "F": "failure", "R": "running"}
         for name in sorted(shown):
@@ -107,17 +142,22 @@ def _depth(compiled: CompiledTree, node: TreeNode) -> int:
     return len([p for p in node.path if isinstance(p, int)])
 
 
-def tree_path(node: TreeNode, compiled: CompiledTree) -> str:
-    """Slash-separated names from the root, e.g. ``/sequence0/fallback2/data_driven``."""
+def tree_path(node: TreeNode, compiled: CompiledTree, parents: dict[int, TreeNode] | None = None) -> str:
+    """Slash-separated names from the root, e.g. ``/sequence0/fallback2/data_driven``.
+    ``parents`` (child id → parent), when given, saves building it per call."""
     names = []
     target = node
-    chain = {c.id: n for n in compiled.spec.nodes for c in n.children}
+    chain = parents if parents is not None else _parents(compiled)
     while True:
         names.append(target.name)
         if target.id not in chain:
             break
         target = chain[target.id]
     return "/" + "/".join(reversed(names))
+
+
+def _parents(compiled: CompiledTree) -> dict[int, TreeNode]:
+    return {c.id: n for n in compiled.spec.nodes for c in n.children}
 
 
 def regions_latex(compiled: CompiledTree, level: str = "abstract") -> str:
@@ -136,14 +176,20 @@ def regions_latex(compiled: CompiledTree, level: str = "abstract") -> str:
 
 def regions_json(compiled: CompiledTree) -> dict[str, Any]:
     nodes = []
+    printed: dict[str, list[Any]] = {lvl: [] for lvl in LEVELS}
+    parents = _parents(compiled)
     for r in compiled.nodes:
         n = r.node
+        for lvl in LEVELS:
+            printed[lvl] += [_region_of(r, compiled, lvl, "influence"), _region_of(r, compiled, lvl, "omega")]
+        composite = {k: compiled.shared.inline(getattr(r, f"{k}_ref"), INLINE_NODES) for k in ("R", "S", "F")}
+        printed["metadata"] += list(composite.values())
         nodes.append({
-            "id": n.id, "name": n.name, "kind": n.kind, "path": tree_path(n, compiled),
+            "id": n.id, "name": n.name, "kind": n.kind, "path": tree_path(n, compiled, parents),
             "in_success_pathway": r.in_success_pathway, "in_failure_pathway": r.in_failure_pathway,
             "influence": {lvl: to_source(_region_of(r, compiled, lvl, "influence")) for lvl in LEVELS},
             "omega": {lvl: to_source(_region_of(r, compiled, lvl, "omega")) for lvl in LEVELS},
-            "composite": {k: to_source(getattr(r, k)) for k in ("R", "S", "F")},
+            "composite": {k: to_source(v) for k, v in composite.items()},
             "controller": n.controller,
         })
     return {
@@ -153,6 +199,9 @@ def regions_json(compiled: CompiledTree) -> dict[str, Any]:
         "partition": [r.id for r in compiled.partition],
         "atoms": {str(a): to_source(p) for a, p in compiled.atoms.items()},
         "memory_bits": [str(m) for m in compiled.spec.memory_symbols],
+        # Shared subexpressions by level: names too large to write out where they are used.
+        "shared": {lvl: {name: to_source(e) for name, e in shared_definitions(compiled, printed[lvl], lvl).items()}
+                   for lvl in LEVELS},
         "warnings": compiled.warnings,
     }
 

@@ -21,7 +21,7 @@ import sympy as sp
 from btlang import document as d
 from btlang.errors import Location, SpecValidationError, did_you_mean
 from btlang.expr import RESERVED, Typed, build_expression
-from btlang.loader import DataPath, LoadedDocument, SourceMap, load_document
+from btlang.loader import MAX_TREE_LEVELS, DataPath, LoadedDocument, SourceMap, load_document
 from btlang.mlp import Mlp, MlpFormatError, load_mlp
 
 NameKind = Literal["state", "input", "param", "definition", "region", "controller"]
@@ -158,10 +158,10 @@ def _require_identifier(name: str, kind: str, loc: Any) -> None:
 MLP_PATH = re.compile(r"[A-Za-z0-9._/-][A-Za-z0-9._/ -]{0,254}")
 
 MAX_EXPANDED_NODES = 200_000   # a named value's expression tree with every name substituted
-# The region compiler builds each node's influence region from its earlier siblings', so its work
-# grows about as n² in sympy (measured: `btlang regions` on a 401-node fallback 14 s, on 2 001
-# nodes more than 200 s). Past this many nodes a user gets this limit, not a silent wait.
-MAX_TREE_NODES = 600
+# The region compiler is linear in the tree (shared subexpressions, btlang/regions.py): about
+# 0.4–0.5 ms per node, 1 000 nodes in 0.4 s. Past this many nodes a user gets this limit, not a
+# silent wait: the tick costs about as the node count too, and `check` composes per leaf.
+MAX_TREE_NODES = 5000
 MAX_CONSTANT_BITS = 33_220     # about 10 000 decimal digits
 
 
@@ -557,12 +557,17 @@ class _Resolver:
         counter[0] += 1
         if node_id == MAX_TREE_NODES:
             raise SpecValidationError(
-                f"the tree has more than {MAX_TREE_NODES} nodes; btlang compiles its regions symbolically, and "
-                f"that work grows about as the square of the size (401 nodes: 14 s)",
+                f"the tree has more than {MAX_TREE_NODES} nodes, the most btlang compiles and checks as one tree",
                 self.smap.location(path, key=True),
                 "split the tree into subtrees specified and checked on their own, or merge leaves that share "
                 "a controller and regions")
         if isinstance(node, d.Sequence | d.Fallback):
+            if sum(isinstance(p, int) for p in path) >= MAX_TREE_LEVELS:
+                raise SpecValidationError(
+                    f"the tree is nested more than {MAX_TREE_LEVELS} levels deep here",
+                    self.smap.location(path, key=True),
+                    "flatten it: a sequence inside a sequence (or a fallback inside a fallback) is the same "
+                    "as one node with all their children")
             kind: Literal["sequence", "fallback"] = (
                 "sequence" if isinstance(node, d.Sequence) else "fallback"
             )

@@ -32,3 +32,31 @@ def assert_reaches_goal_within(spec: Spec, tau0: float, starts: Any, dt: float =
     run = Simulator(compile_tree(spec)).run(starts, tau0, dt)
     assert not run.entered_unsafe.any()
     assert np.isfinite(run.time_to_goal).all() and run.time_to_goal.max() <= tau0
+
+
+def sized_tree(nodes: int, rng: np.random.Generator, shared_regions: tuple[str, ...] = ()) -> dict[str, Any]:
+    """A random tree of exactly ``nodes`` nodes (2–5 children per control node, sequences and
+    fallbacks alternating), for scaling: each leaf has predicates of its own over (x1, x2), or,
+    with ``shared_regions``, names one of those regions as its success (many leaves, few atoms)."""
+    counter = [0]
+
+    def leaf() -> dict[str, Any]:
+        counter[0] += 1
+        k = counter[0]
+        if shared_regions:
+            return {"action": f"a{k}", "controller": "c", "success": str(rng.choice(list(shared_regions)))}
+        return {"action": f"a{k}", "controller": "c",
+                "success": f"x1 + {rng.integers(-3, 4)}*x2 > {rng.integers(-2, 3)}",
+                "failure": f"x1 - x2 < {rng.integers(-9, -4)}"}
+
+    def node(budget: int, depth: int) -> dict[str, Any]:
+        if budget == 1:
+            return leaf()
+        rest = budget - 1
+        kids = int(min(rest, rng.integers(2, 6)))
+        cuts = np.sort(rng.choice(np.arange(1, rest), kids - 1, replace=False)) if kids > 1 else np.array([], int)
+        sizes = np.diff(np.r_[0, cuts, rest])
+        kind = "sequence" if depth % 2 == 0 else "fallback"
+        return {kind: [node(int(b), depth + 1) for b in sizes]}
+
+    return node(nodes, 0)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import mpmath
 import numpy as np
 import sympy as sp
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from region_checker import (Domain, Verdict, covers, disjoint, equal, exp_stable, invariant, is_empty,
@@ -53,6 +53,9 @@ def _mp(e, px, py):
 @settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(expressions, boxes, st.integers(0, 2**31))
 def test_interval_enclosure_contains_exact_values(e, box, seed) -> None:
+    # A constant subtree can be undefined (atan2(0, 0) → nan): there is no value to enclose, and
+    # the evaluator refuses such an expression (UnsupportedExpression) instead of enclosing it.
+    assume(not e.has(sp.nan, sp.zoo, sp.oo, -sp.oo))
     x0, wx, y0, wy = box
     lo = np.array([[x0, y0]])
     hi = np.array([[x0 + wx, y0 + wy]])

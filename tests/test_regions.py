@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -150,11 +151,12 @@ def _ticking_picks_the_unique_leaf(tree: dict, seed: int) -> None:
         raw_failure = la.failure.atoms(sp.Symbol) - {la.success}
         if len(raw_failure) == 1:
             masks[next(iter(raw_failure))] = col == "F"
-    masks.update(meta)  # large trees keep some regions at the metadata level
+    masks.update(meta)  # large trees keep some regions as derived (metadata symbols, shared names)
+    ids = [r.id for r in compiled.nodes]
+    omega = dict(zip(ids, compiled.shared.evaluate([r.omega for r in compiled.nodes], masks, points)))
+    # The full expansions, evaluated without the shared names: the same regions.
     cache: dict = {}
-    meta_cache: dict = {}
-    omega = {r.id: evaluate_formula(r.omega, masks, cache, points) for r in compiled.nodes}
-    omega_meta = {r.id: evaluate_formula(r.omega_metadata, meta, meta_cache, points) for r in compiled.nodes}
+    omega_meta = {r.id: evaluate_formula(r.omega_metadata, meta, cache, points) for r in compiled.nodes}
     leaf_ids = [leaf.id for leaf in spec.leaves]
     stacked = np.stack([omega[i] for i in leaf_ids], axis=1)
     assert (stacked.sum(axis=1) == 1).all(), "leaf Ω's must be pairwise disjoint and cover"
@@ -318,3 +320,83 @@ def test_the_issue_example_success_wins_in_the_dispatcher_and_in_regions() -> No
     assert active == spec.node("a0").id == TickWalker(spec).tick(x[0], {})[1].id
     a1 = next(r for r in compiled.partition if r.node.name == "a1")
     assert compiled.concrete(a1.omega).subs({spec.states["z"].symbol: -2, spec.states["g"].symbol: 2}) is sp.false
+
+
+# --- big trees: shared subexpressions (#17), no hang on many leaves naming few regions (#18) ------------
+def _big(nodes: int, shared: tuple[str, ...] = (), seed: int = 1):
+    from helpers import sized_tree
+
+    data = {"btlang": 1, "system": system({"x1": {}, "x2": {}}), "controllers": {"c": "0"},
+            "tree": sized_tree(nodes, np.random.default_rng(seed), shared)}
+    if shared:
+        data["regions"] = {"A": "x1 > 0", "B": "x2 > 1"}
+    return data, spec_from_data(data)
+
+
+@pytest.mark.parametrize("shared", [(), ("A", "B")], ids=["own atoms", "two shared regions"])
+def test_a_thousand_node_tree_compiles_to_a_linear_dag_and_partitions_the_states(shared) -> None:
+    _, spec = _big(1000, shared)
+    assert len(spec.nodes) == 1000
+    compiled = compile_tree(spec)
+    # Hash-consing: a handful of names per node (𝔖, 𝔉, ℜ, I, the prefix chain, Ω), never the
+    # expansions; every definition refers to earlier names only.
+    shared_regions = compiled.shared
+    assert len(shared_regions.definitions) <= 6 * len(spec.nodes)
+    assert max(len(d.args) for d in shared_regions.definitions.values()) <= 6
+    for name, definition in shared_regions.definitions.items():
+        assert all(shared_regions.order[s] < shared_regions.order[name]
+                   for s in definition.free_symbols if s in shared_regions.definitions)
+    # The leaves' Ω's partition the plane, evaluated through the names at random states.
+    X = np.random.default_rng(0).uniform(-10, 10, (2000, 2))
+    masks = Dispatcher(compiled).omega_masks(X)
+    assert (masks.sum(axis=1) == 1).all()
+
+
+def test_the_names_stand_for_the_full_expansions() -> None:
+    # A tree small enough to expand: each node's Ω through the names equals its expansion, on
+    # every assignment of the leaves' metadata.
+    _, spec = _big(40)
+    compiled = compile_tree(spec)
+    assert compiled.shared.definitions, "a 40-node tree shares subexpressions"
+    symbols = compiled.leaf_symbols_in([r.omega_ref for r in compiled.nodes])
+    rng = np.random.default_rng(3)
+    masks = {s: rng.random(256) < 0.5 for s in symbols}
+    through_names = compiled.shared.evaluate([r.omega_ref for r in compiled.nodes], masks, 256)
+    cache: dict = {}
+    for r, value in zip(compiled.nodes, through_names):
+        assert (evaluate_formula(r.omega_metadata, masks, cache, 256) == value).all()
+        assert not (r.omega_metadata.free_symbols & set(compiled.shared.definitions))
+
+
+def test_regions_output_is_linear_in_the_tree_and_names_what_it_shares(tmp_path) -> None:
+    import re
+
+    import yaml
+
+    from btlang.cli import main
+
+    sizes = {}
+    for nodes in (100, 400):
+        data, _ = _big(nodes)
+        path = tmp_path / f"big{nodes}.yaml"
+        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        out, err = __import__("io").StringIO(), __import__("io").StringIO()
+        assert main(["regions", str(path)], out, err) == 0, err.getvalue()
+        text = out.getvalue()
+        sizes[nodes] = len(text)
+        defined = set(re.findall(r"^  (\w+) = ", text, flags=re.M))
+        assert "shared subexpressions" in text and defined
+        used = set(re.findall(r"\b((?:[SFRI]|Omega|P)\d+(?:_\d+)?_*)\b", text))
+        leaf_symbols = {f"{k}{leaf.id}" for leaf in spec_from_data(data).leaves for k in "SFRQ"}
+        assert used - leaf_symbols <= defined, "every name printed is defined once"
+    assert sizes[400] / 400 < 1.6 * sizes[100] / 100, sizes
+
+
+def test_json_regions_of_a_big_tree_carry_the_shared_definitions() -> None:
+    _, spec = _big(300)
+    data = regions_json(compile_tree(spec))
+    assert set(data["shared"]) == {"metadata", "abstract", "concrete"}
+    assert data["shared"]["metadata"]
+    for node in data["nodes"]:
+        for name in re.findall(r"\b(?:Omega|P)\d+\w*|\bI\d+\b", node["omega"]["metadata"]):
+            assert name in data["shared"]["metadata"]

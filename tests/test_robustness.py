@@ -4,6 +4,7 @@ clobbered that the user did not name, and limits that are enforced with a clear 
 from __future__ import annotations
 
 import io
+import re
 import os
 import stat
 from pathlib import Path
@@ -233,17 +234,24 @@ def _fallback_of(leaves: int) -> str:
     return "\n".join(head + body) + "\n"
 
 
-def test_a_tree_too_big_for_the_symbolic_compiler_is_a_clear_limit_not_a_silent_wait(tmp_path: Path) -> None:
+def test_a_wide_tree_naming_two_regions_compiles_and_a_tree_past_the_limit_is_a_clear_error(tmp_path: Path) -> None:
     from btlang.spec import MAX_TREE_NODES
 
+    wide = tmp_path / "wide.yaml"
+    wide.write_text(_fallback_of(2000))  # more than 200 s in `regions` before the compiler shared names
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["regions", str(wide)], out, err) == 0, err.getvalue()
+    text = out.getvalue()
+    # A row per node and a warning per leaf that never runs: linear, a few hundred bytes per node.
+    assert len(text.splitlines()) < 4100 and len(text) < 300 * 2000, len(text)
     big = tmp_path / "big.yaml"
-    big.write_text(_fallback_of(2000))  # took more than 200 s in `regions` before the limit
+    big.write_text(_fallback_of(MAX_TREE_NODES + 10))
     out, err = io.StringIO(), io.StringIO()
     assert main(["regions", str(big)], out, err) == 2
     text = err.getvalue()
     assert f"more than {MAX_TREE_NODES} nodes" in text and "split the tree into subtrees" in text
-    # Located at the first node past the limit: node 600 is leaf a599, after 15 header lines and 599
-    # leaves of 4 lines each.
+    # Located at the first node past the limit: node N is leaf a(N-1), after 15 header lines and
+    # N - 1 leaves of 4 lines each.
     assert f"big.yaml:{16 + 4 * (MAX_TREE_NODES - 1)}:7:" in text.splitlines()[0]
     assert out.getvalue() == "" and "Traceback" not in text
     fits = tmp_path / "fits.yaml"
@@ -302,3 +310,35 @@ def test_concrete_regions_name_the_metadata_symbols_they_keep(tmp_path: Path) ->
     explained = set(re.findall(r"^  ([SFR]\d+): ", legend, flags=re.M))
     assert used and used <= explained
     assert "  F1: failure region of node 1 (a0)" in legend
+
+
+def _nested(levels: int, fmt: str) -> str:
+    if fmt == "yaml":
+        head = ("btlang: 1\nsystem:\n  states:\n    x: {bounds: [-1, 1]}\n  inputs:\n    u: {bounds: [-1, 1]}\n"
+                "  dynamics:\n    x: u\ncontrollers:\n  c: -x\ntree: ")
+        return head + "{sequence: [" * levels + "{action: z, controller: c, success: x > 0}" + "]}" * levels + "\n"
+    head = "btlang 1\nstate x in [-1, 1]\ninput u in [-1, 1]\ndynamics {\n  x' = u\n}\ncontroller c = { u = -x }\ntree "
+    return head + "sequence {\n" * levels + "action z(c) success x > 0\n" + "}\n" * levels
+
+
+@pytest.mark.parametrize("fmt", ["yaml", "bt"])
+@pytest.mark.parametrize("levels", [210, 260, 1000, 3000])
+def test_a_tree_nested_too_deeply_is_a_located_error_at_any_depth(tmp_path: Path, fmt: str, levels: int) -> None:
+    # Each depth trips a different layer (btlang's level limit, pydantic's validation depth, the
+    # converters' recursion, PyYAML's composer): every one is located, none is a traceback.
+    spec = tmp_path / f"deep.{fmt}"
+    spec.write_text(_nested(levels, fmt))
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["regions", str(spec)], out, err) == 2
+    first = err.getvalue().splitlines()[0]
+    assert re.match(rf"{re.escape(str(spec))}:\d+:\d+: ", first), first
+    assert "nested" in first and "Traceback" not in err.getvalue() and out.getvalue() == ""
+    if levels == 210:
+        assert "more than 200 levels" in first
+
+
+@pytest.mark.parametrize("fmt", ["yaml", "bt"])
+def test_a_tree_two_hundred_levels_deep_loads(tmp_path: Path, fmt: str) -> None:
+    spec = tmp_path / f"deep.{fmt}"
+    spec.write_text(_nested(199, fmt))
+    assert len(load_spec(spec).nodes) == 200

@@ -3,14 +3,11 @@ every named region non-empty, and the operating regions a partition of the state
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import sympy as sp
 
 from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown, timed
-from btlang.formula import evaluate_formula
 from btlang.spec import Region, SwitchingRegion
 from region_checker import Result, Verdict, disjoint, nonempty
 
@@ -45,17 +42,13 @@ class WellFormedness(CheckContext):
     def _partition(self) -> Result:
         """Leaf Ω's pairwise disjoint and covering, as boolean formulas over the atoms (exact)."""
         leaves = self.compiled.partition
-        atoms = sorted(set().union(*(r.omega.atoms(sp.Symbol) for r in leaves)), key=str)
-        metadata = self.compiled.metadata_map
+        omegas = [r.omega for r in leaves]
+        atoms = sorted(self.compiled.abstract_atoms_in(omegas), key=str)
         if len(atoms) > 16:
             return assumed_unknown("partition", f"{len(atoms)} atoms: too many for the exact truth table")
         rows = np.arange(2 ** len(atoms))
         cols = {a: ((rows >> k) & 1).astype(bool) for k, a in enumerate(atoms)}
-        cache: dict[Any, Any] = {}
-        for a in atoms:
-            if a in metadata and a not in cols:
-                cols[a] = evaluate_formula(metadata[a], cols, cache, len(rows))
-        masks = np.stack([evaluate_formula(r.omega, cols, cache, len(rows)) for r in leaves])
+        masks = np.stack(self.compiled.evaluate(omegas, cols, len(rows)))
         counts = masks.sum(axis=0)
         if np.all(counts == 1):
             # Every assignment, with no precondition: success is tested before failure (F = Q ∖ S),
