@@ -3,7 +3,8 @@
 - the plain softplus (max(z, 0) + log1p(exp(-|z|)), where exp underflows into subnormals past
   |z| = 708) against btlang's (the tail clipped at |z| = 40, computed in place);
 - btlang's in float64 and in float32 (``precision: float32`` on the spec's mlp controller), each
-  against its own matmul-only bound: the same matmuls and bias adds with no activation at all;
+  against its own matmul-only bound: the same matmuls and bias adds with no activation at all,
+  the faster of whole and in btlang's row blocks;
 - the closed loop in float32 against float64: the pendulum tree from the same starts (B1 and near
   downright, 150 s), the states' divergence over time and the Monte Carlo summary side by side.
 
@@ -37,12 +38,23 @@ def plain_softplus_forward(mlp, x):  # type: ignore[no-untyped-def]
     return mlp.scale * np.tanh(h @ mlp.weights[-1] + mlp.biases[-1])
 
 
-def matmul_only(mlp, x):  # type: ignore[no-untyped-def]
+def matmul_only(mlp, x, block=None):  # type: ignore[no-untyped-def]
+    """The same matmuls and bias adds with no activation: whole, or in row blocks like the MLP."""
+    if block is not None:
+        return [matmul_only(mlp, x[k:k + block]) for k in range(0, len(x), block)]
     h = x.astype(mlp.weights[0].dtype)
     for w, b in zip(mlp.weights, mlp.biases):
         h = h @ w
         h += b
     return h
+
+
+def matmul_bound(mlp, x):  # type: ignore[no-untyped-def]
+    """The faster of the matmul-only pass whole and in the MLP's row blocks: the bound is the best
+    the matmuls alone can do, however they are batched."""
+    from btlang.mlp import BLOCK_ROWS
+
+    return min(best(lambda v: matmul_only(mlp, v), x), best(lambda v: matmul_only(mlp, v, BLOCK_ROWS), x))
 
 
 def closed_loop(starts: int) -> None:
@@ -107,13 +119,12 @@ def main() -> None:
             counts.append(np.abs(z) > 708)
             h = np.maximum(z, 0.0) + np.log1p(np.exp(-np.abs(z)))
         big = float(np.mean(np.concatenate([c.ravel() for c in counts])))
-        t_plain, t_new, t_mm = best(lambda x: plain_softplus_forward(mlp, x), X), best(mlp, X), best(
-            lambda x: matmul_only(mlp, x), X)
+        t_plain, t_new, t_mm = best(lambda x: plain_softplus_forward(mlp, x), X), best(mlp, X), matmul_bound(mlp, X)
         err = float(np.max(np.abs(plain_softplus_forward(mlp, X) - mlp(X))))
         print(f"{label:16s} N={n}: plain {t_plain * 1e3:7.2f} ms, btlang {t_new * 1e3:7.2f} ms "
               f"({t_plain / t_new:4.2f}x), matmul-only bound {t_mm * 1e3:6.2f} ms "
               f"(btlang at {t_mm / t_new:4.2f} of it); hidden |z| > 708: {big:.0%}; max |Δu| {err:.1e}")
-        t32, t_mm32 = best(mlp32, X), best(lambda x: matmul_only(mlp32, x), X)
+        t32, t_mm32 = best(mlp32, X), matmul_bound(mlp32, X)
         err32 = float(np.max(np.abs(mlp32(X) - mlp(X))))
         print(f"{'':16s} float32: {t32 * 1e3:7.2f} ms ({t_new / t32:4.2f}x float64), its matmul-only bound "
               f"{t_mm32 * 1e3:6.2f} ms (at {t_mm32 / t32:4.2f} of it); max |Δu| vs float64 {err32:.1e}")

@@ -19,6 +19,7 @@ class MlpFormatError(ValueError):
     """The weights file is missing, unreadable or has inconsistent shapes."""
 
 
+BLOCK_ROWS = 256      # rows per pass through the layers (see Mlp.__call__)
 SOFTPLUS_TAIL = 40.0   # exp(-40) = 4.2e-18: a normal float; below it e^-|z| would go subnormal
 
 
@@ -61,8 +62,23 @@ class Mlp:
         return tuple(int(w.shape[1]) for w in self.weights[:-1])
 
     def __call__(self, x: NDArray[np.floating]) -> NDArray[np.float64]:
-        """Outputs for a batch ``x`` of shape (N, n_inputs): shape (N, n_outputs)."""
-        h: NDArray[np.floating] = (np.asarray(x, dtype=np.float64) - self.input_mean) / self.input_std
+        """Outputs for a batch ``x`` of shape (N, n_inputs): shape (N, n_outputs).
+
+        Rows go through the layers in blocks of BLOCK_ROWS, so that a block's activations (256 × 50
+        floats) stay in the core's cache through the seven elementwise passes of each layer: the
+        shipped MLP at N = 10⁴ in float64 measured 16.3 ms whole and 10.6 ms in blocks of 256 (one
+        BLAS thread; benchmarks/bench_mlp.py). The block size is fixed, so results never depend
+        on how a batch is split across workers."""
+        x = np.asarray(x, dtype=np.float64)
+        if len(x) <= BLOCK_ROWS:
+            return self._forward(x)
+        out = np.empty((len(x), self.n_outputs))
+        for start in range(0, len(x), BLOCK_ROWS):
+            out[start:start + BLOCK_ROWS] = self._forward(x[start:start + BLOCK_ROWS])
+        return out
+
+    def _forward(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        h: NDArray[np.floating] = (x - self.input_mean) / self.input_std
         if self.precision != "float64":
             h = h.astype(self.precision)
         for w, b in zip(self.weights[:-1], self.biases[:-1]):

@@ -90,3 +90,105 @@ def test_eighty_mutants_of_the_shipped_specs(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_two_thousand_mutants_of_the_shipped_specs(tmp_path: Path) -> None:
     _fuzz(2000, 1, tmp_path)
+
+
+# --- structure-level fuzzing: random well-formed trees through every command ------------------------
+REGIONS = {"A": "x1 >= 1", "B": "x1 + x2 <= 0", "C": "x2 > 1/2", "G": "x1**2 + x2**2 <= 1/4",
+           "O": "abs(x1) > 5/2 or abs(x2) > 5/2"}
+PREDICATES = ["A", "B", "C", "G", "not A", "A and C", "B or G", "x2 < -1", "abs(x1) > 2", "x1 - 2*x2 > 1"]
+
+
+def random_structure(rng: random.Random, nodes: int) -> dict:
+    """A random spec whose *structure* varies (kinds, widths, depths, region sharing, switching
+    success regions, fts contracts with and without certificates, guarantees or none): the
+    mutants above vary the text; these vary what the compiler and the checker must handle."""
+    counter = [0]
+
+    def leaf() -> dict:
+        counter[0] += 1
+        name = f"n{counter[0]}"
+        if rng.random() < 0.25:
+            return {"condition": name, "success": rng.choice(PREDICATES)}
+        out: dict = {"action": name, "controller": rng.choice(["to_origin", "push", "hold"])}
+        if rng.random() < 0.15:
+            out["success"] = {"switching": {"inner": "G", "outer": rng.choice(["A", "B", "C"])}}
+        else:
+            out["success"] = rng.choice(PREDICATES)
+        if rng.random() < 0.5:
+            out["failure"] = rng.choice(PREDICATES)
+        if rng.random() < 0.2:
+            contract: dict = {"from": rng.choice(["not A", "B", "not C"])}
+            if rng.random() < 0.5:
+                contract.update({"certificate": "x1**2 + x2**2", "rate": rng.choice(["1/10", "1", "3"])})
+            out["fts"] = contract
+        return out
+
+    def node(budget: int, depth: int) -> dict:
+        if budget <= 1 or depth > 6:
+            return leaf()
+        kids = rng.randint(1, min(5, budget - 1))
+        cuts = sorted(rng.sample(range(1, budget - 1), kids - 1)) if kids > 1 else []
+        sizes = [b - a for a, b in zip([0, *cuts], [*cuts, budget - 1])]
+        return {rng.choice(["sequence", "fallback"]): [node(s, depth + 1) for s in sizes]}
+
+    spec: dict = {
+        "btlang": 1,
+        "system": {"states": {"x1": {"bounds": [-3, 3]}, "x2": {"bounds": [-3, 3]}},
+                   "inputs": {"u1": {"bounds": [-1, 1]}, "u2": {"bounds": [-1, 1]}},
+                   "dynamics": {"x1": "u1", "x2": "u2 - x2/10"}},
+        "regions": dict(REGIONS),
+        "controllers": {"to_origin": {"outputs": {"u1": "sat(-x1, 1)", "u2": "sat(-x2, 1)"}},
+                        "push": {"outputs": {"u1": "1", "u2": "0"}}, "hold": {"outputs": {"u1": "0", "u2": "0"}}},
+        "tree": node(nodes, 0),
+    }
+    if rng.random() < 0.7:
+        spec["guarantees"] = {"unsafe": rng.choice(["O", "C"]),
+                              "goal": "G", "horizon": 20, "samples": 20}
+    return spec
+
+
+def _structures(count: int, seed: int, tmp_path: Path) -> None:
+    import yaml
+
+    rng = random.Random(seed)
+    for n in range(count):
+        data = random_structure(rng, rng.randint(1, 40))
+        path = tmp_path / f"s{n}.yaml"
+        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        bt = tmp_path / f"s{n}.bt"
+        commands = [["fmt", str(path), "--to", "bt", "-o", str(bt)], ["regions", str(path), "--format", "json"],
+                    ["graph", str(path)], ["check", str(path)], ["simulate", str(path), "--t-max", "1"]]
+        for command in commands:
+            try:
+                code, err = _run_with_limit(command, 60)
+            except _Timeout:
+                pytest.fail(f"{command[0]} hung on structure {n} (seed {seed}): {path.read_text()[:3000]}")
+            except Exception as exc:  # noqa: BLE001 - any escape is the failure this test looks for
+                pytest.fail(f"{command[0]} raised {exc!r} on structure {n} (seed {seed}): {path.read_text()[:3000]}")
+            assert "Traceback" not in err, err
+            if command[0] in ("fmt", "regions", "graph"):
+                # Every generated spec is valid: these must succeed, not just fail cleanly.
+                assert code == 0, (command, err, path.read_text()[:3000])
+            else:
+                assert code in (0, 1, 2), (command, code, err)
+        # The .bt written by fmt means the same spec: regions identical from both formats.
+        out_yaml, out_bt = io.StringIO(), io.StringIO()
+        assert main(["regions", str(path), "--format", "json"], out_yaml, io.StringIO()) == 0
+        assert main(["regions", str(bt), "--format", "json"], out_bt, io.StringIO()) == 0
+        assert _without_paths(out_yaml.getvalue()) == _without_paths(out_bt.getvalue()), n
+
+
+def _without_paths(text: str) -> str:
+    import json
+
+    data = json.loads(text)
+    return json.dumps(data, sort_keys=True)
+
+
+def test_twelve_random_structures_through_every_command(tmp_path: Path) -> None:
+    _structures(12, 0, tmp_path)
+
+
+@pytest.mark.slow
+def test_three_hundred_random_structures_through_every_command(tmp_path: Path) -> None:
+    _structures(300, 1, tmp_path)
