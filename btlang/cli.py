@@ -64,6 +64,7 @@ def _count_in(lo: int, hi: int) -> Any:
 MAX_T = 1e6            # s of simulated time
 MIN_DT, MAX_DT = 1e-6, 1.0
 MAX_SAMPLES = 10_000_000
+MAX_SEED = 2**32 - 1   # numpy seeds are non-negative; campaigns derive chunk seeds from it
 
 
 def _cmd_fmt(args: argparse.Namespace, stdout: TextIO) -> int:
@@ -740,7 +741,7 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--format", choices=["text", "json"], default="text")
     chk.add_argument("--samples", type=_count_in(1, MAX_SAMPLES),
                      help="samples/simulations for tested checks (default: the spec's)")
-    chk.add_argument("--seed", type=int, default=0)
+    chk.add_argument("--seed", type=_count_in(0, MAX_SEED), default=0)
     chk.add_argument("--validated", action="store_true",
                      help="also try to prove the tested reach claims by validated integration (slower)")
     chk.add_argument("--workers", type=_count_in(1, 1024),
@@ -766,7 +767,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--starts", help="Monte Carlo: a region to draw starts from (default: outside O)")
     sim.add_argument("--compare", action="store_true", help="also run each controller alone from the same starts")
     sim.add_argument("--only", help="single run: drive the plant with this controller alone (no tree)")
-    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--seed", type=_count_in(0, MAX_SEED), default=0)
     sim.add_argument("--check-samples", type=_count_in(1, MAX_SAMPLES), default=40,
                      help="samples for the checks run first")
     sim.add_argument("--force", action="store_true", help="simulate even if a check is refuted")
@@ -802,7 +803,7 @@ def build_parser() -> argparse.ArgumentParser:
     cert.add_argument("--exits", action="store_true",
                       help="certify the weaker contract: reaches its success region or leaves B (B need not be "
                            "invariant; what a preempted leaf's turn needs)")
-    cert.add_argument("--seed", type=int, default=0)
+    cert.add_argument("--seed", type=_count_in(0, MAX_SEED), default=0)
     cert.add_argument("-o", "--out", help="write a copy of the spec with the contract")
     cert.set_defaults(run=_cmd_certify)
 
@@ -812,7 +813,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--quick", action="store_true", help="a few trajectories and iterations (smoke run)")
     train.add_argument("--trajectories", type=int, help="optimal trajectories to generate (default 348)")
     train.add_argument("--iterations", type=int, help="Adam iterations (default 354918, the paper's)")
-    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--seed", type=_count_in(0, MAX_SEED), default=0)
     train.add_argument("--workers", type=_count_in(1, 1024), default=2, help="local processes for the walks")
     train.add_argument("--walks", type=_count_in(1, 10_000), default=2,
                        help="seeded random walks the trajectories are split over (default 2; the data depend on "

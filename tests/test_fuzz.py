@@ -3,6 +3,7 @@ and `regions`. Every mutant must give exit 0, 1 or 2, never a traceback, within 
 
 from __future__ import annotations
 
+import contextlib
 import io
 import random
 import signal
@@ -58,7 +59,8 @@ def _run_with_limit(argv: list[str], seconds: int) -> tuple[int, str]:
     signal.alarm(seconds)
     try:
         err = io.StringIO()
-        code = main(argv, stdout=io.StringIO(), stderr=err)
+        with contextlib.redirect_stderr(err):  # argparse writes its usage errors to sys.stderr
+            code = main(argv, stdout=io.StringIO(), stderr=err)
         return code, err.getvalue()
     finally:
         signal.alarm(0)
@@ -74,7 +76,7 @@ def _fuzz(count: int, seed: int, tmp_path: Path) -> None:
         for command in (["fmt", str(path), "--to", "yaml" if source.suffix == ".bt" else "bt"],
                         ["regions", str(path)]):
             try:
-                code, err = _run_with_limit(command, 30)
+                code, err = _run_with_limit(command, 10)
             except _Timeout:
                 pytest.fail(f"{command[0]} hung on mutant {n} of {source.name} (seed {seed}): {path.read_text()[:2000]}")
             except Exception as exc:  # noqa: BLE001 - any escape is the failure this test looks for
@@ -88,8 +90,8 @@ def test_eighty_mutants_of_the_shipped_specs(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_two_thousand_mutants_of_the_shipped_specs(tmp_path: Path) -> None:
-    _fuzz(2000, 1, tmp_path)
+def test_five_thousand_mutants_of_the_shipped_specs(tmp_path: Path) -> None:
+    _fuzz(5000, 1, tmp_path)  # 10^4 cases: each mutant through fmt and regions
 
 
 # --- structure-level fuzzing: random well-formed trees through every command ------------------------
@@ -160,7 +162,7 @@ def _structures(count: int, seed: int, tmp_path: Path) -> None:
                     ["graph", str(path)], ["check", str(path)], ["simulate", str(path), "--t-max", "1"]]
         for command in commands:
             try:
-                code, err = _run_with_limit(command, 60)
+                code, err = _run_with_limit(command, 10)
             except _Timeout:
                 pytest.fail(f"{command[0]} hung on structure {n} (seed {seed}): {path.read_text()[:3000]}")
             except Exception as exc:  # noqa: BLE001 - any escape is the failure this test looks for
@@ -192,3 +194,74 @@ def test_twelve_random_structures_through_every_command(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_three_hundred_random_structures_through_every_command(tmp_path: Path) -> None:
     _structures(300, 1, tmp_path)
+
+
+# --- odd command-line values and output paths -------------------------------------------------------
+ODD_NUMBERS = ["0", "-1", "-0", "nan", "inf", "-inf", "1e-300", "1e300", "abc", "", "0x10", "1_0", "1e9",
+               "100000000", "1000001", "2", "0.5", "0.01", "3", " 1", "1.5", "\x00"]
+ODD_STATES = ["px=1", "px=1,py=-1", "px=", "=1", "q=1", "px=1>0", "px=nan", "px=1e400", "px=pi/4", "px=sqrt(2)",
+              "px=1,,py=2", "px=__import__('os')", "px=1;py=2", "py=10*half"]
+
+
+def _odd_path(rng: random.Random, tmp_path: Path, suffix: str) -> str:
+    folder = tmp_path / "out"
+    folder.mkdir(exist_ok=True)
+    link = folder / f"link{suffix}"
+    if not link.exists() and not link.is_symlink():
+        link.symlink_to(folder / "target.txt")
+    return str(rng.choice([folder / f"ok{suffix}", folder / "nosuffix", folder, tmp_path / "missing" / f"x{suffix}",
+                           link, folder / f"odd.xyz"]))
+
+
+def odd_command(rng: random.Random, tmp_path: Path) -> list[str]:
+    """One command line with odd values: the flags of simulate and check, drawn at random."""
+    spec = str(SPECS / "robot_door.bt")
+    if rng.random() < 0.3:
+        argv = ["check", spec]
+        for flag in rng.sample(["--samples", "--seed", "--chunk-size", "--workers", "-o", "--format"], rng.randint(1, 3)):
+            value = {"-o": lambda: _odd_path(rng, tmp_path, ".txt"), "--format": lambda: rng.choice(["json", "xml", ""])}
+            argv += [flag, value.get(flag, lambda: rng.choice(ODD_NUMBERS))()]
+        return argv
+    # Mostly a valid horizon, so that the other flags are reached.
+    t_max = rng.choice(["0.5", "1", "2"]) if rng.random() < 0.8 else rng.choice(ODD_NUMBERS)
+    argv = ["simulate", spec, "--t-max", t_max, "--quiet"]
+    flags = ["--dt", "--samples", "--x0", "--starts", "--seed", "--chunk-size", "--check-samples", "--integrator",
+             "--only", "--trace", "--plot", "-o", "--format", "--workers"]
+    for flag in rng.sample(flags, rng.randint(1, 4)):
+        value = {
+            "--x0": lambda: rng.choice(ODD_STATES), "--starts": lambda: rng.choice(["O", "past_door", "nope", ""]),
+            "--integrator": lambda: rng.choice(["rk4", "events", "euler"]),
+            "--only": lambda: rng.choice(["to_door_law", "to_goal_law", "nope"]),
+            "--trace": lambda: _odd_path(rng, tmp_path, rng.choice([".csv", ".npz", ".json"])),
+            "--plot": lambda: _odd_path(rng, tmp_path, ".png"), "-o": lambda: _odd_path(rng, tmp_path, ".txt"),
+            "--format": lambda: rng.choice(["json", "text", "yaml"]),
+            "--samples": lambda: rng.choice(["1", "5", "0", "-5", "abc", "1e9", "100000000"]),
+            "--workers": lambda: rng.choice(["1", "0", "2000", "x"]),
+        }.get(flag, lambda: rng.choice(ODD_NUMBERS))()
+        argv += [flag, value]
+    return argv
+
+
+def _odd_commands(count: int, seed: int, tmp_path: Path) -> None:
+    rng = random.Random(seed)
+    for n in range(count):
+        argv = odd_command(rng, tmp_path)
+        try:
+            code, err = _run_with_limit(argv, 10)
+        except _Timeout:
+            pytest.fail(f"case {n} (seed {seed}) took more than 10 s: {argv}")
+        except Exception as exc:  # noqa: BLE001 - any escape is the failure this test looks for
+            pytest.fail(f"case {n} (seed {seed}) raised {exc!r}: {argv}")
+        assert code in (0, 1, 2), (argv, code, err)
+        assert "Traceback" not in err, (argv, err)
+        if code == 2:
+            assert err.strip(), (argv, "an error must say what is wrong")
+
+
+def test_forty_odd_command_lines(tmp_path: Path) -> None:
+    _odd_commands(40, 0, tmp_path)
+
+
+@pytest.mark.slow
+def test_one_thousand_odd_command_lines(tmp_path: Path) -> None:
+    _odd_commands(1000, 1, tmp_path)

@@ -3,6 +3,7 @@ clobbered that the user did not name, and limits that are enforced with a clear 
 
 from __future__ import annotations
 
+import contextlib
 import io
 import re
 import os
@@ -342,3 +343,13 @@ def test_a_tree_two_hundred_levels_deep_loads(tmp_path: Path, fmt: str) -> None:
     spec = tmp_path / f"deep.{fmt}"
     spec.write_text(_nested(199, fmt))
     assert len(load_spec(spec).nodes) == 200
+
+
+@pytest.mark.parametrize("command", ["check", "simulate", "certify", "train"])
+def test_a_negative_seed_is_refused_before_any_work(command: str) -> None:
+    # Found by the command-line fuzzer: `check --seed -1` reached numpy ("expected non-negative integer").
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main([command, str(SPECS / "robot_door.bt"), "--seed", "-1"], out, err)
+    assert code == 2 and "--seed" in err.getvalue() and "from 0 to" in err.getvalue()
+    assert "Traceback" not in err.getvalue()
