@@ -73,7 +73,8 @@ def _cmd_fmt(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.loader import load_document
 
     loaded = load_document(args.spec)
-    resolve(loaded)  # a spec that does not resolve is not reformatted
+    # A spec that does not resolve is not reformatted; its weights need not exist to be converted.
+    resolve(loaded, load_weights=False)
     text = to_bt(loaded.document) if args.to == "bt" else to_yaml(loaded.document)
     _write_output(text, args.out, stdout)
     return EXIT_OK

@@ -353,3 +353,13 @@ def test_a_negative_seed_is_refused_before_any_work(command: str) -> None:
         code = main([command, str(SPECS / "robot_door.bt"), "--seed", "-1"], out, err)
     assert code == 2 and "--seed" in err.getvalue() and "from 0 to" in err.getvalue()
     assert "Traceback" not in err.getvalue()
+
+
+def test_fmt_converts_a_spec_whose_weights_are_not_there_yet(tmp_path: Path) -> None:
+    spec = tmp_path / "p.yaml"
+    spec.write_text((SPECS / "pendulum.yaml").read_text().replace("pendulum/mlp.npz", "later/w.npz"))
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["fmt", str(spec), "--to", "bt"], out, err) == 0, err.getvalue()
+    assert 'mlp "later/w.npz"' in out.getvalue()
+    # ... while commands that run the network still say the file is missing, located.
+    assert main(["regions", str(spec)], io.StringIO(), err) == 2 and "later/w.npz" in err.getvalue()
