@@ -66,15 +66,15 @@ class Mlp:
 
         Rows go through the layers in blocks of BLOCK_ROWS, so that a block's activations (256 × 50
         floats) stay in the core's cache through the seven elementwise passes of each layer: the
-        shipped MLP at N = 10⁴ in float64 measured 16.3 ms whole and 10.6 ms in blocks of 256 (one
+        shipped MLP at N = 10⁴ in float64 measured 16.3 ms whole and 8–11 ms in blocks of 256 (one
         BLAS thread; benchmarks/bench_mlp.py). The block size is fixed, so results never depend
         on how a batch is split across workers."""
-        x = np.asarray(x, dtype=np.float64)
-        if len(x) <= BLOCK_ROWS:
-            return self._forward(x)
-        out = np.empty((len(x), self.n_outputs))
-        for start in range(0, len(x), BLOCK_ROWS):
-            out[start:start + BLOCK_ROWS] = self._forward(x[start:start + BLOCK_ROWS])
+        rows: NDArray[np.float64] = np.asarray(x, dtype=np.float64)
+        if len(rows) <= BLOCK_ROWS:
+            return self._forward(rows)
+        out = np.empty((len(rows), self.n_outputs))
+        for start in range(0, len(rows), BLOCK_ROWS):
+            out[start:start + BLOCK_ROWS] = self._forward(rows[start:start + BLOCK_ROWS])
         return out
 
     def _forward(self, x: NDArray[np.float64]) -> NDArray[np.float64]:

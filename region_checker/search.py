@@ -475,7 +475,51 @@ def propositionally_unsatisfiable(p: Any) -> bool:
             subs[rel] = sp.Not(letters[negation])
         else:
             subs[rel] = letters.setdefault(canonical, sp.Dummy())
-    return satisfiable(p.xreplace(subs)) is False
+    skeleton = p.xreplace(subs)
+    letters_used = sorted(skeleton.atoms(sp.Dummy), key=sp.default_sort_key)
+    if len(letters_used) <= TRUTH_TABLE_LETTERS:
+        # Every assignment at once, on bit columns: linear in the formula (sympy's DPLL converts to
+        # CNF first, which blew up on the operating regions of big trees).
+        value = _truth_table(skeleton, letters_used)
+        if value is not None:
+            return not value.any()
+    if sp.count_ops(skeleton) > PROPOSITIONAL_OPS:
+        return False  # not tried: unknown, never a wrong answer
+    return satisfiable(skeleton) is False
+
+
+def _truth_table(formula: Any, letters: list[Any]) -> np.ndarray | None:
+    """The formula's value on every assignment of ``letters`` (None if it is not built from
+    And, Or, Not and the letters), each shared subformula evaluated once."""
+    rows = np.arange(2 ** len(letters), dtype=np.int64)
+    columns = {a: ((rows >> k) & 1).astype(bool) for k, a in enumerate(letters)}
+    memo: dict[Any, np.ndarray] = {}
+    stack: list[tuple[Any, bool]] = [(formula, False)]
+    while stack:  # post-order without recursion: deep formulas do not hit Python's limit
+        node, ready = stack.pop()
+        if node in memo:
+            continue
+        if node is sp.true or node is sp.false:
+            memo[node] = np.full(len(rows), node is sp.true)
+        elif node in columns:
+            memo[node] = columns[node]
+        elif isinstance(node, sp.Not | sp.And | sp.Or):
+            if not ready:
+                stack.append((node, True))
+                stack.extend((a, False) for a in node.args if a not in memo)
+                continue
+            values = [memo[a] for a in node.args]
+            if isinstance(node, sp.Not):
+                memo[node] = ~values[0]
+            else:
+                op = np.logical_and if isinstance(node, sp.And) else np.logical_or
+                out = values[0].copy()
+                for v in values[1:]:
+                    op(out, v, out=out)
+                memo[node] = out
+        else:
+            return None
+    return memo[formula]
 
 
 def _total(e: Any) -> bool:
@@ -497,6 +541,8 @@ def _total(e: Any) -> bool:
 
 
 DNF_TERMS = 256  # a DNF is built only up to this many terms (counted first)
+TRUTH_TABLE_LETTERS = 16   # a skeleton with at most this many relations is decided on its truth table
+PROPOSITIONAL_OPS = 400    # past that, sympy's DPLL runs only on formulas this small
 
 
 def _dnf_terms(p: Any, cap: int = 10_000) -> int:

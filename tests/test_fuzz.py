@@ -210,7 +210,7 @@ def _odd_path(rng: random.Random, tmp_path: Path, suffix: str) -> str:
     if not link.exists() and not link.is_symlink():
         link.symlink_to(folder / "target.txt")
     return str(rng.choice([folder / f"ok{suffix}", folder / "nosuffix", folder, tmp_path / "missing" / f"x{suffix}",
-                           link, folder / f"odd.xyz"]))
+                           link, folder / "odd.xyz"]))
 
 
 def odd_command(rng: random.Random, tmp_path: Path) -> list[str]:
@@ -265,3 +265,23 @@ def test_forty_odd_command_lines(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_one_thousand_odd_command_lines(tmp_path: Path) -> None:
     _odd_commands(1000, 1, tmp_path)
+
+
+def test_check_on_a_three_hundred_node_structure_finishes_and_says_what_it_could_not_use(tmp_path: Path) -> None:
+    # Its operating regions run to ~1 500 nodes written out: sympy's DPLL on them took minutes in
+    # tree-safety; the truth table of the propositional skeleton decides them at once, and regions
+    # past the checker's size limit are over-approximated (tree safety) or named (leaf graph).
+    import json
+
+    import yaml
+
+    data = random_structure(random.Random(2), 300)
+    data["guarantees"] = {"unsafe": "O", "goal": "G", "horizon": 20, "samples": 20}
+    path = tmp_path / "big.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    code, err = _run_with_limit(["check", str(path)], 30)
+    assert code in (0, 1) and "Traceback" not in err
+    out = io.StringIO()
+    main(["check", str(path), "--format", "json"], out, io.StringIO())
+    checks = {c["key"]: c for c in json.loads(out.getvalue())["checks"]}
+    assert checks["tree-safety"]["verdict"] in ("proved", "unknown", "refuted")

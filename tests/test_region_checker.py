@@ -361,3 +361,23 @@ def test_exp_stable_over_a_parameter_range_is_sound() -> None:
     result = exp_stable({x: -p * x}, {x: 0}, parameters={p: (-1.0, 1.0)})
     assert result.verdict is Verdict.REFUTED and float(result.counterexample["p"]) <= 0
     assert exp_stable({x: -x - p * 0}, {x: 0}, parameters={p: (-1.0, 1.0)}).verdict is Verdict.PROVED
+
+
+# --- the propositional skeleton: truth table against sympy's DPLL ---------------------------------
+_letters = sp.symbols("p0:6")
+_formulas = st.recursive(st.sampled_from([*_letters, sp.true, sp.false]), lambda inner: st.one_of(
+    inner.map(sp.Not), st.lists(inner, min_size=2, max_size=4).map(lambda a: sp.And(*a)),
+    st.lists(inner, min_size=2, max_size=4).map(lambda a: sp.Or(*a))), max_leaves=14)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_formulas)
+def test_the_skeleton_truth_table_agrees_with_sympys_dpll(formula) -> None:
+    from sympy.logic.inference import satisfiable
+
+    from region_checker.search import _truth_table
+
+    letters = sorted(formula.atoms(sp.Symbol), key=sp.default_sort_key)
+    value = _truth_table(formula, letters)
+    assert value is not None
+    assert bool(value.any()) == (satisfiable(formula) is not False)

@@ -25,6 +25,7 @@ from region_checker.search import sample_region
 
 
 MAX_BITS = 6  # switching bits enumerated exactly; more would be 2^n region variants per leaf
+MAX_CHECK_REGION_NODES = 400  # an operating region larger than this (written out) is not used as is
 
 
 class CheckContext:
@@ -77,6 +78,8 @@ class CheckContext:
     def operating_region(self, leaf: NodeRegions) -> tuple[Any, Any] | None:
         """Ω_i over the states, for every value of the switching bits: (where the leaf may be
         active for some bit value, where it is active whatever the bits). None past MAX_BITS bits."""
+        if self.region_too_large(leaf):
+            return sp.true, sp.false  # may be active anywhere, certainly active nowhere: sound, weaker
         omega = self.compiled.concrete(leaf.omega)
         states = set(self.spec.state_symbols)
         bits = sorted((s for s in omega.free_symbols if s not in states), key=str)
@@ -85,6 +88,14 @@ class CheckContext:
         variants = [omega.xreplace(dict(zip(bits, values)))
                     for values in itertools.product((sp.true, sp.false), repeat=len(bits))]
         return sp.Or(*variants), sp.And(*variants)
+
+    def region_too_large(self, leaf: NodeRegions) -> int | None:
+        """The size of Ω_i written out over the states (nodes), when it exceeds
+        MAX_CHECK_REGION_NODES: the sound methods cost grows with it (a propositional search, box
+        search on its relations), so a larger region is over-approximated or its stage skipped,
+        and the report says so, rather than the check running for minutes. None when it fits."""
+        size = self.compiled.shared.size(leaf.omega)
+        return size if size > MAX_CHECK_REGION_NODES else None
 
     def start_set(self) -> Any:
         """B₀: guarantees.from, else the complement of the unsafe region."""

@@ -37,7 +37,7 @@ import sympy as sp
 from btlang.check.activity import Activity, Assignment, Bits
 from btlang.check.clocks import ClockBound, clock_bound, clocks
 from btlang.check.closure import closure_superset, has_jump
-from btlang.check.context import CheckContext
+from btlang.check.context import MAX_CHECK_REGION_NODES, CheckContext
 from btlang.check.graph import find_cycle, longest_path, point_text, reachable
 from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
@@ -120,6 +120,12 @@ class LeafGraph(CheckContext):
             return assumed_unknown(claim, "needs B₀ proved invariant under the tree (tree-safety)")
         if g.goal is None:
             return assumed_unknown(claim, "name the goal region: guarantees.goal")
+        large = [(lf.node.name, size) for lf in self.compiled.partition if (size := self.region_too_large(lf))]
+        if large:
+            name, size = max(large, key=lambda item: item[1])
+            return assumed_unknown(claim, f"{len(large)} operating regions are too large to compose ({name}'s has "
+                                          f"{size:,} nodes written out, the limit is {MAX_CHECK_REGION_NODES}): "
+                                          "split the tree into subtrees checked on their own")
         self._B0, self._goal, self._bits = self.start_set(), self.region(g.goal), Bits(self.spec)
         self._closures: dict[Any, Any] = {}
         if len(self._bits) > GRAPH_BITS:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import sympy as sp
 
 from btlang.check.closure import closure_superset, has_jump
-from btlang.check.context import MAX_BITS, CheckContext
+from btlang.check.context import MAX_BITS, MAX_CHECK_REGION_NODES, CheckContext
 from btlang.check.report import assumed_unknown
 from btlang.constraints import as_constraints
 from region_checker import Result, Verdict, disjoint
@@ -102,6 +102,10 @@ class TreeSafety(CheckContext):
             if regions is None:
                 return None, [f"{node.name}: more than {MAX_BITS} switching bits"]
             possible, surely = regions
+            size = self.region_too_large(leaf)
+            if size is not None:
+                notes.append(f"{node.name}'s operating region has {size:,} nodes written out (more than "
+                             f"{MAX_CHECK_REGION_NODES}): taken as possibly active anywhere")
             if has_jump(possible):
                 region = possible
                 notes.append(f"{node.name}'s region has a jump: proved for Carathéodory solutions")
