@@ -29,7 +29,8 @@ def test_bad_spec_diagnostic(path: Path, tmp_path: Path) -> None:
     line, col, kind, message = int(m[1]), int(m[2]), m[3], m[4]
     out, err = io.StringIO(), io.StringIO()
     target = tmp_path / "out.yaml"
-    code = main(["fmt", str(path), "--to", "yaml", "-o", str(target)], stdout=out, stderr=err)
+    # `regions` loads everything a spec names (weights included; `fmt` converts without them).
+    code = main(["regions", str(path), "-o", str(target)], stdout=out, stderr=err)
     text = err.getvalue()
     assert code == 2
     assert not target.exists(), "nothing may be written for an invalid spec"
