@@ -168,6 +168,13 @@ def regions_latex(compiled: CompiledTree, level: str = "abstract") -> str:
         render = sp.latex if level == "concrete" else to_latex
         name = r.node.name.replace("_", r"\_")
         lines.append(rf"{r.id} & \text{{{name}}} & {render(infl)} & {render(om)} \\")
+    shown = [e for r in compiled.nodes for e in (_region_of(r, compiled, level, "influence"),
+                                                   _region_of(r, compiled, level, "omega"))]
+    definitions = shared_definitions(compiled, shown, level)
+    if definitions:  # the shared subexpressions, as rows of the same array
+        lines.append(r"\hline")
+        render = sp.latex if level == "concrete" else to_latex
+        lines += [rf" & \mathrm{{{name}}} & = & {render(expr)} \\" for name, expr in definitions.items()]
     lines.append(r"\end{array}")
     lines.append(rf"\mathfrak{{S}} = \{{{', '.join(map(str, compiled.success_pathway))}\}}, \quad "
                  rf"\mathfrak{{F}} = \{{{', '.join(map(str, compiled.failure_pathway))}\}}")
@@ -209,8 +216,9 @@ def regions_json(compiled: CompiledTree) -> dict[str, Any]:
 def parse_region(compiled: CompiledTree, text: str) -> Any:
     """Parse a region string printed by :func:`regions_json` back into sympy.
 
-    Names are the spec's states, the abstract atoms and the memory bits; params and definitions
-    are already substituted in printed regions.
+    Names are the spec's states, the abstract atoms, the leaves' metadata symbols, the memory
+    bits and the shared subexpressions' names; params and definitions are already substituted in
+    printed regions.
     """
     spec = compiled.spec
     known: dict[str, Typed] = {s.name: Typed(s.symbol, False) for s in spec.states.values()}
@@ -221,6 +229,8 @@ def parse_region(compiled: CompiledTree, text: str) -> Any:
             known[str(sym)] = Typed(sym, True)
     for m in spec.memory_symbols:
         known[str(m)] = Typed(m, True)
+    for name in compiled.shared.definitions:  # a big tree's regions refer to shared names
+        known[str(name)] = Typed(name, True)
 
     def resolve(name: str, loc: Location) -> Typed:
         from btlang.errors import SpecValidationError, did_you_mean

@@ -400,3 +400,18 @@ def test_json_regions_of_a_big_tree_carry_the_shared_definitions() -> None:
     for node in data["nodes"]:
         for name in re.findall(r"\b(?:Omega|P)\d+\w*|\bI\d+\b", node["omega"]["metadata"]):
             assert name in data["shared"]["metadata"]
+
+
+def test_json_regions_of_a_big_tree_parse_back_to_the_compiled_regions() -> None:
+    from btlang.render import INLINE_NODES
+
+    _, spec = _big(120)
+    compiled = compile_tree(spec)
+    data = regions_json(compiled)
+    for node, r in zip(data["nodes"], compiled.nodes):
+        assert parse_region(compiled, node["omega"]["abstract"]) == compiled.shared.inline(r.omega, INLINE_NODES)
+        assert parse_region(compiled, node["influence"]["metadata"]) == compiled.shared.inline(r.influence_ref,
+                                                                                                INLINE_NODES)
+    for name, text in data["shared"]["metadata"].items():
+        sym = next(s for s in compiled.shared.definitions if str(s) == name)
+        assert parse_region(compiled, text) == compiled.shared.inline(compiled.shared.definitions[sym], INLINE_NODES)
