@@ -157,15 +157,18 @@ class Simulator:
 
     def inputs(self, X: Array, active: NDArray[np.int64], only: str | None = None) -> Array:
         U = np.zeros((len(X), len(self.plant.inputs)))
-        if only is not None:
-            U = self.controllers(only, X)
-        else:
-            for leaf_id in np.unique(active):
-                leaf = self.leaves[int(leaf_id)]
-                rows = active == leaf_id
-                if leaf.controller is None:
-                    continue  # a condition returned: no controller runs (u = 0)
-                U[rows] = self.controllers(leaf.controller, X[rows])
+        # A controller undefined at a state (log of a negative, 1/0) is stopped just below, naming
+        # the leaf and the state: numpy's own RuntimeWarning would only repeat it, without either.
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            if only is not None:
+                U = self.controllers(only, X)
+            else:
+                for leaf_id in np.unique(active):
+                    leaf = self.leaves[int(leaf_id)]
+                    rows = active == leaf_id
+                    if leaf.controller is None:
+                        continue  # a condition returned: no controller runs (u = 0)
+                    U[rows] = self.controllers(leaf.controller, X[rows])
         self._require_finite(U, X, active, only, "the controller of leaf '{who}' gave {value}")
         return self.plant.saturate(U)
 
@@ -245,6 +248,7 @@ class Simulator:
                            leaf_time, self._mask(self._goal, X), max_abs, trace)
 
     def _rk4(self, X: Array, U: Array, dt: float, active: NDArray[np.int64], only: str | None) -> Array:
-        out = self.plant.rk4(X, U, dt)
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # checked just below
+            out = self.plant.rk4(X, U, dt)
         self._require_finite(out, X, active, only, "the dynamics became non-finite under leaf '{who}'")
         return out

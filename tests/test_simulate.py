@@ -144,8 +144,12 @@ def test_nan_in_a_controller_stops_with_a_clear_error() -> None:
                            "controllers": {"c": "log(x - 1)"},
                            "tree": {"action": "broken", "controller": "c", "success": "x > 5"}})
     sim = Simulator(compile_tree(spec))
-    with pytest.raises(SimulationError, match="broken"):
-        sim.run(np.array([[0.0]]), 1.0, 0.01)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the error names the leaf and the state; no raw RuntimeWarning
+        with pytest.raises(SimulationError, match="broken"):
+            sim.run(np.array([[0.0]]), 1.0, 0.01)
 
 
 def test_single_run_reports_margin_cost_and_only(tmp_path: Path) -> None:
