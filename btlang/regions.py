@@ -10,13 +10,17 @@ Three levels, each a sympy boolean per node (DESIGN.md §1.2–1.3):
 * **concrete** — atoms replaced by their predicates over the state (and memory bits).
 
 For the paper's tree this yields Ω1 = S1ᶜ, Ω4 = S1 ∩ (C ∪ G)ᶜ, Ω5 = S1 ∩ (C ∪ G), Ω3 = ∅.
+
+The compiler never builds the expansions: every composite is made of named, hash-consed
+subexpressions (:class:`SharedRegions`), so an n-node tree costs O(n) symbols and time, and each
+region is minimised from a truth table evaluated over the names (docs/semantics.md §6).
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
