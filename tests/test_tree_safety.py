@@ -22,7 +22,7 @@ from region_checker import Verdict
 from region_checker.evaluate import exact_truth
 
 from conftest import SPECS
-from helpers import assert_reaches_goal_within
+from helpers import assert_reaches_goal_within, spec_from_data
 
 ROBOT = SPECS / "robot_door.bt"
 
@@ -378,3 +378,48 @@ def test_the_swing_up_alone_is_at_rest_at_downright_rest_and_check_says_so() -> 
     # The repaired law (the shipped spec) has no rest point there.
     shipped = Checker(load_spec(SPECS / "pendulum.yaml"))
     assert shipped._rest_point("u_MB", inner, spec.regions["G"], starts, "MB reaches G from S1'") is None
+
+
+def _big_tree_with(controller_of_last_leaf: str):
+    from helpers import sized_tree
+
+    tree = sized_tree(120, np.random.default_rng(4))
+    leaves = []
+
+    def walk(n: dict) -> None:
+        if "action" in n:
+            leaves.append(n)
+        for kind in ("sequence", "fallback"):
+            for child in n.get(kind, []):
+                walk(child)
+
+    walk(tree)
+    leaves[-1]["controller"] = controller_of_last_leaf
+    data = {"btlang": 1, "system": {"states": {"x1": {"bounds": [-3, 3]}, "x2": {"bounds": [-3, 3]}},
+                                    "inputs": {"u": {"bounds": [-1, 1]}}, "dynamics": {"x1": "u", "x2": "0"}},
+            "regions": {"O": "abs(x1) > 5/2"}, "controllers": {"c": "sat(-x1, 1)", "push": "1"},
+            "tree": tree, "guarantees": {"unsafe": "O"}}
+    return spec_from_data(data), leaves[-1]["action"]
+
+
+def test_a_leaf_whose_region_is_too_large_to_use_is_taken_as_active_anywhere_never_proved_safe() -> None:
+    # 120 nodes with atoms of their own: the last leaf's Ω runs to ~900 nodes written out, past
+    # the checker's limit, so tree safety assumes it may run anywhere. With u = 1 (pushing through
+    # the wall at x1 = 5/2) that must not be proved; with the same inward law as the others it is.
+    from btlang.check.context import MAX_CHECK_REGION_NODES
+
+    spec, name = _big_tree_with("push")
+    compiled = compile_tree(spec)
+    assert compiled.shared.size(compiled.by_name(name).omega) > MAX_CHECK_REGION_NODES
+    assert _tree_safety(spec, compiled).verdict is not Verdict.PROVED
+    spec, _ = _big_tree_with("c")
+    result = _tree_safety(spec, compile_tree(spec))
+    assert result.verdict is Verdict.PROVED, result.detail
+
+
+def _tree_safety(spec, compiled):  # type: ignore[no-untyped-def]
+    from btlang.check import Checker
+
+    checker = Checker(spec, compiled)
+    checker.tree_safety()  # that stage alone: the others are not what this test is about
+    return next(c for c in checker.report.checks if c.key == "tree-safety").result
