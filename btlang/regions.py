@@ -116,7 +116,7 @@ class SharedRegions:
         self.names: list[sp.Symbol] = []        # in definition order
         self.order: dict[sp.Symbol, int] = {}
         self.sizes: dict[sp.Symbol, int] = {}   # the expanded size of each name (DAG sizes)
-        self._names: dict[Any, sp.Symbol] = {}
+        self._by_expression: dict[Any, sp.Symbol] = {}  # hash-consing
         self._expanded: dict[sp.Symbol, Any] = {}
         self._taken = taken
 
@@ -124,7 +124,7 @@ class SharedRegions:
         """``expr`` itself when it is a literal, else the name of its (unique) definition."""
         if _is_literal(expr):
             return expr
-        hit = self._names.get(expr)
+        hit = self._by_expression.get(expr)
         if hit is not None:
             return hit
         sym = sp.Symbol(_unique(name, self._taken))
@@ -132,7 +132,7 @@ class SharedRegions:
         self.names.append(sym)
         self.definitions[sym] = expr
         self.sizes[sym] = self.size(expr)
-        self._names[expr] = sym
+        self._by_expression[expr] = sym
         return sym
 
     def size(self, expr: Any) -> int:
@@ -243,13 +243,19 @@ class CompiledTree:
             out[la.R], out[la.S], out[la.F] = la.running, la.success, la.failure
         return out
 
+    def _closure(self, exprs: list[Any]) -> tuple[list[sp.Symbol], set[sp.Symbol]]:
+        """The shared names the expressions use (in definition order) and every other symbol they
+        or those names' definitions mention: one walk for the methods below."""
+        names = self.shared.names_in(exprs)
+        symbols = {s for e in exprs for s in e.free_symbols}
+        for name in names:
+            symbols |= self.shared.definitions[name].free_symbols
+        return names, symbols - set(self.shared.definitions)
+
     def leaf_symbols_in(self, exprs: list[Any]) -> list[sp.Symbol]:
         """The leaves' metadata symbols (R_i, S_i, F_i) the expressions use, through names too."""
-        metadata = self.metadata_map
-        found = {s for e in exprs for s in e.free_symbols if s in metadata}
-        for name in self.shared.names_in(exprs):
-            found |= {s for s in self.shared.definitions[name].free_symbols if s in metadata}
-        return sorted(found, key=str)
+        _, symbols = self._closure(exprs)
+        return sorted((s for s in symbols if s in self.metadata_map), key=str)
 
     def evaluate(self, exprs: list[Any], atom_masks: dict[sp.Symbol, Any], n: int) -> list[Any]:
         """Masks of abstract or as-derived regions from the abstract atoms' masks: the metadata
@@ -260,8 +266,9 @@ class CompiledTree:
         """:meth:`evaluate` with the order of evaluation worked out once (the dispatcher runs it
         every tick): the leaves' metadata symbols, then the shared names, then ``exprs``."""
         metadata = self.metadata_map
-        steps = [(s, metadata[s]) for s in self.leaf_symbols_in(exprs)]
-        steps += [(name, self.shared.definitions[name]) for name in self.shared.names_in(exprs)]
+        names, symbols = self._closure(exprs)
+        steps = [(s, metadata[s]) for s in sorted((s for s in symbols if s in metadata), key=str)]
+        steps += [(name, self.shared.definitions[name]) for name in names]
 
         def run(atom_masks: dict[sp.Symbol, Any], n: int) -> list[Any]:
             masks = dict(atom_masks)
@@ -274,12 +281,11 @@ class CompiledTree:
 
     def abstract_atoms_in(self, exprs: list[Any]) -> set[sp.Symbol]:
         """The abstract atoms the regions depend on (through metadata symbols and names too)."""
-        metadata = self.metadata_map
-        out = {s for e in exprs for s in e.free_symbols if s in self.atoms}
-        for name in self.shared.names_in(exprs):
-            out |= {s for s in self.shared.definitions[name].free_symbols if s in self.atoms}
-        for sym in self.leaf_symbols_in(exprs):
-            out |= metadata[sym].atoms(sp.Symbol) & set(self.atoms)
+        _, symbols = self._closure(exprs)
+        out = {s for s in symbols if s in self.atoms}
+        for sym in symbols:
+            if sym in self.metadata_map:
+                out |= self.metadata_map[sym].atoms(sp.Symbol) & set(self.atoms)
         return out
 
 
@@ -484,6 +490,7 @@ def compile_tree(spec: Spec) -> CompiledTree:
         cache: dict[Any, Any] = {}
         table = {s: evaluate_formula(e, g_columns, cache, len(g_rows)) for s, e in mapping.items()}
         table_cache = cache
+    position = {a: len(universe) - 1 - k for k, a in enumerate(universe)}  # an atom's bit in a table row
     evaluated = [0]  # names [0, evaluated) are in the table; compiling Ω adds names as it goes
 
     def from_table(ref: Any) -> Any:
@@ -502,7 +509,6 @@ def compile_tree(spec: Spec) -> CompiledTree:
         rows, columns = _truth_table_columns(used)
         if table is not None:
             # The rows of the global table where the atoms outside the region's are false.
-            position = {a: len(universe) - 1 - k for k, a in enumerate(universe)}
             index = np.zeros(len(rows), dtype=np.int64)
             for k, a in enumerate(used):
                 index |= ((rows >> (len(used) - 1 - k)) & 1) << position[a]

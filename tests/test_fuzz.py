@@ -67,6 +67,19 @@ def _run_with_limit(argv: list[str], seconds: int) -> tuple[int, str]:
         signal.signal(signal.SIGALRM, previous)
 
 
+def _case(argv: list[str], what: str, seconds: int = 10) -> tuple[int, str]:
+    """Run one fuzz case under the alarm: a hang or an escaping exception fails the test, naming
+    ``what`` was run; otherwise the exit code and stderr, which must hold no traceback."""
+    try:
+        code, err = _run_with_limit(argv, seconds)
+    except _Timeout:
+        pytest.fail(f"{argv[0]} took more than {seconds} s on {what}")
+    except Exception as exc:  # noqa: BLE001 - any escape is the failure these tests look for
+        pytest.fail(f"{argv[0]} raised {exc!r} on {what}")
+    assert "Traceback" not in err, (what, err)
+    return code, err
+
+
 def _fuzz(count: int, seed: int, tmp_path: Path) -> None:
     rng = random.Random(seed)
     for n in range(count):
@@ -75,14 +88,8 @@ def _fuzz(count: int, seed: int, tmp_path: Path) -> None:
         path.write_text(mutate(source.read_text(), rng), encoding="utf-8", errors="surrogatepass")
         for command in (["fmt", str(path), "--to", "yaml" if source.suffix == ".bt" else "bt"],
                         ["regions", str(path)]):
-            try:
-                code, err = _run_with_limit(command, 10)
-            except _Timeout:
-                pytest.fail(f"{command[0]} hung on mutant {n} of {source.name} (seed {seed}): {path.read_text()[:2000]}")
-            except Exception as exc:  # noqa: BLE001 - any escape is the failure this test looks for
-                pytest.fail(f"{command[0]} raised {exc!r} on mutant {n} of {source.name} (seed {seed})")
+            code, _ = _case(command, f"mutant {n} of {source.name} (seed {seed}): {path.read_text()[:2000]}")
             assert code in (0, 1, 2), (command, code)
-            assert "Traceback" not in err, err
 
 
 def test_eighty_mutants_of_the_shipped_specs(tmp_path: Path) -> None:
@@ -161,13 +168,7 @@ def _structures(count: int, seed: int, tmp_path: Path) -> None:
         commands = [["fmt", str(path), "--to", "bt", "-o", str(bt)], ["regions", str(path), "--format", "json"],
                     ["graph", str(path)], ["check", str(path)], ["simulate", str(path), "--t-max", "1"]]
         for command in commands:
-            try:
-                code, err = _run_with_limit(command, 10)
-            except _Timeout:
-                pytest.fail(f"{command[0]} hung on structure {n} (seed {seed}): {path.read_text()[:3000]}")
-            except Exception as exc:  # noqa: BLE001 - any escape is the failure this test looks for
-                pytest.fail(f"{command[0]} raised {exc!r} on structure {n} (seed {seed}): {path.read_text()[:3000]}")
-            assert "Traceback" not in err, err
+            code, err = _case(command, f"structure {n} (seed {seed}): {path.read_text()[:3000]}")
             if command[0] in ("fmt", "regions", "graph"):
                 # Every generated spec is valid: these must succeed, not just fail cleanly.
                 assert code == 0, (command, err, path.read_text()[:3000])
@@ -177,14 +178,13 @@ def _structures(count: int, seed: int, tmp_path: Path) -> None:
         out_yaml, out_bt = io.StringIO(), io.StringIO()
         assert main(["regions", str(path), "--format", "json"], out_yaml, io.StringIO()) == 0
         assert main(["regions", str(bt), "--format", "json"], out_bt, io.StringIO()) == 0
-        assert _without_paths(out_yaml.getvalue()) == _without_paths(out_bt.getvalue()), n
+        assert _canonical_json(out_yaml.getvalue()) == _canonical_json(out_bt.getvalue()), n
 
 
-def _without_paths(text: str) -> str:
+def _canonical_json(text: str) -> str:
     import json
 
-    data = json.loads(text)
-    return json.dumps(data, sort_keys=True)
+    return json.dumps(json.loads(text), sort_keys=True)
 
 
 def test_twelve_random_structures_through_every_command(tmp_path: Path) -> None:
@@ -246,14 +246,8 @@ def _odd_commands(count: int, seed: int, tmp_path: Path) -> None:
     rng = random.Random(seed)
     for n in range(count):
         argv = odd_command(rng, tmp_path)
-        try:
-            code, err = _run_with_limit(argv, 10)
-        except _Timeout:
-            pytest.fail(f"case {n} (seed {seed}) took more than 10 s: {argv}")
-        except Exception as exc:  # noqa: BLE001 - any escape is the failure this test looks for
-            pytest.fail(f"case {n} (seed {seed}) raised {exc!r}: {argv}")
+        code, err = _case(argv, f"case {n} (seed {seed}): {argv}")
         assert code in (0, 1, 2), (argv, code, err)
-        assert "Traceback" not in err, (argv, err)
         if code == 2:
             assert err.strip(), (argv, "an error must say what is wrong")
 
@@ -279,8 +273,8 @@ def test_check_on_a_three_hundred_node_structure_finishes_and_says_what_it_could
     data["guarantees"] = {"unsafe": "O", "goal": "G", "horizon": 20, "samples": 20}
     path = tmp_path / "big.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
-    code, err = _run_with_limit(["check", str(path)], 30)
-    assert code in (0, 1) and "Traceback" not in err
+    code, _ = _case(["check", str(path)], "a 300-node structure", seconds=30)
+    assert code in (0, 1)
     out = io.StringIO()
     main(["check", str(path), "--format", "json"], out, io.StringIO())
     checks = {c["key"]: c for c in json.loads(out.getvalue())["checks"]}
