@@ -381,3 +381,23 @@ def test_the_skeleton_truth_table_agrees_with_sympys_dpll(formula) -> None:
     value = _truth_table(formula, letters)
     assert value is not None
     assert bool(value.any()) == (satisfiable(formula) is not False)
+
+
+def test_the_skeleton_decides_complementary_relations_and_stays_sound_past_its_letter_count() -> None:
+    from region_checker.search import TRUTH_TABLE_LETTERS, propositionally_unsatisfiable
+
+    # x < 1/3 and x >= 1/3 are one letter and its negation (a non-dyadic bound): A ∧ (¬A ∨ B) ∧ (¬A ∨ ¬B)
+    # is empty at every point (sympy does not simplify it away by itself).
+    a, b = x < R(1, 3), y < -1
+    assert propositionally_unsatisfiable(sp.And(a, sp.Or(x >= R(1, 3), b), sp.Or(x >= R(1, 3), y >= -1)))
+    # With 1/7 in place of one 1/3 the letters differ: satisfiable (x = 1/5, y = -2), never called empty.
+    assert not propositionally_unsatisfiable(sp.And(a, sp.Or(x >= R(1, 3), b), sp.Or(x >= R(1, 7), y >= -1)))
+    # More relations than the truth table takes: sympy's DPLL on a small skeleton, the same answers.
+    many = [x * y > k for k in range(TRUTH_TABLE_LETTERS + 2)]
+    last = many[-1]
+    assert propositionally_unsatisfiable(sp.And(*many[:-1], sp.Or(last, a), sp.Or(sp.Not(last), a), sp.Not(a)))
+    assert not propositionally_unsatisfiable(sp.And(*many[:-1], sp.Or(last, a), sp.Or(sp.Not(last), a)))
+    # A partial function (sqrt of a negative is undefined) keeps it out entirely, whatever the logic.
+    # (The same unsatisfiable shape as above; the search must not even be tried on it.)
+    partial = sp.And(sp.sqrt(x) < 1, sp.Or(sp.sqrt(x) >= 1, b), sp.Or(sp.sqrt(x) >= 1, y >= -1))
+    assert partial is not sp.false and not propositionally_unsatisfiable(partial)
