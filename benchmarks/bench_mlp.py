@@ -130,6 +130,21 @@ def main() -> None:
               f"{t_mm32 * 1e3:6.2f} ms (at {t_mm32 / t32:4.2f} of it); max |Δu| vs float64 {err32:.1e}")
 
 
+def per_op() -> None:
+    """The hidden layers' elementwise work, op by op, against the matmul per hidden unit (float64,
+    10⁴ states × 50 units): what keeps the forward pass from its matmul-only bound."""
+    rng = np.random.default_rng(1)
+    z = rng.uniform(-40.0, 0.0, (10_000, 50))
+    t = np.exp(z)
+    out = np.empty_like(z)
+    w = rng.normal(size=(50, 50))
+    ops = {"exp": lambda: np.exp(z, out=out), "log1p": lambda: np.log1p(t, out=out),
+           "one-pass ufunc (add)": lambda: np.add(z, t, out=out), "matmul 50x50": lambda: np.matmul(z, w, out=out)}
+    per_unit = {name: best(lambda _: fn(), None, repeats=20) / z.size * 1e9 for name, fn in ops.items()}
+    print("per hidden unit, float64, N = 10^4: " + ", ".join(f"{k} {v:.2f} ns" for k, v in per_unit.items()))
+
+
 if __name__ == "__main__":
+    per_op()
     main()
     closed_loop(int(sys.argv[1]) if len(sys.argv) > 1 else 200)

@@ -232,6 +232,12 @@ def workload(sim: Simulator, name: str, n: int, rng: np.random.Generator) -> tup
     return X, np.zeros(n, bool)
 
 
+def _timed(fn) -> float:  # type: ignore[no-untyped-def]
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
 def main() -> None:
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 10_000
     try:
@@ -269,12 +275,21 @@ def main() -> None:
         X0, bits = workload(sim, name, n, rng)
         _, rate, share = btlang_run(sim, X0, bits, steps_batch)
         _, peer_rate = peer_run(peer, X0[:peer_states], bits[:peer_states], steps_peer)
+        if name == "safety":
+            peer_safety = peer_rate
         print(f"  {name:<7} btlang {rate:12,.0f} state-steps/s (controllers {share:5.1%} of the step)   "
               f"peer {peer_rate:9,.0f}   ratio {rate / peer_rate:7.1f}x")
         if name == "mlp":  # the same spec with `precision: float32` on the MLP controller
             _, rate32, share32 = btlang_run(sim32, X0, bits, steps_batch)
             print(f"  {'':<7} float32 {rate32:11,.0f} state-steps/s (controllers {share32:5.1%} of the step)   "
                   f"{'':>16}ratio {rate32 / peer_rate:7.1f}x")
+    # What bounds the safety step: the plant's trigonometry, four RK4 stages of sin θ and cos θ.
+    theta = rng.uniform(-np.pi, np.pi, n)
+    out = np.empty(n)
+    trig = min(_timed(lambda: (np.sin(theta, out=out), np.cos(theta, out=out))) for _ in range(50))
+    print(f"  plant trigonometry: sin + cos of {n} float64 angles {trig * 1e6:.0f} us; x 4 RK4 stages = "
+          f"{4 * trig * 1e3:.2f} ms of a step; 100x the peer's safety rate allows "
+          f"{n / (100 * peer_safety) * 1e3:.2f} ms")
 
 
 if __name__ == "__main__":
