@@ -587,6 +587,29 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     if args.evaluate:
         return _evaluate_weights(args, stdout, ctrl, features, scale, out, progress)
     data_path = Path(args.data) if args.data else None
+    dagger, evaluate = None, None
+    if args.dagger:
+        from btlang.dagger import DaggerSettings
+        from btlang.evaluate_mlp import closed_loop
+
+        g = spec.guarantees
+        if g is None or g.unsafe is None or g.goal is None:
+            raise SpecValidationError("--dagger runs the network in the tree and measures it there: the spec needs "
+                                      "guarantees with unsafe and goal (specs/pendulum.yaml has them)")
+        if args.mirror:
+            raise BtlangError("--dagger and --mirror: choose one (DAgger labels the states the network visits, "
+                              "mirror images would double them unlabelled)")
+        quick_settings = {"starts": 4, "labels": 8, "rollout_s": 10.0, "iterations": 50}
+        dagger = DaggerSettings(rounds=args.dagger, seed=args.seed, alone=not args.dagger_tree_only,
+                                **{**(quick_settings if quick else {}),
+                                   **({"labels": args.dagger_labels} if args.dagger_labels else {}),
+                                   **({"iterations": args.dagger_iterations} if args.dagger_iterations else {})})
+        if not args.closed_loop:
+            raise BtlangError("--dagger compares its rounds in closed loop: --closed-loop must be at least 1")
+        starts, horizon = args.closed_loop, 30.0 if quick else 150.0
+
+        def evaluate(mlp: Any) -> dict[str, Any]:
+            return closed_loop(spec, name, mlp, starts, args.seed + 100, horizon)
     executor = _campaign_executor(args, args.walks) if args.scheduler else None
     try:
         provenance = run_pipeline(features=features, scale=scale, out=out, trajectories=trajectories,
@@ -594,12 +617,13 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
                                   command=command, data_path=data_path,
                                   final_learning_rate=1e-5 if args.lr_decay else None, mirrored=args.mirror,
                                   split=args.split, walks=args.walks, executor=executor,
+                                  dagger=dagger, evaluate=evaluate, spec=spec, controller=name,
                                   progress=None if args.quiet else progress)
     finally:
         if executor is not None:
             executor.shutdown()
     held = provenance["heldout_trajectories"]
-    if args.closed_loop:
+    if args.closed_loop and "closed_loop" not in provenance:
         from btlang.evaluate_mlp import closed_loop
         from btlang.mlp import load_mlp
 
@@ -610,7 +634,12 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
         provenance["closed_loop"] = loop
         _write_output(json.dumps(provenance, indent=2) + "\n", str(out.with_suffix(".provenance.json")), stdout,
                       "provenance")
-        for set_name, rows in loop.items():
+    if "dagger" in provenance:
+        d = provenance["dagger"]
+        stdout.write(f"  DAgger: {len(d['rounds']) - 1} rounds, {d['pairs']} pairs; kept round {d['kept_round']} "
+                     "(0 is behavioral cloning), by the closed-loop measures\n")
+    if "closed_loop" in provenance:
+        for set_name, rows in provenance["closed_loop"].items():
             if isinstance(rows, dict) and "tree" in rows:
                 stdout.write(f"  closed loop from {rows['starts']} starts {set_name}: " + "; ".join(
                     f"{run} reached G {r['reached_goal']}, entered O {r['entered_unsafe']}"
@@ -833,6 +862,17 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--closed-loop", type=_count_in(0, 100_000), default=None, metavar="N",
                        help="after training, run the controller alone and in the tree from N fixed starts near "
                             "downright and in B1, recorded in the provenance (default 200; 10 with --quick; 0: skip)")
+    train.add_argument("--dagger", type=_count_in(0, 100), default=0, metavar="R",
+                       help="after behavioral cloning, R rounds of DAgger: run the network in closed loop, label "
+                            "the states it visits by new optimal solves, retrain; the best round by the closed-loop "
+                            "measures is kept (needs the spec's guarantees: unsafe, goal)")
+    train.add_argument("--dagger-labels", type=_count_in(1, 100_000), default=None, metavar="N",
+                       help="states labelled per DAgger round (default 400; --quick 8)")
+    train.add_argument("--dagger-iterations", type=_count_in(1, 10_000_000), default=None, metavar="N",
+                       help="Adam iterations per DAgger round, from the current weights (default 60000; --quick 50)")
+    train.add_argument("--dagger-tree-only", action="store_true",
+                       help="label only the states the network visits inside the tree, not alone from B1 "
+                            "(faster rounds; the network then loses the controller-alone rates)")
     train.add_argument("--split", choices=["trajectories", "pairs"], default="trajectories",
                        help="trajectories (default): hold out 10 %% of the trajectories whole, then the paper's "
                             "90/10 of the remaining pairs, and report both; pairs: the paper's split alone")

@@ -59,7 +59,6 @@ def closed_loop(spec: Any, controller: str, weights: Any, starts: int, seed: int
     and inside the tree, from the same fixed starts near downright rest (S1') and in B1 = Oᶜ.
     ``weights`` is the trained network (it replaces the one the spec points to). Rates of reaching
     G, being in G at the end and entering O; the mean time to G; the mean cost J at t_max."""
-    from btlang.check import Checker
     from btlang.regions import compile_tree
     from btlang.simulate import Simulator
 
@@ -68,19 +67,9 @@ def closed_loop(spec: Any, controller: str, weights: Any, starts: int, seed: int
         return {"skipped": "the spec names no guarantees.unsafe and goal"}
     spec = spec.with_mlp(controller, weights)
     sim = Simulator(compile_tree(spec))
-    checker = Checker(spec, samples=10)
-    safety = next((leaf for leaf in spec.leaves if leaf.success is not None
-                   and hasattr(leaf.success, "inner")), None)
-    sets = {"B1": ~spec.regions[g.unsafe]}
-    if safety is not None:
-        sets = {"near downright (S1')": safety.success.inner.predicate, **sets}  # type: ignore[union-attr]
     cost = [j for j, st in enumerate(spec.states.values()) if st.cost]
     out: dict[str, Any] = {"seed": seed, "starts": starts, "t_max": t_max}
-    for k, (name, region) in enumerate(sets.items()):
-        X0 = checker.sample(region, starts, seed + k)
-        if len(X0) < starts and k == 0 and g.safety_equilibrium:
-            # S1' a single point (the literal paper): a box of 1 % of the domain around it instead.
-            X0, name = _around(spec, checker, g.safety_equilibrium, starts, seed + k), "near the safety equilibrium"
+    for name, X0 in start_sets(spec, starts, seed).items():
         if len(X0) == 0:
             out[name] = {"starts": 0}
             continue
@@ -93,6 +82,28 @@ def closed_loop(spec: Any, controller: str, weights: Any, starts: int, seed: int
                          "time_to_goal_mean": float(res.time_to_goal[reached].mean()) if reached.any() else None,
                          "cost_at_end_mean": float(res.final[:, cost[0]].mean()) if cost else None}
         out[name] = {"starts": int(len(X0)), **rows}
+    return out
+
+
+def start_sets(spec: Any, starts: int, seed: int) -> dict[str, Array]:
+    """The fixed start sets of the closed-loop measures: ``starts`` states near downright rest
+    (the safety leaf's inner success region S1', seed) and in B1 = Oᶜ (seed + 1)."""
+    from btlang.check import Checker
+
+    g = spec.guarantees
+    checker = Checker(spec, samples=10)
+    safety = next((leaf for leaf in spec.leaves if leaf.success is not None
+                   and hasattr(leaf.success, "inner")), None)
+    sets = {"B1": ~spec.regions[g.unsafe]}
+    if safety is not None:
+        sets = {"near downright (S1')": safety.success.inner.predicate, **sets}  # type: ignore[union-attr]
+    out: dict[str, Array] = {}
+    for k, (name, region) in enumerate(sets.items()):
+        X0 = checker.sample(region, starts, seed + k)
+        if len(X0) < starts and k == 0 and g.safety_equilibrium:
+            # S1' a single point (the literal paper): a box of 1 % of the domain around it instead.
+            X0, name = _around(spec, checker, g.safety_equilibrium, starts, seed + k), "near the safety equilibrium"
+        out[name] = X0
     return out
 
 

@@ -70,8 +70,10 @@ class Trajectory:
     times: Array
     states: Array      # (N, 4)
     controls: Array    # (N,)
+    costates: Array    # (N, 4): λ(t) at the same times, the warm start for a solve from a nearby state
     residual: float
     hamiltonian_spread: float
+    horizon: float     # the final time T: the state at times[k] has T − times[k] to go
 
 
 def solve(problem: Problem, x0: Array, guess: Array, tol: float = 1e-8,
@@ -91,5 +93,5 @@ def solve(problem: Problem, x0: Array, guess: Array, tol: float = 1e-8,
     times = np.arange(0.0, problem.horizon, 0.01)
     z = sol.sol(times)
     H = problem.hamiltonian(z)
-    return Trajectory(x0, lam0, times, z[:4].T.copy(), problem.control(z), residual,
-                      float(np.max(H) - np.min(H)))
+    return Trajectory(x0, lam0, times, z[:4].T.copy(), problem.control(z), z[4:].T.copy(), residual,
+                      float(np.max(H) - np.min(H)), problem.horizon)

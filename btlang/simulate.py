@@ -150,6 +150,14 @@ class Simulator:
             return np.full(len(X), np.nan)
         return np.min(_columns(self._margin, X, len(X)), axis=1)
 
+    def in_goal(self, X: Array) -> NDArray[np.bool_]:
+        """Rows of X in the goal region (all False when the tree names none)."""
+        return self._mask(self._goal, X)
+
+    def in_unsafe(self, X: Array) -> NDArray[np.bool_]:
+        """Rows of X in the unsafe region (all False when the tree names none)."""
+        return self._mask(self._unsafe, X)
+
     def _mask(self, fn: Callable[..., Any] | None, X: Array) -> NDArray[np.bool_]:
         if fn is None:
             return np.zeros(len(X), dtype=bool)

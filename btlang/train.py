@@ -14,6 +14,7 @@ The pipeline (``btlang train SPEC``):
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import multiprocessing as mp
@@ -84,7 +85,8 @@ def _walk(settings: WalkSettings, queue: Any = None) -> tuple[list[dict[str, Any
 
 
 def _record(traj: Any) -> dict[str, Any]:
-    return {"states": traj.states, "controls": traj.controls, "residual": traj.residual,
+    return {"states": traj.states, "controls": traj.controls, "costates": traj.costates,
+            "time_to_go": traj.horizon - traj.times, "residual": traj.residual,
             "hamiltonian_spread": traj.hamiltonian_spread, "x0": traj.x0}
 
 
@@ -130,6 +132,9 @@ def generate_dataset(trajectories: int, seed: int, workers: int = 2, u_max: floa
     controls = np.concatenate([t["controls"] for t in trajs])
     return {
         "states": states, "controls": controls,
+        # Costates and time to go per pair: a solve from a state near a pair starts from them (DAgger).
+        "costates": np.concatenate([t["costates"] for t in trajs]),
+        "time_to_go": np.concatenate([t["time_to_go"] for t in trajs]),
         "trajectory_index": np.concatenate([np.full(len(t["controls"]), i) for i, t in enumerate(trajs)]),
         "starts": np.array([t["x0"] for t in trajs]),
         "trajectories": len(trajs), "solves": solves,
@@ -207,12 +212,14 @@ class TrainResult:
     iterations: int
     seconds: float
     heldout: dict[str, Any] | None = None  # the held-out trajectories' errors (trajectory-level split)
+    held_groups: NDArray[np.int64] | None = None  # which trajectories were held out
 
 
 def train(features: Array, targets: Array, scale: float, *, iterations: int, seed: int,
           batch: int = 256, learning_rate: float = 1e-3, hidden: tuple[int, ...] = (50, 50, 50),
           final_learning_rate: float | None = None, groups: NDArray[np.int64] | None = None,
-          held_out: float = 0.1, progress: Callable[[str], None] | None = None) -> TrainResult:
+          held_out: float = 0.1, initial: TrainResult | None = None,
+          progress: Callable[[str], None] | None = None) -> TrainResult:
     """Adam on mini-batches; 90 % of the pairs train, 10 % test (split by a seeded permutation).
 
     With ``groups`` (the trajectory of each pair), a share ``held_out`` of the *trajectories* is
@@ -220,26 +227,35 @@ def train(features: Array, targets: Array, scale: float, *, iterations: int, see
     held-out trajectories measure what the pair split cannot (every pair-split test pair has a
     training neighbour 0.01 s away). With ``final_learning_rate`` the rate decays from
     ``learning_rate`` along a cosine (a constant rate leaves the loss at Adam's noise floor).
+    With ``initial``, training continues from its weights and keeps its input normalization
+    (DAgger's rounds: the network's inputs mean the same throughout) and its held-out
+    trajectories (they stay out of every round); Adam's moments start at 0.
     """
     start = time.perf_counter()
     rng = np.random.default_rng(seed)
     pool = np.arange(len(targets))
     held = np.zeros(0, dtype=np.int64)
+    out_groups: NDArray[np.int64] | None = None
     if groups is not None:
         names = np.unique(groups)
         k = max(1, round(held_out * len(names))) if len(names) > 1 else 0
-        out_groups = np.random.default_rng(seed + 1).choice(names, size=k, replace=False)
+        out_groups = (np.random.default_rng(seed + 1).choice(names, size=k, replace=False)
+                      if initial is None or initial.held_groups is None else initial.held_groups)
         mask = np.isin(groups, out_groups)
         held, pool = np.flatnonzero(mask), np.flatnonzero(~mask)
     order = pool[rng.permutation(len(pool))]
     n_train = int(0.9 * len(order))
     tr, te = order[:n_train], order[n_train:]
-    mean = features[tr].mean(axis=0)
-    std = features[tr].std(axis=0)
-    std = np.where(std > 1e-12, std, 1.0)
+    if initial is None:
+        mean = features[tr].mean(axis=0)
+        std = features[tr].std(axis=0)
+        std = np.where(std > 1e-12, std, 1.0)
+        start_params = init_params([features.shape[1], *hidden, 1], rng)
+    else:
+        mean, std, start_params = initial.mean, initial.std, initial.params
     X = (features - mean) / std
-    shapes = [p.shape for p in init_params([features.shape[1], *hidden, 1], np.random.default_rng(0))]
-    flat = np.concatenate([p.ravel() for p in init_params([features.shape[1], *hidden, 1], rng)])
+    shapes = [p.shape for p in start_params]
+    flat = np.concatenate([p.ravel() for p in start_params])
     # One flat vector with views per layer: Adam is a handful of vector operations per step.
     params, offset = [], 0
     for shape in shapes:
@@ -278,7 +294,8 @@ def train(features: Array, targets: Array, scale: float, *, iterations: int, see
                    "per_trajectory_mse": {"median": float(np.median(per)), "p90": float(np.quantile(per, 0.9)),
                                           "max": float(per.max())}}
     return TrainResult([p.copy() for p in params], mean, std, mse(tr), mse(te) if len(te) else float("nan"),
-                       iterations, time.perf_counter() - start, heldout)
+                       iterations, time.perf_counter() - start, heldout,
+                       out_groups)
 
 
 def to_mlp(result: TrainResult, scale: float) -> Mlp:
@@ -319,9 +336,14 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
                  iterations: int, seed: int, workers: int, command: str, data_path: Path | None = None,
                  final_learning_rate: float | None = None, mirrored: bool = False,
                  split: str = "pairs", walks: int = WALKS, executor: Executor | None = None,
+                 dagger: Any = None, evaluate: Callable[[Mlp], dict[str, Any]] | None = None,
+                 spec: Any = None, controller: str | None = None,
                  progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Data, training, artifacts. ``split``: "pairs" is the paper's 90/10 of the pairs;
-    "trajectories" holds out 10 % of the trajectories whole first (then 90/10 of the rest's pairs)."""
+    "trajectories" holds out 10 % of the trajectories whole first (then 90/10 of the rest's pairs).
+    ``dagger`` (a :class:`btlang.dagger.DaggerSettings`) adds DAgger rounds after behavioral
+    cloning, run on ``spec``'s tree with ``controller`` and compared by ``evaluate`` (closed loop);
+    the best round's network is written."""
     wall = time.perf_counter()
     reused = data_path is not None and data_path.exists()
     if reused:
@@ -349,6 +371,11 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
     result = train(X, controls, scale, iterations=iterations, seed=seed,
                    final_learning_rate=final_learning_rate, groups=groups if split == "trajectories" else None,
                    progress=progress)
+    cloning, history, aggregated = result, None, data
+    if dagger is not None:
+        assert evaluate is not None and controller is not None and not mirrored
+        result, aggregated, history = _run_dagger(spec, controller, data, result, features, scale, dagger, evaluate,
+                                                  workers, executor, progress)
     mlp = to_mlp(result, scale)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".tmp.npz")
@@ -369,13 +396,41 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
         "dataset": str(data_path) if data_path is not None else None, "dataset_reused": reused,
         "split": ("90/10 of the pairs (seeded permutation)" if split == "pairs" else
                   "10 % of the trajectories held out whole (seed + 1), then 90/10 of the remaining pairs"),
-        "train_mse": result.train_mse, "test_mse": result.test_mse, "paper": PAPER,
+        "train_mse": cloning.train_mse, "test_mse": cloning.test_mse, "paper": PAPER,
         "heldout_trajectories": result.heldout,
         "data_sha256": dataset_digest(data["states"], data["controls"]),
         "walks": walks,
-        "data_seconds": round(data["seconds"], 1), "train_seconds": round(result.seconds, 1),
+        "data_seconds": round(data["seconds"], 1), "train_seconds": round(cloning.seconds, 1),
         "wall_seconds": round(time.perf_counter() - wall, 1),
         "python": sys.version.split()[0], "numpy": np.__version__, "machine": platform.machine(),
     }
+    if history is not None:
+        kept = next(r for r in history if r["kept"])
+        provenance["dagger"] = {
+            "settings": dataclasses.asdict(dagger), "kept_round": kept["round"], "rounds": history,
+            "pairs": int(len(aggregated["controls"])),
+            "data_sha256": dataset_digest(aggregated["states"], aggregated["controls"]),
+            "behavioral_cloning_heldout_trajectories": cloning.heldout,
+            "seconds": round(sum(r.get("seconds", 0.0) for r in history), 1),
+            "note": "train_mse/test_mse are behavioral cloning's (round 0, the paper's protocol); "
+                    "heldout_trajectories and closed_loop are the kept round's"}
+        provenance["closed_loop"] = kept["closed_loop"]
     out.with_suffix(".provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
     return provenance
+
+
+def _run_dagger(spec: Any, controller: str, data: dict[str, Any], result: TrainResult,
+                features: Callable[[Array], Array], scale: float, settings: Any,
+                evaluate: Callable[[Mlp], dict[str, Any]], workers: int, executor: Executor | None,
+                progress: Callable[[str], None] | None) -> tuple[TrainResult, dict[str, Any], list[dict[str, Any]]]:
+    """DAgger's rounds, labelling on ``executor``, or on ``workers`` local processes."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from btlang.dagger import run_dagger
+
+    if executor is not None or workers <= 1:
+        return run_dagger(spec=spec, controller=controller, data=data, result=result, features=features, scale=scale,
+                          settings=settings, evaluate=evaluate, executor=executor, progress=progress)
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+        return run_dagger(spec=spec, controller=controller, data=data, result=result, features=features, scale=scale,
+                          settings=settings, evaluate=evaluate, executor=pool, progress=progress)
