@@ -144,8 +144,23 @@ def test_shipped_weights_have_provenance() -> None:
     mlp = load_mlp(weights)
     assert mlp.n_inputs == provenance["architecture"]["inputs"]
     assert provenance["max_terminal_residual"] < 1e-8
-    # The shipped weights match the paper's reported fit (2.27e-3 test MSE) or better.
-    assert provenance["mirrored"] is False and provenance["test_mse"] < 2.3e-3
+    assert provenance["mirrored"] is False
+    # The paper's pair-split figure and the honest ones side by side (#16): whole trajectories held
+    # out (their error far above the pair split's, as expected), the data's hash, DAgger's rounds
+    # with the closed-loop measures that chose the kept one.
+    held = provenance["heldout_trajectories"]
+    assert held["trajectories"] > 0 and held["mse"] > provenance["test_mse"] > 0
+    assert len(provenance["data_sha256"]) == 64
+    dagger = provenance["dagger"]
+    assert "--dagger" in provenance["command"] and len(dagger["rounds"]) >= 2
+    kept = [r for r in dagger["rounds"] if r["kept"]]
+    assert len(kept) == 1 and provenance["closed_loop"] == kept[0]["closed_loop"]
+    from btlang.dagger import score
+
+    assert kept[0]["score"] == list(score(kept[0]["closed_loop"]))
+    assert all(tuple(r["score"]) <= tuple(kept[0]["score"]) for r in dagger["rounds"])
+    assert all(rows["tree"]["entered_unsafe"] == 0 for rows in provenance["closed_loop"].values()
+               if isinstance(rows, dict) and "tree" in rows)
 
 
 def test_evaluate_measures_the_weights_on_fresh_trajectories_and_records_it(tmp_path: Path) -> None:
