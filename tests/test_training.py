@@ -215,3 +215,35 @@ def test_walks_on_a_dask_cluster_give_the_same_data() -> None:
                       dashboard_address=None) as cluster, Client(cluster) as client:
         remote = generate_dataset(4, seed=3, executor=client.get_executor())
     assert remote["sha256"] == local["sha256"] and remote["trajectories"] == 4
+
+
+@pytest.mark.slow
+def test_regenerated_walks_give_the_shipped_data() -> None:
+    """#16 item 4: the provenance's seed regenerates the very pairs the shipped weights were trained
+    on (their SHA-256 is recorded). About 8 min on 2 cores."""
+    provenance = json.loads((SPECS / "pendulum" / "mlp.provenance.json").read_text())
+    data = generate_dataset(provenance["trajectories"], provenance["seed"], workers=2, walks=provenance["walks"])
+    assert data["solves"] == provenance["solves"]
+    assert data["sha256"] == provenance["data_sha256"]
+
+
+@pytest.mark.slow
+def test_the_shipped_training_command_reproduces_the_shipped_weights(tmp_path: Path) -> None:
+    """The provenance's command, from scratch (no saved dataset), into a scratch file: the same data,
+    the same kept round and closed-loop figures, and the goals of #16 that the README says are met.
+    About 30 min on 2 cores."""
+    shipped = json.loads((SPECS / "pendulum" / "mlp.provenance.json").read_text())
+    out = tmp_path / "mlp.npz"
+    args = ["train", str(SPECS / "pendulum.yaml"), "--seed", "0", "--dagger", "5", "--quiet", "--out", str(out)]
+    assert main(args, io.StringIO(), io.StringIO()) == 0
+    again = json.loads(out.with_suffix(".provenance.json").read_text())
+    assert again["data_sha256"] == shipped["data_sha256"]
+    assert again["dagger"]["kept_round"] == shipped["dagger"]["kept_round"]
+    loop = again["closed_loop"]
+    for name, rows in loop.items():
+        if isinstance(rows, dict) and "tree" in rows:
+            assert rows["tree"]["entered_unsafe"] == 0
+            assert rows["u_DD alone"]["reached_goal"] >= 0.9 * rows["starts"]
+            assert rows["tree"]["time_to_goal_mean"] == pytest.approx(
+                shipped["closed_loop"][name]["tree"]["time_to_goal_mean"], abs=0.5)
+    assert loop["near downright (S1')"]["tree"]["time_to_goal_mean"] <= 10.0
