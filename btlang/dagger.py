@@ -17,9 +17,10 @@ the network, run in closed loop, drifts to states that no trajectory came near, 
    the last (the first at λ); a path that fails stops where it is, and the furthest state solved
    is labelled instead ("part way"), which widens the data towards x for the next round. Keep
    the first ``keep_s`` seconds of each solved trajectory: the visited state and its optimal
-   continuation. A state whose solve fails at every step is reported, not labelled.
+   continuation. A state whose first step fails is counted, not labelled.
 3. **Retrain**: continue Adam from the current weights on the aggregated pairs (the input
-   normalization stays the base data's), then measure in closed loop on starts of another seed.
+   normalization stays the base data's, the held-out trajectories stay out), then measure in
+   closed loop on starts of another seed.
 
 The rounds' networks are compared by those closed-loop measures, never by a pair MSE, and the
 best is kept (round 0, plain behavioral cloning, included).
@@ -57,7 +58,8 @@ class DaggerSettings:
     # behavioral-cloning network of the shipped run (400 labels, 60 000 iterations, 200 starts): with
     # the tree's states only, rounds 1-2 took the tree from near downright from 18.9 s to 10.1/9.1 s
     # but the controller alone from B1 from 197/200 to 44/200 and 24/200 (states the tree never lets
-    # it visit leave its data); with its own states too, 11.5/10.5 s and 118/200, 171/200.
+    # it visit leave its data); with its own states too (the shipped run's rounds 1-2), 13.9/11.8 s
+    # and 90/200, 200/200.
     alone: bool = True
     seed: int = 0
 
@@ -158,7 +160,7 @@ def visited_states(spec: Any, controller: str, mlp: Any, starts: int, seed: int,
     columns = [list(spec.states).index(s) for s in ("y", "v", "theta", "omega")]
     pools: list[Array] = []
     sources: dict[str, int] = {}
-    for k, (name, X0) in enumerate(start_sets(spec, starts, seed).items()):
+    for name, X0 in start_sets(spec, starts, seed).items():
         runs = [("tree", None)] + ([("alone", controller)] if name == "B1" and alone else [])
         for run, only in runs:
             res = sim.run(X0, t_max, SAMPLING_S, only=only, record=True)

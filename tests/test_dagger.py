@@ -79,11 +79,14 @@ def test_a_state_out_of_reach_is_labelled_part_way_or_not_at_all(nominal) -> Non
     x = np.array([30.0, 8.0, 3.0, 0.0])
     x_a, lam, tau = anchors(nominal, x[None])
     (found,) = label_states(x[None], x_a, lam, tau, 2.0, 1.0)
-    if found is not None:
-        assert not found["reached_target"]
-        x0 = found["states"][0]
-        assert not np.allclose(x0, x)
-        assert np.max(np.abs(_end_state(x0, found["costates"][0], float(found["time_to_go"][0])))) < 1e-7
+    assert found is not None and not found["reached_target"]   # a few steps out, then a failure
+    x0 = found["states"][0]
+    assert not np.allclose(x0, x)
+    # On the straight path from the anchor to x, and truly optimal from where it stopped.
+    direction = (x - x_a[0]) / np.linalg.norm(x - x_a[0])
+    offset = x0 - x_a[0]
+    np.testing.assert_allclose(offset, (offset @ direction) * direction, atol=1e-9)
+    assert np.max(np.abs(_end_state(x0, found["costates"][0], float(found["time_to_go"][0])))) < 1e-7
 
 
 def test_labels_do_not_depend_on_who_computes_them(nominal) -> None:
