@@ -170,7 +170,7 @@ def visited_states(spec: Any, controller: str, mlp: Any, starts: int, seed: int,
             finite = np.all(np.isfinite(flat), axis=1)
             # The tree's states where the leaf acts; the controller alone's while it is still in B1.
             acting = (np.isin(res.trace["leaf"], leaf_ids).ravel() if only is None
-                      else finite & ~sim.in_unsafe(np.where(finite[:, None], flat, 0.0)))
+                      else ~sim.in_unsafe(np.where(finite[:, None], flat, 0.0)))
             mask = before_goal.ravel() & acting & finite
             states = flat[mask][:, columns]
             sources[f"{run} from {name}"] = int(len(states))
@@ -191,14 +191,19 @@ def visited_states(spec: Any, controller: str, mlp: Any, starts: int, seed: int,
 REACH_BAR = 0.9   # the controller alone should reach G from 90 % of the starts of each set (#16)
 
 
+def _start_sets(loop: dict[str, Any]) -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
+    """(set name, its rows, the controller-alone row) for each start set a closed loop measured."""
+    return [(name, rows, next(v for k, v in rows.items() if k.endswith(" alone")))
+            for name, rows in loop.items() if isinstance(rows, dict) and "tree" in rows]
+
+
 def score(loop: dict[str, Any]) -> tuple[float, float]:
     """What the rounds are compared by: first the share of starts from which the controller alone
     reaches G, counted up to REACH_BAR in each start set (past the bar, reaching more is not worth
     a slower tree); then the tree's mean time to G summed over the sets (less is better)."""
     reached, time_to_goal = 0.0, 0.0
-    for rows in loop.values():
-        if isinstance(rows, dict) and "tree" in rows and rows["starts"]:
-            alone = next(v for k, v in rows.items() if k.endswith(" alone"))
+    for _, rows, alone in _start_sets(loop):
+        if rows["starts"]:
             reached += min(alone["reached_goal"] / rows["starts"], REACH_BAR)
             time_to_goal += rows["tree"]["time_to_goal_mean"] or float("inf")
     return reached, -time_to_goal
@@ -247,10 +252,8 @@ def run_dagger(*, spec: Any, controller: str, data: dict[str, Any], result: Any,
 
 def _describe(loop: dict[str, Any]) -> str:
     parts = []
-    for name, rows in loop.items():
-        if isinstance(rows, dict) and "tree" in rows:
-            alone = next(v for k, v in rows.items() if k.endswith(" alone"))
-            mean = rows["tree"]["time_to_goal_mean"]
-            parts.append(f"{name}: alone reached G {alone['reached_goal']}/{rows['starts']}, tree mean time to G "
-                         + (f"{mean:.1f} s" if mean is not None else "—"))
+    for name, rows, alone in _start_sets(loop):
+        mean = rows["tree"]["time_to_goal_mean"]
+        parts.append(f"{name}: alone reached G {alone['reached_goal']}/{rows['starts']}, tree mean time to G "
+                     + (f"{mean:.1f} s" if mean is not None else "—"))
     return "; ".join(parts)

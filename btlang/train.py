@@ -424,13 +424,13 @@ def _run_dagger(spec: Any, controller: str, data: dict[str, Any], result: TrainR
                 evaluate: Callable[[Mlp], dict[str, Any]], workers: int, executor: Executor | None,
                 progress: Callable[[str], None] | None) -> tuple[TrainResult, dict[str, Any], list[dict[str, Any]]]:
     """DAgger's rounds, labelling on ``executor``, or on ``workers`` local processes."""
+    import contextlib
     from concurrent.futures import ProcessPoolExecutor
 
     from btlang.dagger import run_dagger
 
-    if executor is not None or workers <= 1:
-        return run_dagger(spec=spec, controller=controller, data=data, result=result, features=features, scale=scale,
-                          settings=settings, evaluate=evaluate, executor=executor, progress=progress)
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+    local = executor is None and workers > 1
+    with (ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) if local
+          else contextlib.nullcontext(executor)) as pool:
         return run_dagger(spec=spec, controller=controller, data=data, result=result, features=features, scale=scale,
                           settings=settings, evaluate=evaluate, executor=pool, progress=progress)
