@@ -33,6 +33,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from btlang.kernels import numba_available  # noqa: E402
 from btlang.regions import compile_tree  # noqa: E402
 from btlang.simulate import Simulator  # noqa: E402
 from btlang.spec import load_spec  # noqa: E402
@@ -199,20 +200,42 @@ def peer_run(peer: PeerTree, X0: np.ndarray, bits: np.ndarray, steps: int) -> tu
     return out, len(X0) * steps / (time.perf_counter() - start)
 
 
+class _TimedControllers:
+    """Stands in for a simulator's ControllerBank and adds up the time spent in it."""
+
+    def __init__(self, bank) -> None:  # type: ignore[no-untyped-def]
+        self.bank, self.seconds = bank, 0.0
+
+    def __call__(self, name, X):  # type: ignore[no-untyped-def]
+        t = time.perf_counter()
+        out = self.bank(name, X)
+        self.seconds += time.perf_counter() - t
+        return out
+
+    def rows(self, name, X, rows):  # type: ignore[no-untyped-def]
+        t = time.perf_counter()
+        out = self.bank.rows(name, X, rows)
+        self.seconds += time.perf_counter() - t
+        return out
+
+
 def btlang_run(sim: Simulator, X0: np.ndarray, bits: np.ndarray, steps: int) -> tuple[np.ndarray, float, float]:
-    """The batch loop of Simulator.run, timed, with the controllers' share of the step."""
+    """The batch loop of Simulator.run (its `step`: tick, controllers, RK4), timed, with the
+    share of the step spent in the controllers that run outside the fused tick (on the numba
+    backend the expression controllers are inside it, so only the MLP's share is measured)."""
     X = X0.copy()
     M = np.asarray(bits, dtype=bool)[:, None].copy()
-    controllers = 0.0
-    start = time.perf_counter()
-    for _ in range(steps):
-        M, active = sim.dispatcher.step(X, M)
-        t = time.perf_counter()
-        U = sim.inputs(X, active)
-        controllers += time.perf_counter() - t
-        X = sim._rk4(X, U, DT, active, None)
-    total = time.perf_counter() - start
-    return X, len(X0) * steps / total, controllers / total
+    bank = sim.controllers
+    timed = _TimedControllers(bank)
+    sim.controllers = timed  # type: ignore[assignment]
+    try:
+        start = time.perf_counter()
+        for _ in range(steps):
+            M, _active, _U, X = sim.step(X, M, DT)
+        total = time.perf_counter() - start
+    finally:
+        sim.controllers = bank
+    return X, len(X0) * steps / total, timed.seconds / total
 
 
 def workload(sim: Simulator, name: str, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -250,26 +273,36 @@ def main() -> None:
     ctrl = spec.controllers["u_DD"]
     spec32 = spec.with_mlp("u_DD", ctrl.mlp.with_precision("float32"))
     sim32 = Simulator(compile_tree(spec32))
+    # The numba backend (the `fast` extra), when installed: the same tree, compiled per-row loops.
+    fast = {}
+    if numba_available():
+        fast = {"float64": Simulator(compile_tree(spec), backend="numba"),
+                "float32": Simulator(compile_tree(spec32), backend="numba")}
     mlp_path = ctrl.path
     peer = PeerTree(Network(mlp_path))
     rng = np.random.default_rng(0)
     leaf_of = {leaf.id: leaf.name for leaf in spec.leaves}
     print(f"specs/pendulum.yaml, RK4, dt = {DT} s; btlang batch at N = {n} vs the hand-written py_trees peer")
     # Agreement first: 20 starts per workload, 300 ticks, same active leaf at every tick.
-    worst = 0.0
-    for name in ("safety", "mlp", "mixed"):
-        X0, bits = workload(sim, name, 20, rng)
-        X, M = X0.copy(), bits[:, None].copy()
-        xs = [[float(v) for v in row] for row in X0]
-        bs = [bool(b) for b in bits]
-        for _ in range(300):
-            M, active = sim.dispatcher.step(X, M)
-            X = sim._rk4(X, sim.inputs(X, active), DT, active, None)
-            for i in range(len(xs)):
-                xs[i], bs[i], leaf = peer.step(xs[i], bs[i])
-                assert leaf == leaf_of[int(active[i])], (name, i, leaf, leaf_of[int(active[i])])
-        worst = max(worst, float(np.max(np.abs(X - np.array(xs)))))
-    print(f"  agreement: same active leaf at every tick; max |x_btlang − x_peer| after 300 ticks = {worst:.2g}")
+    for label, checked in (("numpy", sim), ("numba", fast.get("float64"))):
+        if checked is None:
+            continue
+        worst = 0.0
+        for name in ("safety", "mlp", "mixed"):
+            X0, bits = workload(sim, name, 20, rng)
+            X, M = X0.copy(), bits[:, None].copy()
+            xs = [[float(v) for v in row] for row in X0]
+            bs = [bool(b) for b in bits]
+            for _ in range(300):
+                M, active, _, X = checked.step(X, M, DT)
+                for i in range(len(xs)):
+                    xs[i], bs[i], leaf = peer.step(xs[i], bs[i])
+                    assert leaf == leaf_of[int(active[i])], (name, i, leaf, leaf_of[int(active[i])])
+            worst = max(worst, float(np.max(np.abs(X - np.array(xs)))))
+        print(f"  agreement ({label} backend): same active leaf at every tick; max |x_btlang − x_peer| after "
+              f"300 ticks = {worst:.2g}")
+    if not fast:
+        print("  (numba is not installed: pip install 'btlang[fast]' adds the numba backend's rows)")
     for name, steps_batch, peer_states, steps_peer in (("safety", 200, 40, 100), ("mlp", 200, 40, 100),
                                                        ("mixed", 2000, 20, 500)):
         X0, bits = workload(sim, name, n, rng)
@@ -279,10 +312,17 @@ def main() -> None:
             peer_safety = peer_rate
         print(f"  {name:<7} btlang {rate:12,.0f} state-steps/s (controllers {share:5.1%} of the step)   "
               f"peer {peer_rate:9,.0f}   ratio {rate / peer_rate:7.1f}x")
+        rows = []
         if name == "mlp":  # the same spec with `precision: float32` on the MLP controller
-            _, rate32, share32 = btlang_run(sim32, X0, bits, steps_batch)
-            print(f"  {'':<7} float32 {rate32:11,.0f} state-steps/s (controllers {share32:5.1%} of the step)   "
-                  f"{'':>16}ratio {rate32 / peer_rate:7.1f}x")
+            rows.append(("float32", sim32))
+        if fast:
+            rows.append(("numba", fast["float64"]))
+            if name == "mlp":
+                rows.append(("numba f32", fast["float32"]))
+        for label, other in rows:
+            _, rate_other, share_other = btlang_run(other, X0, bits, steps_batch)
+            print(f"  {'':<7} {label:<9} {rate_other:9,.0f} state-steps/s (controllers {share_other:5.1%} of the step)"
+                  f"   {'':>16}ratio {rate_other / peer_rate:7.1f}x")
     # What bounds the safety step: the plant's trigonometry, four RK4 stages of sin θ and cos θ.
     theta = rng.uniform(-np.pi, np.pi, n)
     out = np.empty(n)

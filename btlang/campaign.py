@@ -46,7 +46,7 @@ def plan(samples: int, seed: int, chunk: int = CHUNK) -> list[Chunk]:
 
 
 @lru_cache(maxsize=4)
-def _loaded(spec_path: str, check_samples: int) -> tuple[Any, Any, Any]:
+def _loaded(spec_path: str, check_samples: int, backend: str = "numpy") -> tuple[Any, Any, Any]:
     """Spec, checker (for sampling) and simulator, once per worker process."""
     from btlang.check import Checker
     from btlang.regions import compile_tree
@@ -55,22 +55,23 @@ def _loaded(spec_path: str, check_samples: int) -> tuple[Any, Any, Any]:
 
     spec = load_spec(spec_path)
     compiled = compile_tree(spec)
-    return spec, Checker(spec, compiled, samples=check_samples), Simulator(compiled)
+    return spec, Checker(spec, compiled, samples=check_samples), Simulator(compiled, backend=backend)
 
 
 def run_chunk(spec_path: str, starts: str | None, chunk: Chunk, t_max: float, dt: float,
               runs: tuple[tuple[str, str | None], ...],
-              run_progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
+              run_progress: Callable[[str, float], None] | None = None, backend: str = "numpy") -> dict[str, Any]:
     """One chunk: its starts drawn from ``starts`` (a region name; None: outside the unsafe region)
-    with the chunk's seed, then every run (the tree, or a controller alone) from the same starts."""
+    with the chunk's seed, then every run (the tree, or a controller alone) from the same starts,
+    on the simulator's ``backend``."""
     with worker_allocator():
-        return _run_chunk(spec_path, starts, chunk, t_max, dt, runs, run_progress)
+        return _run_chunk(spec_path, starts, chunk, t_max, dt, runs, run_progress, backend)
 
 
 def _run_chunk(spec_path: str, starts: str | None, chunk: Chunk, t_max: float, dt: float,
                runs: tuple[tuple[str, str | None], ...],
-               run_progress: Callable[[str, float], None] | None) -> dict[str, Any]:
-    spec, checker, sim = _loaded(spec_path, 40)
+               run_progress: Callable[[str, float], None] | None, backend: str) -> dict[str, Any]:
+    spec, checker, sim = _loaded(spec_path, 40, backend)
     g = spec.guarantees
     where = spec.regions[starts] if starts else ~spec.regions[g.unsafe]
     X0 = checker.sample(where, chunk.size, chunk.seed)
@@ -93,7 +94,8 @@ def execute(executor: Executor | None, spec_path: str, starts: str | None, chunk
             progress: Callable[[int, int, int], None] | None = None,
             run_progress: Callable[[str, float], None] | None = None,
             finished: dict[int, dict[str, Any]] | None = None,
-            on_result: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+            on_result: Callable[[dict[str, Any]], None] | None = None,
+            backend: str = "numpy") -> list[dict[str, Any]]:
     """Every chunk, on ``executor`` (None: here), returned in chunk order. Chunks already in
     ``finished`` (by index) are not run again; each newly finished one goes to ``on_result`` as
     soon as it is done (a campaign folder writes it), and to ``progress`` (chunks done, total,
@@ -118,9 +120,9 @@ def execute(executor: Executor | None, spec_path: str, starts: str | None, chunk
         progress(len(results), len(chunks), 0)
     if executor is None:
         for k, c in enumerate(todo):
-            record(k, run_chunk(spec_path, starts, c, t_max, dt, runs, run_progress))
+            record(k, run_chunk(spec_path, starts, c, t_max, dt, runs, run_progress, backend))
     else:
-        run_tasks(executor, run_chunk, [(spec_path, starts, c, t_max, dt, runs) for c in todo],
+        run_tasks(executor, run_chunk, [(spec_path, starts, c, t_max, dt, runs, None, backend) for c in todo],
                   lambda k: f"chunk {todo[k].index} ({todo[k].size} starts, seed {todo[k].seed})", record)
     return [results[c.index] for c in chunks]
 

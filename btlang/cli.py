@@ -301,6 +301,14 @@ def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     if args.integrator == "events" and args.samples:
         raise BtlangError("--integrator events runs one trajectory: drop --samples, or use the batch "
                           "integrator (--integrator rk4) for Monte Carlo campaigns")
+    if args.backend == "numba":
+        from btlang.kernels import BackendUnavailable, numba_available
+
+        if args.integrator == "events":
+            raise BtlangError("--backend numba computes the batch integrator's steps: drop it, or use "
+                              "--integrator rk4")
+        if not numba_available():
+            raise BackendUnavailable("--backend numba needs numba: pip install 'btlang[fast]' (or drop --backend)")
     _check_simulate_outputs(args)
 
     from btlang.check import Checker
@@ -333,10 +341,9 @@ def _cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
         label = "GUARANTEES DO NOT HOLD: "
     elif not report.holds:
         label = "NOT ALL GUARANTEES HOLD: "
-    sim = Simulator(compiled)
-    if args.samples:
-        return _monte_carlo(args, stdout, spec, sim, checker, report, label)
-    return _single_run(args, stdout, spec, sim, label)
+    if args.samples:  # each chunk's process builds its own simulator
+        return _monte_carlo(args, stdout, spec, checker, report, label)
+    return _single_run(args, stdout, spec, Simulator(compiled, backend=args.backend), label)
 
 
 def _campaign_executor(args: argparse.Namespace, chunks: int) -> Any:
@@ -359,7 +366,7 @@ def _campaign_executor(args: argparse.Namespace, chunks: int) -> Any:
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
 
 
-def _monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, sim, checker, report, label: str) -> int:  # type: ignore[no-untyped-def]
+def _monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report, label: str) -> int:  # type: ignore[no-untyped-def]
     from btlang.campaign import combine, execute, plan, summarize
     from btlang.progress import ChunkProgress
 
@@ -403,7 +410,7 @@ def _monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, sim, checker, r
     try:
         results = execute(executor, spec_path, args.starts, chunks, args.t_max, args.dt, tuple(runs.items()),
                           progress, run_progress if long and len(chunks) == 1 else None, finished,
-                          store.save if store is not None else None)
+                          store.save if store is not None else None, backend=args.backend)
     except KeyboardInterrupt:
         interrupted = True
         raise
@@ -794,6 +801,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "default); events: continuous control, switches located by solve_ivp events "
                           "(single runs; --dt is then the trace's sampling period)")
     sim.add_argument("--samples", type=_count_in(1, MAX_SAMPLES), help="Monte Carlo: number of random starts")
+    sim.add_argument("--backend", choices=["numpy", "numba"], default="numpy",
+                     help="how the batch is computed: numpy (default) or numba, compiled per-state loops "
+                          "(the fast extra: pip install 'btlang[fast]'; ~3 s to compile, then 1.2-3x faster)")
     sim.add_argument("--starts", help="Monte Carlo: a region to draw starts from (default: outside O)")
     sim.add_argument("--compare", action="store_true", help="also run each controller alone from the same starts")
     sim.add_argument("--only", help="single run: drive the plant with this controller alone (no tree)")

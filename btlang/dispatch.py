@@ -30,7 +30,7 @@ def vectorize_predicate(symbols: list[sp.Symbol], predicate: Any) -> Callable[..
 class Dispatcher:
     """``active(X, M)`` → the pre-order id of the active leaf for each row of ``X``."""
 
-    def __init__(self, compiled: CompiledTree):
+    def __init__(self, compiled: CompiledTree, backend: str = "numpy"):
         spec = compiled.spec
         self.compiled = compiled
         self.state_symbols = spec.state_symbols
@@ -71,6 +71,17 @@ class Dispatcher:
         fused = [p for sw in switching_regions for p in (sw.inner.predicate, sw.outer.predicate)]
         fused += [compiled.atoms[a] for a in plain]
         self._fused = sp.lambdify(symbols, fused, modules="numpy", cse=True) if fused else None
+        # The numba backend runs the whole tick (predicates, memory, Ω's) as one compiled loop.
+        self.plan = None
+        self._tick_kernel: Any = None   # compiled on the first `step` (the simulator fuses its own)
+        if backend == "numba":
+            from btlang.kernels import TickPlan
+            self.plan = TickPlan(
+                self.state_symbols, self.memory_symbols,
+                [(bit, sw.inner.predicate, sw.outer.predicate)
+                 for (bit, *_), sw in zip(self._switching, switching_regions)],
+                dict(self._switch_atoms), {a: compiled.atoms[a] for a in plain},
+                compiled.evaluation_steps(self._omegas), self._omegas, list(self.leaf_ids))
 
     def _columns(self, X: NDArray[np.float64], M: BoolArray | None) -> list[Any]:
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
@@ -100,6 +111,11 @@ class Dispatcher:
 
     def step(self, X: NDArray[np.float64], M: BoolArray) -> tuple[BoolArray, NDArray[np.int64]]:
         """One BT tick: update the memory bits, then the active leaf per state (one fused pass)."""
+        if self.plan is not None:
+            if self._tick_kernel is None:
+                from btlang.kernels import TickKernel
+                self._tick_kernel = TickKernel(self.plan)
+            return self._tick_kernel(X, M)
         cols = self._columns(X, M)
         n = len(cols[0])
         values = [np.broadcast_to(np.asarray(v, dtype=bool), (n,)) for v in self._fused(*cols)] \

@@ -262,13 +262,20 @@ class CompiledTree:
         symbols and the shared names they use are each evaluated once."""
         return self.evaluator(exprs)(atom_masks, n)
 
-    def evaluator(self, exprs: list[Any]) -> Callable[[dict[sp.Symbol, Any], int], list[Any]]:
-        """:meth:`evaluate` with the order of evaluation worked out once (the dispatcher runs it
-        every tick): the leaves' metadata symbols, then the shared names, then ``exprs``."""
+    def evaluation_steps(self, exprs: list[Any]) -> list[tuple[sp.Symbol, Any]]:
+        """What ``exprs`` need besides the abstract atoms, in an order that defines each before its
+        use: the leaves' metadata symbols, then the shared names (a formula over atoms and earlier
+        symbols each; the numba backend prints them as one assignment each)."""
         metadata = self.metadata_map
         names, symbols = self._closure(exprs)
         steps = [(s, metadata[s]) for s in sorted((s for s in symbols if s in metadata), key=str)]
         steps += [(name, self.shared.definitions[name]) for name in names]
+        return steps
+
+    def evaluator(self, exprs: list[Any]) -> Callable[[dict[sp.Symbol, Any], int], list[Any]]:
+        """:meth:`evaluate` with the order of evaluation worked out once (the dispatcher runs it
+        every tick): the leaves' metadata symbols, then the shared names, then ``exprs``."""
+        steps = self.evaluation_steps(exprs)
 
         def run(atom_masks: dict[sp.Symbol, Any], n: int) -> list[Any]:
             masks = dict(atom_masks)

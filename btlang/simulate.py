@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from btlang.constraints import as_constraints
 from btlang.dispatch import Dispatcher, vectorize_predicate
 from btlang.errors import SimulationError
+from btlang.kernels import BACKENDS, RowKernel, Rk4Kernel, StepKernel
 from btlang.regions import CompiledTree
 from btlang.spec import ExpressionController, MlpControllerSpec, Spec
 
@@ -78,25 +79,55 @@ def _mlp_controller(features: Callable[..., Any], mlp: Any) -> Callable[[Array],
 
 
 class ControllerBank:
-    """Each controller as a vectorized function of the state."""
+    """Each controller as a vectorized function of the state.
 
-    def __init__(self, spec: Spec):
+    With ``backend="numba"`` an expression controller (and an MLP's input features) is one
+    compiled loop over the rows where its leaf is active (:mod:`btlang.kernels`); the MLP's layers
+    stay numpy matmuls either way."""
+
+    def __init__(self, spec: Spec, backend: str = "numpy"):
         self.spec = spec
         symbols = spec.state_symbols
         inputs = list(spec.inputs)
         self._fns: dict[str, Callable[[Array], Array]] = {}
+        self._rows: dict[str, RowsFunction] = {}
         for name, ctrl in spec.controllers.items():
             if isinstance(ctrl, ExpressionController):
-                fn = sp.lambdify(symbols, [ctrl.outputs[i] for i in inputs], modules="numpy", cse=True)
+                outputs = [ctrl.outputs[i] for i in inputs]
+                fn = sp.lambdify(symbols, outputs, modules="numpy", cse=True)
                 self._fns[name] = _expression_controller(fn)
+                if backend == "numba":
+                    self._rows[name] = _kernel_rows(RowKernel(symbols, outputs, name=f"controller_{len(self._rows)}"))
             else:
                 assert isinstance(ctrl, MlpControllerSpec) and ctrl.mlp is not None
                 feats = sp.lambdify(symbols, list(ctrl.inputs), modules="numpy", cse=True)
                 mlp = ctrl.mlp
                 self._fns[name] = _mlp_controller(feats, mlp)
+                if backend == "numba":
+                    features = _kernel_rows(RowKernel(symbols, list(ctrl.inputs), name=f"features_{len(self._rows)}"))
+                    self._rows[name] = _mlp_rows(features, mlp)
 
     def __call__(self, name: str, X: Array) -> Array:
         return self._fns[name](X)
+
+    def rows(self, name: str, X: Array, rows: NDArray[np.int64] | None) -> Array:
+        """The controller's outputs at ``X[rows]`` (all of X when None), without copying the
+        rows out first on the numba backend."""
+        fn = self._rows.get(name)
+        if fn is None:
+            return self._fns[name](X if rows is None else X[rows])
+        return fn(X, rows)
+
+
+RowsFunction = Callable[[Array, NDArray[np.int64] | None], Array]
+
+
+def _kernel_rows(kernel: RowKernel) -> RowsFunction:
+    return lambda X, rows: kernel(X, rows=rows)
+
+
+def _mlp_rows(features: RowsFunction, mlp: Any) -> RowsFunction:
+    return lambda X, rows: mlp(features(X, rows))
 
 
 @dataclass
@@ -122,14 +153,23 @@ class BatchResult:
 
 
 class Simulator:
-    """Runs trajectories of a compiled tree (or of one controller alone with ``only``)."""
+    """Runs trajectories of a compiled tree (or of one controller alone with ``only``).
 
-    def __init__(self, compiled: CompiledTree, goal: str | None = None, unsafe: str | None = None):
+    ``backend`` chooses how the per-state work is computed: "numpy" (whole-array passes, the
+    default, no extra dependency) or "numba" (the optional ``fast`` extra: the RK4 step, the
+    expression controllers, the dispatcher's predicates and the goal/unsafe/margin monitors each
+    compiled into one loop over rows, :mod:`btlang.kernels`). Both run the same algorithm in the
+    same order; they differ only where numpy's and the C library's sin/cos/... round differently."""
+
+    def __init__(self, compiled: CompiledTree, goal: str | None = None, unsafe: str | None = None,
+                 backend: str = "numpy"):
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}: use one of {', '.join(BACKENDS)}")
         spec = compiled.spec
-        self.spec, self.compiled = spec, compiled
-        self.dispatcher = Dispatcher(compiled)
+        self.spec, self.compiled, self.backend = spec, compiled, backend
+        self.dispatcher = Dispatcher(compiled, backend=backend)
         self.plant = Plant(spec)
-        self.controllers = ControllerBank(spec)
+        self.controllers = ControllerBank(spec, backend=backend)
         g = spec.guarantees
         goal = goal or (g.goal if g else None)
         unsafe = unsafe or (g.unsafe if g else None)
@@ -138,14 +178,44 @@ class Simulator:
         self._unsafe = vectorize_predicate(symbols, spec.regions[unsafe]) if unsafe else None
         # Margin to O: min_i h_i(x) when the safe set is a conjunction {h_i >= 0} (> 0 inside).
         self._margin = None
+        constraints: list[sp.Expr] = []
         if unsafe:
-            h = as_constraints(sp.to_nnf(sp.Not(spec.regions[unsafe])))
-            if h:
-                self._margin = sp.lambdify(symbols, h, modules="numpy", cse=True)
+            constraints = as_constraints(sp.to_nnf(sp.Not(spec.regions[unsafe]))) or []
+            if constraints:
+                self._margin = sp.lambdify(symbols, constraints, modules="numpy", cse=True)
+        self._rk4_kernel: Rk4Kernel | None = None
+        self._step_kernel: StepKernel | None = None
+        self._monitor: RowKernel | None = None
+        self._margin_kernel: RowKernel | None = None
         self.leaves = {leaf.id: leaf for leaf in spec.leaves}
+        if backend == "numba":
+            input_symbols = [spec.inputs[i].symbol for i in self.plant.inputs]
+            dynamics = [spec.dynamics[s] for s in self.plant.states]
+            self._rk4_kernel = Rk4Kernel(symbols, input_symbols, dynamics)
+            inline: dict[int, Any] = {}
+            deferred = []
+            for leaf_id in self.dispatcher.leaf_ids:
+                leaf = self.leaves[int(leaf_id)]
+                ctrl = spec.controllers.get(leaf.controller) if leaf.controller else None
+                if ctrl is None:
+                    inline[int(leaf_id)] = None
+                elif isinstance(ctrl, ExpressionController):
+                    inline[int(leaf_id)] = [ctrl.outputs[i] for i in self.plant.inputs]
+                else:
+                    deferred.append(int(leaf_id))
+            assert self.dispatcher.plan is not None
+            self._step_kernel = StepKernel(self.dispatcher.plan, input_symbols, dynamics, inline, deferred,
+                                           list(self.plant.u_lo), list(self.plant.u_hi))
+            monitored = [spec.regions[goal] if goal else sp.false, spec.regions[unsafe] if unsafe else sp.false]
+            self._monitor = RowKernel(symbols, monitored, boolean=True, name="monitor")
+            if constraints:
+                self._margin_kernel = RowKernel(symbols, [sp.Min(*constraints)], name="margin")
+        self._leaf_ids = np.array(sorted(self.leaves), dtype=np.int64)
 
     def margin(self, X: Array) -> Array:
         """Smallest constraint value of the safe set per row (negative: inside O); NaN if unknown."""
+        if self._margin_kernel is not None:
+            return self._margin_kernel(X)[:, 0]
         if self._margin is None:
             return np.full(len(X), np.nan)
         return np.min(_columns(self._margin, X, len(X)), axis=1)
@@ -163,20 +233,36 @@ class Simulator:
             return np.zeros(len(X), dtype=bool)
         return np.broadcast_to(np.asarray(fn(*X.T), dtype=bool), (len(X),)).copy()
 
+    def _goal_and_unsafe(self, X: Array) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        if self._monitor is not None:
+            both = self._monitor(X)
+            return both[:, 0], both[:, 1]
+        return self._mask(self._goal, X), self._mask(self._unsafe, X)
+
+    def _present(self, active: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The leaf ids that occur in ``active``, ascending (a count, not a sort of the batch)."""
+        counts = np.bincount(active, minlength=int(self._leaf_ids[-1]) + 1)
+        present: NDArray[np.int64] = np.flatnonzero(counts)
+        return present
+
     def inputs(self, X: Array, active: NDArray[np.int64], only: str | None = None) -> Array:
         U = np.zeros((len(X), len(self.plant.inputs)))
         # A controller undefined at a state (log of a negative, 1/0) is stopped just below, naming
         # the leaf and the state: numpy's own RuntimeWarning would only repeat it, without either.
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             if only is not None:
-                U = self.controllers(only, X)
+                U = self.controllers.rows(only, X, None)
             else:
-                for leaf_id in np.unique(active):
+                present = self._present(active)
+                for leaf_id in present:
                     leaf = self.leaves[int(leaf_id)]
-                    rows = active == leaf_id
                     if leaf.controller is None:
                         continue  # a condition returned: no controller runs (u = 0)
-                    U[rows] = self.controllers(leaf.controller, X[rows])
+                    if len(present) == 1:
+                        U = self.controllers.rows(leaf.controller, X, None)  # the whole batch: no gather
+                    else:
+                        rows = np.flatnonzero(active == leaf_id)
+                        U[rows] = self.controllers.rows(leaf.controller, X, rows)
         self._require_finite(U, X, active, only, "the controller of leaf '{who}' gave {value}")
         return self.plant.saturate(U)
 
@@ -185,10 +271,13 @@ class Simulator:
         """Stop with an error naming the leaf and the state where ``values`` is NaN or infinite."""
         bad = ~np.all(np.isfinite(values), axis=1)
         if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            who = only or self.leaves[int(active[k])].name
-            state = dict(zip(self.plant.states, X[k].round(6).tolist()))
-            raise SimulationError(message.format(who=who, value=values[k].tolist()) + f" at state {state}")
+            self._stop(int(np.flatnonzero(bad)[0]), values, X, active, only, message)
+
+    def _stop(self, k: int, values: Array, X: Array, active: NDArray[np.int64], only: str | None,
+              message: str) -> None:
+        who = only or self.leaves[int(active[k])].name
+        state = dict(zip(self.plant.states, X[k].round(6).tolist()))
+        raise SimulationError(message.format(who=who, value=values[k].tolist()) + f" at state {state}")
 
     def run(self, X0: Array, t_max: float, dt: float = 0.01, only: str | None = None,
             record: bool = False, stop_in_goal: bool = False,
@@ -202,7 +291,10 @@ class Simulator:
         entered = np.zeros(n, dtype=bool)
         switches = np.zeros(n, dtype=np.int64)
         window = max(1, int(round(1.0 / dt)))
+        # Switches over the last second, kept as a running count: add this tick's, drop the one
+        # a window ago (summing the whole window every tick cost more than the RK4 step).
         recent = np.zeros((window, n), dtype=bool)
+        rate = np.zeros(n, dtype=np.int64)
         max_rate = np.zeros(n, dtype=np.int64)
         leaf_time = {leaf.name: np.zeros(n) for leaf in self.spec.leaves}
         max_abs = {s: np.abs(X[:, j]).copy() for j, s in enumerate(self.plant.states)}
@@ -215,36 +307,39 @@ class Simulator:
             t = step * dt
             if progress is not None and step % report_every == 0:
                 progress(step / max(steps, 1))
-            in_goal = self._mask(self._goal, X)
+            in_goal, in_unsafe = self._goal_and_unsafe(X)
             newly = in_goal & np.isnan(time_to_goal)
             time_to_goal[newly] = t
-            entered |= self._mask(self._unsafe, X)
+            entered |= in_unsafe
             if stop_in_goal:
                 done |= in_goal
             if step == steps or (stop_in_goal and done.all()):
                 break
-            if only is None:
-                M, active = self.dispatcher.step(X, M)
-            else:
-                M = self.dispatcher.update_memory(X, M)
-                active = np.full(n, -1)
+            M, active, U, X_next = self.step(X, M, dt, only)
             if only is None:
                 if previous is not None:
                     changed = active != previous
                     switches += changed
-                    recent[step % window] = changed
-                    max_rate = np.maximum(max_rate, recent.sum(axis=0))
+                    slot = recent[step % window]
+                    rate -= slot
+                    rate += changed
+                    slot[:] = changed
+                    np.maximum(max_rate, rate, out=max_rate)
                 previous = active
-                for leaf_id in np.unique(active):
-                    leaf_time[self.leaves[int(leaf_id)].name][active == leaf_id] += dt
-            U = self.inputs(X, active, only)
+                present = self._present(active)
+                for leaf_id in present:
+                    times = leaf_time[self.leaves[int(leaf_id)].name]
+                    if len(present) == 1:
+                        times += dt
+                    else:
+                        times[active == leaf_id] += dt
             if record:
                 trace_t.append(t)
                 trace_x.append(X.copy())
                 trace_u.append(U.copy())
                 trace_leaf.append(active.copy())
                 trace_m.append(M.copy())
-            X = self._rk4(X, U, dt, active, only)
+            X = X_next
             np.fmin(min_margin, self.margin(X), out=min_margin)
             for j, s in enumerate(self.plant.states):
                 np.maximum(max_abs[s], np.abs(X[:, j]), out=max_abs[s])
@@ -253,10 +348,56 @@ class Simulator:
             trace = {"t": np.array(trace_t), "x": np.array(trace_x), "u": np.array(trace_u),
                      "leaf": np.array(trace_leaf), "memory": np.array(trace_m)}
         return BatchResult(t_max, dt, X, time_to_goal, entered, min_margin, switches, max_rate,
-                           leaf_time, self._mask(self._goal, X), max_abs, trace)
+                           leaf_time, self._goal_and_unsafe(X)[0].copy(), max_abs, trace)
+
+    def step(self, X: Array, M: NDArray[np.bool_], dt: float, only: str | None = None
+             ) -> tuple[NDArray[np.bool_], NDArray[np.int64], Array, Array]:
+        """One BT tick for the batch: (memory bits, active leaf ids, saturated inputs, next state).
+
+        ``only`` drives the plant with that controller alone (active ids are -1; the memory bits
+        still follow their regions). A NaN or Inf input or next state raises SimulationError."""
+        if only is not None or self._step_kernel is None:
+            if only is None:
+                M, active = self.dispatcher.step(X, M)
+            else:
+                M = self.dispatcher.update_memory(X, M)
+                active = np.full(len(X), -1)
+            U = self.inputs(X, active, only)
+            return M, active, U, self._rk4(X, U, dt, active, only)
+        result = self._step_kernel(X, M, dt)
+        active, U, X_next = result.active, result.U, result.X_next
+        bad_input, rows = result.bad_input, result.pending
+        if len(rows):  # the MLP leaves' rows: their matmuls over the whole group at once
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                leaves = np.unique(active[rows])
+                for leaf_id in leaves:
+                    group = rows if len(leaves) == 1 else rows[active[rows] == leaf_id]
+                    controller = self.leaves[int(leaf_id)].controller
+                    assert controller is not None
+                    U[group] = self.controllers.rows(controller, X, group)
+            finite = np.all(np.isfinite(U[rows]), axis=1)
+            if not finite.all():
+                first = int(rows[np.flatnonzero(~finite)[0]])
+                bad_input = first if bad_input < 0 else min(bad_input, first)
+        if bad_input >= 0:
+            self._stop(bad_input, U, X, active, None, "the controller of leaf '{who}' gave {value}")
+        if len(rows):
+            U[rows] = self.plant.saturate(U[rows])
+            _, bad = self._rk4_kernel(X, U, dt, rows=rows, out=X_next)  # type: ignore[misc]
+            if bad >= 0 and (result.bad_state < 0 or bad < result.bad_state):
+                result.bad_state = bad
+        if result.bad_state >= 0:
+            self._stop(result.bad_state, X_next, X, active, None, "the dynamics became non-finite under leaf '{who}'")
+        return result.memory, active, U, X_next
 
     def _rk4(self, X: Array, U: Array, dt: float, active: NDArray[np.int64], only: str | None) -> Array:
+        message = "the dynamics became non-finite under leaf '{who}'"
+        if self._rk4_kernel is not None:
+            out, bad = self._rk4_kernel(X, U, dt)
+            if bad >= 0:
+                self._stop(bad, out, X, active, only, message)
+            return out
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # checked just below
             out = self.plant.rk4(X, U, dt)
-        self._require_finite(out, X, active, only, "the dynamics became non-finite under leaf '{who}'")
+        self._require_finite(out, X, active, only, message)
         return out

@@ -1,0 +1,248 @@
+"""The numba backend (btlang.kernels) against the numpy backend: same algorithm, same results.
+
+Every comparison is between two independent implementations of the same semantics: sympy's
+numpy printer (lambdify) and the kernel printer; the dispatcher's whole-array passes and the fused
+tick; numpy's RK4 and the compiled one. Transcendental functions may round differently in the
+last bit (numpy's SIMD routines against the C library's), so trajectories are compared to a
+tolerance and decisions (active leaf, memory bits) exactly where no ulp can flip them."""
+
+from __future__ import annotations
+
+import io
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("numba")
+
+from btlang.cli import main  # noqa: E402
+from btlang.errors import SimulationError  # noqa: E402
+from btlang.kernels import RowKernel  # noqa: E402
+from btlang.regions import compile_tree  # noqa: E402
+from btlang.simulate import Simulator  # noqa: E402
+from btlang.spec import load_spec  # noqa: E402
+
+from conftest import SPECS  # noqa: E402
+from helpers import spec_from_data, system  # noqa: E402
+from test_fuzz import random_structure  # noqa: E402
+
+x0, x1 = sp.symbols("x0 x1")
+# Values where the functions' edge cases live: 0 (sign, 1/x, log), negatives (log, sqrt), ±1,
+# large magnitudes (exp overflow), NaN and inf inputs (min/max propagation).
+SPECIAL = [0.0, -0.0, 1.0, -1.0, 0.5, -2.5, 3.0, 1e-300, -1e3, 800.0, np.inf, -np.inf, np.nan]
+
+
+def _grid() -> np.ndarray:
+    rng = np.random.default_rng(0)
+    pairs = [(a, b) for a in SPECIAL for b in SPECIAL]
+    return np.vstack([np.array(pairs), rng.normal(scale=3.0, size=(200, 2))])
+
+
+GRID = _grid()
+
+leaves = st.sampled_from([x0, x1, sp.Integer(2), sp.Rational(-1, 3), sp.Float(0.7), sp.pi])
+unary = [sp.sin, sp.cos, sp.exp, sp.log, sp.sqrt, sp.Abs, sp.sign, sp.atan, sp.tan]
+binary = [lambda a, b: a + b, lambda a, b: a * b, lambda a, b: a - b, lambda a, b: a / b,
+          lambda a, b: sp.Min(a, b), lambda a, b: sp.Max(a, b), sp.atan2, lambda a, b: a ** 2 + b ** 3,
+          lambda a, b: sp.Piecewise((a, b > 0), (-a, True))]
+expressions = st.recursive(
+    leaves,
+    lambda inner: st.one_of(st.tuples(st.sampled_from(unary), inner).map(lambda t: t[0](t[1])),
+                            st.tuples(st.sampled_from(binary), inner, inner).map(lambda t: t[0](t[1], t[2]))),
+    max_leaves=6).filter(lambda e: not e.has(sp.I, sp.zoo, sp.nan, sp.oo, -sp.oo))  # as the grammar refuses
+
+
+def _agree(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Elementwise: both NaN, the same infinity, or close (a few ulps, amplified by the formula)."""
+    both_nan = np.isnan(a) & np.isnan(b)
+    same = a == b
+    close = np.isfinite(a) & np.isfinite(b) & (np.abs(a - b) <= 1e-7 * (1.0 + np.abs(a)))
+    return both_nan | same | close
+
+
+@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(expressions, min_size=4, max_size=4))
+def test_a_row_kernel_computes_what_lambdify_computes(exprs: list[sp.Expr]) -> None:
+    kernel = RowKernel([x0, x1], exprs)
+    got = kernel(GRID)
+    with np.errstate(all="ignore"):
+        for j, e in enumerate(exprs):
+            want = np.broadcast_to(np.asarray(sp.lambdify([x0, x1], e, modules="numpy")(GRID[:, 0], GRID[:, 1]),
+                                              dtype=float), (len(GRID),))
+            # Where the numpy value is finite but huge, a last-bit difference inside is no bug.
+            ok = _agree(want, got[:, j]) | (np.abs(want) > 1e12)
+            bad = np.flatnonzero(~ok)
+            assert not len(bad), (e, GRID[bad[0]], want[bad[0]], got[bad[0], j])
+
+
+@settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(expressions, st.sampled_from([-1.0, 0.0, 0.5, 2.0]))
+def test_predicates_agree_wherever_no_rounding_can_decide_them(e: sp.Expr, c: float) -> None:
+    predicates = [e > c, sp.And(e <= c, x0 < 1), sp.Or(sp.Not(e > c), x1 >= 0)]
+    got = RowKernel([x0, x1], predicates, boolean=True)(GRID)
+    with np.errstate(all="ignore"):
+        value = np.broadcast_to(np.asarray(sp.lambdify([x0, x1], e, modules="numpy")(GRID[:, 0], GRID[:, 1]),
+                                           dtype=float), (len(GRID),))
+        decided = ~(np.abs(value - c) <= 1e-7 * (1.0 + abs(c)))
+        for j, p in enumerate(predicates):
+            want = np.broadcast_to(np.asarray(sp.lambdify([x0, x1], p, modules="numpy")(GRID[:, 0], GRID[:, 1]),
+                                              dtype=bool), (len(GRID),))
+            assert np.array_equal(want[decided], got[decided, j]), p
+
+
+def _starts(sim: Simulator, n: int, seed: int) -> np.ndarray:
+    """States inside the spec's state bounds (or a unit box), outside its unsafe region."""
+    rng = np.random.default_rng(seed)
+    cols = []
+    for st_ in sim.spec.states.values():
+        lo, hi = (float(b) for b in st_.bounds) if st_.bounds else (-1.0, 1.0)
+        cols.append(rng.uniform(lo, hi, n))
+    X = np.column_stack(cols)
+    return X[~sim.in_unsafe(X)]
+
+
+def _compare(spec, X0: np.ndarray, t_max: float, dt: float = 0.01, tol: float = 1e-9) -> None:
+    compiled = compile_tree(spec)
+    a, b = Simulator(compiled), Simulator(compiled, backend="numba")
+    ra = a.run(X0, t_max, dt, record=True)
+    rb = b.run(X0, t_max, dt, record=True)
+    assert np.array_equal(ra.trace["leaf"], rb.trace["leaf"])
+    assert np.array_equal(ra.trace["memory"], rb.trace["memory"])
+    assert np.max(np.abs(ra.trace["x"] - rb.trace["x"]), initial=0.0) <= tol
+    assert np.max(np.abs(ra.trace["u"] - rb.trace["u"]), initial=0.0) <= tol
+    assert np.array_equal(ra.switches, rb.switches)
+    assert np.array_equal(ra.max_switches_per_second, rb.max_switches_per_second)
+    assert np.array_equal(ra.entered_unsafe, rb.entered_unsafe)
+    assert np.array_equal(np.isnan(ra.time_to_goal), np.isnan(rb.time_to_goal))
+    for name in ra.leaf_time:
+        assert np.array_equal(ra.leaf_time[name], rb.leaf_time[name])
+    assert np.allclose(ra.min_margin, rb.min_margin, rtol=0, atol=tol, equal_nan=True)
+
+
+@pytest.fixture(scope="module")
+def pendulum_sims():
+    compiled = compile_tree(load_spec(SPECS / "pendulum.yaml"))
+    return Simulator(compiled), Simulator(compiled, backend="numba")
+
+
+def test_the_pendulum_tree_runs_the_same_on_both_backends(pendulum_sims) -> None:
+    """Every tick's leaf, memory bit and input, over 5 s from B1 and from near downright."""
+    a, b = pendulum_sims
+    rng = np.random.default_rng(3)
+    X0 = np.vstack([_starts(a, 40, 3), np.column_stack([rng.uniform(-0.5, 0.5, 20), rng.uniform(-0.1, 0.1, 20),
+                                                        np.pi + rng.uniform(-0.05, 0.05, 20),
+                                                        rng.uniform(-0.05, 0.05, 20), np.zeros(20)])])
+    ra, rb = a.run(X0, 5.0, record=True), b.run(X0, 5.0, record=True)
+    leaves = set(np.unique(ra.trace["leaf"]))
+    assert {1, 4} <= leaves, "the starts exercise the safety and the learned (MLP, deferred) leaves"
+    assert np.array_equal(ra.trace["leaf"], rb.trace["leaf"])
+    assert np.array_equal(ra.trace["memory"], rb.trace["memory"])
+    assert np.max(np.abs(ra.trace["x"] - rb.trace["x"])) <= 1e-9
+
+
+def test_a_long_pendulum_campaign_has_the_same_outcomes(pendulum_sims) -> None:
+    a, b = pendulum_sims
+    X0 = _starts(a, 60, 11)
+    ra, rb = a.run(X0, 60.0, stop_in_goal=True), b.run(X0, 60.0, stop_in_goal=True)
+    assert np.array_equal(np.isnan(ra.time_to_goal), np.isnan(rb.time_to_goal))
+    assert np.nanmax(np.abs(ra.time_to_goal - rb.time_to_goal)) <= 0.05
+    assert np.array_equal(ra.entered_unsafe, rb.entered_unsafe)
+
+
+def test_a_controller_alone_runs_the_same(pendulum_sims) -> None:
+    a, b = pendulum_sims
+    X0 = _starts(a, 30, 5)
+    for only in ("u_MB", "u_DD"):
+        ra, rb = a.run(X0, 3.0, only=only, record=True), b.run(X0, 3.0, only=only, record=True)
+        assert np.max(np.abs(ra.trace["x"] - rb.trace["x"])) <= 1e-9
+        assert np.array_equal(ra.trace["memory"], rb.trace["memory"])
+
+
+@pytest.mark.parametrize("name", ["double_integrator.yaml", "undo_cycle.yaml", "robot_dock.bt",
+                                  "robot_door.bt", "learned_leaf.yaml", "pendulum_paper.yaml"])
+def test_the_shipped_specs_run_the_same_on_both_backends(name: str) -> None:
+    spec = load_spec(SPECS / name)
+    X0 = _starts(Simulator(compile_tree(spec)), 30, 1)
+    _compare(spec, X0, 3.0)
+
+
+def test_random_structures_tick_the_same_leaves_and_bits() -> None:
+    """Conditions (u = 0), switching successes, shared regions, two inputs: the fused tick's
+    printed Ω's and memory logic against the dispatcher's passes, tick by tick."""
+    rng = random.Random(7)
+    for k in range(4):
+        spec = spec_from_data(random_structure(rng, 12 + 6 * k))
+        X0 = np.random.default_rng(k).uniform(-3, 3, (200, 2))
+        _compare(spec, X0, 2.0, dt=0.05)
+
+
+def _one_state(controller: str, dynamics: str = "u") -> object:
+    data = {"btlang": 1, "system": system({"x": {"bounds": [-2, 2]}}), "controllers": {"c": controller},
+            "tree": {"action": "broken", "controller": "c", "success": "x > 5"}}
+    data["system"]["dynamics"] = {"x": dynamics}
+    return spec_from_data(data)
+
+
+@pytest.mark.parametrize("controller, dynamics, message", [
+    ("log(x - 1)", "u", r"the controller of leaf 'broken' gave \[nan\] at state \{'x': 0.0\}"),
+    ("1/x", "u", r"the controller of leaf 'broken' gave \[inf\] at state \{'x': 0.0\}"),
+    ("0", "1/(x - 0)", r"the dynamics became non-finite under leaf 'broken' at state \{'x': 0.0\}"),
+])
+def test_a_non_finite_value_stops_both_backends_with_the_same_error(controller: str, dynamics: str,
+                                                                      message: str) -> None:
+    spec = _one_state(controller, dynamics)
+    X0 = np.array([[1.5], [0.0], [-1.0]])
+    for backend in ("numpy", "numba"):
+        sim = Simulator(compile_tree(spec), backend=backend)
+        with pytest.raises(SimulationError, match=message):
+            sim.run(X0, 1.0, 0.01)
+
+
+def _cli(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    return main(list(argv), stdout=out, stderr=err), out.getvalue(), err.getvalue()
+
+
+def test_simulate_with_the_numba_backend_prints_the_same_table() -> None:
+    argv = ["simulate", str(SPECS / "learned_leaf.yaml"), "--samples", "40", "--t-max", "20", "--seed", "4",
+            "--check-samples", "10", "--quiet", "--workers", "1", "--compare"]
+    code_a, out_a, _ = _cli(*argv)
+    code_b, out_b, err_b = _cli(*argv, "--backend", "numba")
+    assert code_a == code_b == 0, err_b
+    assert out_a == out_b and "reached G" in out_a
+
+
+def test_a_pendulum_campaign_chunk_has_the_same_outcomes_on_both_backends() -> None:
+    from btlang.campaign import execute, plan
+
+    chunks = plan(12, 4)
+    runs = (("tree", None), ("alone", "u_DD"))
+    a, b = (execute(None, str(SPECS / "pendulum.yaml"), None, chunks, 40.0, 0.01, runs, backend=backend)
+            for backend in ("numpy", "numba"))
+    for ra, rb in zip(a, b):
+        assert np.array_equal(ra["starts"], rb["starts"])
+        for name, _ in runs:
+            for key in ("in_goal_at_end", "entered_unsafe", "switches"):
+                assert np.array_equal(ra["runs"][name][key], rb["runs"][name][key]), (name, key)
+            assert np.allclose(ra["runs"][name]["time_to_goal"], rb["runs"][name]["time_to_goal"],
+                               atol=0.05, equal_nan=True)
+
+
+def test_the_numba_backend_without_numba_is_a_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    import btlang.kernels
+
+    monkeypatch.setattr(btlang.kernels, "numba_available", lambda: False)
+    out_file = tmp_path / "trace.csv"
+    code, out, err = _cli("simulate", str(SPECS / "double_integrator.yaml"), "--backend", "numba",
+                          "--trace", str(out_file))
+    assert code == 2
+    assert "pip install 'btlang[fast]'" in err and "Traceback" not in err
+    assert not out_file.exists()
+    code, _, err = _cli("simulate", str(SPECS / "double_integrator.yaml"), "--backend", "numba",
+                        "--integrator", "events")
+    assert code == 2 and "--integrator rk4" in err
