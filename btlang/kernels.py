@@ -21,8 +21,11 @@ a run (tests/test_kernels.py bounds both).
 
 from __future__ import annotations
 
+import io
 import math
-from collections.abc import Callable, Sequence
+import re
+import tokenize
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,13 +61,53 @@ def _numba() -> Any:
     return numba
 
 
+def _basic(value: Any) -> sp.Basic:
+    """The sympy tree to print: the compiler's expressions are sympy already (never text)."""
+    if isinstance(value, bool):
+        return sp.true if value else sp.false
+    if not isinstance(value, sp.Basic):
+        raise TypeError(f"kernels print sympy expressions, not {type(value).__name__}")
+    return value
+
+
+# Every name generated code may contain: Python keywords and the builtins used, the kernels'
+# parameters and locals, numbered variables (x0 states, u0 inputs, m0 bits, t0 / c4_0 common
+# subexpressions, p0 predicates, a0 atoms, d0 derived regions, a0..d0 RK4 stages, y0 next state),
+# the three helpers and these functions of `math`. Spec names never appear: every symbol is renamed
+# before printing, and _checked_source refuses any source with another name.
+_KEYWORDS = {"def", "for", "in", "if", "elif", "else", "return", "and", "or", "not", "continue", "True",
+             "False", "range", "abs"}
+_LOCALS = {"X", "M", "U", "dt", "rows", "out", "M_next", "active", "X_next", "pending", "r", "i", "h", "sixth",
+           "bad", "bad_input", "bad_state", "deferred", "leaf", "shape", "_fmin", "_fmax", "_sign", "math"}
+_MATH = {"sin", "cos", "tan", "atan", "atan2", "exp", "log", "sqrt", "pi", "e", "isfinite", "asin", "acos",
+         "sinh", "cosh", "tanh", "floor", "ceil"}
+_NUMBERED = re.compile(r"(?:[xumtpadbcy]\d+|c\d+_\d+)\Z")
+_KERNEL_NAME = re.compile(r"[a-z][a-z0-9_]*\Z")
+
+
+def _checked_source(source: str, name: str) -> str:
+    """``source`` if every name in it is one generated code may use (see above); else an error.
+    What reaches ``exec`` below is therefore the printer's output over renamed symbols only."""
+    if not _KERNEL_NAME.match(name):
+        raise ValueError(f"bad kernel name {name!r}")
+    allowed = _KEYWORDS | _LOCALS | _MATH | {name, f"{name}_f"}
+    tokens = tokenize.generate_tokens(io.StringIO(source).readline)
+    for tok in tokens:
+        if tok.type == tokenize.NAME and tok.string not in allowed and not _NUMBERED.match(tok.string):
+            raise ValueError(f"generated kernel {name} would use the name {tok.string!r}")
+        if tok.type == tokenize.STRING:
+            raise ValueError(f"generated kernel {name} would contain a string literal")
+    return source
+
+
 def _njit(source: str, name: str, namespace: dict[str, Any], signature: str | None = None) -> Any:
     """Compile generated source with numba (imported here: the core never needs it).
 
     With a signature the compilation happens now, not inside the first timed or Monte Carlo step."""
     numba = _numba()
     scope = dict(namespace)
-    exec(compile(source, f"<btlang kernel {name}>", "exec"), scope)  # noqa: S102 - printed sympy, see above
+    code = compile(_checked_source(source, name), f"<btlang kernel {name}>", "exec")
+    exec(code, scope)  # noqa: S102 - names checked above: printed sympy over renamed symbols only
     # error_model="numpy": 1/0 is inf and 0/0 NaN (caught by the finite checks) instead of raising.
     jit = numba.njit(signature, error_model="numpy", cache=False) if signature else \
         numba.njit(error_model="numpy", cache=False)
@@ -265,11 +308,11 @@ def _tick_lines(plan: TickPlan, ind: str) -> tuple[list[str], dict[sp.Basic, sp.
         src.append(f"{ind}a{j} = p{offset + j - len(plan.switch_atoms)}")
     printer = _KernelPrinter()
     for j, (sym, formula) in enumerate(plan.steps):
-        src.append(f"{ind}d{j} = {printer.doprint(sp.sympify(formula).xreplace(symbol_of))}")
+        src.append(f"{ind}d{j} = {printer.doprint(_basic(formula).xreplace(symbol_of))}")
         symbol_of[sym] = sp.Symbol(f"d{j}")
     for j, (omega, leaf) in enumerate(zip(plan.omegas, plan.leaf_ids)):
         keyword = "if" if j == 0 else "elif"
-        src += [f"{ind}{keyword} {printer.doprint(sp.sympify(omega).xreplace(symbol_of))}:",
+        src += [f"{ind}{keyword} {printer.doprint(_basic(omega).xreplace(symbol_of))}:",
                 f"{ind}    leaf = {int(leaf)}"]
     src += [f"{ind}else:", f"{ind}    leaf = {int(plan.leaf_ids[0])}"]
     return src, shared
@@ -280,7 +323,7 @@ def _body_shared(exprs: Sequence[sp.Basic], names: dict[sp.Symbol, sp.Symbol], i
     """:func:`_body`, also returning each common subexpression's value (over the renamed
     symbols, earlier names expanded) → its name."""
     printer = _KernelPrinter()
-    renamed = [sp.sympify(e).xreplace(names) for e in exprs]
+    renamed = [_basic(e).xreplace(names) for e in exprs]
     replacements, reduced = sp.cse(renamed, symbols=sp.numbered_symbols(temp_prefix), optimizations=None)
     lines: list[str] = []
     shared: dict[sp.Basic, sp.Symbol] = {}
@@ -373,7 +416,7 @@ class StepKernel:
             if outputs is None:  # a condition returned: no controller runs (u = 0)
                 src += [f"{ind}    u{k} = 0.0" for k in range(m)]
                 continue
-            exprs = [sp.sympify(e).xreplace(names).xreplace(shared) for e in outputs]
+            exprs = [_basic(e).xreplace(names).xreplace(shared) for e in outputs]
             lines, values = _body(exprs, {}, ind + "    ", temp_prefix=f"c{int(leaf)}_")
             src += lines + [f"{ind}    u{k} = {v}" for k, v in enumerate(values)]
         src += [f"{ind}{'if' if first else 'elif'} {' or '.join(f'leaf == {int(d)}' for d in deferred) or 'False'}:",
@@ -447,9 +490,3 @@ class _Rk4Source:
             src.append(f"{ind}y{j} = x{j} + sixth * (a{j} + 2.0 * b{j} + 2.0 * c{j} + d{j})")
             src.append(f"{ind}{out}[i, {j}] = y{j}")
         return src
-
-
-def row_function(states: Sequence[sp.Symbol], exprs: Sequence[sp.Basic]) -> Callable[[Array], Array]:
-    """``X → (N, len(exprs))`` float64 values, compiled (a convenience over :class:`RowKernel`)."""
-    kernel = RowKernel(states, exprs)
-    return lambda X: kernel(X)

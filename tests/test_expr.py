@@ -176,9 +176,13 @@ def test_no_spec_text_reaches_eval_sympify_or_parse_expr() -> None:
     root = Path(__file__).resolve().parent.parent
     pattern = re.compile(r"\b(sympify|parse_expr|eval|exec)\s*\(|\bS\(\s*['\"]")
     offenders = []
+    # The one exception: the numba backend execs the code it printed from sympy trees, after
+    # _checked_source refused any name not its own (tests/test_kernels.py tries to smuggle one).
+    allowed = {("kernels.py", "exec(code, scope)")}
     for package in ("btlang", "region_checker", "grammars"):
         for path in (root / package).rglob("*.py"):
             for number, line in enumerate(path.read_text().splitlines(), 1):
-                if pattern.search(line.split("#")[0]):
+                code = line.split("#")[0]
+                if pattern.search(code) and (path.name, code.strip()) not in allowed:
                     offenders.append(f"{path.name}:{number}: {line.strip()}")
     assert not offenders

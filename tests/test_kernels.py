@@ -95,6 +95,13 @@ def test_predicates_agree_wherever_no_rounding_can_decide_them(e: sp.Expr, c: fl
             assert np.array_equal(want[decided], got[decided, j]), p
 
 
+@pytest.mark.parametrize("smuggled", [sp.Symbol("__import__"), sp.Symbol("os"), sp.Function("system")(x0)])
+def test_generated_code_refuses_any_name_it_did_not_print(smuggled: sp.Expr) -> None:
+    """A symbol the renaming missed (or a function outside the printer's) never reaches exec."""
+    with pytest.raises((ValueError, NotImplementedError)):   # the name check, or the printer refusing
+        RowKernel([x0, x1], [x0 + smuggled])
+
+
 def _starts(sim: Simulator, n: int, seed: int) -> np.ndarray:
     """States inside the spec's state bounds (or a unit box), outside its unsafe region."""
     rng = np.random.default_rng(seed)
