@@ -10,6 +10,9 @@ against btlang before it is timed: the same starts, the same active leaves, fina
 round-off. (`bench_simulate.py`'s py_trees row calls btlang's own compiled functions on 1-row
 arrays: a slower peer, kept there and labelled as such.)
 
+With numba installed (the `fast` extra) each workload also gets a row for `backend="numba"`:
+the tick, the expression controllers and RK4 as one compiled loop over states.
+
 Workloads, each from its own set of starts and timed for btlang's batch at N (default 10 000)
 against the peer per state:
   safety  — starts outside S1 near the track's ends: the safety leaf (braking filter) is active;
@@ -275,9 +278,12 @@ def main() -> None:
     sim32 = Simulator(compile_tree(spec32))
     # The numba backend (the `fast` extra), when installed: the same tree, compiled per-row loops.
     fast = {}
+    compile_seconds = 0.0
     if numba_available():
-        fast = {"float64": Simulator(compile_tree(spec), backend="numba"),
-                "float32": Simulator(compile_tree(spec32), backend="numba")}
+        start = time.perf_counter()
+        fast["float64"] = Simulator(compile_tree(spec), backend="numba")
+        compile_seconds = time.perf_counter() - start
+        fast["float32"] = Simulator(compile_tree(spec32), backend="numba")
     mlp_path = ctrl.path
     peer = PeerTree(Network(mlp_path))
     rng = np.random.default_rng(0)
@@ -303,6 +309,9 @@ def main() -> None:
               f"300 ticks = {worst:.2g}")
     if not fast:
         print("  (numba is not installed: pip install 'btlang[fast]' adds the numba backend's rows)")
+    else:
+        print(f"  numba backend: building the simulator (compiling its kernels) took {compile_seconds:.1f} s "
+              "(not in the rates below)")
     for name, steps_batch, peer_states, steps_peer in (("safety", 200, 40, 100), ("mlp", 200, 40, 100),
                                                        ("mixed", 2000, 20, 500)):
         X0, bits = workload(sim, name, n, rng)

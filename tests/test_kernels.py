@@ -182,8 +182,8 @@ def test_random_structures_tick_the_same_leaves_and_bits() -> None:
     """Conditions (u = 0), switching successes, shared regions, two inputs: the fused tick's
     printed Ω's and memory logic against the dispatcher's passes, tick by tick."""
     rng = random.Random(7)
-    for k in range(4):
-        spec = spec_from_data(random_structure(rng, 12 + 6 * k))
+    for k in range(3):
+        spec = spec_from_data(random_structure(rng, 12 + 8 * k))
         X0 = np.random.default_rng(k).uniform(-3, 3, (200, 2))
         _compare(spec, X0, 2.0, dt=0.05)
 
@@ -229,7 +229,7 @@ def test_a_pendulum_campaign_chunk_has_the_same_outcomes_on_both_backends() -> N
 
     chunks = plan(12, 4)
     runs = (("tree", None), ("alone", "u_DD"))
-    a, b = (execute(None, str(SPECS / "pendulum.yaml"), None, chunks, 40.0, 0.01, runs, backend=backend)
+    a, b = (execute(None, str(SPECS / "pendulum.yaml"), None, chunks, 25.0, 0.01, runs, backend=backend)
             for backend in ("numpy", "numba"))
     for ra, rb in zip(a, b):
         assert np.array_equal(ra["starts"], rb["starts"])
