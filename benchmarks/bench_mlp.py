@@ -5,8 +5,11 @@
 - btlang's in float64 and in float32 (``precision: float32`` on the spec's mlp controller), each
   against its own matmul-only bound: the same matmuls and bias adds with no activation at all,
   the faster of whole and in btlang's row blocks;
-- the closed loop in float32 against float64: the pendulum tree from the same starts (B1 and near
-  downright, 150 s), the states' divergence over time and the Monte Carlo summary side by side.
+- with numba installed, the numba backend's float32 network (one compiled softplus pass per
+  layer, btlang.kernels.FusedMlp) against the same float32 bound;
+- the closed loop in float32 (and float32 on the numba backend) against float64: the pendulum
+  tree from the same starts (B1 and near downright, 150 s), the states' divergence over time and
+  the Monte Carlo summary side by side.
 
 States are drawn from B1 (the safe set) and near downright rest, where the pre-activations differ.
 Run: python benchmarks/bench_mlp.py [STARTS]   (closed-loop starts per set, default 200)
@@ -25,6 +28,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from btlang.kernels import numba_available  # noqa: E402
 from btlang.mlp import load_mlp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,6 +72,8 @@ def closed_loop(starts: int) -> None:
     ctrl = spec.controllers["u_DD"]
     spec32 = spec.with_mlp("u_DD", ctrl.mlp.with_precision("float32"))
     sims = {"float64": Simulator(compile_tree(spec)), "float32": Simulator(compile_tree(spec32))}
+    if numba_available():  # the numba backend with the float32 network: the fused softplus
+        sims["float32 numba"] = Simulator(compile_tree(spec32), backend="numba")
     checker = Checker(spec, samples=10)
     sets = {"B1": checker.sample(~spec.regions["O"], starts, 18),
             "near downright": checker.sample(spec.regions["S1_in"], starts, 19)}
@@ -76,21 +82,22 @@ def closed_loop(starts: int) -> None:
         for label, sim in sims.items():
             t = time.perf_counter()
             runs[label] = (sim.run(X0, 150.0, 0.01, record=True), time.perf_counter() - t)
-        r64, r32 = runs["float64"][0], runs["float32"][0]
-        x64, x32 = r64.trace["x"], r32.trace["x"]
-        dev = np.max(np.abs(x64[..., :4] - x32[..., :4]), axis=(1, 2))
-        at = {t: float(dev[int(t / 0.01)]) for t in (1.0, 10.0, 150.0) if int(t / 0.01) < len(dev)}
-        same_leaf = float(np.mean(r64.trace["leaf"] == r32.trace["leaf"]))
-        both = ~np.isnan(r64.time_to_goal) & ~np.isnan(r32.time_to_goal)
-        dt_goal = float(np.max(np.abs(r64.time_to_goal[both] - r32.time_to_goal[both]))) if both.any() else 0.0
-        summary = {label: (int((~np.isnan(r.time_to_goal)).sum()), float(np.nanmean(r.time_to_goal)),
-                           int(r.entered_unsafe.sum())) for label, (r, _) in runs.items()}
-        print(f"closed loop from {len(X0)} starts in {name}, 150 s: max |Δx| at t = "
-              + ", ".join(f"{t:g} s: {v:.1e}" for t, v in at.items())
-              + f"; same active leaf at {same_leaf:.2%} of ticks; max |Δ t_G| {dt_goal:.3g} s")
-        for label, (reached, mean, unsafe) in summary.items():
-            print(f"  {label}: reached G {reached}/{len(X0)}, mean t_G {mean:.2f} s, entered O {unsafe}, "
-                  f"wall {runs[label][1]:.2f} s")
+        r64 = runs["float64"][0]
+        print(f"closed loop from {len(X0)} starts in {name}, 150 s, against float64:")
+        for label, (r32, _) in runs.items():
+            if label == "float64":
+                continue
+            x64, x32 = r64.trace["x"], r32.trace["x"]
+            dev = np.max(np.abs(x64[..., :4] - x32[..., :4]), axis=(1, 2))
+            at = {t: float(dev[int(t / 0.01)]) for t in (1.0, 10.0, 150.0) if int(t / 0.01) < len(dev)}
+            same_leaf = float(np.mean(r64.trace["leaf"] == r32.trace["leaf"]))
+            both = ~np.isnan(r64.time_to_goal) & ~np.isnan(r32.time_to_goal)
+            dt_goal = float(np.max(np.abs(r64.time_to_goal[both] - r32.time_to_goal[both]))) if both.any() else 0.0
+            print(f"  {label}: max |Δx| at t = " + ", ".join(f"{t:g} s: {v:.1e}" for t, v in at.items())
+                  + f"; same active leaf at {same_leaf:.2%} of ticks; max |Δ t_G| {dt_goal:.3g} s")
+        for label, (r, wall) in runs.items():
+            print(f"  {label}: reached G {int((~np.isnan(r.time_to_goal)).sum())}/{len(X0)}, mean t_G "
+                  f"{float(np.nanmean(r.time_to_goal)):.2f} s, entered O {int(r.entered_unsafe.sum())}, wall {wall:.2f} s")
 
 
 def best(fn, x, repeats: int = 7) -> float:  # type: ignore[no-untyped-def]
@@ -105,6 +112,12 @@ def best(fn, x, repeats: int = 7) -> float:  # type: ignore[no-untyped-def]
 def main() -> None:
     mlp = load_mlp(ROOT / "specs" / "pendulum" / "mlp.npz").with_scale(2.0)
     mlp32 = mlp.with_precision("float32")
+    fused = None
+    if numba_available():
+        from btlang.kernels import FusedMlp
+
+        fused = FusedMlp(mlp32)
+        fused(np.zeros((4, mlp.n_inputs)))  # compile before timing
     rng = np.random.default_rng(0)
     n = 10_000
     wide = np.column_stack([rng.uniform(-25, 25, n), rng.uniform(-20, 20, n), rng.uniform(-np.pi, np.pi, n),
@@ -128,6 +141,12 @@ def main() -> None:
         err32 = float(np.max(np.abs(mlp32(X) - mlp(X))))
         print(f"{'':16s} float32: {t32 * 1e3:7.2f} ms ({t_new / t32:4.2f}x float64), its matmul-only bound "
               f"{t_mm32 * 1e3:6.2f} ms (at {t_mm32 / t32:4.2f} of it); max |Δu| vs float64 {err32:.1e}")
+        if fused is not None:  # the numba backend's float32 network: one compiled softplus pass per layer
+            t_f = best(fused, X)
+            err_f, err_f32 = (float(np.max(np.abs(fused(X) - ref(X)))) for ref in (mlp, mlp32))
+            print(f"{'':16s} float32 fused (numba): {t_f * 1e3:7.2f} ms ({t32 / t_f:4.2f}x numpy float32), "
+                  f"at {t_mm32 / t_f:4.2f} of the float32 bound; max |Δu| vs float64 {err_f:.1e}, "
+                  f"vs numpy float32 {err_f32:.1e}")
 
 
 def per_op() -> None:

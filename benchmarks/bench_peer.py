@@ -330,8 +330,10 @@ def main() -> None:
                 rows.append(("numba f32", fast["float32"]))
         for label, other in rows:
             _, rate_other, share_other = btlang_run(other, X0, bits, steps_batch)
-            print(f"  {'':<7} {label:<9} {rate_other:9,.0f} state-steps/s (controllers {share_other:5.1%} of the step)"
-                  f"   {'':>16}ratio {rate_other / peer_rate:7.1f}x")
+            where = (f"(controllers {share_other:5.1%} of the step)" if share_other > 0
+                     else "(controllers inside the fused tick)")
+            print(f"  {'':<7} {label:<9} {rate_other:9,.0f} state-steps/s {where:<34}"
+                  f"   {'':>13}ratio {rate_other / peer_rate:7.1f}x")
     # What bounds the safety step: the plant's trigonometry, four RK4 stages of sin θ and cos θ.
     theta = rng.uniform(-np.pi, np.pi, n)
     out = np.empty(n)

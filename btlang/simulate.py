@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from btlang.constraints import as_constraints
 from btlang.dispatch import Dispatcher, vectorize_predicate
 from btlang.errors import SimulationError
-from btlang.kernels import BACKENDS, RowKernel, Rk4Kernel, StepKernel
+from btlang.kernels import BACKENDS, FusedMlp, RowKernel, Rk4Kernel, StepKernel
 from btlang.regions import CompiledTree
 from btlang.spec import ExpressionController, MlpControllerSpec, Spec
 
@@ -82,8 +82,8 @@ class ControllerBank:
     """Each controller as a vectorized function of the state.
 
     With ``backend="numba"`` an expression controller (and an MLP's input features) is one
-    compiled loop over the rows where its leaf is active (:mod:`btlang.kernels`); the MLP's layers
-    stay numpy matmuls either way."""
+    compiled loop over the rows where its leaf is active (:mod:`btlang.kernels`); the MLP's
+    matmuls stay BLAS, and a float32 network's softplus becomes one compiled pass per layer."""
 
     def __init__(self, spec: Spec, backend: str = "numpy"):
         self.spec = spec
@@ -105,7 +105,8 @@ class ControllerBank:
                 self._fns[name] = _mlp_controller(feats, mlp)
                 if backend == "numba":
                     features = _kernel_rows(RowKernel(symbols, list(ctrl.inputs), name=f"features_{len(self._rows)}"))
-                    self._rows[name] = _mlp_rows(features, mlp)
+                    # A float32 network's hidden layers: a matmul and one compiled softplus pass each.
+                    self._rows[name] = _mlp_rows(features, FusedMlp(mlp) if mlp.precision == "float32" else mlp)
 
     def __call__(self, name: str, X: Array) -> Array:
         return self._fns[name](X)

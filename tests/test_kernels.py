@@ -253,3 +253,50 @@ def test_the_numba_backend_without_numba_is_a_clear_error(monkeypatch: pytest.Mo
     code, _, err = _cli("simulate", str(SPECS / "double_integrator.yaml"), "--backend", "numba",
                         "--integrator", "events")
     assert code == 2 and "--integrator rk4" in err
+
+
+def test_the_compiled_float32_softplus_is_softplus_to_float32_precision() -> None:
+    from btlang.kernels import softplus_f32
+    from btlang.mlp import softplus
+
+    z = np.concatenate([np.linspace(-50, 50, 20_000), [1e30, -1e30, 0.0, -0.0, 40.0, -40.0, 17.0, -17.0, 88.0,
+                                                       -88.0, np.inf, -np.inf, np.nan]]).astype(np.float32)
+    z = np.concatenate([z, np.zeros((-len(z)) % 50, np.float32)]).reshape(-1, 50)
+    bias = np.linspace(-1, 1, 50).astype(np.float32)
+    got = softplus_f32(z.copy(), bias).astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        want = softplus(z.astype(np.float64) + bias.astype(np.float64))
+    finite = np.isfinite(want)
+    assert np.max(np.abs(got[finite] - want[finite]) / np.maximum(1.0, np.abs(want[finite]))) <= 1e-6
+    assert np.array_equal(np.isnan(got), np.isnan(want)) and np.array_equal(np.isinf(got), np.isinf(want))
+    assert np.all(got[finite] >= 0.0)
+
+
+def test_the_fused_float32_network_is_the_float32_network(pendulum_sims) -> None:
+    from btlang.kernels import FusedMlp
+
+    spec = pendulum_sims[0].spec
+    mlp32 = spec.controllers["u_DD"].mlp.with_precision("float32")
+    fused = FusedMlp(mlp32)
+    rng = np.random.default_rng(2)
+    S = np.column_stack([rng.uniform(-50, 50, 3000), rng.uniform(-20, 20, 3000), rng.uniform(-4, 4, 3000),
+                         rng.uniform(-10, 10, 3000)])
+    X = np.column_stack([S[:, 0], S[:, 1], np.sin(S[:, 2]), np.cos(S[:, 2]), S[:, 3]])
+    assert np.max(np.abs(fused(X) - mlp32(X))) <= 3e-5   # bench_mlp: 1e-5; float32 vs float64: 7e-5
+    with pytest.raises(ValueError, match="float32"):
+        FusedMlp(spec.controllers["u_DD"].mlp)
+
+
+def test_a_float32_network_on_the_numba_backend_keeps_the_closed_loop(pendulum_sims) -> None:
+    spec = pendulum_sims[0].spec
+    spec32 = spec.with_mlp("u_DD", spec.controllers["u_DD"].mlp.with_precision("float32"))
+    compiled = compile_tree(spec32)
+    a, b = Simulator(compiled), Simulator(compiled, backend="numba")
+    rng = np.random.default_rng(8)
+    X0 = np.column_stack([rng.uniform(-0.5, 0.5, 40), rng.uniform(-0.1, 0.1, 40), np.pi + rng.uniform(-0.05, 0.05, 40),
+                          rng.uniform(-0.05, 0.05, 40), np.zeros(40)])
+    ra, rb = a.run(X0, 15.0, record=True), b.run(X0, 15.0, record=True)
+    assert np.mean(ra.trace["leaf"] == rb.trace["leaf"]) >= 0.999
+    assert np.max(np.abs(ra.trace["x"][:100] - rb.trace["x"][:100])) <= 1e-4   # the first second
+    assert np.array_equal(np.isnan(ra.time_to_goal), np.isnan(rb.time_to_goal))
+    assert np.nanmax(np.abs(ra.time_to_goal - rb.time_to_goal)) <= 0.05
