@@ -334,6 +334,15 @@ def main() -> None:
                      else "(controllers inside the fused tick)")
             print(f"  {'':<7} {label:<9} {rate_other:9,.0f} state-steps/s {where:<34}"
                   f"   {'':>13}ratio {rate_other / peer_rate:7.1f}x")
+    # The rate by batch size with the MLP active (#17: it dipped at N = 10³ to 0.5–0.7 of N = 10⁴).
+    by_size = [("numpy", sim)] + ([("numba f32", fast["float32"])] if fast else [])
+    for label, other in by_size:
+        rates = {}
+        for size in (100, 1_000, 10_000):
+            X0, bits = workload(sim, "mlp", size, np.random.default_rng(1))
+            rates[size] = max(btlang_run(other, X0, bits, max(20, 200_000 // size))[1] for _ in range(3))
+        print(f"  mlp by N ({label}): " + ", ".join(f"N = {k:,}: {r:,.0f}" for k, r in rates.items())
+              + f" state-steps/s; N = 1,000 at {rates[1_000] / rates[10_000]:.2f} of N = 10,000")
     # What bounds the safety step: the plant's trigonometry, four RK4 stages of sin θ and cos θ.
     theta = rng.uniform(-np.pi, np.pi, n)
     out = np.empty(n)
