@@ -188,6 +188,19 @@ def test_random_structures_tick_the_same_leaves_and_bits() -> None:
         _compare(spec, X0, 2.0, dt=0.05)
 
 
+def test_unbounded_inputs_and_a_tree_without_guarantees_run_the_same() -> None:
+    """An input without bounds (no saturation in the kernel) next to a bounded one, a condition."""
+    spec = spec_from_data({
+        "btlang": 1,
+        "system": {"states": {"x": {}, "y": {}}, "inputs": {"u": {}, "w": {"bounds": [-1, 1]}},
+                   "dynamics": {"x": "u", "y": "w - y"}},
+        "controllers": {"c": {"outputs": {"u": "-3*x + sin(y)", "w": "x**2 - 2"}}},
+        "tree": {"fallback": [{"condition": "near", "success": "x**2 + y**2 < 0.01"},
+                              {"action": "go", "controller": "c", "success": "abs(x) < 0.001"}]}})
+    X0 = np.random.default_rng(4).uniform(-2, 2, (100, 2))
+    _compare(spec, X0, 4.0)
+
+
 def _one_state(controller: str, dynamics: str = "u") -> object:
     data = {"btlang": 1, "system": system({"x": {"bounds": [-2, 2]}}), "controllers": {"c": controller},
             "tree": {"action": "broken", "controller": "c", "success": "x > 5"}}
