@@ -157,10 +157,12 @@ class Simulator:
     """Runs trajectories of a compiled tree (or of one controller alone with ``only``).
 
     ``backend`` chooses how the per-state work is computed: "numpy" (whole-array passes, the
-    default, no extra dependency) or "numba" (the optional ``fast`` extra: the RK4 step, the
-    expression controllers, the dispatcher's predicates and the goal/unsafe/margin monitors each
-    compiled into one loop over rows, :mod:`btlang.kernels`). Both run the same algorithm in the
-    same order; they differ only where numpy's and the C library's sin/cos/... round differently."""
+    default, no extra dependency) or "numba" (the optional ``fast`` extra, :mod:`btlang.kernels`:
+    each tick — switching bits, predicates, operating regions, the active leaf's expression
+    controller, saturation, RK4 — is one compiled loop over rows; MLP leaves' rows leave it for
+    batched matmuls; the goal/unsafe/margin monitors are compiled loops too). Both run the same
+    algorithm in the same order; they differ only where numpy's and the C library's sin/cos/...
+    round differently (and, for a float32 network, by its compiled softplus: below 1e-6)."""
 
     def __init__(self, compiled: CompiledTree, goal: str | None = None, unsafe: str | None = None,
                  backend: str = "numpy"):
@@ -189,29 +191,35 @@ class Simulator:
         self._monitor: RowKernel | None = None
         self._margin_kernel: RowKernel | None = None
         self.leaves = {leaf.id: leaf for leaf in spec.leaves}
-        if backend == "numba":
-            input_symbols = [spec.inputs[i].symbol for i in self.plant.inputs]
-            dynamics = [spec.dynamics[s] for s in self.plant.states]
-            self._rk4_kernel = Rk4Kernel(symbols, input_symbols, dynamics)
-            inline: dict[int, Any] = {}
-            deferred = []
-            for leaf_id in self.dispatcher.leaf_ids:
-                leaf = self.leaves[int(leaf_id)]
-                ctrl = spec.controllers.get(leaf.controller) if leaf.controller else None
-                if ctrl is None:
-                    inline[int(leaf_id)] = None
-                elif isinstance(ctrl, ExpressionController):
-                    inline[int(leaf_id)] = [ctrl.outputs[i] for i in self.plant.inputs]
-                else:
-                    deferred.append(int(leaf_id))
-            assert self.dispatcher.plan is not None
-            self._step_kernel = StepKernel(self.dispatcher.plan, input_symbols, dynamics, inline, deferred,
-                                           list(self.plant.u_lo), list(self.plant.u_hi))
-            monitored = [spec.regions[goal] if goal else sp.false, spec.regions[unsafe] if unsafe else sp.false]
-            self._monitor = RowKernel(symbols, monitored, boolean=True, name="monitor")
-            if constraints:
-                self._margin_kernel = RowKernel(symbols, [sp.Min(*constraints)], name="margin")
         self._leaf_ids = np.array(sorted(self.leaves), dtype=np.int64)
+        if backend == "numba":
+            self._compile_kernels(goal, unsafe, constraints)
+
+    def _compile_kernels(self, goal: str | None, unsafe: str | None, constraints: list[sp.Expr]) -> None:
+        """The numba backend's loops: the fused step (tick, expression controllers, saturation,
+        RK4), RK4 alone (for MLP rows and `only` runs), and the goal/unsafe/margin monitors."""
+        spec, symbols = self.spec, self.spec.state_symbols
+        input_symbols = [spec.inputs[i].symbol for i in self.plant.inputs]
+        dynamics = [spec.dynamics[s] for s in self.plant.states]
+        self._rk4_kernel = Rk4Kernel(symbols, input_symbols, dynamics)
+        inline: dict[int, Any] = {}   # leaf id → its controller's outputs (None: a condition, u = 0)
+        deferred = []                  # leaves whose controller is an MLP: batched matmuls after the loop
+        for leaf_id in self.dispatcher.leaf_ids:
+            leaf = self.leaves[int(leaf_id)]
+            ctrl = spec.controllers.get(leaf.controller) if leaf.controller else None
+            if ctrl is None:
+                inline[int(leaf_id)] = None
+            elif isinstance(ctrl, ExpressionController):
+                inline[int(leaf_id)] = [ctrl.outputs[i] for i in self.plant.inputs]
+            else:
+                deferred.append(int(leaf_id))
+        assert self.dispatcher.plan is not None
+        self._step_kernel = StepKernel(self.dispatcher.plan, input_symbols, dynamics, inline, deferred,
+                                       list(self.plant.u_lo), list(self.plant.u_hi))
+        monitored = [spec.regions[goal] if goal else sp.false, spec.regions[unsafe] if unsafe else sp.false]
+        self._monitor = RowKernel(symbols, monitored, boolean=True, name="monitor")
+        if constraints:
+            self._margin_kernel = RowKernel(symbols, [sp.Min(*constraints)], name="margin")
 
     def margin(self, X: Array) -> Array:
         """Smallest constraint value of the safe set per row (negative: inside O); NaN if unknown."""
