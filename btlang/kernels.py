@@ -100,6 +100,21 @@ def _checked_source(source: str, name: str) -> str:
     return source
 
 
+class _Deferred:
+    """A kernel compiled on its first call: a simulator builds kernels it may never run (a
+    controller's own loop serves only `only` runs; RK4 alone only MLP rows), and each costs
+    0.1-0.4 s of numba compilation. The source is checked now, so a bad kernel fails at once."""
+
+    def __init__(self, source: str, name: str, namespace: dict[str, Any], signature: str):
+        self._args = (_checked_source(source, name), name, namespace, signature)
+        self._fn: Any = None
+
+    def __call__(self, *args: Any) -> Any:
+        if self._fn is None:
+            self._fn = _njit(*self._args)
+        return self._fn(*args)
+
+
 def _njit(source: str, name: str, namespace: dict[str, Any], signature: str | None = None) -> Any:
     """Compile generated source with numba (imported here: the core never needs it).
 
@@ -198,10 +213,11 @@ class RowKernel:
 
     ``out`` has one column per expression (float64, or bool when ``boolean``); ``rows`` selects
     which rows of X to evaluate (all when None), in order, so a controller runs only where its leaf
-    is active without first copying those rows out."""
+    is active without first copying those rows out. Compiled on the first call unless ``eager``."""
 
     def __init__(self, states: Sequence[sp.Symbol], exprs: Sequence[sp.Basic],
-                 memory: Sequence[sp.Symbol] = (), boolean: bool = False, name: str = "kernel"):
+                 memory: Sequence[sp.Symbol] = (), boolean: bool = False, name: str = "kernel",
+                 eager: bool = False):
         self.n_out = len(exprs)
         self.boolean = boolean
         self.n_memory = len(memory)
@@ -217,7 +233,7 @@ class RowKernel:
         self.source = "\n".join(src) + "\n"
         out_type = "boolean" if boolean else "float64"
         signature = f"void(float64[:, ::1], boolean[:, ::1], int64[::1], {out_type}[:, ::1])"
-        self._fn = _njit(self.source, name, _namespace(), signature)
+        self._fn = (_njit if eager else _Deferred)(self.source, name, _namespace(), signature)
 
     def __call__(self, X: Array, M: NDArray[np.bool_] | None = None,
                  rows: NDArray[np.int64] | None = None) -> NDArray[Any]:
@@ -252,8 +268,8 @@ class Rk4Kernel:
         self.source = rk4.f_source + "\n" + "\n".join(src) + "\n"
         namespace = dict(_namespace())
         namespace[f"{name}_f"] = rk4.compiled_f()
-        self._fn = _njit("\n".join(src) + "\n", name, namespace,
-                         "int64(float64[:, ::1], float64[:, ::1], float64, int64[::1], float64[:, ::1])")
+        self._fn = _Deferred("\n".join(src) + "\n", name, namespace,
+                             "int64(float64[:, ::1], float64[:, ::1], float64, int64[::1], float64[:, ::1])")
 
     def __call__(self, X: Array, U: Array, dt: float, rows: NDArray[np.int64] | None = None,
                  out: Array | None = None) -> tuple[Array, int]:

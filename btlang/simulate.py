@@ -217,9 +217,10 @@ class Simulator:
         self._step_kernel = StepKernel(self.dispatcher.plan, input_symbols, dynamics, inline, deferred,
                                        list(self.plant.u_lo), list(self.plant.u_hi))
         monitored = [spec.regions[goal] if goal else sp.false, spec.regions[unsafe] if unsafe else sp.false]
-        self._monitor = RowKernel(symbols, monitored, boolean=True, name="monitor")
+        # Every run uses these two: compiled now, not inside the first run.
+        self._monitor = RowKernel(symbols, monitored, boolean=True, name="monitor", eager=True)
         if constraints:
-            self._margin_kernel = RowKernel(symbols, [sp.Min(*constraints)], name="margin")
+            self._margin_kernel = RowKernel(symbols, [sp.Min(*constraints)], name="margin", eager=True)
 
     def margin(self, X: Array) -> Array:
         """Smallest constraint value of the safe set per row (negative: inside O); NaN if unknown."""

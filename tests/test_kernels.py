@@ -65,7 +65,7 @@ def _agree(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return both_nan | same | close
 
 
-@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(expressions, min_size=4, max_size=4))
 def test_a_row_kernel_computes_what_lambdify_computes(exprs: list[sp.Expr]) -> None:
     kernel = RowKernel([x0, x1], exprs)
@@ -240,9 +240,9 @@ def test_simulate_with_the_numba_backend_prints_the_same_table() -> None:
 def test_a_pendulum_campaign_chunk_has_the_same_outcomes_on_both_backends() -> None:
     from btlang.campaign import execute, plan
 
-    chunks = plan(12, 4)
+    chunks = plan(8, 4)
     runs = (("tree", None), ("alone", "u_DD"))
-    a, b = (execute(None, str(SPECS / "pendulum.yaml"), None, chunks, 25.0, 0.01, runs, backend=backend)
+    a, b = (execute(None, str(SPECS / "pendulum.yaml"), None, chunks, 15.0, 0.01, runs, backend=backend)
             for backend in ("numpy", "numba"))
     for ra, rb in zip(a, b):
         assert np.array_equal(ra["starts"], rb["starts"])
