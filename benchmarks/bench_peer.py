@@ -228,6 +228,7 @@ def btlang_run(sim: Simulator, X0: np.ndarray, bits: np.ndarray, steps: int) -> 
     backend the expression controllers are inside it, so only the MLP's share is measured)."""
     X = X0.copy()
     M = np.asarray(bits, dtype=bool)[:, None].copy()
+    sim.step(X[:8], M[:8], DT)  # untimed: the numba backend compiles some loops on their first call
     bank = sim.controllers
     timed = _TimedControllers(bank)
     sim.controllers = timed  # type: ignore[assignment]

@@ -378,21 +378,28 @@ class Simulator:
         active, U, X_next = result.active, result.U, result.X_next
         bad_input, rows = result.bad_input, result.pending
         if len(rows):  # the MLP leaves' rows: their matmuls over the whole group at once
+            everyone = len(rows) == len(X)   # (the MLP workload: no gather, no scatter)
+            leaves = self._present(active if everyone else active[rows])
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                leaves = np.unique(active[rows])
                 for leaf_id in leaves:
                     group = rows if len(leaves) == 1 else rows[active[rows] == leaf_id]
                     controller = self.leaves[int(leaf_id)].controller
                     assert controller is not None
-                    U[group] = self.controllers.rows(controller, X, group)
-            finite = np.all(np.isfinite(U[rows]), axis=1)
-            if not finite.all():
-                first = int(rows[np.flatnonzero(~finite)[0]])
+                    if everyone and len(leaves) == 1:
+                        U = self.controllers.rows(controller, X, None)
+                    else:
+                        U[group] = self.controllers.rows(controller, X, group)
+            mine = U if everyone else U[rows]
+            if not np.isfinite(mine).all():
+                first = int(rows[np.flatnonzero(~np.all(np.isfinite(mine), axis=1))[0]])
                 bad_input = first if bad_input < 0 else min(bad_input, first)
         if bad_input >= 0:
             self._stop(bad_input, U, X, active, None, "the controller of leaf '{who}' gave {value}")
         if len(rows):
-            U[rows] = self.plant.saturate(U[rows])
+            if everyone:
+                np.clip(U, self.plant.u_lo, self.plant.u_hi, out=U)
+            else:
+                U[rows] = self.plant.saturate(U[rows])
             _, bad = self._rk4_kernel(X, U, dt, rows=rows, out=X_next)  # type: ignore[misc]
             if bad >= 0 and (result.bad_state < 0 or bad < result.bad_state):
                 result.bad_state = bad
