@@ -77,6 +77,9 @@ def closed_loop(starts: int) -> None:
     checker = Checker(spec, samples=10)
     sets = {"B1": checker.sample(~spec.regions["O"], starts, 18),
             "near downright": checker.sample(spec.regions["S1_in"], starts, 19)}
+    for sim in sims.values():  # untimed: the numba backend compiles some loops on their first call
+        for X0 in sets.values():
+            sim.run(X0[:2], 0.05)
     for name, X0 in sets.items():
         runs = {}
         for label, sim in sims.items():
