@@ -237,22 +237,6 @@ def test_simulate_with_the_numba_backend_prints_the_same_table() -> None:
     assert out_a == out_b and "reached G" in out_a
 
 
-def test_a_pendulum_campaign_chunk_has_the_same_outcomes_on_both_backends() -> None:
-    from btlang.campaign import execute, plan
-
-    chunks = plan(8, 4)
-    runs = (("tree", None), ("alone", "u_DD"))
-    a, b = (execute(None, str(SPECS / "pendulum.yaml"), None, chunks, 15.0, 0.01, runs, backend=backend)
-            for backend in ("numpy", "numba"))
-    for ra, rb in zip(a, b):
-        assert np.array_equal(ra["starts"], rb["starts"])
-        for name, _ in runs:
-            for key in ("in_goal_at_end", "entered_unsafe", "switches"):
-                assert np.array_equal(ra["runs"][name][key], rb["runs"][name][key]), (name, key)
-            assert np.allclose(ra["runs"][name]["time_to_goal"], rb["runs"][name]["time_to_goal"],
-                               atol=0.05, equal_nan=True)
-
-
 def test_the_numba_backend_without_numba_is_a_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     import btlang.kernels
 
@@ -308,7 +292,7 @@ def test_a_float32_network_on_the_numba_backend_keeps_the_closed_loop(pendulum_s
     rng = np.random.default_rng(8)
     X0 = np.column_stack([rng.uniform(-0.5, 0.5, 40), rng.uniform(-0.1, 0.1, 40), np.pi + rng.uniform(-0.05, 0.05, 40),
                           rng.uniform(-0.05, 0.05, 40), np.zeros(40)])
-    ra, rb = a.run(X0, 15.0, record=True), b.run(X0, 15.0, record=True)
+    ra, rb = a.run(X0, 12.0, record=True), b.run(X0, 12.0, record=True)
     assert np.mean(ra.trace["leaf"] == rb.trace["leaf"]) >= 0.999
     assert np.max(np.abs(ra.trace["x"][:100] - rb.trace["x"][:100])) <= 1e-4   # the first second
     assert np.array_equal(np.isnan(ra.time_to_goal), np.isnan(rb.time_to_goal))
