@@ -70,7 +70,9 @@ class Dispatcher:
         self._plain_atoms = plain
         fused = [p for sw in switching_regions for p in (sw.inner.predicate, sw.outer.predicate)]
         fused += [compiled.atoms[a] for a in plain]
-        self._fused = sp.lambdify(symbols, fused, modules="numpy", cse=True) if fused else None
+        # (On the numba backend `step` runs the tick kernel below instead.)
+        self._fused = sp.lambdify(symbols, fused, modules="numpy", cse=True) \
+            if fused and backend != "numba" else None
         # The numba backend runs the whole tick (predicates, memory, Ω's) as one compiled loop.
         self.plan = None
         self._tick_kernel: Any = None   # compiled on the first `step` (the simulator fuses its own)

@@ -153,19 +153,18 @@ class _KernelPrinter(PythonCodePrinter):
     def __init__(self) -> None:
         super().__init__({"fully_qualified_modules": True, "standard": "python3"})
 
-    def _print_Min(self, expr: sp.Min) -> str:
-        args = [self._print(a) for a in expr.args]
-        out = args[0]
-        for a in args[1:]:
-            out = f"_fmin({out}, {a})"
+    def _fold(self, helper: str, expr: sp.Basic) -> str:
+        """min/max of any arity as nested two-argument calls of ``helper``."""
+        out, *rest = (self._print(a) for a in expr.args)
+        for a in rest:
+            out = f"{helper}({out}, {a})"
         return out
 
+    def _print_Min(self, expr: sp.Min) -> str:
+        return self._fold("_fmin", expr)
+
     def _print_Max(self, expr: sp.Max) -> str:
-        args = [self._print(a) for a in expr.args]
-        out = args[0]
-        for a in args[1:]:
-            out = f"_fmax({out}, {a})"
-        return out
+        return self._fold("_fmax", expr)
 
     def _print_Integer(self, expr: sp.Integer) -> str:
         return f"{int(expr)}.0" if abs(int(expr)) < 2**53 else repr(float(expr))
@@ -265,8 +264,7 @@ class Rk4Kernel:
         src += [f"{ind}x{j} = X[i, {j}]" for j in range(rk4.n)]
         src += [f"{ind}u{k} = U[i, {k}]" for k in range(rk4.m)]
         src += rk4.step_lines(ind, "out")
-        finite = " and ".join(f"math.isfinite(y{j})" for j in range(rk4.n))
-        src += [f"{ind}if bad < 0 and not ({finite}):", f"{ind}    bad = i", "    return bad"]
+        src += [f"{ind}if bad < 0 and not ({rk4.next_state_finite}):", f"{ind}    bad = i", "    return bad"]
         self.source = rk4.f_source + "\n" + "\n".join(src) + "\n"
         namespace = dict(_namespace())
         namespace[f"{name}_f"] = rk4.compiled_f()
@@ -418,7 +416,7 @@ class StepKernel:
                  controllers: dict[int, Sequence[sp.Expr] | None], deferred: Sequence[int],
                  lower: Sequence[float], upper: Sequence[float], name: str = "step"):
         ind = "        "
-        n, m = len(plan.states), len(inputs)
+        m = len(inputs)
         tick, shared = _tick_lines(plan, ind)
         rk4 = _Rk4Source(plan.states, inputs, dynamics, name)
         src = [f"def {name}(X, M, dt, M_next, active, U, X_next, pending):",
@@ -453,8 +451,7 @@ class StepKernel:
                 src.append(f"{ind}u{k} = _fmin(u{k}, {float(upper[k])!r})")
             src.append(f"{ind}U[i, {k}] = u{k}")
         src += rk4.step_lines(ind, "X_next")
-        finite = " and ".join(f"math.isfinite(y{j})" for j in range(n))
-        src += [f"{ind}if bad_state < 0 and not ({finite}):", f"{ind}    bad_state = i",
+        src += [f"{ind}if bad_state < 0 and not ({rk4.next_state_finite}):", f"{ind}    bad_state = i",
                 "    return deferred, bad_input, bad_state"]
         self.n_memory = len(plan.memory)
         self.n_inputs = m
@@ -491,6 +488,11 @@ class _Rk4Source:
         self.us = ", ".join(f"u{k}" for k in range(self.m))
         self.f_source = "\n".join([f"def {name}_f({self.xs}, {self.us}):"] + lines +
                                   [f"    return ({', '.join(results)},)"]) + "\n"
+
+    @property
+    def next_state_finite(self) -> str:
+        """The condition that every component y0.. of the next state is finite."""
+        return " and ".join(f"math.isfinite(y{j})" for j in range(self.n))
 
     def compiled_f(self) -> Any:
         return _njit(self.f_source, f"{self.name}_f", _namespace())
