@@ -9,7 +9,8 @@
   layer, btlang.kernels.FusedMlp) against the same float32 bound;
 - the closed loop in float32 (and float32 on the numba backend) against float64: the pendulum
   tree from the same starts (B1 and near downright, 150 s), the states' divergence over time and
-  the Monte Carlo summary side by side.
+  the Monte Carlo summary side by side;
+- `btlang check`'s verdicts on the pendulum spec with the network in float32 against float64.
 
 States are drawn from B1 (the safe set) and near downright rest, where the pre-activations differ.
 Run: python benchmarks/bench_mlp.py [STARTS]   (closed-loop starts per set, default 200)
@@ -166,7 +167,22 @@ def per_op() -> None:
     print("per hidden unit, float64, N = 10^4: " + ", ".join(f"{k} {v:.2f} ns" for k, v in per_unit.items()))
 
 
+def verdicts() -> None:
+    """`btlang check` on specs/pendulum.yaml with the network in float32 against float64: the
+    error budget float32 must keep (the check's simulations run the network too)."""
+    from btlang.check import check
+    from btlang.spec import load_spec
+
+    spec = load_spec(ROOT / "specs" / "pendulum.yaml")
+    spec32 = spec.with_mlp("u_DD", spec.controllers["u_DD"].mlp.with_precision("float32"))
+    a, b = ([(c.title, c.verdict.value) for c in check(s).checks] for s in (spec, spec32))
+    differ = [(x, y) for x, y in zip(a, b) if x != y]
+    print(f"check verdicts, float32 network vs float64: {len(a) - len(differ)} of {len(a)} identical"
+          + (f"; differ: {differ}" if differ or len(a) != len(b) else ""))
+
+
 if __name__ == "__main__":
     per_op()
     main()
     closed_loop(int(sys.argv[1]) if len(sys.argv) > 1 else 200)
+    verdicts()
