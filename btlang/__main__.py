@@ -1,5 +1,5 @@
 """``python -m btlang``."""
 
-from btlang.cli import main
+from btlang.cli import run
 
-raise SystemExit(main())
+raise SystemExit(run())

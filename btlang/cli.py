@@ -7,6 +7,7 @@ input is invalid. A user mistake prints a located diagnostic, never a traceback.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -918,5 +919,24 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
         return EXIT_INTERRUPTED
 
 
+def run() -> int:
+    """The program's entry point (the ``btlang`` script and ``python -m btlang``): :func:`main`, with
+    the cycle collector tuned for a short-lived process that builds many sympy objects.
+
+    * Collected less often (thresholds 50 000 / 20 / 20, as mypy and others do): with the defaults,
+      ``btlang regions`` on a 1 000-node tree spent ~0.3 s in full collections that walk every
+      region built so far, of which little is ever cyclic garbage.
+    * The heap frozen on the way out: everything the command built dies with the process, but
+      the interpreter's shutdown would still walk it all: 0.35–0.45 s after that same command.
+      ``atexit`` handlers, flushing and the exit code are unchanged.
+
+    (Measured; ``benchmarks/bench_regions.py`` times the command.) Not done in :func:`main`,
+    which tests and library users call many times in one process."""
+    gc.set_threshold(50_000, 20, 20)
+    code = main()
+    gc.freeze()
+    return code
+
+
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    raise SystemExit(run())

@@ -27,6 +27,7 @@ import numpy as np
 import sympy as sp
 from sympy.logic.boolalg import POSform, SOPform
 
+from btlang.connectives import conjunction, disjunction
 from btlang.formula import evaluate_formula
 from btlang.spec import Region, Spec, SwitchingRegion, TreeNode
 
@@ -337,8 +338,8 @@ def _leaf_atoms(spec: Spec) -> tuple[dict[int, LeafAtoms], dict[sp.Symbol, Any]]
             # success and the failure predicate is success here as in the tick walker.
             # The raw predicate gets its own atom (Q_i): F_i is the metadata symbol of Q ∖ S.
             raw = atom_for(leaf.failure, f"Q{i}")
-            failure = sp.false if raw is sp.false else sp.And(raw, sp.Not(success))
-            running = sp.And(sp.Not(success), sp.Not(failure))
+            failure = sp.false if raw is sp.false else conjunction(raw, sp.Not(success))
+            running = conjunction(sp.Not(success), sp.Not(failure))
         result[i] = LeafAtoms(R, S, F, success, failure, running)
     return result, atoms
 
@@ -363,13 +364,13 @@ def _composite(node: TreeNode, regions: dict[int, NodeRegions], leafs: dict[int,
         prefix: Any = sp.true
         decided_R, decided_other = [], []
         for k, kid in enumerate(kids):
-            decided_R.append(sp.And(prefix, kid.R_ref))
+            decided_R.append(conjunction(prefix, kid.R_ref))
             passed = kid.S_ref if n.kind == "sequence" else kid.F_ref
-            decided_other.append(sp.And(prefix, kid.F_ref if n.kind == "sequence" else kid.S_ref))
+            decided_other.append(conjunction(prefix, kid.F_ref if n.kind == "sequence" else kid.S_ref))
             name = f"P{n.id}_{k + 1}" if k < len(kids) - 1 else f"{'S' if n.kind == 'sequence' else 'F'}{n.id}"
-            prefix = shared.share(sp.And(prefix, passed), name)
-        r.R_ref = shared.share(sp.Or(*decided_R), f"R{n.id}")
-        other = shared.share(sp.Or(*decided_other), f"{'F' if n.kind == 'sequence' else 'S'}{n.id}")
+            prefix = shared.share(conjunction(prefix, passed), name)
+        r.R_ref = shared.share(disjunction(*decided_R), f"R{n.id}")
+        other = shared.share(disjunction(*decided_other), f"{'F' if n.kind == 'sequence' else 'S'}{n.id}")
         if n.kind == "sequence":
             r.S_ref, r.F_ref = prefix, other
         else:
@@ -393,7 +394,7 @@ def _influence_and_pathways(root: TreeNode, regions: dict[int, NodeRegions], sha
             c.influence_ref = shared.share(influence, f"I{child.id}")
             c.influence_leaves = frozenset(depends)
             depends |= c.subtree_leaves
-            influence = sp.And(c.influence_ref, c.S_ref if n.kind == "sequence" else c.F_ref)
+            influence = conjunction(c.influence_ref, c.S_ref if n.kind == "sequence" else c.F_ref)
             if n.kind == "sequence":
                 c.in_success_pathway = parent.in_success_pathway and k == last
                 c.in_failure_pathway = parent.in_failure_pathway
@@ -410,7 +411,7 @@ def _leaf_omega(r: NodeRegions) -> Any:
         pieces.append(r.F_ref)
     if len(pieces) == 3:  # R ∪ S ∪ F covers the state space
         return r.influence_ref
-    return sp.And(r.influence_ref, sp.Or(*pieces))
+    return conjunction(r.influence_ref, disjunction(*pieces))
 
 
 def simplify_region(expr: Any, dontcare: Any) -> tuple[Any, bool]:
@@ -482,8 +483,8 @@ def compile_tree(spec: Spec) -> CompiledTree:
     compiled = CompiledTree(spec, [regions[n.id] for n in nodes], atoms, leafs, shared)
     mapping = compiled.metadata_map
     # Metadata regions of one leaf are disjoint: S ∩ F never happens, so it is a don't-care.
-    dontcare = sp.Or(*[
-        sp.And(la.success, la.failure) for la in leafs.values()
+    dontcare = disjunction(*[
+        conjunction(la.success, la.failure) for la in leafs.values()
         if isinstance(la.success, sp.Symbol) and isinstance(la.failure, sp.Symbol)
     ])
     subtree_atoms, influence_atoms = _atom_sets(spec.root, leafs)
@@ -537,7 +538,7 @@ def compile_tree(spec: Spec) -> CompiledTree:
             r.omega_ref = _leaf_omega(r)
         else:
             kids = [regions[c.id] for c in n.children]
-            r.omega_ref = shared.share(sp.Or(*[k.omega_ref for k in kids]), f"Omega{n.id}")
+            r.omega_ref = shared.share(disjunction(*[k.omega_ref for k in kids]), f"Omega{n.id}")
         both = _capped_union(influence_atoms[n.id], subtree_atoms[n.id])
         r.omega, r.simplified = abstract(r.omega_ref, r.influence_leaves | r.subtree_leaves, both)
         r.influence_abstract, _ = abstract(r.influence_ref, r.influence_leaves, influence_atoms[n.id])
