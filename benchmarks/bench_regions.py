@@ -8,7 +8,7 @@
 3. Big trees (#17): generated trees of 100, 300 and 1 000 nodes, leaves with atoms of their own
    and leaves that all name two shared regions: compile time and its growth per node (goal:
    1 000 nodes ≤ 1 s, per-node time from 100 to 1 000 nodes grows ≤ 1.5×), and `btlang regions`
-   on the 1 000-node tree as a user runs it, a fresh process (goal ≤ 2 s), with its output size.
+   on the 1 000-node tree as a user runs it, three fresh processes (goal ≤ 2 s), with its output size.
 """
 
 from __future__ import annotations
@@ -98,7 +98,7 @@ def big_trees() -> None:
 
     import yaml
 
-    print("big generated trees: compile (best of 3) and `btlang regions` (a fresh process)")
+    print("big generated trees: compile (best of 3) and `btlang regions` (fastest-slowest of 3 fresh processes)")
     print(f"  {'leaves':>14} {'nodes':>6} {'compile s':>10} {'ms/node':>8} {'regions s':>10} {'output kB':>10}")
     for label, shared in (("own atoms", ()), ("2 shared", ("A", "B"))):
         per_node = {}
@@ -110,16 +110,19 @@ def big_trees() -> None:
             spec = spec_from_data(data)
             t_compile = best_of(lambda: compile_tree(spec), repeat=3)
             per_node[nodes] = t_compile / nodes
-            t_cli, size = float("nan"), float("nan")
+            t_cli, size = "", float("nan")
             if nodes == 1000:
                 with tempfile.TemporaryDirectory() as tmp:
                     path = Path(tmp) / "big.yaml"
                     path.write_text(yaml.safe_dump(data, sort_keys=False))
-                    start = time.perf_counter()
-                    out = subprocess.run([sys.executable, "-m", "btlang", "regions", str(path)], check=True,
-                                         capture_output=True, cwd=tmp).stdout
-                    t_cli, size = time.perf_counter() - start, len(out) / 1e3
-            print(f"  {label:>14} {nodes:>6} {t_compile:>10.3f} {t_compile / nodes * 1e3:>8.2f} {t_cli:>10.2f} "
+                    runs = []
+                    for _ in range(3):  # three fresh processes: the VM's speed drifts between runs
+                        start = time.perf_counter()
+                        out = subprocess.run([sys.executable, "-m", "btlang", "regions", str(path)], check=True,
+                                             capture_output=True, cwd=tmp).stdout
+                        runs.append(time.perf_counter() - start)
+                    t_cli, size = f"{min(runs):.2f}-{max(runs):.2f}", len(out) / 1e3
+            print(f"  {label:>14} {nodes:>6} {t_compile:>10.3f} {t_compile / nodes * 1e3:>8.2f} {t_cli:>10} "
                   f"{size:>10.0f}")
         print(f"  {label}: per-node compile time, 1 000 vs 100 nodes: {per_node[1000] / per_node[100]:.2f}x "
               "(goal <= 1.5x)")

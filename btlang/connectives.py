@@ -16,6 +16,7 @@ the order of a frozenset's iteration).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import sympy as sp
@@ -36,7 +37,11 @@ def disjunction(*args: Any) -> Any:
 
 def _order_key(expr: Any) -> tuple[Any, Any]:
     """The key sympy's ``ordered`` sorts a lattice's arguments by: smaller expressions first, ties
-    broken by ``default_sort_key`` (ordered computes the second key only for ties; same order)."""
+    broken by ``default_sort_key`` (ordered computes the second key only for ties; same order).
+    A name, the compiler's commonest argument, is one node with its own key: sympy's functions
+    say so too, through three calls each."""
+    if type(expr) is sp.Symbol:
+        return 1, expr.sort_key()
     return _nodes(expr), default_sort_key(expr)
 
 
@@ -67,3 +72,32 @@ def _join(cls: Any, args: tuple[Any, ...]) -> Any:
     obj = super(AssocOp, cls).__new__(cls, *ordered_args)  # type: ignore[misc]
     obj._argset = frozenset(unique)
     return obj
+
+
+def substitute(expr: Any, rule: Mapping[Any, Any]) -> Any:
+    """``expr.xreplace(rule)``, with the joins it rebuilds built by :func:`conjunction` and
+    :func:`disjunction` (and a subexpression met twice rebuilt once): the same object."""
+    memo: dict[Any, tuple[Any, bool]] = {}
+
+    def walk(e: Any) -> tuple[Any, bool]:  # (the result, whether anything was replaced), as sympy
+        if e in rule:
+            return rule[e], True
+        if not e.args:
+            return e, False
+        if e in memo:
+            return memo[e]
+        func = e.func
+        if func is sp.And or func is sp.Or or func is sp.Not:
+            parts = [walk(a) for a in e.args]
+            if any(changed for _, changed in parts):
+                args = [value for value, _ in parts]
+                join = conjunction if func is sp.And else disjunction if func is sp.Or else sp.Not
+                result = join(*args), True
+            else:
+                result = e, False
+        else:  # anything else is sympy's to rebuild (some classes have their own _xreplace)
+            result = e._xreplace(rule)
+        memo[e] = result
+        return result
+
+    return walk(expr)[0]

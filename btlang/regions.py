@@ -27,7 +27,7 @@ import numpy as np
 import sympy as sp
 from sympy.logic.boolalg import POSform, SOPform
 
-from btlang.connectives import conjunction, disjunction
+from btlang.connectives import conjunction, disjunction, substitute
 from btlang.formula import evaluate_formula
 from btlang.spec import Region, Spec, SwitchingRegion, TreeNode
 
@@ -161,14 +161,14 @@ class SharedRegions:
             return expr
         for sym in names:  # definition order: what a definition refers to is expanded already
             if sym not in self._expanded:
-                self._expanded[sym] = self.definitions[sym].xreplace(self._expanded)
-        return expr.xreplace({sym: self._expanded[sym] for sym in names})
+                self._expanded[sym] = substitute(self.definitions[sym], self._expanded)
+        return substitute(expr, {sym: self._expanded[sym] for sym in names})
 
     def inline(self, expr: Any, limit: int) -> Any:
         """``expr`` with the names whose expansion has at most ``limit`` nodes written out: what a
         person reads. Larger names stay (and are listed with their definitions)."""
         small = {sym: self.expand(sym) for sym in self.direct_names(expr) if self.sizes[sym] <= limit}
-        return expr.xreplace(small) if small else expr
+        return substitute(expr, small) if small else expr
 
     def direct_names(self, expr: Any) -> list[sp.Symbol]:
         """The names ``expr`` refers to itself (not through other names), in definition order."""
@@ -182,6 +182,11 @@ class SharedRegions:
         for sym in self.names_in(exprs):
             masks[sym] = evaluate_formula(self.definitions[sym], masks, cache, n)
         return [evaluate_formula(e, masks, cache, n) for e in exprs]
+
+
+def _name(symbol: sp.Symbol) -> str:
+    """A symbol's name, the order atoms are listed in (``str`` gives the same, through sympy's printer)."""
+    return str(symbol.name)
 
 
 def _is_literal(expr: Any) -> bool:
@@ -421,7 +426,7 @@ def simplify_region(expr: Any, dontcare: Any) -> tuple[Any, bool]:
     occur (Ω = ∅, say) is found for up to MAX_CONSTANT_ATOMS atoms, and minimised forms are
     computed for up to MAX_SIMPLIFY_ATOMS.
     """
-    atoms = sorted(expr.atoms(sp.Symbol), key=str)
+    atoms = sorted(expr.atoms(sp.Symbol), key=_name)
     if not atoms:
         return expr, True
     if len(atoms) > MAX_CONSTANT_ATOMS:
@@ -473,8 +478,8 @@ def compile_tree(spec: Spec) -> CompiledTree:
     truth table evaluated over the names rather than from its expansion."""
     leafs, atoms = _leaf_atoms(spec)
     taken = (set(spec.regions) | set(spec.states) | set(spec.params) | set(spec.definitions)
-             | {str(a) for a in atoms} | {str(s) for la in leafs.values() for s in (la.R, la.S, la.F)}
-             | {str(m) for m in spec.memory_symbols})
+             | {a.name for a in atoms} | {s.name for la in leafs.values() for s in (la.R, la.S, la.F)}
+             | {m.name for m in spec.memory_symbols})
     shared = SharedRegions(taken)
     nodes = spec.nodes
     regions = {n.id: NodeRegions(n, shared) for n in nodes}
@@ -491,7 +496,7 @@ def compile_tree(spec: Spec) -> CompiledTree:
 
     # Few atoms in the whole tree (many leaves naming the same regions): one truth table over all
     # of them, every shared name evaluated once, each region read off it — linear in the tree.
-    universe = sorted(set(atoms), key=str)
+    universe = sorted(set(atoms), key=_name)
     table: dict[Any, Any] | None = None
     if len(universe) <= MAX_CONSTANT_ATOMS:
         g_rows, g_columns = _truth_table_columns(universe)
@@ -513,7 +518,7 @@ def compile_tree(spec: Spec) -> CompiledTree:
         # derived (still exact; the dispatcher evaluates it through the shared names).
         if atom_set is None:
             return ref, False
-        used = sorted(atom_set, key=str)
+        used = sorted(atom_set, key=_name)
         rows, columns = _truth_table_columns(used)
         if table is not None:
             # The rows of the global table where the atoms outside the region's are false.

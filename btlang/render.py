@@ -44,10 +44,10 @@ def shared_definitions(compiled: CompiledTree, shown: list[Any], level: str) -> 
     while todo:  # breadth first through the names each printed expression refers to directly
         expr = todo.pop()
         for name in shared.direct_names(expr):
-            if str(name) not in out:
-                out[str(name)] = _readable(compiled, shared.definitions[name], level)
-                todo.append(out[str(name)])
-    order = {str(n): k for n, k in shared.order.items()}
+            if name.name not in out:  # (a Symbol's name: str() would run sympy's printer)
+                out[name.name] = _readable(compiled, shared.definitions[name], level)
+                todo.append(out[name.name])
+    order = {n.name: k for n, k in shared.order.items()}
     return dict(sorted(out.items(), key=lambda item: order[item[0]]))
 
 

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from sympy.core.cache import clear_cache
 
-from btlang.connectives import conjunction, disjunction
+from btlang.connectives import conjunction, disjunction, substitute
 
 NAMES = sp.symbols("a b c S1 S10 S2 x_1 P3_2")
 x, y = sp.symbols("x y", real=True)
@@ -91,3 +91,22 @@ def test_the_cases_sympy_simplifies_are_left_to_sympy() -> None:
         _same(lambda: disjunction(*args), lambda: sp.Or(*args))
     # python booleans are sympy's to convert
     assert conjunction(a, True) is a and disjunction(a, False) is a
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_booleans(relations=True),
+       st.dictionaries(st.sampled_from(NAMES + (x < 1, sp.And(*NAMES[:2]), sp.Not(NAMES[2]))),
+                       _booleans(relations=True), max_size=4))
+def test_substitute_is_xreplace(expr: Any, rule: dict) -> None:
+    """What the compiler's name expansion uses: the same object as sympy's xreplace, including a
+    replacement that makes a join collapse (true into an And, a name and its negation)."""
+    _same(lambda: substitute(expr, rule), lambda: expr.xreplace(rule))
+
+
+def test_substitute_leaves_other_classes_to_sympy() -> None:
+    a, b = NAMES[:2]
+    expr = sp.Piecewise((x, sp.And(a, b)), (1, True)) < 2
+    _same(lambda: substitute(expr, {a: sp.true}), lambda: expr.xreplace({a: sp.true}))
+    _same(lambda: substitute(sp.And(a, b), {}), lambda: sp.And(a, b).xreplace({}))
+    # a whole join as the key, as xreplace matches it
+    assert substitute(sp.Or(sp.And(a, b), NAMES[2]), {sp.And(a, b): sp.true}) is sp.true
