@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from sympy.core.cache import clear_cache
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
@@ -98,7 +99,7 @@ def big_trees() -> None:
 
     import yaml
 
-    print("big generated trees: compile (best of 3) and `btlang regions` (fastest-slowest of 3 fresh processes)")
+    print("big generated trees: compile (best of 3, sympy's cache cleared before each) and `btlang regions` (fastest-slowest of 3 fresh processes)")
     print(f"  {'leaves':>14} {'nodes':>6} {'compile s':>10} {'ms/node':>8} {'regions s':>10} {'output kB':>10}")
     for label, shared in (("own atoms", ()), ("2 shared", ("A", "B"))):
         per_node = {}
@@ -108,7 +109,10 @@ def big_trees() -> None:
             if shared:
                 data["regions"] = {"A": "x1 > 0", "B": "x2 > 1"}
             spec = spec_from_data(data)
-            t_compile = best_of(lambda: compile_tree(spec), repeat=3)
+            # Each compile starts with sympy's cache empty, as in a fresh process: a warm cache
+            # holds all of a 100-node tree's objects but not a 1 000-node tree's, which made the
+            # small tree look faster per node than a user ever sees it.
+            t_compile = best_of(lambda: (clear_cache(), compile_tree(spec)), repeat=3)
             per_node[nodes] = t_compile / nodes
             t_cli, size = "", float("nan")
             if nodes == 1000:
