@@ -93,6 +93,72 @@ def scaling() -> None:
               f"{t_dispatch * 1e6 / leaves:>12.1f}")
 
 
+# One `btlang regions` in a fresh process, timed by phase: what the command's time is made of.
+PHASES = r"""
+import gc, json, sys, time
+start = time.perf_counter()
+from btlang import cli
+tuned = sys.argv[2] == "tuned"
+if tuned:
+    gc.set_threshold(*cli.GC_THRESHOLDS)  # as the entry point (cli.run) does
+spent = [0.0, 0.0]
+def clock(phase, info):
+    if phase == "start":
+        spent[1] = time.perf_counter()
+    else:
+        spent[0] += time.perf_counter() - spent[1]
+gc.callbacks.append(clock)
+marks = {}
+def mark(name):
+    marks[name] = time.perf_counter()
+import sympy
+mark("import sympy")
+from btlang import render
+from btlang.loader import load_document
+from btlang.regions import compile_tree
+from btlang.spec import resolve
+mark("import the rest")
+from btlang.grammar import parser
+parser()
+mark("parser tables")
+loaded = load_document(sys.argv[1])
+mark("YAML")
+spec = resolve(loaded)
+mark("expressions")
+compiled = compile_tree(spec)
+mark("compile")
+text = render.regions_text(compiled, "abstract")
+mark("print")
+if tuned:
+    gc.freeze()  # as the entry point does
+times, last = {}, start
+for name, at in marks.items():
+    times[name], last = at - last, at
+times["(of which cycle collection)"] = spent[0]
+sys.stdout.write(json.dumps({"phases": times, "inside": last - start, "chars": len(text)}))
+"""
+
+
+def command_phases(path: Path, cwd: str) -> str:
+    """The phases of one command with the entry point's collector settings and, side by side,
+    with Python's defaults (what `main()` alone would see)."""
+    import json
+    import subprocess
+
+    lines = []
+    for mode in ("tuned", "default"):
+        start = time.perf_counter()
+        out = subprocess.run([sys.executable, "-c", PHASES, str(path), mode], check=True, capture_output=True,
+                             cwd=cwd).stdout
+        wall = time.perf_counter() - start
+        report = json.loads(out)
+        parts = ", ".join(f"{name} {t:.2f}" for name, t in report["phases"].items())
+        label = "as `btlang` runs" if mode == "tuned" else "default collector"
+        lines.append(f"    by phase, {label} (s): {parts}; start-up and shutdown "
+                     f"{wall - report['inside']:.2f}; wall {wall:.2f}")
+    return "\n".join(lines)
+
+
 def big_trees() -> None:
     import subprocess
     import tempfile
@@ -114,7 +180,7 @@ def big_trees() -> None:
             # small tree look faster per node than a user ever sees it.
             t_compile = best_of(lambda: (clear_cache(), compile_tree(spec)), repeat=3)
             per_node[nodes] = t_compile / nodes
-            t_cli, size = "", float("nan")
+            t_cli, size, phases = "", float("nan"), ""
             if nodes == 1000:
                 with tempfile.TemporaryDirectory() as tmp:
                     path = Path(tmp) / "big.yaml"
@@ -126,8 +192,11 @@ def big_trees() -> None:
                                              capture_output=True, cwd=tmp).stdout
                         runs.append(time.perf_counter() - start)
                     t_cli, size = f"{min(runs):.2f}-{max(runs):.2f}", len(out) / 1e3
+                    phases = command_phases(path, tmp)
             print(f"  {label:>14} {nodes:>6} {t_compile:>10.3f} {t_compile / nodes * 1e3:>8.2f} {t_cli:>10} "
                   f"{size:>10.0f}")
+            if phases:
+                print(phases)
         print(f"  {label}: per-node compile time, 1 000 vs 100 nodes: {per_node[1000] / per_node[100]:.2f}x "
               "(goal <= 1.5x)")
 

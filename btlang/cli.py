@@ -24,6 +24,8 @@ from btlang.figures import campaign_figures, phase_path, trajectory_figures, wri
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
 EXIT_INTERRUPTED = 130  # the shell's convention for SIGINT
+# The cycle collector's thresholds for the program (see run()): collections about 70x rarer.
+GC_THRESHOLDS = (50_000, 20, 20)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -932,7 +934,7 @@ def run() -> int:
 
     (Measured; ``benchmarks/bench_regions.py`` times the command.) Not done in :func:`main`,
     which tests and library users call many times in one process."""
-    gc.set_threshold(50_000, 20, 20)
+    gc.set_threshold(*GC_THRESHOLDS)
     code = main()
     gc.freeze()
     return code
