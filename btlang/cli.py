@@ -925,15 +925,16 @@ def run() -> int:
     """The program's entry point (the ``btlang`` script and ``python -m btlang``): :func:`main`, with
     the cycle collector tuned for a short-lived process that builds many sympy objects.
 
-    * Collected less often (thresholds 50 000 / 20 / 20, as mypy and others do): with the defaults,
-      ``btlang regions`` on a 1 000-node tree spent ~0.3 s in full collections that walk every
-      region built so far, of which little is ever cyclic garbage.
+    * Collected less often (:data:`GC_THRESHOLDS`, as mypy and others do): the collections walk
+      every region built so far, of which little is ever cyclic garbage.
     * The heap frozen on the way out: everything the command built dies with the process, but
-      the interpreter's shutdown would still walk it all: 0.35–0.45 s after that same command.
-      ``atexit`` handlers, flushing and the exit code are unchanged.
+      the interpreter's shutdown would still walk it all with the collector. ``atexit``
+      handlers, flushing and the exit code are unchanged.
 
-    (Measured; ``benchmarks/bench_regions.py`` times the command.) Not done in :func:`main`,
-    which tests and library users call many times in one process."""
+    ``benchmarks/bench_regions.py`` prints ``btlang regions`` on a 1 000-node tree both ways:
+    1.22 s against 1.86 s, of which collection 0.08 against 0.23 s and shutdown 0.04 against
+    0.50 s (one run). Not done in :func:`main`, which tests and library users call many times in
+    one process, where frozen garbage would stay."""
     gc.set_threshold(*GC_THRESHOLDS)
     code = main()
     gc.freeze()

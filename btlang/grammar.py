@@ -7,6 +7,8 @@ grammar's text, the parser options and lark's version. The shipped tables are us
 fingerprint is this installation's; otherwise (another lark version, an edited grammar) the parser
 is built from the grammar as before. The file is JSON, read by our own decoder (no pickle, nothing
 executed); ``tests/test_grammar_tables.py`` checks it is current and parses as the built parser.
+Rewriting it gives equivalent tables, not the same bytes: lark numbers states and terminals in
+the order it iterates sets, which varies between processes.
 """
 
 from __future__ import annotations
@@ -92,9 +94,14 @@ def tables_json() -> str:
 
 # lark's serialized tables hold dictionaries with integer keys (parser states) and tuples (actions);
 # JSON has neither, so those two are written tagged and read back as what they were.
+_TAGS = {"__items__", "__tuple__"}
+
+
 def _encode(value: Any) -> Any:
     if isinstance(value, dict):
         if all(isinstance(k, str) for k in value):
+            if _TAGS & value.keys():  # a key that would read back as a tag
+                raise ValueError(f"cannot store a dictionary with the keys {sorted(_TAGS & value.keys())}")
             return {k: _encode(v) for k, v in value.items()}
         return {"__items__": [[_encode(k), _encode(v)] for k, v in value.items()]}
     if isinstance(value, tuple):

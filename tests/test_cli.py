@@ -33,6 +33,26 @@ def test_fmt_from_another_directory_uses_the_packaged_grammar(tmp_path: Path) ->
     assert doc == load_document(spec).document
 
 
+def test_the_program_entry_point_keeps_main_s_exit_codes_and_streams(tmp_path: Path) -> None:
+    """`btlang` and `python -m btlang` run cli.run (collector tuned, heap frozen at exit): the
+    exit code, stdout and stderr are still main's, for a success, a failed input and a usage error."""
+    from importlib.metadata import entry_points
+
+    assert entry_points(group="console_scripts")["btlang"].value == "btlang.cli:run"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("btlang: 1\ntree: {action: a, controller: c, success: 'x >'}\n")
+    for argv, code in ((["regions", str(SPECS / "pendulum_paper.yaml")], 0), (["regions", str(bad)], 2),
+                       (["regions"], 2)):
+        result = subprocess.run([sys.executable, "-m", "btlang", *argv], cwd=tmp_path, capture_output=True,
+                                text=True, timeout=120)
+        assert result.returncode == code, result.stderr
+        assert "Traceback" not in result.stderr
+        if code == 0:
+            assert result.stdout == run(*argv)[1] and result.stderr == ""
+        else:
+            assert result.stdout == "" and result.stderr.strip()
+
+
 def test_fmt_to_bt_writes_a_file(tmp_path: Path) -> None:
     target = tmp_path / "paper.bt"
     code, out, err = run("fmt", str(SPECS / "pendulum_paper.yaml"), "--to", "bt", "-o", str(target))
