@@ -57,6 +57,7 @@ def fingerprint() -> str:
 
 
 def grammar_sha256() -> str:
+    """The grammar's own hash: the shipped file records it, so a test can say the grammar changed."""
     return hashlib.sha256(grammar_text().encode("utf-8")).hexdigest()
 
 
