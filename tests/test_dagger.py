@@ -73,20 +73,69 @@ def test_anchors_never_take_the_last_seconds_of_a_trajectory(nominal) -> None:
     assert tau[0] >= MIN_TIME_TO_GO
 
 
+def _assert_an_honest_label(found, x: np.ndarray, x_a: np.ndarray) -> None:
+    """What holds of any label, whichever course the solver took: its first state lies on the
+    straight path from the anchor to x, it says whether it is x itself, and it is optimal from that
+    state (its own state and costate, integrated independently, reach upright rest)."""
+    x0 = found["states"][0]
+    assert found["reached_target"] == bool(np.allclose(x0, x))
+    direction = (x - x_a) / np.linalg.norm(x - x_a)
+    offset = x0 - x_a
+    np.testing.assert_allclose(offset, (offset @ direction) * direction, atol=1e-9)
+    assert 0.0 < offset @ direction <= np.linalg.norm(x - x_a) * (1 + 1e-12)
+    assert np.max(np.abs(_end_state(x0, found["costates"][0], float(found["time_to_go"][0])))) < 1e-7
+
+
 def test_a_state_out_of_reach_is_labelled_part_way_or_not_at_all(nominal) -> None:
-    """Far from every pair (30 m down the track, 8 m/s): continuation stops at its first failure;
-    whatever is labelled is an optimal solution from the state it names, never the target's."""
+    """Far from every pair (30 m down the track, 8 m/s), the continuation fails somewhere: at its
+    first step (no label) or a few steps out (a part-way label). Which of the two depends on the
+    rounding of the matrix kernels (the path is numerically delicate), so only what holds of
+    either is asserted: never a label at the target, and any label is an optimal solution from the
+    state it names. The continuation's stopping rule itself is tested below on a robust path."""
     x = np.array([30.0, 8.0, 3.0, 0.0])
     x_a, lam, tau = anchors(nominal, x[None])
     (found,) = label_states(x[None], x_a, lam, tau, 2.0, 1.0)
-    assert found is not None and not found["reached_target"]   # a few steps out, then a failure
-    x0 = found["states"][0]
-    assert not np.allclose(x0, x)
-    # On the straight path from the anchor to x, and truly optimal from where it stopped.
-    direction = (x - x_a[0]) / np.linalg.norm(x - x_a[0])
-    offset = x0 - x_a[0]
-    np.testing.assert_allclose(offset, (offset @ direction) * direction, atol=1e-9)
-    assert np.max(np.abs(_end_state(x0, found["costates"][0], float(found["time_to_go"][0])))) < 1e-7
+    if found is not None:
+        assert not found["reached_target"]
+        _assert_an_honest_label(found, x, x_a[0])
+
+
+def test_the_first_failed_continuation_step_ends_the_path_at_the_last_solved_state(nominal, monkeypatch) -> None:
+    """The stopping rule on a path whose every step is robust: continuation steps of 0.01 (in the
+    scaled input space) from a converged pair towards a state ~0.04 away, so each solve starts from
+    a costate that already nearly solves it. A single failure injected at the third solve (the real
+    solver does the others) leaves the label at the second step's state; a failure at the first leaves
+    no label; with none, the label is the target's."""
+    import btlang.dagger as dagger
+
+    monkeypatch.setattr(dagger, "MAX_STEP", 0.01)
+    k = 300
+    x = nominal["states"][k] + np.array([0.1, -0.05, 0.04, 0.02])
+    x_a, lam, tau = anchors(nominal, x[None])
+    steps = int(np.ceil(np.max(np.abs(dagger._input_space(x[None]) - dagger._input_space(x_a))) / 0.01))
+    assert steps >= 4
+
+    def failing_from(n: int):
+        calls = {"n": 0}
+
+        def solve_until_failure(*args, **kwargs):
+            calls["n"] += 1
+            return None if calls["n"] == n else solve(*args, **kwargs)   # one failure, then the real solver
+        return solve_until_failure
+
+    monkeypatch.setattr(dagger, "solve", failing_from(3))
+    (part,) = label_states(x[None], x_a, lam, tau, 2.0, 1.0)
+    assert part is not None and not part["reached_target"]
+    np.testing.assert_allclose(part["states"][0], x_a[0] + (2 / steps) * (x - x_a[0]), atol=1e-12)
+    _assert_an_honest_label(part, x, x_a[0])
+
+    monkeypatch.setattr(dagger, "solve", failing_from(1))
+    assert label_states(x[None], x_a, lam, tau, 2.0, 1.0) == [None]
+
+    monkeypatch.setattr(dagger, "solve", solve)
+    (whole,) = label_states(x[None], x_a, lam, tau, 2.0, 1.0)
+    assert whole is not None and whole["reached_target"]
+    _assert_an_honest_label(whole, x, x_a[0])
 
 
 def test_labels_do_not_depend_on_who_computes_them(nominal) -> None:
