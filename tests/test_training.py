@@ -224,7 +224,8 @@ def test_regenerated_walks_give_the_shipped_data() -> None:
     provenance = json.loads((SPECS / "pendulum" / "mlp.provenance.json").read_text())
     data = generate_dataset(provenance["trajectories"], provenance["seed"], workers=2, walks=provenance["walks"])
     assert data["solves"] == provenance["solves"]
-    assert data["sha256"] == provenance["data_sha256"]
+    assert data["sha256"] == provenance["data_sha256"], (
+        f"the regenerated pairs differ from the shipped ones: {provenance['data_sha256_scope']}")
 
 
 @pytest.mark.slow
