@@ -195,7 +195,11 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
     width = min(width, 70)
     for c in report.checks:
         mark = {"proved": "✓", "tested": "~", "refuted": "✗", "unknown": "?", "assumed": "·"}[c.verdict.value]
+        if c.result.assumptions and c.verdict.passes:
+            mark = "!"  # proved or tested, provided something no check discharges: not a pass
         lines.append(f"{mark} {c.verdict.value:<8} {c.title[:width]:<{width}}  [{c.reference}]")
+        if c.result.assumptions and c.verdict.passes:
+            lines.append(f"      {c.verdict.value}, {c.result.provided}: not a pass until that is discharged")
         lines.append(f"      {c.result.evidence()}")
         ce = c.result.counterexample or (c.result.witness if c.verdict.value == "proved" else None)
         if ce:
@@ -203,7 +207,8 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
             lines.append(f"      {label}: {_format_counterexample(ce)}")
     counts: dict[str, int] = {}
     for c in report.checks:
-        counts[c.verdict.value] = counts.get(c.verdict.value, 0) + 1
+        kind = f"{c.verdict.value} provided" if c.result.assumptions and c.verdict.passes else c.verdict.value
+        counts[kind] = counts.get(kind, 0) + 1
     lines.append("")
     lines.append("summary: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) +
                  f" ({report.seconds:.1f} s)")
@@ -216,14 +221,15 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
     if report.holds:
         lines.append("guarantees hold: every check proved or tested (tested means sampled, not proved)")
     else:
-        lines.append("guarantees do NOT hold: a check is refuted or unknown")
+        lines.append("guarantees do NOT hold: a check is refuted, unknown, or rests on an undischarged assumption")
     return "\n".join(lines) + "\n"
 
 
 def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
     return {
         "spec": report.spec.source.source_map.file, "holds": report.holds, "roles": report.roles,
-        "checks": [{"key": c.key, "title": c.title, "reference": c.reference, **c.result.as_dict()}
+        "checks": [{"key": c.key, "title": c.title, "reference": c.reference, "passes": c.result.passes,
+                    **c.result.as_dict()}
                    for c in report.checks],
         "bounds": report.bounds, "notes": report.notes, "warnings": report.warnings,
         "seconds": round(report.seconds, 3),

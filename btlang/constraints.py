@@ -28,3 +28,16 @@ def as_constraints(p: Any) -> list[Any] | None:
         else:
             expanded.append(h)
     return expanded
+
+
+def relaxed(p: Any) -> Any:
+    """``p`` with every strict inequality made non-strict. For a conjunction of inequalities this is
+    exactly the set {h ≥ 0} of :func:`as_constraints`, the set invariance proofs cover (a superset
+    of the closure of ``p`` where the sides are continuous). ``p`` itself, in the user's form, when
+    it has no strict inequality, so that proofs about it see the expressions the user wrote."""
+    nnf = sp.to_nnf(p)
+    strict = {n for n in sp.preorder_traversal(nnf) if isinstance(n, sp.StrictLessThan | sp.StrictGreaterThan)}
+    if not strict:
+        return p
+    return nnf.xreplace({n: (sp.LessThan if isinstance(n, sp.StrictLessThan) else sp.GreaterThan)(n.lhs, n.rhs)
+                         for n in strict})

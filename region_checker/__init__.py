@@ -16,9 +16,9 @@ branch-and-bound with outward rounding (``region_checker.interval``).
 from region_checker.claims import covers, disjoint, equal, is_empty, nonempty, subset
 from region_checker.search import Domain, find_point
 from region_checker.vector_field import exp_stable, invariant, lie_derivative, lyapunov_decrease
-from region_checker.verdict import Result, Verdict, confidence_bound
+from region_checker.verdict import Assumption, Result, Verdict, confidence_bound, discharge, inherit
 
 __all__ = [
-    "Domain", "Result", "Verdict", "confidence_bound", "covers", "disjoint", "equal", "exp_stable",
-    "find_point", "invariant", "is_empty", "lie_derivative", "lyapunov_decrease", "nonempty", "subset",
+    "Assumption", "Domain", "Result", "Verdict", "confidence_bound", "covers", "discharge", "disjoint", "equal", "exp_stable",
+    "find_point", "inherit", "invariant", "is_empty", "lie_derivative", "lyapunov_decrease", "nonempty", "subset",
 ]

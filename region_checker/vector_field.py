@@ -34,6 +34,7 @@ from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, _
 from region_checker.exact import exact_value, rationalized, sign
 from region_checker.quadratic import NotApplicable, sector_lyapunov
 from region_checker.regularity import box_evaluator, irregularity, periodic_in, singular_sets
+from region_checker.scope import domain_scope
 from region_checker.search import Domain, find_point, verify_point
 from region_checker.smooth import prove_nonpositive
 from region_checker.verdict import Result, Verdict
@@ -177,6 +178,16 @@ def hurwitz(poly: sp.Poly, parameters: Domain | None = None
     return (None if undecided else True), minors, None
 
 
+def plain_symbols(exprs: list[Any]) -> dict[sp.Symbol, sp.Symbol]:
+    """For every symbol in ``exprs`` that carries sympy assumptions (positive, real, integer, …),
+    a plain symbol of the same name to replace it with."""
+    found: set[sp.Symbol] = set()
+    for e in exprs:
+        found |= {s for s in getattr(e, "free_symbols", set()) if isinstance(s, sp.Symbol)}
+    bare = sp.Symbol("_").assumptions0
+    return {s: sp.Symbol(s.name) for s in found if s.assumptions0 != bare}
+
+
 def _exact_field(f: Field) -> Field:
     return {x: rationalized(fx) for x, fx in f.items()}
 
@@ -195,6 +206,14 @@ def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equili
     def done(verdict: Verdict, method: str, **kw: Any) -> Result:
         return Result(claim, verdict, method, seconds=time.perf_counter() - start, **kw)
 
+    # A parameter's declared range is the only thing known about it: a symbol's own assumptions
+    # (Symbol("kp", positive=True) given the range [-1, 1]) would let sympy decide signs the
+    # range does not, so every symbol is replaced by a plain one of the same name.
+    plain = plain_symbols([*f, *f.values(), *equilibrium, *equilibrium.values(), *(parameters or {})])
+    f = {plain.get(x, x): fx.xreplace(plain) for x, fx in f.items()}
+    equilibrium = {plain.get(x, x): v.xreplace(plain) if isinstance(v, sp.Basic) else v for x, v in equilibrium.items()}
+    if parameters:
+        parameters = {plain.get(p, p): r for p, r in parameters.items()}
     f = _exact_field(f)
     xs = list(f)
     try:
@@ -377,27 +396,6 @@ def _shell_condition(h: list[Any], i: int, hdot: Any, established: list[int], do
                       discharge=lambda lo, hi: prove_nonnegative(hdot, atoms, symbols, lo, hi), **budget)
 
 
-def _domain_assumptions(h: list[Any], hdots: list[Any], domain: Domain, seed: int
-                        ) -> list[tuple[sp.Symbol, float, float]]:
-    """The coordinates whose domain bounds the proof relies on: those h or ḣ depend on, not
-    periodic, where A is not proved to stay strictly inside the bounds."""
-    relevant: set[sp.Symbol] = set()
-    for hi_, hdot in zip(h, hdots):
-        relevant |= hi_.free_symbols | hdot.free_symbols
-    A = sp.And(*[hi_ >= 0 for hi_ in h])
-    lo, hi = domain.float_box
-    out = []
-    for j, s in enumerate(domain.symbols):
-        if s not in relevant or (domain.periodic and domain.periodic[j]):
-            continue
-        inside = all(find_point(sp.And(A, edge), domain, seed=seed, max_boxes=20_000, deadline=2.0,
-                                falsify_samples=0).status == "empty"
-                     for edge in (s >= domain.upper[j], s <= domain.lower[j]))
-        if not inside:
-            out.append((s, float(lo[j]), float(hi[j])))
-    return out
-
-
 def split_constraints(h: list[Any]) -> list[Any]:
     """Equivalent constraints without a kink at the top: Min(a, b) ≥ 0 is a ≥ 0 and b ≥ 0, and
     r − k·|a| ≥ 0 (k > 0) is r − k·a ≥ 0 and r + k·a ≥ 0."""
@@ -465,7 +463,7 @@ class Mode:
 
 
 def invariant(h: list[Any], f: Field | None, domain: Domain, claim: str = "A positively invariant",
-              seed: int = 0, modes: list[Mode] | None = None, **budget: Any) -> Result:
+              seed: int = 0, modes: list[Mode] | None = None, reads: tuple[Any, ...] = (), **budget: Any) -> Result:
     """Positive invariance of A = {h_i ≥ 0 for all i} on D under ẋ = f(x).
 
     Proof (an exterior-shell form of Nagumo's condition, sound for continuous f and C¹ h_i, with
@@ -479,6 +477,11 @@ def invariant(h: list[Any], f: Field | None, domain: Domain, claim: str = "A pos
     Refutation: a boundary state where the field points out of A, certified with intervals. A few
     candidates are tried first (cheap); if a shell then fails, a wider search runs before the
     verdict is left unknown.
+
+    Scope (:mod:`region_checker.scope`): the proof reads h, every ḣ_i, the modes' regions and the
+    caller's ``reads`` (what else its argument rests on, such as the regions of modes it removed
+    as never active there); a coordinate among them that A does not keep inside D, and that is not
+    read only through thresholds inside its bounds, becomes an assumption of the result.
     """
     start = time.perf_counter()
     h = split_constraints([rationalized(hi_) for hi_ in h])
@@ -541,18 +544,18 @@ def invariant(h: list[Any], f: Field | None, domain: Domain, claim: str = "A pos
                 progress = True
     if len(established) == len(h):
         sequence = ", ".join(f"{sp.sstr(h[i])} >= 0" for i in established)
-        assumed = _domain_assumptions(h, hdots, domain, seed)
-        scope = ("A lies inside the domain in every coordinate the proof depends on, so it holds for all time"
-                 if not assumed else
-                 "holds while " + ", ".join(f"{s.name} stays in [{lo:g}, {hi:g}]" for s, lo, hi in assumed)
-                 + " (A is not bounded inside the domain there)")
+        A = sp.And(*[hi_ >= 0 for hi_ in h])
+        assumed, discharged = domain_scope([*h, *hdots, *(m.region for m in modes), *reads], A, domain, seed)
+        scope = ("every coordinate the proof reads is kept inside the domain or read only through thresholds "
+                 "inside it, so it holds for all time" if not assumed else
+                 "holds while " + ", ".join(a.text for a in assumed) + " (A does not keep it inside the domain)")
         return Result(claim, Verdict.PROVED,
                       "exterior-shell condition dh_i/dt >= 0 where -δ <= h_i < 0 (interval branch-and-bound with "
                       "case analysis)",
                       detail=f"δ = {SHELL_DEPTH}; constraints established in the order {sequence}; for every "
                              f"absolutely continuous solution; {scope}",
-                      boxes=boxes, seconds=time.perf_counter() - start,
-                      extra={"assumed_bounds": [s.name for s, _, _ in assumed]})
+                      boxes=boxes, seconds=time.perf_counter() - start, assumptions=assumed, discharged=discharged,
+                      extra={"assumed_bounds": [a.key.split(":")[1] for a in assumed]})
     # A face failed or stayed undecided: a wider search for a certified exit before "unknown".
     thorough = refuted(4000, 20, boxes)
     if thorough is not None:

@@ -43,6 +43,21 @@ def confidence_bound(samples: int, confidence: float = 0.95) -> float:
     return 1.0 - (1.0 - confidence) ** (1.0 / samples)
 
 
+@dataclass(frozen=True)
+class Assumption:
+    """A condition a proof rests on that the proof itself does not establish.
+
+    ``key`` identifies it for discharge (two proofs that assume the same thing share a key);
+    ``text`` says it in the report's words ("w stays in [0, 10]"). A result that carries an
+    assumption is *proved, provided …*: it never counts as a pass until a proved check discharges
+    it (:func:`discharge`), and composing results unions their assumptions (:func:`inherit`).
+    """
+
+    kind: str  # "domain": a coordinate stays in the domain's bounds; "scope": what the proof covers
+    key: str
+    text: str
+
+
 @dataclass
 class Result:
     """The outcome of one claim, with the evidence behind it."""
@@ -59,10 +74,20 @@ class Result:
     samples: int = 0
     seconds: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+    # Undischarged assumptions of a proved or tested verdict, and the discharged ones with what
+    # discharged each (a reason or the key of the check that proves it).
+    assumptions: tuple[Assumption, ...] = ()
+    discharged: tuple[tuple[Assumption, str], ...] = ()
 
     @property
     def passes(self) -> bool:
-        return self.verdict.passes
+        """Proved or tested, with every assumption discharged."""
+        return self.verdict.passes and not self.assumptions
+
+    @property
+    def provided(self) -> str:
+        """"provided a, b" for the undischarged assumptions ("" when there are none)."""
+        return ("provided " + ", ".join(a.text for a in self.assumptions)) if self.assumptions else ""
 
     def evidence(self) -> str:
         parts = [self.method]
@@ -75,6 +100,10 @@ class Result:
                          f"{confidence_bound(self.samples):.2g}")
         if self.detail:
             parts.append(self.detail)
+        if self.assumptions and self.verdict.passes:
+            parts.append(self.provided + " (not discharged: this check does not pass)")
+        if self.discharged:
+            parts.append("discharged: " + ", ".join(f"{a.text} ({by})" for a, by in self.discharged))
         return "; ".join(parts)
 
     def as_dict(self) -> dict[str, Any]:
@@ -94,5 +123,30 @@ class Result:
             "evidence": self.evidence(), "counterexample": plain(self.counterexample),
             "witness": plain(self.witness), "boxes": self.boxes, "depth": self.depth,
             "undecided_fraction": self.undecided_fraction, "samples": self.samples,
-            "seconds": round(self.seconds, 4), **{k: plain(v) for k, v in self.extra.items()},
+            "seconds": round(self.seconds, 4),
+            "assumptions": [{"kind": a.kind, "key": a.key, "text": a.text} for a in self.assumptions],
+            "discharged": [{"kind": a.kind, "key": a.key, "text": a.text, "by": by} for a, by in self.discharged],
+            **{k: plain(v) for k, v in self.extra.items()},
         }
+
+
+def inherit(result: Result, *parts: Result) -> Result:
+    """``result`` carrying the assumptions of the parts it was built from, as well as its own: the
+    one way a composed result is made, so no part's condition is dropped on the way up."""
+    assumptions = dict.fromkeys(result.assumptions)
+    discharged = dict(result.discharged)
+    for part in parts:
+        assumptions.update(dict.fromkeys(part.assumptions))
+        discharged.update(dict(part.discharged))
+    result.assumptions = tuple(a for a in assumptions if a not in discharged)
+    result.discharged = tuple(discharged.items())
+    return result
+
+
+def discharge(result: Result, assumption: Assumption, by: str) -> Result:
+    """``result`` with ``assumption`` marked discharged by ``by`` — which must name a proved check
+    or a sound argument the caller has established; only the caller can know that."""
+    if assumption in result.assumptions:
+        result.assumptions = tuple(a for a in result.assumptions if a != assumption)
+        result.discharged = (*result.discharged, (assumption, by))
+    return result

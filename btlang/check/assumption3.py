@@ -97,7 +97,7 @@ class Assumption3(SampledChecks):
             inv = assumed_unknown("B1 invariant", "Oᶜ is not a conjunction of inequalities")
         else:
             inv = invariant(h, f_all, self.domain, claim=claim, seed=self.seed, max_boxes=200_000)
-            if inv.verdict is Verdict.PROVED and inv.extra.get("assumed_bounds"):
+            if inv.verdict is Verdict.PROVED and inv.assumptions:
                 inv = self.corner_proof(h, [Mode(safety.name, f_all)], claim) or inv
         if inv.verdict is Verdict.UNKNOWN:
             inv = self._tested_invariance(not_O, safety.controller, inv, h, f_all)

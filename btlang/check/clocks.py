@@ -18,6 +18,7 @@ import sympy as sp
 
 from btlang.spec import Spec
 from region_checker import Domain, Verdict, subset
+from region_checker.exact import sign
 from region_checker.evaluate import UnsupportedExpression, constant_interval, interval_value
 
 
@@ -76,7 +77,10 @@ def clock_bound(omega: Any, regions: Any, clock_list: list[Clock], domain: Domai
     """The earliest time after which the leaf with operating region ``omega`` is never active."""
     best: ClockBound | None = None
     for clock in clock_list:
+        upper = domain.upper[domain.symbols.index(clock.symbol)]
         for c_star in thresholds(regions, clock):
+            if sign(upper - c_star) != 1:
+                break  # c* at or past the domain's bound: {c < c*} is proved only where c ≤ that bound
             high = constant_interval(c_star)[1]
             if high <= clock.start:
                 continue

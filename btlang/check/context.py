@@ -18,7 +18,8 @@ from btlang.campaign import CHUNK
 from btlang.check.report import Report
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.spec import Spec, TreeNode
-from region_checker import Domain, Result, Verdict
+from region_checker import Domain, Result, Verdict, inherit
+from region_checker.scope import domain_scope
 from region_checker.regularity import box_evaluator
 from region_checker.vector_field import Mode, invariant
 from region_checker.search import sample_region
@@ -35,7 +36,7 @@ class CheckContext:
                  samples: int | None = None, validated: bool = False, executor: Executor | None = None,
                  spec_path: str | None = None, chunk_size: int = CHUNK):
         self.spec = spec
-        # The campaign seam (#14): the tested reach claims' simulations run on ``executor`` in
+        # The campaign seam: the tested reach claims' simulations run on ``executor`` in
         # pieces of ``chunk_size`` starts; its workers load the spec from ``spec_path``.
         self.executor = executor
         self.spec_path = spec_path
@@ -160,15 +161,25 @@ class CheckContext:
             return []
         symbols = [inp.symbol for inp in inputs]
         dynamics = {st.symbol: spec.dynamics[n] for n, st in spec.states.items()}
-        if any(sp.diff(fx, a, b) != 0 for fx in dynamics.values() for a in symbols for b in symbols):
-            return None  # not affine in the inputs (a product u_i·u_j or u²): corners do not bound it
+        if not all(affine_in(fx, symbols) for fx in dynamics.values()):
+            return None  # not affine in the inputs (u_i·u_j, u², |u|, a branch on u): corners do not bound it
         corners = []
         for choice in itertools.product((0, 1), repeat=len(inputs)):
             values = {u: ranges[k][ch] for k, (u, ch) in enumerate(zip(symbols, choice))}
             corners.append({x: fx.xreplace(values) for x, fx in dynamics.items()})
         return corners
 
-    def corner_proof(self, h: list[Any], modes: list[Mode], claim: str) -> Result | None:
+    def scoped(self, result: Result, reads: list[Any], invariant_set: Any,
+               bounded: dict[sp.Symbol, bool] | None = None) -> Result:
+        """``result``, a claim proved over the domain, with the domain assumptions of what it reads
+        (:func:`region_checker.scope.domain_scope`): those ``invariant_set`` (proved invariant by
+        the caller, or None) does not keep inside the domain and that are not thresholds."""
+        assert self.domain is not None
+        assumed, discharged = domain_scope(reads, invariant_set, self.domain, self.seed, bounded)
+        return inherit(result, Result(result.claim, result.verdict, result.method, assumptions=assumed,
+                                      discharged=discharged))
+
+    def corner_proof(self, h: list[Any], modes: list[Mode], claim: str, reads: tuple[Any, ...] = ()) -> Result | None:
         """{h ≥ 0} invariant with each leaf's input at the corners of its caps' range over the
         coordinates of h (:meth:`input_envelope`), when some leaf's input depends on other
         coordinates: then the shell conditions never look at those, and the proof needs no bound
@@ -195,21 +206,27 @@ class CheckContext:
         if not widened:
             return None
         # The same corner claim recurs (the template's B1 and the tree's safety, when only the
-        # safety leaf reaches the shell): proved once.
+        # safety leaf reaches the shell): proved once; what else the caller's argument reads is
+        # scoped per call.
         key = (tuple(h), tuple((m.name, m.region) for m in corner_modes))
         cache = self._corner_proofs
-        if key in cache:
-            found = cache[key]
-            return None if found is None else dataclasses.replace(found, claim=claim)
-        result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=corner_modes, max_boxes=200_000)
-        if result.verdict is not Verdict.PROVED or result.extra.get("assumed_bounds"):
-            cache[key] = None
+        if key not in cache:
+            result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=corner_modes,
+                               max_boxes=200_000)
+            if result.verdict is Verdict.PROVED and not result.assumptions:
+                result.detail = (f"{result.detail}; {', '.join(widened)}: the input proved at every corner of the "
+                                 "range its caps (sat, clip, the input bounds) allow, which involve only the "
+                                 "constraints' coordinates, so no bound on the others is needed")
+                cache[key] = result
+            else:
+                cache[key] = None
+        found = cache[key]
+        if found is None:
             return None
-        result.detail = (f"{result.detail}; {', '.join(widened)}: the input proved at every corner of the range "
-                         "its caps (sat, clip, the input bounds) allow, which involve only the constraints' "
-                         "coordinates, so no bound on the others is needed")
-        cache[key] = result
-        return result
+        found = dataclasses.replace(found, claim=claim)
+        if reads:
+            found = self.scoped(found, list(reads), sp.And(*[hk >= 0 for hk in h]))
+        return None if found.assumptions else found
 
     def state_domain(self) -> Domain:
         assert self.domain is not None
@@ -253,3 +270,18 @@ def _cap_range(e: Any, keep: set[Any]) -> tuple[Any, Any]:
             high = sp.Max(*highs) if all(h is not None for h in highs) else None
         return low, high
     return None, None
+
+
+def affine_in(expr: Any, symbols: list[sp.Symbol]) -> bool:
+    """Whether ``expr`` is affine in ``symbols``, decided on its structure: after expanding products
+    and powers, every term has at most one factor that involves them, and that factor is one of
+    the symbols itself. Conservative by design: a branch on u (``if u > 0 then u else -u``), |u|,
+    min/max or any function of u is not affine even where it happens to be piecewise linear, and
+    second derivatives are not used (sympy differentiates a Piecewise branch by branch, which
+    calls |u| affine)."""
+    wanted = set(symbols)
+    for term in sp.Add.make_args(sp.expand(expr)):
+        involved = [f for f in sp.Mul.make_args(term) if f.free_symbols & wanted]
+        if len(involved) > 1 or (involved and involved[0] not in wanted):
+            return False
+    return True

@@ -30,11 +30,11 @@ import sympy as sp
 from btlang.check.activity import Activity
 from btlang.check.sampled import SampledChecks
 from btlang.check.report import assumed_unknown
-from btlang.constraints import as_constraints
+from btlang.constraints import as_constraints, relaxed
 from btlang.spec import FtsSpec, SwitchingRegion, TreeNode
-from region_checker import Result, Verdict, disjoint, invariant, is_empty, subset
+from region_checker import Result, Verdict, disjoint, inherit, invariant, is_empty, subset
 from region_checker.evaluate import UnsupportedExpression, constant_interval, float_function, interval_value
-from region_checker.regularity import singular_sets
+from region_checker.regularity import periodic_in, singular_sets
 from region_checker.search import cover, find_point
 from region_checker.vector_field import lie_derivative
 
@@ -59,7 +59,8 @@ class Contracts(SampledChecks):
                     self._safe(leaf, leaf.fts, result)
                 if result.verdict in (Verdict.PROVED, Verdict.TESTED):
                     B = leaf.fts.start.predicate
-                    self.activities.append(Activity(leaf.name, "fts contract", entry=B, within=B,
+                    # Entered from B; the turn stays in the set the proof covers, B's closure {b ≥ 0}.
+                    self.activities.append(Activity(leaf.name, "fts contract", entry=B, within=relaxed(B),
                                                     target=self._target(leaf), tau=result.extra["tau"],
                                                     verdict=result.verdict, source=f"fts:{leaf.name}",
                                                     exits=leaf.fts.exits))
@@ -78,7 +79,20 @@ class Contracts(SampledChecks):
                             safety=True)
             return
         B = c.start.predicate
-        parts = [("B ∩ O = ∅", disjoint(B, self.region(g.unsafe), self.domain, "B ∩ O = ∅", seed=self.seed))]
+        O = self.region(g.unsafe)
+        apart = disjoint(B, O, self.domain, "B ∩ O = ∅", seed=self.seed)
+        closed = relaxed(B)
+        if apart.verdict is Verdict.PROVED and closed != B:
+            # Invariance is proved for B's closure {b ≥ 0}: that is the set that must miss O (the
+            # state can reach ∂B ∖ B). A state of the closure in O, outside B, refutes nothing.
+            on_closure = disjoint(closed, O, self.domain, "cl(B) ∩ O = ∅", seed=self.seed)
+            apart = on_closure if on_closure.verdict is Verdict.PROVED else Result(
+                "B ∩ O = ∅", Verdict.UNKNOWN, on_closure.method, detail="B ∩ O = ∅, but B's closure, which the "
+                "invariance proof covers, is not proved to miss O: the state may reach O on B's boundary",
+                witness=on_closure.counterexample)
+        if apart.verdict is Verdict.PROVED:
+            apart = self.scoped(apart, [closed, O], closed)
+        parts = [("B ∩ O = ∅", apart)]
         if c.safeguarding:
             success = leaf.success
             regions = [success.inner, success.outer] if isinstance(success, SwitchingRegion) else [success]
@@ -89,14 +103,21 @@ class Contracts(SampledChecks):
         if c.safeguarding:
             parts.append(("FTS", fts))
         else:
-            parts.append(("B invariant", self._invariance.get(leaf.name) or fts))
+            invariance = self._invariance.get(leaf.name)
+            if invariance is None:
+                # Only the invariance step of the fts proof shows B invariant: a contract that may
+                # exit B, or whose proof stopped before that step, shows nothing about it.
+                invariance = assumed_unknown("B invariant", "B is not proved invariant under the leaf"
+                                             + (" (its contract exits B)" if c.exits else ""))
+            parts.append(("B invariant", invariance))
         failed = next(((n, r) for n, r in parts if r.verdict is Verdict.REFUTED), None)
         if failed is not None:
             n, r = failed
             result = Result(claim, Verdict.REFUTED, f"{n}: {r.method}", detail=r.detail,
                             counterexample=r.counterexample or r.witness)
         elif all(r.verdict is Verdict.PROVED for _, r in parts):
-            result = Result(claim, Verdict.PROVED, ", ".join(n for n, _ in parts) + " (proved)")
+            result = inherit(Result(claim, Verdict.PROVED, ", ".join(n for n, _ in parts) + " (proved)"),
+                             *(r for _, r in parts))
         else:
             n, r = next((n, r) for n, r in parts if r.verdict is not Verdict.PROVED)
             result = Result(claim, Verdict.UNKNOWN, f"{n}: {r.method}", detail=r.detail or r.evidence())
@@ -108,6 +129,23 @@ class Contracts(SampledChecks):
         return success.inner.predicate if isinstance(success, SwitchingRegion) else success.predicate  # type: ignore[union-attr]
 
     def _fts(self, leaf: TreeNode, c: FtsSpec) -> Result:
+        result = self._fts_unscoped(leaf, c)
+        if result.verdict.passes:
+            # Every claim of the proof is over the domain: a coordinate the contract's set does not
+            # keep inside it, and that the proof reads, is an assumption; so are the invariance's.
+            B = c.start.predicate
+            f = self.field_under(leaf.controller, with_cost=True)
+            V = c.certificate
+            reads = [relaxed(B), self._target(leaf), leaf.failure.predicate if leaf.failure is not None else sp.false]
+            if V is not None:
+                reads += [V, lie_derivative(V, f)]
+            result = self.scoped(result, reads, relaxed(B))
+            invariance = self._invariance.get(leaf.name)
+            if invariance is not None and not c.exits:
+                inherit(result, invariance)
+        return result
+
+    def _fts_unscoped(self, leaf: TreeNode, c: FtsSpec) -> Result:
         D = self.domain
         assert D is not None
         claim = f"FTS of {leaf.name}"
@@ -118,9 +156,12 @@ class Contracts(SampledChecks):
         S = self._target(leaf)
         F = leaf.failure.predicate if leaf.failure is not None else sp.false
         steps: list[tuple[str, Result]] = []
-
-        steps.append(("B ∩ F = ∅", disjoint(B, F, D, "B ∩ F = ∅", seed=self.seed)))
+        # The invariance proof covers B's closure {b ≥ 0} (strict inequalities relaxed), and a
+        # solution from B may reach its boundary: every other claim is proved on that closure too.
         h = as_constraints(sp.to_nnf(B))
+        closed = relaxed(B)
+        steps.append(("B ∩ F = ∅", _on_closure(disjoint(B, F, D, "B ∩ F = ∅", seed=self.seed), B, closed,
+                                               lambda: disjoint(closed, F, D, "cl(B) ∩ F = ∅", seed=self.seed))))
         if c.exits:
             pass  # reach S or leave B: nothing to prove about staying in B
         elif h is None:
@@ -135,11 +176,20 @@ class Contracts(SampledChecks):
         refuted = _first_refuted(claim, steps)
         if refuted is not None:  # the certificate cannot save a contract whose B fails or leaks
             return refuted
+        B = closed
         singular = singular_sets(V)
         outside = sp.And(B, sp.Not(S))
-        if singular is None or any(find_point(sp.And(outside, s), D, max_boxes=50_000, deadline=10.0,
-                                              falsify_samples=0).status != "empty" for s in singular):
-            steps.append(("V C¹", assumed_unknown("V C¹", "V is not proved C¹ on B outside the success region")))
+        wrapped = [st.name for st in self.spec.states.values()
+                   if st.angle and st.symbol in V.free_symbols and not periodic_in(V, st.symbol)]
+        if wrapped:
+            # V(x(t)) is continuous along a solution only if V is: on an angle that wraps, V must
+            # be 2π-periodic in it, or it jumps where the angle wraps and its decrease proves nothing.
+            steps.append(("V periodic", assumed_unknown("V periodic", f"V is not 2π-periodic in the angle "
+                                                        f"{', '.join(wrapped)}: it jumps where the angle wraps")))
+        elif singular is None or any(find_point(sp.And(outside, s), D, max_boxes=50_000, deadline=10.0,
+                                                falsify_samples=0).status != "empty" for s in singular):
+            steps.append(("V C¹", assumed_unknown("V C¹", "V is not proved C¹ on the closure of B outside the "
+                                                  "success region")))
         else:
             Vdot = lie_derivative(V, f)
             if lam is not None:
@@ -286,3 +336,15 @@ def _first_refuted(claim: str, steps: list[tuple[str, Result]]) -> Result | None
             return Result(claim, Verdict.REFUTED, f"{name}: {result.method}", detail=result.detail,
                           counterexample=result.counterexample or result.witness, boxes=result.boxes)
     return None
+
+
+def _on_closure(on_B: Result, B: Any, closed: Any, on_closed: Any) -> Result:
+    """A claim proved on B, re-proved on B's closure when the two differ (a solution from B can
+    reach ∂B ∖ B); a failure only on the closure is unknown, never a refutation of the claim on B."""
+    if on_B.verdict is not Verdict.PROVED or closed == B:
+        return on_B
+    result = on_closed()
+    if result.verdict is Verdict.PROVED:
+        return result
+    return Result(on_B.claim, Verdict.UNKNOWN, result.method, witness=result.counterexample,
+                  detail=f"{on_B.claim} holds, but not on B's closure, which a solution from B can reach")

@@ -40,9 +40,9 @@ from btlang.check.closure import closure_superset, has_jump
 from btlang.check.context import MAX_CHECK_REGION_NODES, CheckContext
 from btlang.check.graph import find_cycle, longest_path, point_text, reachable
 from btlang.check.report import assumed_unknown
-from btlang.constraints import as_constraints
+from btlang.constraints import as_constraints, relaxed
 from btlang.regions import NodeRegions
-from region_checker import Result, Verdict, disjoint, is_empty, nonempty, subset
+from region_checker import Result, Verdict, disjoint, inherit, is_empty, nonempty, subset
 from region_checker.regularity import irregularity
 from region_checker.vector_field import lie_derivative
 
@@ -96,13 +96,18 @@ class LeafGraph(CheckContext):
             self.report.bounds["tau0"] = result.extra["tau0"]
 
     # --- small proofs ------------------------------------------------------------------------
+    # Every set claim the graph rests on is proved over the domain box: each predicate is logged
+    # in ``_read``, and the verdict is scoped by all of them (a coordinate they read and that B₀
+    # does not keep inside the box is an assumption of the verdict).
     def _empty(self, p: Any, max_boxes: int = 20_000, deadline: float = 5.0) -> bool:
         assert self.domain is not None
+        self._read.append(p)
         return is_empty(p, self.domain, seed=self.seed, max_boxes=max_boxes, deadline=deadline).verdict \
             is Verdict.PROVED
 
     def _subset(self, a: Any, b: Any) -> Result:
         assert self.domain is not None
+        self._read += [a, b]
         return subset(a, b, self.domain, seed=self.seed, max_boxes=50_000, deadline=10.0)
 
     def _closure(self, p: Any) -> Any:
@@ -126,8 +131,12 @@ class LeafGraph(CheckContext):
             return assumed_unknown(claim, f"{len(large)} operating regions are too large to compose ({name}'s has "
                                           f"{size:,} nodes written out, the limit is {MAX_CHECK_REGION_NODES}): "
                                           "split the tree into subtrees checked on their own")
-        self._B0, self._goal, self._bits = self.start_set(), self.region(g.goal), Bits(self.spec)
+        # Tree safety proves {h ≥ 0} invariant: B₀ with strict inequalities relaxed. The graph is
+        # built on that set, so a state on the boundary of a strict B₀ is not lost.
+        self._B0 = relaxed(self.start_set())
+        self._goal, self._bits = self.region(g.goal), Bits(self.spec)
         self._closures: dict[Any, Any] = {}
+        self._read: list[Any] = [self._B0]
         if len(self._bits) > GRAPH_BITS:
             return assumed_unknown(claim, f"more than {GRAPH_BITS} switching bits")
         leaves = self._leaves()
@@ -192,12 +201,20 @@ class LeafGraph(CheckContext):
             del edges[gone[0]][gone[1]]
         live = reachable(edges, sources)
         edges = {a: {b: e for b, e in out.items() if b in live} for a, out in edges.items() if a in live}
-        return self._verdict(claim, edges, clocked, safety.result)
+        result = self._verdict(claim, edges, clocked, safety.result)
+        if result.verdict.passes:
+            # The graph's set claims are proved over the domain: scoped by the invariant set.
+            reads = [*self._read, self._goal, every_region,
+                     *(e for acts in self._activities.values() for a in acts for e in (a.entry, a.within, a.target)),
+                     *(self.spec.dynamics[c.clock.name] for c in clocked.values())]
+            result = self.scoped(result, reads, self._B0)
+        return result
 
     def _no_handover(self, edge: "_Edge") -> bool:
         """Proved: no handover along this edge (none at all, or all of them inside the goal)."""
         assert self.domain is not None
         edge.checked = True
+        self._read.append(edge.narrow)
         found = nonempty(edge.narrow, self.domain, seed=self.seed, max_boxes=5_000, deadline=2.0)
         edge.witness = found.witness
         if found.verdict is Verdict.REFUTED:
@@ -244,6 +261,7 @@ class LeafGraph(CheckContext):
         """The activities of ``lf`` whose entry sets cover ``points`` (outside the goal)."""
         outside = sp.And(points, sp.Not(self._goal))
         acts = self._activities[lf.name]
+        self._read += [outside, *(a.entry for a in acts)]
         if len(acts) == 1:
             covered = self._subset(outside, acts[0].entry)
             if covered.verdict is Verdict.PROVED:
@@ -335,16 +353,12 @@ class LeafGraph(CheckContext):
             keys = {"tree-safety"} | {k for a in acts for k in a.source.split(", ")}
             parts.append("tested, not proved: " + ", ".join(c.key for c in self.report.checks
                                                             if c.key in keys and c.verdict is Verdict.TESTED))
-        # The parts' own scope carries over: an invariance that holds while a coordinate stays in
-        # the domain makes the whole claim hold under the same condition.
-        details = [safety.detail] + [self._detail(a.source) for a in acts]
-        parts += sorted({p for d in details for p in (d or "").split("; ") if p.startswith("holds while")})
         method = "leaf graph: clocks, coverage, activities, acyclic handovers"
-        return Result(claim, Verdict.TESTED if tested else Verdict.PROVED, method, detail="; ".join(parts),
-                      extra={"tau0": T + longest, "path": [n for n, _ in path], "T": T})
-
-    def _detail(self, keys: str) -> str:
-        return "; ".join(c.result.detail or "" for c in self.report.checks if c.key in keys.split(", "))
+        result = Result(claim, Verdict.TESTED if tested else Verdict.PROVED, method, detail="; ".join(parts),
+                        extra={"tau0": T + longest, "path": [n for n, _ in path], "T": T})
+        # The parts' assumptions carry over: the claim holds only under every condition they rest on.
+        sources = {k for a in acts for k in a.source.split(", ")}
+        return inherit(result, safety, *(c.result for c in self.report.checks if c.key in sources))
 
 
 def _handover_points(W: Any, omega_j: Any, B0: Any, constraints: list[Any] | None, f_j: dict[Any, Any] | None,

@@ -47,7 +47,7 @@ class Report:
 
     @property
     def holds(self) -> bool:
-        return bool(self.checks) and all(c.verdict.passes for c in self.checks)
+        return bool(self.checks) and all(c.result.passes for c in self.checks)
 
     @property
     def exit_code(self) -> int:

@@ -19,6 +19,7 @@ from region_checker.evaluate import float_function
 VALIDATED_BOXES = 256   # start boxes, all rounds together
 VALIDATED_ROUNDS = 3     # bisections of the failed boxes
 REACH_DT = 0.01          # the tested reach claims' RK4 step (and the BT tick)
+WORST_TIME_AGREEMENT = 0.25  # relative: the worst arrival time at dt and at dt/2 (a swing-up can shift by a swing)
 
 
 def _with(result: Result, note: str) -> Result:
@@ -35,51 +36,72 @@ def _bisect(lo: NDArray[np.float64], hi: NDArray[np.float64], domain: Any) -> tu
 
 
 def reach_times(sim: Any, symbols: list[Any], starts: NDArray[np.float64], controller: str | None, target: Any,
-                stay_in: Any, horizon: float, dt: float = REACH_DT) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+                stay_in: Any, horizon: float, dt: float = REACH_DT,
+                halved: bool = False) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """RK4 under ``controller`` from each start until it is in ``target`` (its time, NaN if never
     within ``horizon``) or leaves ``stay_in`` first (escaped). Each row is integrated on its own
-    terms: the result for a start does not depend on the others in the array."""
+    terms: the result for a start does not depend on the others in the array.
+
+    With ``halved`` every start is also run at step dt/2, in the same array (one pass over the
+    half-steps instead of two runs, since the cost is per step, not per row): the first half of
+    the rows returned is at dt, the second at dt/2."""
     from btlang.dispatch import vectorize_predicate
 
+    if halved and getattr(sim, "_rk4_kernel", None) is not None:  # a compiled kernel takes one step
+        full, half = (reach_times(sim, symbols, starts, controller, target, stay_in, horizon, d) for d in (dt, dt / 2))
+        return np.concatenate([full[0], half[0]]), np.concatenate([full[1], half[1]])
     reach = vectorize_predicate(symbols, target)
     stay = vectorize_predicate(symbols, stay_in) if stay_in is not None else None
-    X = starts.copy()
+    X = np.concatenate([starts, starts]) if halved else starts.copy()
     n = len(X)
+    unit = dt / 2 if halved else dt  # one iteration advances the clock by a unit
+    period = np.ones(n, dtype=np.int64)  # a row steps every `period` units, by period·unit
+    if halved:
+        period[: len(starts)] = 2
     t_hit = np.full(n, np.nan)
     escaped = np.zeros(n, dtype=bool)
     alive = np.arange(n)  # the starts still on their way: only these are integrated further
-    for step in range(int(horizon / dt) + 1):
-        Xa = X[alive]
+    for k in range(int(horizon / dt) * (2 if halved else 1) + 1):
+        due = alive[k % period[alive] == 0]
+        Xa = X[due]
         with np.errstate(all="ignore"):
-            hit = np.broadcast_to(np.asarray(reach(*Xa.T), dtype=bool), (len(alive),))
-            t_hit[alive[hit]] = step * dt
+            hit = np.broadcast_to(np.asarray(reach(*Xa.T), dtype=bool), (len(due),))
+            t_hit[due[hit]] = k * unit
             if stay is not None:
-                inside = np.broadcast_to(np.asarray(stay(*Xa.T), dtype=bool), (len(alive),))
-                escaped[alive[~hit & ~inside]] = True
-        alive = alive[~hit & ~escaped[alive]]
+                inside = np.broadcast_to(np.asarray(stay(*Xa.T), dtype=bool), (len(due),))
+                escaped[due[~hit & ~inside]] = True
+        done = np.zeros(n, dtype=bool)
+        done[due[hit]] = True
+        done |= escaped
+        alive = alive[~done[alive]]
         if len(alive) == 0:
             break
-        Xa = X[alive]
-        m = len(alive)
+        due = due[~done[due]]
+        if len(due) == 0:
+            continue
+        Xa = X[due]
+        m = len(due)
         U = sim.inputs(Xa, np.full(m, -1), only=controller)
-        X[alive] = sim._rk4(Xa, U, dt, np.full(m, -1), controller)
+        step = period[due] * unit if halved else dt
+        X[due] = sim._rk4(Xa, U, step, np.full(m, -1), controller)
     return t_hit, escaped
 
 
 def reach_piece(spec_path: str, controller: str | None, target: Any, stay_in: Any, starts: NDArray[np.float64],
-                horizon: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+                horizon: float, halved: bool = False) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """:func:`reach_times` for one piece of a tested check's starts, on a campaign worker: the
     spec loaded (once per worker process) from ``spec_path``."""
     from btlang.campaign import _loaded, worker_allocator
 
     _, checker, sim = _loaded(spec_path, 40)
     with worker_allocator():
-        return reach_times(sim, list(checker.domain.symbols), starts, controller, target, stay_in, horizon)
+        return reach_times(sim, list(checker.domain.symbols), starts, controller, target, stay_in, horizon,
+                           halved=halved)
 
 
 class SampledChecks(CheckContext):
     def _reach_times(self, starts: NDArray[np.float64], controller: str | None, target: Any, stay_in: Any,
-                     horizon: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+                     horizon: float, halved: bool = False) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """:func:`reach_times` over pieces of ``chunk_size`` starts (fixed by the sample count, never
         by the workers: the verdict and its numbers are the same on 1 or N workers), on the
         context's executor when it has one (the campaign seam: a process pool or Dask)."""
@@ -87,16 +109,20 @@ class SampledChecks(CheckContext):
         pieces = [starts[k:k + self.chunk_size] for k in range(0, len(starts), self.chunk_size)]
         if self.executor is None or len(pieces) == 1:
             sim, symbols = self.simulator(), list(self.domain.symbols)
-            parts = [reach_times(sim, symbols, piece, controller, target, stay_in, horizon) for piece in pieces]
+            parts = [reach_times(sim, symbols, piece, controller, target, stay_in, horizon, halved=halved)
+                     for piece in pieces]
         else:
             from btlang.campaign import run_tasks
 
             if self.spec_path is None:
                 raise ValueError("a Checker with an executor needs spec_path (the workers load the spec)")
-            tasks = [(self.spec_path, controller, target, stay_in, piece, horizon) for piece in pieces]
+            tasks = [(self.spec_path, controller, target, stay_in, piece, horizon, halved) for piece in pieces]
             parts = run_tasks(self.executor, reach_piece, tasks,
                               lambda k: f"tested check: starts {k * self.chunk_size}–"
                                         f"{k * self.chunk_size + len(pieces[k]) - 1} of seed {self.seed}")
+        if halved:  # each piece is [its starts at dt; at dt/2]: all at dt first, then all at dt/2
+            parts = [(t[: len(t) // 2], e[: len(e) // 2]) for t, e in parts] + \
+                    [(t[len(t) // 2:], e[len(e) // 2:]) for t, e in parts]
         return np.concatenate([t for t, _ in parts]), np.concatenate([e for _, e in parts])
 
     @timed
@@ -110,26 +136,16 @@ class SampledChecks(CheckContext):
         starts = self.sample(inside, self.samples, self.seed + 2)
         if len(starts) == 0:
             return unknown
-        sim = self.simulator()
         assert self.domain is not None
-        fn = float_function(self.domain.symbols, inside)
-        X = starts.copy()
-        dt, steps = 0.01, int(20 / 0.01)
-        left = np.zeros(len(X), dtype=bool)
-        last_inside = X.copy()
-        first_outside = X.copy()
-        for _ in range(steps):
-            U = sim.inputs(X, np.full(len(X), -1), only=controller)
-            X_next = sim._rk4(X, U, dt, np.full(len(X), -1), controller)
-            with np.errstate(all="ignore"):
-                out = ~np.broadcast_to(np.asarray(fn(*X_next.T), dtype=bool), (len(X),))
-            newly = out & ~left
-            last_inside[newly] = X[newly]
-            first_outside[newly] = X_next[newly]
-            left |= out
-            X = X_next
+        X = starts
+        # A fixed step can step over a thin exit: no exit counts only when half the step sees none
+        # either (and an exit seen at half the step is evidence like any other).
+        left, last_inside, first_outside = self._exits(starts, controller, inside, REACH_DT)
         if not left.any():
-            return Result(unknown.claim, Verdict.TESTED, "simulation (RK4, dt = 0.01 s) after the proof was undecided",
+            left, last_inside, first_outside = self._exits(starts, controller, inside, REACH_DT / 2)
+        if not left.any():
+            return Result(unknown.claim, Verdict.TESTED,
+                          f"simulation (RK4, dt = {REACH_DT:g} s and {REACH_DT / 2:g} s) after the proof was undecided",
                           detail=f"no proof ({unknown.detail}); 0 of {len(X)} sampled starts left the set within 20 s",
                           samples=len(X))
         rows = np.flatnonzero(left)
@@ -155,6 +171,28 @@ class SampledChecks(CheckContext):
                       detail=(f"{len(rows)} of {len(X)} simulated starts left the set within 20 s (evidence "
                               "against invariance, not certified)"),
                       counterexample={s.name: float(v) for s, v in zip(self.domain.symbols, starts[k])})
+
+    def _exits(self, starts: NDArray[np.float64], controller: str | None, inside: Any, dt: float,
+               horizon: float = 20.0) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
+        """RK4 at step ``dt`` from each start for ``horizon`` seconds: which left ``inside``, and
+        the last state inside and the first outside of each that did."""
+        assert self.domain is not None
+        sim = self.simulator()
+        fn = float_function(self.domain.symbols, inside)
+        X = starts.copy()
+        left = np.zeros(len(X), dtype=bool)
+        last_inside, first_outside = X.copy(), X.copy()
+        for _ in range(int(round(horizon / dt))):
+            U = sim.inputs(X, np.full(len(X), -1), only=controller)
+            X_next = sim._rk4(X, U, dt, np.full(len(X), -1), controller)
+            with np.errstate(all="ignore"):
+                out = ~np.broadcast_to(np.asarray(fn(*X_next.T), dtype=bool), (len(X),))
+            newly = out & ~left
+            last_inside[newly] = X[newly]
+            first_outside[newly] = X_next[newly]
+            left |= out
+            X = X_next
+        return left, last_inside, first_outside
 
     def _rest_point(self, controller: str | None, entry: Any, target: Any, starts: NDArray[np.float64],
                     claim: str) -> Result | None:
@@ -197,7 +235,9 @@ class SampledChecks(CheckContext):
                 return stuck
         assert self.domain is not None
         n = len(starts)
-        t_hit, escaped = self._reach_times(starts, controller, target, stay_in, horizon)
+        # Every start at dt and at dt/2 together: the outcome must not depend on the step.
+        t_both, escaped_both = self._reach_times(starts, controller, target, stay_in, horizon, halved=True)
+        t_hit, escaped, t_half, escaped_half = t_both[:n], escaped_both[:n], t_both[n:], escaped_both[n:]
         missed = np.isnan(t_hit) | escaped
         if missed.any():
             k = int(np.flatnonzero(missed)[0])
@@ -206,13 +246,48 @@ class SampledChecks(CheckContext):
                           detail=(f"{int(missed.sum())} of {n} sampled starts failed; this one {why} "
                                   "(evidence against, not a proof)"),
                           counterexample={s.name: float(v) for s, v in zip(self.domain.symbols, starts[k])})
-        worst = float(np.nanmax(t_hit))
-        tested = Result(claim, Verdict.TESTED, "simulation of sampled starts (RK4, dt = 0.01 s)",
+        unresolved = self._unresolved(starts, t_hit, escaped, t_half, escaped_half, claim)
+        if unresolved is not None:
+            return unresolved
+        worst = float(max(np.nanmax(t_hit), np.nanmax(t_half)))  # the later of the two steps' times
+        tested = Result(claim, Verdict.TESTED, f"simulation of sampled starts (RK4, dt = {REACH_DT:g} s, every "
+                                               f"outcome reproduced at dt = {REACH_DT / 2:g} s)",
                         detail=f"all {n} arrived; worst time {worst:.1f} s, mean {float(np.nanmean(t_hit)):.1f} s",
                         samples=n, extra={"worst_time": worst})
         if self.validated and entry is not None:
             return self._validated_reach(tested, controller, entry, target, stay_in, horizon)
         return tested
+
+    def _unresolved(self, starts: NDArray[np.float64], t_hit: NDArray[np.float64], escaped: NDArray[np.bool_],
+                    t_half: NDArray[np.float64], escaped_half: NDArray[np.bool_], claim: str) -> Result | None:
+        """Unknown when the fixed-step integration does not resolve the tested outcome (else None):
+        every start, run at dt and at dt/2, must arrive (or escape, or miss) the same way at both
+        steps, and the worst time, the number the verdict reports, must agree within two steps and
+        :data:`WORST_TIME_AGREEMENT`. A fixed-step RK4 can damp a fast rotation into the target, or step over
+        a thin region, at a step its dynamics do not allow; single arrival times of a switching
+        law may move by a swing between the two steps without the outcome changing."""
+        assert self.domain is not None
+        arrived, arrived_half = ~np.isnan(t_hit) & ~escaped, ~np.isnan(t_half) & ~escaped_half
+        differs = (arrived != arrived_half) | (escaped != escaped_half)
+
+        def outcome(t: float, esc: bool) -> str:
+            return "left the region it must stay in" if esc else ("did not arrive" if np.isnan(t) else f"arrived at {t:.2f} s")
+
+        method = f"simulation (RK4 at dt = {REACH_DT:g} s and {REACH_DT / 2:g} s)"
+        if differs.any():
+            k = int(np.flatnonzero(differs)[0])
+            return Result(claim, Verdict.UNKNOWN, method,
+                          detail=(f"integration not resolved: for {int(differs.sum())} of {len(starts)} sampled starts "
+                                  f"the two steps disagree; this one {outcome(t_hit[k], escaped[k])} at dt = "
+                                  f"{REACH_DT:g} s and {outcome(t_half[k], escaped_half[k])} at dt = {REACH_DT / 2:g} s"),
+                          witness={s.name: float(v) for s, v in zip(self.domain.symbols, starts[k])})
+        if arrived.any():
+            worst, worst_half = float(np.nanmax(t_hit[arrived])), float(np.nanmax(t_half[arrived]))
+            if abs(worst - worst_half) > 2 * REACH_DT + WORST_TIME_AGREEMENT * max(worst, worst_half):
+                return Result(claim, Verdict.UNKNOWN, method,
+                              detail=(f"integration not resolved: the worst arrival time is {worst:.2f} s at dt = "
+                                      f"{REACH_DT:g} s and {worst_half:.2f} s at dt = {REACH_DT / 2:g} s"))
+        return None
 
     def _validated_reach(self, tested: Result, controller: str | None, entry: Any, target: Any, stay: Any,
                          horizon: float) -> Result:

@@ -18,13 +18,16 @@ which covers Carathéodory solutions, and the evidence says so.
 
 from __future__ import annotations
 
+from typing import Any
+
 import sympy as sp
 
 from btlang.check.closure import closure_superset, has_jump
 from btlang.check.context import MAX_BITS, MAX_CHECK_REGION_NODES, CheckContext
 from btlang.check.report import assumed_unknown
-from btlang.constraints import as_constraints
-from region_checker import Result, Verdict, disjoint
+from btlang.constraints import as_constraints, relaxed
+from region_checker import Result, Verdict, disjoint, inherit
+from region_checker.scope import domain_scope, widen
 from region_checker.vector_field import Mode, invariant
 
 class TreeSafety(CheckContext):
@@ -37,13 +40,19 @@ class TreeSafety(CheckContext):
         O = self.region(g.unsafe)
         B0 = self.start_set()
         reference = "safe tree (DDS invariance; docs/checks.md)"
+        h = as_constraints(sp.to_nnf(B0))
+        # What is proved invariant is {h ≥ 0}: B₀ with strict inequalities relaxed. Every claim
+        # below is scoped by it: a coordinate it does not keep inside the domain is an assumption.
+        closed = relaxed(B0)
+        bounded: dict[sp.Symbol, bool] = {}
         if g.start is not None:
-            rep.add("B0⊂Oc", "the start set B₀ (guarantees.from) lies in Oᶜ", reference,
-                    disjoint(B0, O, self.domain, "B₀ ∩ O = ∅", seed=self.seed), safety=True)
+            apart = disjoint(B0, O, self.domain, "B₀ ∩ O = ∅", seed=self.seed)
+            if apart.verdict is Verdict.PROVED:
+                apart = self.scoped(apart, [B0, O], closed, bounded)
+            rep.add("B0⊂Oc", "the start set B₀ (guarantees.from) lies in Oᶜ", reference, apart, safety=True)
             title = "B₀ positively invariant under the tree (every leaf that can be active at its boundary)"
         else:
             title = "Oᶜ positively invariant under the tree (every leaf that can be active at its boundary)"
-        h = as_constraints(sp.to_nnf(B0))
         if h is None:
             rep.add("tree-safety", title, reference,
                     assumed_unknown("tree safety", "B₀ is not a conjunction of inequalities"), safety=True)
@@ -53,12 +62,18 @@ class TreeSafety(CheckContext):
             rep.add("tree-safety", title, reference, assumed_unknown("tree safety", notes[0]), safety=True)
             return
         # The shell lies outside {h ≥ 0} ⊇ B₀: a leaf never active outside B₀ needs nothing there.
+        # "Never active" must hold beyond the domain too, so it is proved for the region widened
+        # in every coordinate that the invariant set does not keep inside the domain.
         outside = sp.Not(B0)
-        kept, inside = [], []
+        kept, inside, removed = [], [], []
         for m in modes:
-            if disjoint(m.region, outside, self.domain, seed=self.seed, max_boxes=20_000, deadline=5.0).verdict \
-                    is Verdict.PROVED:
+            assumed, _ = domain_scope([m.region, outside], closed, self.domain, self.seed, bounded)
+            loose = [_coordinate(a, self.domain) for a in assumed]
+            region = widen(m.region, loose)
+            if disjoint(region, widen(outside, loose), self.domain, seed=self.seed, max_boxes=20_000,
+                        deadline=5.0).verdict is Verdict.PROVED:
                 inside.append(m.name)
+                removed.append(region)
             else:
                 kept.append(m)
         if inside:
@@ -70,26 +85,32 @@ class TreeSafety(CheckContext):
         # active. A refutation needs its leaf certainly active either way.
         claim = "B₀ invariant under the tree"
         on_shell = [Mode(m.name, m.field, sp.true, m.active) for m in modes]
-        result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=on_shell, max_boxes=200_000)
+        reads = tuple(removed)
+        result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=on_shell, max_boxes=200_000,
+                           reads=reads)
         if result.verdict is Verdict.UNKNOWN:
             on_shell = modes
-            result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=modes, max_boxes=200_000)
-        if result.verdict is Verdict.PROVED and result.extra.get("assumed_bounds"):
+            result = invariant(h, None, self.domain, claim=claim, seed=self.seed, modes=modes, max_boxes=200_000,
+                               reads=reads)
+        if result.verdict is Verdict.PROVED and result.assumptions:
             # Proved while some coordinates stay in the domain: with the inputs at the corners of
             # their caps the shell conditions may not read those coordinates at all (the
             # pendulum's ω, which only the uncapped part of the safety law reads).
-            result = self.corner_proof(h, on_shell, claim) or result
+            result = self.corner_proof(h, on_shell, claim, reads) or result
         if result.verdict is Verdict.PROVED:
-            # What is proved invariant is {h ≥ 0}, which relaxes strict inequalities of B₀: it must
-            # still miss O, or the state may reach O where O is closed.
-            relaxed = sp.And(*[hk >= 0 for hk in h])
+            # {h ≥ 0} relaxes strict inequalities of B₀: it must still miss O, or the state may
+            # reach O where O is closed.
             strict = any(isinstance(n, sp.StrictLessThan | sp.StrictGreaterThan)
                          for n in sp.preorder_traversal(sp.to_nnf(B0)))
-            if strict and disjoint(relaxed, O, self.domain, seed=self.seed).verdict is not Verdict.PROVED:
-                result = Result(result.claim, Verdict.UNKNOWN, result.method,
-                                detail=f"{{h >= 0}} is proved invariant, but it is not proved to miss O (O is closed "
-                                       f"where it meets the boundary of B₀); {result.detail}")
-            elif notes:
+            if strict:
+                apart = disjoint(closed, O, self.domain, seed=self.seed)
+                if apart.verdict is not Verdict.PROVED:
+                    result = Result(result.claim, Verdict.UNKNOWN, result.method,
+                                    detail=f"{{h >= 0}} is proved invariant, but it is not proved to miss O (O is "
+                                           f"closed where it meets the boundary of B₀); {result.detail}")
+                else:
+                    inherit(result, self.scoped(apart, [closed, O], closed, bounded))
+            if notes and result.verdict is Verdict.PROVED:
                 result.detail = f"{result.detail}; {'; '.join(notes)}"
         rep.add("tree-safety", title, reference, result, safety=True)
 
@@ -115,3 +136,9 @@ class TreeSafety(CheckContext):
             modes.append(Mode(node.name, field or None, region, surely))
         return modes, notes
 
+
+
+def _coordinate(assumption: Any, domain: Any) -> sp.Symbol:
+    """The coordinate a domain assumption names."""
+    name = assumption.key.split(":")[1]
+    return next(s for s in domain.symbols if s.name == name)

@@ -1,0 +1,172 @@
+"""What a proof over the domain box covers: the coordinates it assumes stay in the box.
+
+Every claim region_checker proves is about the states of the exact box D. A proof about
+solutions (invariance, a decrease along solutions, a composition of such proofs) holds for a
+solution only while the solution is in D — unless what the proof reads does not change when a
+coordinate leaves D. For each coordinate s that the proof reads, one of three things holds:
+
+1. **bounded**: the proof's invariant set A = {h ≥ 0} lies strictly inside D's bounds of s
+   (A ∩ {s ≥ hi} = A ∩ {s ≤ lo} = ∅, proved). A solution that stays in A — which is what the
+   proof shows — never reaches s's bounds;
+2. **saturated**: every expression the proof reads uses s only through atoms whose value beyond
+   a bound is the value at the bound: thresholds s ⋈ c and |s| ⋈ c with lo < ±c < hi (exactly),
+   and q ⋈ c with
+   {q ≤ c} an ellipsoid whose extent in s lies strictly inside (lo, hi) (the LQR level set of a
+   goal region, exact algebra). A state outside D in s then reads exactly what its projection
+   onto D reads, and the proof covers it;
+3. otherwise the proof holds *provided s stays in [lo, hi]*: an :class:`Assumption` the result
+   carries until a proved check discharges it. It is never a pass on its own.
+
+Periodic coordinates (angles) never leave their domain: every function of them is periodic, or
+the regularity checks refuse it.
+
+:func:`widen` is the third tool: in negation normal form a predicate is monotone in its atoms,
+so setting every atom that reads s to *true* gives a superset that does not read s at all. A set
+claim proved for the widened predicate holds for every value of s, inside D or not.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Iterable
+from typing import Any
+
+import sympy as sp
+
+from region_checker.evaluate import positive_definite
+from region_checker.exact import rationalized, sign
+from region_checker.search import Domain, find_point
+from region_checker.verdict import Assumption
+
+_RELATIONS = (sp.LessThan, sp.StrictLessThan, sp.GreaterThan, sp.StrictGreaterThan)
+
+
+def domain_assumption(s: sp.Symbol, domain: Domain) -> Assumption:
+    """"s stays in [lo, hi]", keyed by the coordinate and its exact bounds."""
+    j = domain.symbols.index(s)
+    lo, hi = domain.float_box
+    return Assumption("domain", f"domain:{s.name}:{domain.lower[j]}:{domain.upper[j]}",
+                      f"{s.name} stays in [{lo[j]:g}, {hi[j]:g}]")
+
+
+@functools.lru_cache(maxsize=1024)
+def ellipsoid_extent(q: Any, s: sp.Symbol) -> tuple[Any, Any] | None:
+    """Exact bounds [a, b] on s over the whole set {q ≤ 0}, for every value of every other
+    coordinate, when q is a quadratic polynomial with a positive definite Hessian in s and its
+    other generators (other symbols, or terms such as wrap(θ) that do not contain s, each taken as
+    a free real: a superset of what they can be); None when q is not one, or the set is empty.
+
+    q = (z − z₀)ᵀP(z − z₀) + q(z₀) with z₀ = −P⁻¹b/2, so on {q ≤ 0} the s-coordinate lies within
+    √(−q(z₀)·(P⁻¹)_ss) of z₀_s: exact rational arithmetic, no rounding."""
+    if any(isinstance(n, sp.Piecewise | sp.Abs | sp.Min | sp.Max | sp.sign) and s in n.free_symbols
+           for n in sp.preorder_traversal(q)):
+        return None
+    q = rationalized(sp.expand(q))
+    try:
+        poly = sp.Poly(q)
+    except (sp.PolynomialError, sp.GeneratorsNeeded):
+        return None
+    gens = list(poly.gens)
+    if s not in gens or any(g != s and s in g.free_symbols for g in gens) or poly.total_degree() != 2:
+        return None
+    if any(not c.is_Rational for c in poly.coeffs()):
+        return None
+    z = [sp.Dummy() for _ in gens]
+    e = poly.as_expr().xreplace(dict(zip(gens, z)))
+    P = sp.Matrix(len(z), len(z), lambda i, j: sp.Rational(1, 2) * sp.diff(e, z[i], z[j]))
+    if not positive_definite([[P[i, j] for j in range(len(z))] for i in range(len(z))]):
+        return None
+    b = sp.Matrix([sp.diff(e, zi).xreplace({zk: 0 for zk in z}) for zi in z])
+    Pinv = P.inv()
+    z0 = -Pinv * b / 2
+    depth = -e.xreplace({zk: z0[k] for k, zk in enumerate(z)})
+    if depth < 0:
+        return None  # {q ≤ 0} is empty: nothing to bound (and nothing gained)
+    k = gens.index(s)
+    r = sp.sqrt(depth * Pinv[k, k])
+    return z0[k] - r, z0[k] + r
+
+
+def saturated(s: sp.Symbol, exprs: Iterable[Any], lower: Any, upper: Any) -> bool:
+    """Does every expression read ``s`` only through atoms whose value beyond a bound is the
+    value at the bound? Two kinds: thresholds s ⋈ c with lower < c < upper, and q ⋈ c where
+    {q ≤ c} is an ellipsoid (:func:`ellipsoid_extent`) strictly inside (lower, upper) in s — it
+    is false at both bounds and beyond them, whatever the other coordinates are."""
+    def inside(c: Any) -> bool:
+        return bool(c.is_number) and sign(c - lower) == 1 and sign(upper - c) == 1
+
+    def threshold(node: Any) -> bool:
+        if not isinstance(node, _RELATIONS) or s not in node.free_symbols:
+            return False
+        lhs, rhs = node.lhs, node.rhs
+        if (lhs == s and inside(rhs)) or (rhs == s and inside(lhs)):
+            return True
+        if (lhs == sp.Abs(s) and inside(rhs) and inside(-rhs)) or (rhs == sp.Abs(s) and inside(lhs) and inside(-lhs)):
+            return True  # |s| ⋈ c with -c and c inside the bounds: false (or true) beyond both
+        # The atom's set or its complement is {q ≤ 0}: an ellipsoid inside the bounds in s makes
+        # the atom constant beyond them, with the value it has at them.
+        for q in (lhs - rhs, rhs - lhs):
+            extent = ellipsoid_extent(q, s)
+            if extent is not None and inside(extent[0]) and inside(extent[1]):
+                return True
+        return False
+
+    for e in exprs:
+        if not isinstance(e, sp.Basic) or s not in e.free_symbols:
+            continue
+        stripped = e.replace(threshold, lambda *_: sp.true) if isinstance(e, sp.Basic) else e
+        if s in getattr(stripped, "free_symbols", set()):
+            return False
+    return True
+
+
+def strictly_inside(A: Any, s: sp.Symbol, domain: Domain, seed: int = 0) -> bool:
+    """A ∩ {s ≥ hi} and A ∩ {s ≤ lo} proved empty: A keeps s off D's bounds."""
+    j = domain.symbols.index(s)
+    return all(find_point(sp.And(A, edge), domain, seed=seed, max_boxes=20_000, deadline=2.0,
+                          falsify_samples=0).status == "empty"
+               for edge in (s >= domain.upper[j], s <= domain.lower[j]))
+
+
+def domain_scope(reads: Iterable[Any], invariant_set: Any, domain: Domain, seed: int = 0,
+                 bounded: dict[sp.Symbol, bool] | None = None
+                 ) -> tuple[tuple[Assumption, ...], tuple[tuple[Assumption, str], ...]]:
+    """(the assumptions of a proof over D that reads ``reads`` and keeps solutions in
+    ``invariant_set``, the ones discharged with the reason). ``invariant_set`` is None when the
+    proof proves no invariant set; ``bounded`` memoizes :func:`strictly_inside` per coordinate."""
+    exprs = [e for e in reads if isinstance(e, sp.Basic)]
+    read: set[Any] = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
+    assumed: list[Assumption] = []
+    discharged: list[tuple[Assumption, str]] = []
+    memo = bounded if bounded is not None else {}
+    for j, s in enumerate(domain.symbols):
+        if s not in read or (domain.periodic and domain.periodic[j]):
+            continue
+        a = domain_assumption(s, domain)
+        if invariant_set is not None:
+            if s not in memo:
+                memo[s] = strictly_inside(invariant_set, s, domain, seed)
+            if memo[s]:
+                discharged.append((a, "the proved invariant set keeps it inside"))
+                continue
+        if saturated(s, exprs, domain.lower[j], domain.upper[j]):
+            discharged.append((a, "read only through thresholds inside its bounds"))
+            continue
+        assumed.append(a)
+    return tuple(assumed), tuple(discharged)
+
+
+def widen(p: Any, coordinates: Iterable[sp.Symbol]) -> Any:
+    """A superset of ``p`` that reads none of ``coordinates``: p in negation normal form with
+    every atom that reads one of them set to true (NNF is monotone in its atoms)."""
+    coords = set(coordinates)
+    if not isinstance(p, sp.Basic) or not (p.free_symbols & coords):
+        return p
+    nnf = sp.to_nnf(p)
+
+    def walk(node: Any) -> Any:
+        if isinstance(node, sp.And | sp.Or):
+            return node.func(*[walk(a) for a in node.args])
+        return sp.true if node.free_symbols & coords else node  # an atom, or a negated one (NNF)
+
+    return walk(nnf)
