@@ -5,9 +5,10 @@ solutions (invariance, a decrease along solutions, a composition of such proofs)
 solution only while the solution is in D — unless what the proof reads does not change when a
 coordinate leaves D. For each coordinate s that the proof reads, one of three things holds:
 
-1. **bounded**: the proof's invariant set A = {h ≥ 0} lies strictly inside D's bounds of s
-   (A ∩ {s ≥ hi} = A ∩ {s ≤ lo} = ∅, proved). A solution that stays in A — which is what the
-   proof shows — never reaches s's bounds;
+1. **bounded**: the proof's invariant set A = {h ≥ 0} has conjuncts that bound s within D's
+   bounds (exactly, by their constants), or lies strictly inside them (A ∩ {s ≥ hi} =
+   A ∩ {s ≤ lo} = ∅, proved). A solution that stays in A — which is what the proof shows — never
+   leaves s's bounds;
 2. **saturated**: every expression the proof reads uses s only through atoms whose value beyond
    a bound is the value at the bound: thresholds s ⋈ c and |s| ⋈ c with lo < ±c < hi (exactly),
    and q ⋈ c with
@@ -28,7 +29,7 @@ claim proved for the widened predicate holds for every value of s, inside D or n
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import sympy as sp
@@ -87,35 +88,47 @@ def ellipsoid_extent(q: Any, s: sp.Symbol) -> tuple[Any, Any] | None:
     return z0[k] - r, z0[k] + r
 
 
+def threshold_atom(lhs: Any, rhs: Any, s: sp.Symbol, inside: Callable[[Any], bool]) -> bool:
+    """s ⋈ c with c inside the bounds: beyond a bound it has the value it has at the bound."""
+    return (lhs == s and inside(rhs)) or (rhs == s and inside(lhs))
+
+
+def abs_threshold_atom(lhs: Any, rhs: Any, s: sp.Symbol, inside: Callable[[Any], bool]) -> bool:
+    """|s| ⋈ c with −c and c inside the bounds: false (or true) at both bounds and beyond them."""
+    return (lhs == sp.Abs(s) and inside(rhs) and inside(-rhs)) or (rhs == sp.Abs(s) and inside(lhs) and inside(-lhs))
+
+
+def ellipsoid_atom(lhs: Any, rhs: Any, s: sp.Symbol, inside: Callable[[Any], bool]) -> bool:
+    """The atom's set or its complement is {q ≤ 0}, an ellipsoid whose extent in s lies inside
+    the bounds: the atom is constant at and beyond them, whatever the other coordinates are."""
+    for q in (lhs - rhs, rhs - lhs):
+        extent = ellipsoid_extent(q, s)
+        if extent is not None and inside(extent[0]) and inside(extent[1]):
+            return True
+    return False
+
+
+# The atoms through which reading a coordinate needs no bound on it (each one a rule a test can
+# switch off to show what rests on it).
+SATURATING_ATOMS: tuple[Callable[..., bool], ...] = (threshold_atom, abs_threshold_atom, ellipsoid_atom)
+
+
 def saturated(s: sp.Symbol, exprs: Iterable[Any], lower: Any, upper: Any) -> bool:
     """Does every expression read ``s`` only through atoms whose value beyond a bound is the
-    value at the bound? Two kinds: thresholds s ⋈ c with lower < c < upper, and q ⋈ c where
-    {q ≤ c} is an ellipsoid (:func:`ellipsoid_extent`) strictly inside (lower, upper) in s — it
-    is false at both bounds and beyond them, whatever the other coordinates are."""
+    value at the bound (:data:`SATURATING_ATOMS`)? Then a state beyond the bound reads what its
+    projection onto the bound reads."""
     def inside(c: Any) -> bool:
         return bool(c.is_number) and sign(c - lower) == 1 and sign(upper - c) == 1
 
-    def threshold(node: Any) -> bool:
+    def saturating(node: Any) -> bool:
         if not isinstance(node, _RELATIONS) or s not in node.free_symbols:
             return False
-        lhs, rhs = node.lhs, node.rhs
-        if (lhs == s and inside(rhs)) or (rhs == s and inside(lhs)):
-            return True
-        if (lhs == sp.Abs(s) and inside(rhs) and inside(-rhs)) or (rhs == sp.Abs(s) and inside(lhs) and inside(-lhs)):
-            return True  # |s| ⋈ c with -c and c inside the bounds: false (or true) beyond both
-        # The atom's set or its complement is {q ≤ 0}: an ellipsoid inside the bounds in s makes
-        # the atom constant beyond them, with the value it has at them.
-        for q in (lhs - rhs, rhs - lhs):
-            extent = ellipsoid_extent(q, s)
-            if extent is not None and inside(extent[0]) and inside(extent[1]):
-                return True
-        return False
+        return any(rule(node.lhs, node.rhs, s, inside) for rule in SATURATING_ATOMS)
 
     for e in exprs:
         if not isinstance(e, sp.Basic) or s not in e.free_symbols:
             continue
-        stripped = e.replace(threshold, lambda *_: sp.true) if isinstance(e, sp.Basic) else e
-        if s in getattr(stripped, "free_symbols", set()):
+        if s in e.replace(saturating, lambda *_: sp.true).free_symbols:
             return False
     return True
 
@@ -128,12 +141,40 @@ def strictly_inside(A: Any, s: sp.Symbol, domain: Domain, seed: int = 0) -> bool
                for edge in (s >= domain.upper[j], s <= domain.lower[j]))
 
 
+def bounded_by_itself(A: Any, s: sp.Symbol, domain: Domain) -> bool:
+    """Does A, a conjunction, have conjuncts that bound s inside D's bounds (s ≤ c with c ≤ hi and
+    s ≥ c' with c' ≥ lo, or |s| ≤ c inside both), exactly? Then every point of A has s in
+    [lo, hi], inside D or not: a claim about A's points, or about solutions that stay in A,
+    never needs s outside the bounds."""
+    j = domain.symbols.index(s)
+    lo, hi = domain.lower[j], domain.upper[j]
+    below = above = False
+    for atom in sp.And.make_args(sp.to_nnf(A)):
+        if not isinstance(atom, _RELATIONS):
+            continue
+        small, big = (atom.lhs, atom.rhs) if isinstance(atom, sp.LessThan | sp.StrictLessThan) else (atom.rhs, atom.lhs)
+        if small == sp.Abs(s) and big.is_number and sign(hi - big) in (0, 1) and sign(-big - lo) in (0, 1):
+            below = above = True
+            continue
+        g = sp.expand(big - small)  # the atom is g ≥ 0 (or > 0): a·s + b with exact a ≠ 0 bounds s
+        if g.free_symbols != {s} or not g.is_polynomial(s) or sp.degree(g, s) != 1:
+            continue
+        a, b = g.coeff(s, 1), g.coeff(s, 0)
+        if sign(a) == 1 and sign(-b / a - lo) in (0, 1):
+            above = True  # s ≥ −b/a ≥ lo
+        elif sign(a) == -1 and sign(hi + b / a) in (0, 1):
+            below = True  # s ≤ −b/a ≤ hi
+    return below and above
+
+
 def domain_scope(reads: Iterable[Any], invariant_set: Any, domain: Domain, seed: int = 0,
-                 bounded: dict[sp.Symbol, bool] | None = None
+                 bounded: dict[sp.Symbol, bool] | None = None,
+                 kept_by: str = "the proved invariant set keeps it inside",
                  ) -> tuple[tuple[Assumption, ...], tuple[tuple[Assumption, str], ...]]:
     """(the assumptions of a proof over D that reads ``reads`` and keeps solutions in
     ``invariant_set``, the ones discharged with the reason). ``invariant_set`` is None when the
-    proof proves no invariant set; ``bounded`` memoizes :func:`strictly_inside` per coordinate."""
+    proof proves no invariant set (``kept_by`` says why the solutions stay in it: proved invariant,
+    or the claim ends when they leave); ``bounded`` memoizes :func:`strictly_inside` per coordinate."""
     exprs = [e for e in reads if isinstance(e, sp.Basic)]
     read: set[Any] = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
     assumed: list[Assumption] = []
@@ -145,9 +186,9 @@ def domain_scope(reads: Iterable[Any], invariant_set: Any, domain: Domain, seed:
         a = domain_assumption(s, domain)
         if invariant_set is not None:
             if s not in memo:
-                memo[s] = strictly_inside(invariant_set, s, domain, seed)
+                memo[s] = bounded_by_itself(invariant_set, s, domain) or strictly_inside(invariant_set, s, domain, seed)
             if memo[s]:
-                discharged.append((a, "the proved invariant set keeps it inside"))
+                discharged.append((a, kept_by))
                 continue
         if saturated(s, exprs, domain.lower[j], domain.upper[j]):
             discharged.append((a, "read only through thresholds inside its bounds"))

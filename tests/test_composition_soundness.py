@@ -14,6 +14,7 @@ must then get through, so each test is shown to depend on the rule it is there f
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -159,3 +160,356 @@ def test_a_branch_on_the_input_is_not_affine_in_it() -> None:
     assert affine_in(u * sp.cos(y) - sp.sin(y) + 3 * u, [u])
     # The test that it replaces: every second derivative of a Piecewise branch in u is 0.
     assert sp.diff(-y * P + 2 * (1 - P), u, u) == 0
+
+
+# --- families of generated specs, each claim false by an independent simulation --------------------
+# A case is (spec text, the truth: a function that establishes by solve_ivp that the claim the
+# spec's checks would make is false, returning what it found). The default run takes the first of
+# each family; `-m slow` runs them all.
+
+def _timer_case(W: int, C: int) -> tuple[str, Any]:
+    """A timer w with domain [0, W]; the leaf `bad` (u = 1, into O) runs once w > C. Claimed
+    safe; from x = 0, w = 0 the state enters O = {|x| > 10} at t = C + 10."""
+    text = f"""btlang 1
+state x in [-12, 12]
+state w in [0, {W}]
+input u in [-1, 1]
+dynamics {{
+  x' = u
+  w' = 1
+}}
+region O = abs(x) > 10
+region home = abs(x) <= 1
+controller centre = {{ u = sat(-x, 1) }}
+controller away = {{ u = 1 }}
+tree fallback {{
+  sequence {{
+    condition late success w > {C}
+    action bad(away) success O
+  }}
+  action go(centre) success home fts(from = not O, certificate = abs(x), decrease = 1/2)
+}}
+guarantees {{
+  unsafe O
+  goal home
+}}
+"""
+
+    def truth() -> str:
+        def rhs(t: float, s: list[float]) -> list[float]:
+            return [1.0 if s[1] > C else float(np.clip(-s[0], -1, 1)), 1.0]
+        hit = _first_time(rhs, [0.0, 0.0], lambda t, s: abs(s[0]) - 10.0 - 1e-6, C + 20.0)
+        assert hit is not None and hit == pytest.approx(C + 10.0, abs=1e-2)
+        return f"enters O at t = {hit:.2f} s"
+    return text, truth
+
+
+def _angle_case(rate: str, k: str) -> tuple[str, Any]:
+    """theta' = rate on an angle, V = -k·theta, and a success region that needs x >= 1/2 while
+    x' = 0 from B = {x <= 1/4}: never reached. The ranking argument would conclude arrival, but
+    V jumps up by 2πk each time the angle wraps."""
+    text = f"""btlang 1
+state theta angle
+state x in [0, 1]
+input u in [-1, 1]
+dynamics {{
+  theta' = {rate} + 0*u
+  x' = 0
+}}
+region there = x >= 1/2
+controller c = {{ u = 0 }}
+tree fallback {{
+  action spin(c) success there fts(from = x <= 1/4, certificate = -{k}*theta, decrease = 1/4)
+}}
+guarantees {{
+  goal there
+}}
+"""
+
+    def truth() -> str:
+        sol = solve_ivp(lambda t, s: [float(sp.Rational(rate)), 0.0], (0, 30), [0.0, 0.1], max_step=0.01,
+                        rtol=1e-10, atol=1e-12)
+        assert np.all(sol.y[1] < 0.5)  # never in the success region
+        V = -float(sp.Rational(k)) * np.arctan2(np.sin(sol.y[0]), np.cos(sol.y[0]))
+        assert np.max(np.diff(V)) > 1.0  # and V jumps where the angle wraps
+        return "x stays 0.1 for 30 s; V jumps at each wrap"
+    return text, truth
+
+
+def _rotation_case(omega: int, horizon: int) -> tuple[str, Any]:
+    """x' = ω·y, y' = -ω·x keeps the radius: from the ring it never reaches r <= 1/2."""
+    text = f"""btlang 1
+state x in [-2, 2]
+state y in [-2, 2]
+input u in [-1, 1]
+dynamics {{
+  x' = {omega}*y + 0*u
+  y' = -{omega}*x
+}}
+region near = x**2 + y**2 <= 1/4
+controller c = {{ u = 0 }}
+tree fallback {{
+  action spin(c) success near fts(from = x**2 + y**2 <= 11/10 and x**2 + y**2 >= 9/10)
+}}
+guarantees {{
+  goal near
+  horizon {horizon}
+}}
+"""
+
+    def truth() -> str:
+        sol = solve_ivp(lambda t, s: [omega * s[1], -omega * s[0]], (0, min(horizon, 20)), [1.0, 0.0],
+                        rtol=1e-10, atol=1e-12)
+        assert np.min(np.hypot(*sol.y)) > 0.999
+        return "the radius stays 1"
+    return text, truth
+
+
+def _drift_case(slope: str, y0: int) -> tuple[str, Any]:
+    """V = x falls at rate >= 1/4 while y stays in its domain [0, 10]; y' = 1 leaves it, the
+    drift y·slope overcomes the law, and from x = 10, y = y0 the state never reaches |x| <= 1."""
+    text = f"""btlang 1
+state x in [-12, 12]
+state y in [0, 10]
+input u in [-1, 1]
+dynamics {{
+  x' = u + {slope}*y
+  y' = 1
+}}
+region O = abs(x) > 11
+region done = abs(x) <= 1
+controller down = {{ u = sat(-2*x, 1) }}
+tree fallback {{
+  condition at_done success done
+  action go(down) success done fts(from = x >= 1/2 and x <= 10, certificate = x, decrease = 1/4, exits)
+}}
+guarantees {{
+  goal done
+  unsafe O
+}}
+"""
+
+    def truth() -> str:
+        a = float(sp.Rational(slope))
+        hit = _first_time(lambda t, s: [float(np.clip(-2 * s[0], -1, 1)) + a * s[1], 1.0], [10.0, float(y0)],
+                          lambda t, s: s[0] - 1.0, 200.0)
+        assert hit is None
+        return "never reaches |x| <= 1 within 200 s"
+    return text, truth
+
+
+FAMILIES: dict[str, list[tuple[str, Any]]] = {
+    "timer": [_timer_case(W, C) for W in (10, 5, 20, 3, 15, 8) for C in (2 * W, W, W // 2)],
+    "angle": [_angle_case(rate, k) for rate in ("1", "2", "1/2", "3") for k in ("1", "2")],
+    "rotation": [_rotation_case(omega, horizon) for omega in (100, 60, 200, 150, 80) for horizon in (100, 30)],
+    "drift": [_drift_case(slope, y0) for slope in ("1/20", "1/25", "1/15", "1/10") for y0 in (9, 5)],
+}
+
+
+def _chain_case(C: int) -> tuple[str, Any]:
+    """Three leaves chained, to_b → to_c → finish, each with a proved contract; finish's law
+    turns back to x = 0 once the timer w (domain [0, 10]) passes C. From x = −10, w = 10 finish
+    takes over at t = 10 with w = 20 > C, and the state comes to rest at x = 0, outside home = {|x − 4| <= 1/2}: the tree never converges, and the
+    condition on w must reach the tree-level verdict through every composition step."""
+    text = f"""btlang 1
+state x in [-12, 12]
+state w in [0, 10]
+input u in [-1, 1]
+dynamics {{
+  x' = u
+  w' = 1
+}}
+region O = abs(x) > 10
+region home = abs(x - 4) <= 1/2
+region past0 = x >= 0
+region past4 = x >= -4
+controller to_b_law = {{ u = sat(-3 - x, 1) }}
+controller to_c_law = {{ u = sat(1 - x, 1) }}
+controller settle = {{ u = if w <= {C} then sat(4 - x, 1) else sat(-x, 1) }}
+tree fallback {{
+  condition at_home success home
+  sequence {{
+    fallback {{
+      condition is_past0 success past0
+      sequence {{
+        fallback {{
+          condition is_past4 success past4
+          action to_b(to_b_law) success past4 fts(from = x >= -10 and x <= -3, certificate = -x, decrease = 1/2)
+        }}
+        action to_c(to_c_law) success past0 fts(from = x >= -4 and x <= 1, certificate = -x, decrease = 1/2)
+      }}
+    }}
+    action finish(settle) success home fts(from = x >= 0 and x <= 10, certificate = abs(x - 4), decrease = 1/4, safe)
+  }}
+}}
+guarantees {{
+  unsafe O
+  goal home
+  from = x >= -10 and x <= 10
+}}
+"""
+
+    def truth() -> str:
+        def rhs(t: float, s: list[float]) -> list[float]:
+            x, w = s
+            if abs(x - 4) <= 0.5:
+                u = 0.0
+            elif x >= 0:
+                u = float(np.clip(4 - x, -1, 1)) if w <= C else float(np.clip(-x, -1, 1))
+            elif x >= -4:
+                u = float(np.clip(1 - x, -1, 1))
+            else:
+                u = float(np.clip(-3 - x, -1, 1))
+            return [u, 1.0]
+        sol = solve_ivp(rhs, (0, 60), [-10.0, 10.0], max_step=0.01, rtol=1e-9, atol=1e-12)
+        assert np.all(np.abs(sol.y[0] - 4) > 0.5) and abs(sol.y[0][-1]) < 1e-3
+        return "rests at x = 0, never home"
+    return text, truth
+
+
+def _strict_case(a: int, delta: str) -> tuple[str, Any]:
+    """x' = sqrt(a − x) below a (and back down above it) from B = {x < a}, a safe leaf, with
+    O = {x >= a}: B ∩ O = ∅, but from x = a − δ the state reaches x = a ∈ O at t = 2·sqrt(δ)."""
+    text = f"""btlang 1
+state x in [0, {a + 2}]
+input u in [-1, 1]
+dynamics {{
+  x' = (if x <= {a} then sqrt({a} - x) else -sqrt(x - {a})) + u
+}}
+region O = x >= {a}
+region far = x >= {a + 1}
+controller zero = {{ u = 0 }}
+tree fallback {{
+  action drift(zero) success far fts(from = x < {a}, certificate = -x, decrease = 1/2, safe)
+}}
+guarantees {{
+  unsafe O
+  from = x < {a}
+}}
+"""
+
+    def truth() -> str:
+        d = float(sp.Rational(delta))
+        hit = _first_time(lambda t, s: [np.sqrt(max(a - s[0], 0.0))], [a - d], lambda t, s: s[0] - a + 1e-9, 10.0)
+        assert hit == pytest.approx(2 * np.sqrt(d), abs=1e-3)
+        return f"reaches O at t = {hit:.3f} s"
+    return text, truth
+
+
+FAMILIES["chain"] = [_chain_case(C) for C in (10, 12, 8, 9, 11, 15)]
+FAMILIES["strict"] = [_strict_case(a, d) for a, d in ((10, "1/2"), (4, "1/4"), (7, "1"), (5, "1/9"), (2, "1/16"), (9, "1/4"))]
+GENERATED = [pytest.param(family, k, id=f"{family}-{k}", marks=() if k == 0 else pytest.mark.slow)
+             for family, cases in FAMILIES.items() for k in range(len(cases))]
+
+
+@pytest.mark.parametrize(("family", "k"), GENERATED)
+def test_a_generated_false_claim_never_holds(family: str, k: int) -> None:
+    text, truth = FAMILIES[family][k]
+    found = truth()
+    report = check(resolve(load_text(text, f"{family}-{k}.bt", "bt", None)), samples=40)
+    assert not report.holds and report.exit_code == 1, (found, [(c.key, c.result.evidence()) for c in report.checks])
+    # A check that passes is never one whose claim the truth contradicts.
+    passing = {c.key for c in report.checks if c.result.passes}
+    if family == "timer":
+        assert "tree-safety" not in passing and "tree-convergence" not in passing
+    elif family == "chain":
+        assert "tree-convergence" not in passing and "fts:finish" not in passing
+    elif family == "strict":
+        assert "safe:drift" not in passing
+    elif family in ("angle", "rotation"):
+        assert "fts:spin" not in passing
+    else:
+        assert "fts:go" not in passing and "tree-convergence" not in passing
+
+
+# --- parameter ranges against symbol assumptions, and affinity, over families ---------------------
+_k = sp.Symbol("k")
+STABILITY = [  # (assumptions on k, k's range, field in x (and z), truth: stable for every k in range)
+    ({"positive": True}, (-1, 1), lambda x, z, k: {x: -k * x}, False),
+    ({"positive": True}, (sp.Rational(1, 2), 2), lambda x, z, k: {x: -k * x}, True),
+    ({"negative": True}, (-1, 1), lambda x, z, k: {x: k * x}, False),
+    ({"nonzero": True}, (0, 1), lambda x, z, k: {x: -k * x}, False),
+    ({"positive": True}, (-1, 1), lambda x, z, k: {x: z, z: -k * x - z}, False),
+    ({"positive": True}, (sp.Rational(1, 4), 1), lambda x, z, k: {x: z, z: -k * x - z}, True),
+    ({"real": True}, (-2, -1), lambda x, z, k: {x: z, z: k * x - z}, True),
+    ({"positive": True}, (-3, -1), lambda x, z, k: {x: z, z: -k * x - z}, False),
+]
+
+
+@pytest.mark.parametrize("case", range(len(STABILITY)))
+def test_exponential_stability_is_decided_by_the_declared_range(case: int) -> None:
+    assumptions, (lo, hi), field, stable = STABILITY[case]
+    x, z, k = sp.Symbol("x"), sp.Symbol("z"), sp.Symbol("k", **assumptions)
+    f = field(x, z, k)
+    # The truth at the range's vertices, exactly (plain k): every eigenvalue of the linear field
+    # has negative real part at both ends of the range, and the fields here are monotone in k.
+    plain = {k: _k}
+    J = sp.Matrix([[sp.diff(fx.xreplace(plain), s) for s in f] for fx in f.values()])
+    at_vertices = all(sp.re(ev) < 0 for v in (lo, hi) for ev in J.xreplace({_k: v}).eigenvals())
+    assert at_vertices is stable
+    verdict = exp_stable(f, {s: 0 for s in f}, parameters={k: (lo, hi)}).verdict
+    assert verdict is (Verdict.PROVED if stable else Verdict.REFUTED)
+
+
+_u, _y = sp.symbols("u y")
+_P = sp.Piecewise((_u, _u > 0), (-_u, True))
+AFFINITY = [  # (expression, affine in u)
+    (-_y * _P + 2 * (1 - _P), False),
+    (sp.Abs(_u) * _y, False),
+    (sp.Max(_u, 0), False),
+    (sp.sign(_u) + _u, False),
+    (_u * _u - _u**2 + _u, True),  # cancels to u
+    ((_u + _y) ** 2 - _u**2, True),  # 2uy + y²
+    (sp.sin(_y) * _u + sp.exp(_y), True),
+    (sp.sin(_u), False),
+    (sp.Heaviside(_u) * _y, False),
+    (_u * sp.Piecewise((1, _y > 0), (2, True)), True),  # a branch on the state, not the input
+]
+
+
+@pytest.mark.parametrize("case", range(len(AFFINITY)))
+def test_affinity_in_the_input_is_decided_on_structure(case: int) -> None:
+    expr, affine = AFFINITY[case]
+    # The truth: f(u) = a + b·u on a line through three inputs, at several states (exactly).
+    def is_affine_at(yv: Any) -> bool:
+        g = [expr.xreplace({_u: uv, _y: yv}) for uv in (-2, 0, 1, 3)]
+        slope = g[2] - g[1]
+        return all(sp.simplify(gv - g[1] - slope * uv) == 0 for gv, uv in zip(g, (-2, 0, 1, 3)))
+    assert all(is_affine_at(yv) for yv in (-1, sp.Rational(1, 3), 2)) is affine
+    assert affine_in(expr, [_u]) is affine
+
+
+# --- every discharge is needed: switched off, a true claim that rests on it no longer passes -------
+def _passes(name: str, key: str) -> bool:
+    return _verdicts(_report(name, samples=20))[key].passes
+
+
+def test_a_coordinate_read_only_through_bounded_atoms_needs_no_bound() -> None:
+    # True: the only action is u = sat(-x, 1), so |x| <= 10 is invariant and x² <= 1/4 is reached
+    # within 10 s whatever w is (w' = 0, and w is read through w > 3, |w| <= 1 and x² + w² <= 1/9
+    # only, whose values beyond w's bounds are those at them).
+    for x0 in (-10.0, -3.0, 7.5, 10.0):
+        sol = solve_ivp(lambda t, s: [float(np.clip(-s[0], -1, 1))], (0, 12), [x0], rtol=1e-10, atol=1e-12,
+                        dense_output=True)
+        assert np.all(np.abs(sol.y[0]) <= 10.0 + 1e-9) and sol.sol(10.0)[0] ** 2 <= 0.25 + 1e-9
+    assert _passes("free_timer_read_safely.bt", "tree-convergence")
+    assert _passes("start_set_on_the_bound.bt", "tree-safety")
+
+
+@pytest.mark.parametrize("rule", ["threshold_atom", "abs_threshold_atom", "ellipsoid_atom"])
+def test_without_a_saturating_atom_rule_the_free_timer_is_an_assumption(monkeypatch, rule: str) -> None:
+    kept = tuple(r for r in scope_module.SATURATING_ATOMS if r.__name__ != rule)
+    monkeypatch.setattr(scope_module, "SATURATING_ATOMS", kept)
+    checks = _verdicts(_report("free_timer_read_safely.bt", samples=20))
+    assert not checks["tree-convergence"].passes
+    assert any(a.text == "w stays in [-5, 5]" for a in checks["tree-convergence"].assumptions)
+
+
+def test_without_the_invariant_set_bound_the_state_coordinate_is_an_assumption(monkeypatch) -> None:
+    monkeypatch.setattr(scope_module, "strictly_inside", lambda *args, **kw: False)
+    assert not _passes("free_timer_read_safely.bt", "tree-safety")  # only x² <= 100 bounds the x that sat(-x, 1) reads
+
+
+def test_without_the_start_sets_own_bounds_the_coordinate_on_the_bound_is_an_assumption(monkeypatch) -> None:
+    monkeypatch.setattr(scope_module, "bounded_by_itself", lambda *args, **kw: False)
+    assert not _passes("start_set_on_the_bound.bt", "tree-safety")

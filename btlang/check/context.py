@@ -170,12 +170,13 @@ class CheckContext:
         return corners
 
     def scoped(self, result: Result, reads: list[Any], invariant_set: Any,
-               bounded: dict[sp.Symbol, bool] | None = None) -> Result:
+               bounded: dict[sp.Symbol, bool] | None = None,
+               kept_by: str = "the proved invariant set keeps it inside") -> Result:
         """``result``, a claim proved over the domain, with the domain assumptions of what it reads
         (:func:`region_checker.scope.domain_scope`): those ``invariant_set`` (proved invariant by
         the caller, or None) does not keep inside the domain and that are not thresholds."""
         assert self.domain is not None
-        assumed, discharged = domain_scope(reads, invariant_set, self.domain, self.seed, bounded)
+        assumed, discharged = domain_scope(reads, invariant_set, self.domain, self.seed, bounded, kept_by)
         return inherit(result, Result(result.claim, result.verdict, result.method, assumptions=assumed,
                                       discharged=discharged))
 

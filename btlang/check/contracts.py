@@ -139,7 +139,9 @@ class Contracts(SampledChecks):
             reads = [relaxed(B), self._target(leaf), leaf.failure.predicate if leaf.failure is not None else sp.false]
             if V is not None:
                 reads += [V, lie_derivative(V, f)]
-            result = self.scoped(result, reads, relaxed(B))
+            # An exits contract ends when the state leaves B: B bounds it for as long as the claim runs.
+            result = self.scoped(result, reads, relaxed(B), kept_by="B keeps it inside while the contract runs"
+                                 if c.exits else "the proved invariant set keeps it inside")
             invariance = self._invariance.get(leaf.name)
             if invariance is not None and not c.exits:
                 inherit(result, invariance)

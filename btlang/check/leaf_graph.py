@@ -83,10 +83,16 @@ class LeafGraph(CheckContext):
     def leaf_graph(self) -> None:
         """The tree reaches its goal from B₀ within τ₀, composed from the leaves' activities."""
         g = self.spec.guarantees
-        if g is None or self.domain is None or g.unsafe is None:
+        if g is None or self.domain is None or (g.unsafe is None and g.goal is None):
             return
         title = "the tree reaches its goal from B₀ within τ₀ (leaf graph of the contracts)"
         reference = "sequential composition (COMPOSITION §4; docs/checks.md)"
+        if g.unsafe is None:
+            # A named goal is a claim: left unchecked, it must not let "guarantees hold" through.
+            self.report.add("tree-convergence", title, reference, assumed_unknown(
+                "tree convergence", "the leaf graph is built on a start set proved invariant under "
+                "the tree, which needs guarantees.unsafe: name the region the tree must avoid"))
+            return
         try:
             result = self._converges()
         except _Stop as stop:

@@ -48,7 +48,7 @@ class TreeSafety(CheckContext):
         if g.start is not None:
             apart = disjoint(B0, O, self.domain, "B₀ ∩ O = ∅", seed=self.seed)
             if apart.verdict is Verdict.PROVED:
-                apart = self.scoped(apart, [B0, O], closed, bounded)
+                apart = self.scoped(apart, [B0, O], closed, kept_by="B₀ itself bounds it")
             rep.add("B0⊂Oc", "the start set B₀ (guarantees.from) lies in Oᶜ", reference, apart, safety=True)
             title = "B₀ positively invariant under the tree (every leaf that can be active at its boundary)"
         else:
