@@ -42,9 +42,11 @@ def reach_times(sim: Any, symbols: list[Any], starts: NDArray[np.float64], contr
     within ``horizon``) or leaves ``stay_in`` first (escaped). Each row is integrated on its own
     terms: the result for a start does not depend on the others in the array.
 
-    With ``halved`` every start is also run at step dt/2, in the same array (one pass over the
-    half-steps instead of two runs, since the cost is per step, not per row): the first half of
-    the rows returned is at dt, the second at dt/2."""
+    With ``halved`` every start is also run at step dt/2, in the same array (the cost is per
+    iteration, not per row): each iteration advances the first half of the rows by dt and the
+    second half by dt/2. The half-step rows exist only to confirm a run in which every start
+    arrives: once a start fails at dt (it escapes, or the horizon passes), they are dropped and
+    come back NaN. The first half of the rows returned is at dt, the second at dt/2."""
     from btlang.dispatch import vectorize_predicate
 
     if halved and getattr(sim, "_rk4_kernel", None) is not None:  # a compiled kernel takes one step
@@ -52,38 +54,37 @@ def reach_times(sim: Any, symbols: list[Any], starts: NDArray[np.float64], contr
         return np.concatenate([full[0], half[0]]), np.concatenate([full[1], half[1]])
     reach = vectorize_predicate(symbols, target)
     stay = vectorize_predicate(symbols, stay_in) if stay_in is not None else None
+    m0 = len(starts)
     X = np.concatenate([starts, starts]) if halved else starts.copy()
     n = len(X)
-    unit = dt / 2 if halved else dt  # one iteration advances the clock by a unit
-    period = np.ones(n, dtype=np.int64)  # a row steps every `period` units, by period·unit
+    step = np.full(n, dt)
     if halved:
-        period[: len(starts)] = 2
+        step[m0:] = dt / 2
+    last = int(horizon / dt)  # the dt rows' last check, at t = last·dt; the dt/2 rows' at 2·last
     t_hit = np.full(n, np.nan)
     escaped = np.zeros(n, dtype=bool)
     alive = np.arange(n)  # the starts still on their way: only these are integrated further
-    for k in range(int(horizon / dt) * (2 if halved else 1) + 1):
-        due = alive[k % period[alive] == 0]
-        Xa = X[due]
+    for k in range((2 if halved else 1) * last + 1):
+        if k > last:
+            alive = alive[alive >= m0]  # the dt rows are past the horizon
+        Xa = X[alive]
         with np.errstate(all="ignore"):
-            hit = np.broadcast_to(np.asarray(reach(*Xa.T), dtype=bool), (len(due),))
-            t_hit[due[hit]] = k * unit
+            hit = np.broadcast_to(np.asarray(reach(*Xa.T), dtype=bool), (len(alive),))
+            t_hit[alive[hit]] = k * step[alive[hit]]
             if stay is not None:
-                inside = np.broadcast_to(np.asarray(stay(*Xa.T), dtype=bool), (len(due),))
-                escaped[due[~hit & ~inside]] = True
-        done = np.zeros(n, dtype=bool)
-        done[due[hit]] = True
-        done |= escaped
-        alive = alive[~done[alive]]
+                inside = np.broadcast_to(np.asarray(stay(*Xa.T), dtype=bool), (len(alive),))
+                escaped[alive[~hit & ~inside]] = True
+        alive = alive[~hit & ~escaped[alive]]
+        if halved and (escaped[:m0].any() or (k >= last and (alive < m0).any())):
+            alive = alive[alive < m0]  # a dt start failed: nothing left to confirm
+            if k >= last:
+                break
         if len(alive) == 0:
             break
-        due = due[~done[due]]
-        if len(due) == 0:
-            continue
-        Xa = X[due]
-        m = len(due)
+        Xa = X[alive]
+        m = len(alive)
         U = sim.inputs(Xa, np.full(m, -1), only=controller)
-        step = period[due] * unit if halved else dt
-        X[due] = sim._rk4(Xa, U, step, np.full(m, -1), controller)
+        X[alive] = sim._rk4(Xa, U, step[alive] if halved else dt, np.full(m, -1), controller)
     return t_hit, escaped
 
 
