@@ -513,3 +513,18 @@ def test_without_the_invariant_set_bound_the_state_coordinate_is_an_assumption(m
 def test_without_the_start_sets_own_bounds_the_coordinate_on_the_bound_is_an_assumption(monkeypatch) -> None:
     monkeypatch.setattr(scope_module, "bounded_by_itself", lambda *args, **kw: False)
     assert not _passes("start_set_on_the_bound.bt", "tree-safety")
+
+
+def test_a_clock_threshold_is_found_when_the_operating_regions_are_disjoint_in_it() -> None:
+    # The learned leaf (c < 30) and the contract leaf (c >= 30) have disjoint regions, so their
+    # conjunction is false; the clock's threshold comes from each region on its own. True: from
+    # x = 8 the state is held at 5 until c = 30, then reaches |x| <= 1/2 at t = 34 + ln 2 s.
+    def rhs(t: float, s: list[float]) -> list[float]:
+        x, c = s
+        u = 0.0 if abs(x) <= 0.5 else float(np.clip(5 - x, -1, 1)) if c < 30 else float(np.clip(-x, -1, 1))
+        return [u, 1.0]
+    arrived = _first_time(rhs, [8.0, 0.0], lambda t, s: abs(s[0]) - 0.5, 100.0)
+    assert arrived == pytest.approx(30 + 4 + np.log(2), abs=1e-3)  # 4 s at full speed, then e^{-t} to 1/2
+    convergence = _verdicts(_report("clocked_learned_leaf.bt", samples=20))["tree-convergence"]
+    assert convergence.verdict is Verdict.PROVED and convergence.passes
+    assert "T = 30 s by the clock" in convergence.detail and arrived <= convergence.extra["tau0"]

@@ -11,6 +11,7 @@ leaf, which promises nothing, still lets the tree reach its goal in bounded time
 from __future__ import annotations
 
 from dataclasses import dataclass
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -63,17 +64,18 @@ def clocks(spec: Spec, domain: Domain) -> list[Clock]:
     return found
 
 
-def thresholds(predicate: Any, clock: Clock) -> list[Any]:
-    """Constants the predicates compare the clock with: the candidates c* for a bound."""
+def thresholds(predicates: Iterable[Any], clock: Clock) -> list[Any]:
+    """Constants the predicates compare the clock with: the candidates c* for a bound. Each
+    predicate on its own: a conjunction of disjoint regions folds to False and loses its atoms."""
     out = set()
-    for rel in predicate.atoms(sp.Rel):
+    for rel in (r for p in predicates if isinstance(p, sp.Basic) for r in p.atoms(sp.Rel)):
         for side, other in ((rel.lhs, rel.rhs), (rel.rhs, rel.lhs)):
             if side == clock.symbol and other.is_number and other.is_real:
                 out.add(other)
     return sorted(out, key=lambda c: float(c))
 
 
-def clock_bound(omega: Any, regions: Any, clock_list: list[Clock], domain: Domain, seed: int) -> ClockBound | None:
+def clock_bound(omega: Any, regions: Iterable[Any], clock_list: list[Clock], domain: Domain, seed: int) -> ClockBound | None:
     """The earliest time after which the leaf with operating region ``omega`` is never active."""
     best: ClockBound | None = None
     for clock in clock_list:

@@ -147,7 +147,7 @@ class LeafGraph(CheckContext):
             return assumed_unknown(claim, f"more than {GRAPH_BITS} switching bits")
         leaves = self._leaves()
         clock_list = clocks(self.spec, self.domain)
-        every_region = sp.And(*[self.compiled.concrete(lf.node.omega) for lf in leaves.values()])
+        every_region = [self.compiled.concrete(lf.node.omega) for lf in leaves.values()]
         clocked: dict[str, ClockBound] = {}
         for name, lf in leaves.items():
             if lf.node.node.kind == "action":
@@ -210,7 +210,7 @@ class LeafGraph(CheckContext):
         result = self._verdict(claim, edges, clocked, safety.result)
         if result.verdict.passes:
             # The graph's set claims are proved over the domain: scoped by the invariant set.
-            reads = [*self._read, self._goal, every_region,
+            reads = [*self._read, self._goal, *every_region,
                      *(e for acts in self._activities.values() for a in acts for e in (a.entry, a.within, a.target)),
                      *(self.spec.dynamics[c.clock.name] for c in clocked.values())]
             result = self.scoped(result, reads, self._B0)
