@@ -16,12 +16,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from numpy.typing import NDArray
+
 import numpy as np
 import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
 import btlang.check.contracts as contracts_module
+import btlang.check.leaf_graph as leaf_graph_module
 import btlang.check.sampled as sampled_module
 import region_checker.scope as scope_module
 from btlang.check import check
@@ -528,3 +531,54 @@ def test_a_clock_threshold_is_found_when_the_operating_regions_are_disjoint_in_i
     convergence = _verdicts(_report("clocked_learned_leaf.bt", samples=20))["tree-convergence"]
     assert convergence.verdict is Verdict.PROVED and convergence.passes
     assert "T = 30 s by the clock" in convergence.detail and arrived <= convergence.extra["tau0"]
+
+
+def _left_right(left: Any, x0: float, t_end: float, dt: float = 1e-3) -> NDArray:
+    """The closed-face trees by hand, explicit Euler at a small step (the pushed variant slides on
+    x = 5, where an adaptive integrator stalls): done if |x| <= 1/2, else R (u = -1) on x >= 5,
+    else L."""
+    x, out = x0, []
+    for _ in range(int(t_end / dt)):
+        u = 0.0 if abs(x) <= 0.5 else -1.0 if x >= 5 else left(x)
+        x += dt * u
+        out.append(x)
+    return np.array(out)
+
+
+def test_a_handover_impossible_at_a_closed_face_is_not_an_edge() -> None:
+    # R's region {x >= 5} meets L's set [-10, 5] only at x = 5, where L's law sat(-x, 1) drives x
+    # down: L never hands over to R, the graph R → L is acyclic, and every start arrives.
+    def law(x: float) -> float:
+        return float(np.clip(-x, -1, 1))
+    convergence = _verdicts(_report("closed_face_handover.bt", samples=20))["tree-convergence"]
+    assert convergence.verdict is Verdict.PROVED and convergence.extra["path"] == ["R", "L"]
+    for x0 in (-10.0, -3.0, 4.99, 5.0, 7.5, 10.0):
+        path = _left_right(law, x0, 30.0)
+        assert np.argmax(np.abs(path) <= 0.5) * 1e-3 <= convergence.extra["tau0"] and abs(path[-1]) <= 0.5
+
+
+def test_a_handover_that_does_happen_at_the_face_keeps_the_cycle() -> None:
+    # L's law sat(6 - x, 1) drives x across the face: L → R → L for ever at x = 5, never the goal.
+    def law(x: float) -> float:
+        return float(np.clip(6 - x, -1, 1))
+    path = _left_right(law, 1.0, 30.0)
+    assert np.all(np.abs(path) > 0.5) and abs(path[-1] - 5) < 1e-2
+    report = _report("face_pushed_through.bt", samples=20)
+    assert not _verdicts(report)["tree-convergence"].passes and not report.holds
+
+
+def test_a_handover_inside_the_set_is_an_edge_whatever_the_faces_say() -> None:
+    # L's turn meets the bump at x = 4, inside L's set [-10, 10]: the two chatter there for ever.
+    x = 0.0
+    for _ in range(30_000):
+        u = 0.0 if 8 <= x <= 9 else -1.0 if 4 <= x <= 5 else float(np.clip(8.5 - x, -1, 1))
+        x += 1e-3 * u
+        assert not 8 <= x <= 9
+    assert abs(x - 4) < 1e-2
+    report = _report("bump_inside_the_set.bt", samples=20)
+    assert not _verdicts(report)["tree-convergence"].passes and not report.holds
+
+
+def test_without_the_interior_condition_the_bump_cycle_would_be_proved_away(monkeypatch) -> None:
+    monkeypatch.setattr(leaf_graph_module.LeafGraph, "_misses_interior", lambda self, constraints, omega_j: True)
+    assert _verdicts(_report("bump_inside_the_set.bt", samples=20))["tree-convergence"].passes

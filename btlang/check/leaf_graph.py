@@ -332,7 +332,13 @@ class LeafGraph(CheckContext):
             node = lf.node.node
             f = self.field_under(node.controller, with_cost=True) if node.kind == "action" else None
             fields.append(None if not f or any(has_jump(fx) for fx in f.values()) else f)  # continuous only
-        return _handover_points(within, omega_j, self._B0, constraints, fields[1], self._closure, f_i=fields[0])
+        on_faces = constraints is not None and fields[1] is not None and self._misses_interior(constraints, omega_j)
+        return _handover_points(within, omega_j, self._B0, constraints, fields[1], self._closure, f_i=fields[0],
+                                meets_interior=not on_faces)
+
+    def _misses_interior(self, constraints: list[Any], omega_j: Any) -> bool:
+        """Ω_j ∩ {b > 0} proved empty: every handover into Ω_j from a turn in W is on a face."""
+        return self._empty(sp.And(*[b > 0 for b in constraints], omega_j), max_boxes=5_000, deadline=2.0)
 
     def _verdict(self, claim: str, edges: dict[Node, dict[Node, "_Edge"]], clocked: dict[str, ClockBound],
                  safety: Result) -> Result:
@@ -368,7 +374,8 @@ class LeafGraph(CheckContext):
 
 
 def _handover_points(W: Any, omega_j: Any, B0: Any, constraints: list[Any] | None, f_j: dict[Any, Any] | None,
-                     closure: Any = closure_superset, f_i: dict[Any, Any] | None = None) -> Any:
+                     closure: Any = closure_superset, f_i: dict[Any, Any] | None = None,
+                     meets_interior: bool = True) -> Any:
     """Empty only if a turn confined to W never hands over to j (no bit change).
 
     At a handover at x*, x* ∈ W (closed, the turn stays in it) and x* ∈ cl(Ω_j). Either Ω_j meets W
@@ -377,10 +384,17 @@ def _handover_points(W: Any, omega_j: Any, B0: Any, constraints: list[Any] | Non
     from Ω_j); and it got there under i's field inside W (b_k ≥ 0 before), which needs
     ∇b_k · f_i ≤ 0 (continuous fields, C¹ constraints). Without constraints or j's field, every
     point of W ∩ cl(Ω_j) counts.
+
+    When Ω_j misses W's interior {b > 0} (``meets_interior`` False, proved by the caller), Ω_j
+    meeting W is no handover by itself: j's turn from x* runs in Ω_j, outside the interior, so
+    some face b_k = 0 at x* has b_k non-increasing under f_j, and under f_i too, as the state came
+    from inside W — the face rule covers every handover point.
     """
     cl = closure(omega_j)
     if constraints is None or not f_j:
         return sp.And(W, cl, B0)
     faces = [sp.And(sp.Eq(b, 0), lie_derivative(b, f_j) <= 0, *([lie_derivative(b, f_i) <= 0] if f_i else []))
              for b in constraints]
+    if not meets_interior:
+        return sp.And(B0, W, cl, sp.Or(*faces))
     return sp.And(B0, sp.Or(sp.And(W, omega_j), sp.And(W, cl, sp.Or(*faces))))
