@@ -1,4 +1,4 @@
-"""Monte Carlo campaigns through one execution seam (#14): chunks of starts, each seeded from the
+"""Monte Carlo campaigns through one execution seam (:mod:`btlang.workers`): chunks of starts, each seeded from the
 campaign's seed, run on any ``concurrent.futures.Executor`` — inline, a local process pool
 (``--workers N``), or a Dask cluster (``client.get_executor()``) — and combined in chunk order.
 
@@ -11,10 +11,8 @@ of earlier releases.
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
+from collections.abc import Callable
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -22,7 +20,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-CHUNK = 10_000
+from btlang.workers import CHUNK, run_tasks, worker_allocator
+
 START_SEED_OFFSET = 17
 
 Array = NDArray[np.float64]
@@ -127,45 +126,6 @@ def execute(executor: Executor | None, spec_path: str, starts: str | None, chunk
     return [results[c.index] for c in chunks]
 
 
-def run_tasks(executor: Executor | None, fn: Callable[..., Any], tasks: list[tuple[Any, ...]],
-              describe: Callable[[int], str],
-              on_done: Callable[[int, Any], None] | None = None) -> list[Any]:
-    """``fn(*task)`` for every task, on ``executor`` (None: here, in order), results in task order.
-    ``on_done(k, result)`` is called as each finishes (in finishing order on an executor). A task
-    that fails is retried once; a second failure raises a BtlangError naming it by ``describe(k)``
-    and both errors — never a silent partial result."""
-    from btlang.errors import BtlangError
-
-    results: dict[int, Any] = {}
-    if executor is None:
-        for k, task in enumerate(tasks):
-            results[k] = fn(*task)
-            if on_done is not None:
-                on_done(k, results[k])
-        return [results[k] for k in range(len(tasks))]
-    submitted: dict[Future[Any], int] = {executor.submit(fn, *task): k for k, task in enumerate(tasks)}
-    failed_once: dict[int, BaseException] = {}
-    pending = set(submitted)
-    while pending:
-        done, pending = wait(pending, return_when=FIRST_COMPLETED)
-        for future in sorted(done, key=lambda f: submitted[f]):
-            k = submitted[future]
-            try:
-                result = future.result()
-            except Exception as err:  # noqa: BLE001 - a worker's failure of any kind: retry once
-                if k in failed_once:
-                    raise BtlangError(f"{describe(k)} failed twice: {err} (first: {failed_once[k]})") from None
-                failed_once[k] = err
-                again = executor.submit(fn, *tasks[k])
-                submitted[again] = k
-                pending.add(again)
-                continue
-            results[k] = result
-            if on_done is not None:
-                on_done(k, result)
-    return [results[k] for k in range(len(tasks))]
-
-
 class DaskExecutor(Executor):
     """A Dask cluster as a ``concurrent.futures.Executor`` (``Client.get_executor()``) that also
     closes its client — and the local cluster it started, for ``local:N`` — on shutdown."""
@@ -205,53 +165,6 @@ class DaskExecutor(Executor):
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()
-
-
-# glibc's mallopt parameters (malloc.h) and the sizes a chunk runs with: big enough that the
-# simulator's per-step temporaries (a few hundred kB each at 10^4 states) come from the heap.
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-_CHUNK_MMAP_THRESHOLD, _CHUNK_TRIM_THRESHOLD = 32 << 20, 256 << 20
-_GLIBC_DEFAULT_THRESHOLD = 128 << 10  # both thresholds' default
-
-
-@contextmanager
-def worker_allocator() -> Iterator[None]:
-    """glibc's default allocator behaviour for the length of one chunk, on workers that changed it.
-
-    A Dask nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (to return memory to the
-    system), and any such variable also fixes glibc's mmap threshold at 128 kB: every temporary
-    array of the simulator is then mmap'ed and unmapped, page faults included. Measured on one
-    10^4-start chunk of the pendulum tree: 5.0–5.3 s by default, 6.2–8.1 s with the variable, 5.2–5.4 s
-    with it and the thresholds below — the 73 % parallel efficiency of the Dask runs. The worker's
-    setting is restored afterwards and the memory trimmed, as the nanny intends. Elsewhere
-    (no such variable, or not glibc) this does nothing."""
-    trim = os.environ.get("MALLOC_TRIM_THRESHOLD_")
-    libc = _glibc() if trim is not None else None
-    if libc is None:
-        yield
-        return
-    libc.mallopt(_M_MMAP_THRESHOLD, _CHUNK_MMAP_THRESHOLD)
-    libc.mallopt(_M_TRIM_THRESHOLD, _CHUNK_TRIM_THRESHOLD)
-    try:
-        yield
-    finally:
-        libc.mallopt(_M_TRIM_THRESHOLD, int(trim) if trim and trim.isdigit() else _GLIBC_DEFAULT_THRESHOLD)
-        libc.mallopt(_M_MMAP_THRESHOLD, _GLIBC_DEFAULT_THRESHOLD)
-        libc.malloc_trim(0)
-
-
-@lru_cache(maxsize=1)
-def _glibc() -> Any:
-    import ctypes
-    import ctypes.util
-    import platform
-
-    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
-        return None
-    try:
-        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-    except OSError:
-        return None
 
 
 # --- statistics users can quote -------------------------------------------------------------------------

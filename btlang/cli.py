@@ -560,7 +560,7 @@ def _cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.errors import SpecValidationError
     from btlang.loader import load_document
     from btlang.spec import MlpControllerSpec, resolve
-    from btlang.train import run_pipeline
+    from btlang.pipeline import run_pipeline
 
     spec = resolve(load_document(args.spec), load_weights=False)
     mlps = {n: c for n, c in spec.controllers.items() if isinstance(c, MlpControllerSpec)}

@@ -119,7 +119,7 @@ def label_states(targets: Array, anchor_states: Array, anchor_costates: Array, a
 def label(data: dict[str, Any], targets: Array, u_max: float, keep_s: float, executor: Executor | None,
           chunk: int = 25) -> tuple[list[dict[str, Any]], dict[str, int]]:
     """Labels for ``targets`` in chunks (on ``executor`` when given), in target order."""
-    from btlang.campaign import run_tasks
+    from btlang.workers import run_tasks
 
     x_a, lam, tau = anchors(data, targets)
     tasks = [(targets[k:k + chunk], x_a[k:k + chunk], lam[k:k + chunk], tau[k:k + chunk], u_max, keep_s)

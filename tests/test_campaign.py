@@ -202,7 +202,7 @@ def test_a_task_that_fails_once_is_retried_and_its_result_kept() -> None:
 def test_the_worker_allocator_restores_what_the_worker_had(monkeypatch) -> None:
     # Dask's nanny sets MALLOC_TRIM_THRESHOLD_; a chunk runs with glibc's defaults and hands the
     # worker's setting back. Here: the calls made, through a stand-in for libc's two functions.
-    import btlang.campaign as campaign
+    import btlang.workers as workers
 
     made: list[tuple[str, int, int]] = []
 
@@ -216,14 +216,14 @@ def test_the_worker_allocator_restores_what_the_worker_had(monkeypatch) -> None:
             return 1
 
     monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
-    with campaign.worker_allocator():   # the real libc (a no-op where it is not glibc)
+    with workers.worker_allocator():   # the real libc (a no-op where it is not glibc)
         np.ones(10**6).sum()
-    monkeypatch.setattr(campaign, "_glibc", lambda: Libc())
+    monkeypatch.setattr(workers, "_glibc", lambda: Libc())
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
-    with campaign.worker_allocator():
+    with workers.worker_allocator():
         pass
     assert made == []
     monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
-    with campaign.worker_allocator():
+    with workers.worker_allocator():
         assert made == [("mallopt", -3, 32 << 20), ("mallopt", -1, 256 << 20)]
     assert made[2:] == [("mallopt", -1, 65536), ("mallopt", -3, 128 << 10), ("malloc_trim", 0, 0)]

@@ -14,12 +14,12 @@ from typing import Any
 
 import sympy as sp
 
-from region_checker.evaluate import IntervalEvaluator, _is_wrap
+from region_checker.evaluate import IntervalEvaluator, is_wrap
 from region_checker.regularity import discontinuity
 
 
 def has_jump(p: Any) -> bool:
-    return any(isinstance(n, sp.sign | sp.Piecewise | sp.atan2) or _is_wrap(n) for n in sp.preorder_traversal(p))
+    return any(isinstance(n, sp.sign | sp.Piecewise | sp.atan2) or is_wrap(n) for n in sp.preorder_traversal(p))
 
 
 def closure_superset(p: Any, ev: IntervalEvaluator | None = None) -> Any:

@@ -14,7 +14,7 @@ import sympy as sp
 from numpy.typing import NDArray
 
 from btlang.check.activity import Activity
-from btlang.campaign import CHUNK
+from btlang.workers import CHUNK
 from btlang.check.report import Report
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.spec import Spec, TreeNode

@@ -333,7 +333,9 @@ class LeafGraph(CheckContext):
             f = self.field_under(node.controller, with_cost=True) if node.kind == "action" else None
             fields.append(None if not f or any(has_jump(fx) for fx in f.values()) else f)  # continuous only
         on_faces = constraints is not None and fields[1] is not None and self._misses_interior(constraints, omega_j)
-        return _handover_points(within, omega_j, self._B0, constraints, fields[1], self._closure, f_i=fields[0],
+        # W may be open (a template activity's set): a turn in it ends on its closure.
+        return _handover_points(self._closure(within), omega_j, self._B0, constraints, fields[1], self._closure,
+                                f_i=fields[0],
                                 meets_interior=not on_faces)
 
     def _misses_interior(self, constraints: list[Any], omega_j: Any) -> bool:

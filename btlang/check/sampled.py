@@ -4,6 +4,7 @@ refutes only when certified by intervals) and for reaching a target."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 import numpy as np
@@ -92,12 +93,23 @@ def reach_piece(spec_path: str, controller: str | None, target: Any, stay_in: An
                 horizon: float, halved: bool = False) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """:func:`reach_times` for one piece of a tested check's starts, on a campaign worker: the
     spec loaded (once per worker process) from ``spec_path``."""
-    from btlang.campaign import _loaded, worker_allocator
+    from btlang.workers import worker_allocator
 
-    _, checker, sim = _loaded(spec_path, 40)
+    symbols, sim = _worker_simulator(spec_path)
     with worker_allocator():
-        return reach_times(sim, list(checker.domain.symbols), starts, controller, target, stay_in, horizon,
-                           halved=halved)
+        return reach_times(sim, symbols, starts, controller, target, stay_in, horizon, halved=halved)
+
+
+@functools.lru_cache(maxsize=4)
+def _worker_simulator(spec_path: str) -> tuple[list[Any], Any]:
+    """The state symbols, in the domain's order, and a simulator of the spec at ``spec_path``:
+    once per worker process."""
+    from btlang.regions import compile_tree
+    from btlang.simulate import Simulator
+    from btlang.spec import load_spec
+
+    spec = load_spec(spec_path)
+    return [st.symbol for st in spec.states.values()], Simulator(compile_tree(spec))
 
 
 class SampledChecks(CheckContext):
@@ -113,7 +125,7 @@ class SampledChecks(CheckContext):
             parts = [reach_times(sim, symbols, piece, controller, target, stay_in, horizon, halved=halved)
                      for piece in pieces]
         else:
-            from btlang.campaign import run_tasks
+            from btlang.workers import run_tasks
 
             if self.spec_path is None:
                 raise ValueError("a Checker with an executor needs spec_path (the workers load the spec)")
@@ -132,7 +144,7 @@ class SampledChecks(CheckContext):
         """Simulate the controller from sampled states of the set. An exit is reported as refuted
         only when it is certified by intervals from the last state inside; otherwise it stays
         unknown, with the simulation as evidence."""
-        from region_checker.vector_field import _certify_exit, lie_derivative, project_to_boundary
+        from region_checker.vector_field import certify_exit, lie_derivative, project_to_boundary
 
         starts = self.sample(inside, self.samples, self.seed + 2)
         if len(starts) == 0:
@@ -159,7 +171,7 @@ class SampledChecks(CheckContext):
                         if float(np.asarray(h_fns[i](*first_outside[k])).ravel()[0]) >= 0:
                             continue
                     x0 = project_to_boundary(h, self.domain.symbols, last_inside[k])
-                    exit_ = _certify_exit(constraints, i, lie_derivative(h, f), f, self.domain, x0)
+                    exit_ = certify_exit(constraints, i, lie_derivative(h, f), f, self.domain, x0)
                     if exit_ is not None:
                         return Result(unknown.claim, Verdict.REFUTED,
                                       "simulation, then the exit certified by intervals",

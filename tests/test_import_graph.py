@@ -1,0 +1,103 @@
+"""The import graph of btlang and region_checker: no cycles, no private names across modules, and
+region_checker standalone.
+
+Every import statement counts, the ones inside functions too (a lazy import is still a
+dependency, only a later one). ``from pkg import sub`` where ``sub`` is a module is an edge to
+that module; ``from pkg import name`` is an edge to the package's ``__init__``.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("btlang", "region_checker")
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for package in PACKAGES:
+        for path in (ROOT / package).rglob("*.py"):
+            parts = list(path.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join(parts)] = path
+    return out
+
+
+def _owner(name: str, modules: dict[str, Path]) -> str | None:
+    """The module ``name`` lives in (a dotted name may go past a module into its attributes)."""
+    while name and name not in modules:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _graph() -> tuple[dict[str, set[str]], list[str]]:
+    modules = _modules()
+    edges: dict[str, set[str]] = {m: set() for m in modules}
+    private = []
+    for module, path in modules.items():
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                targets = [_owner(a.name, modules) for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                targets = []
+                for a in node.names:
+                    full = f"{node.module}.{a.name}"
+                    if full in modules:
+                        targets.append(full)
+                        continue
+                    targets.append(_owner(node.module, modules))
+                    if a.name.startswith("_") and not a.name.startswith("__") and _owner(node.module, modules):
+                        private.append(f"{module} imports {node.module}.{a.name}")
+            else:
+                continue
+            edges[module] |= {t for t in targets if t is not None and t != module}
+    return edges, private
+
+
+def _cycle(edges: dict[str, set[str]]) -> list[str] | None:
+    """A cycle of the graph, as a path that returns to its start, or None (depth-first search)."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(v: str) -> list[str] | None:
+        state[v] = 1
+        path.append(v)
+        for w in sorted(edges[v]):
+            if state.get(w) == 1:
+                return path[path.index(w):] + [w]
+            if w not in state and (found := visit(w)) is not None:
+                return found
+        path.pop()
+        state[v] = 2
+        return None
+
+    for v in sorted(edges):
+        if v not in state and (found := visit(v)) is not None:
+            return found
+    return None
+
+
+def test_no_module_imports_in_a_cycle() -> None:
+    edges, _ = _graph()
+    assert _cycle(edges) is None, " → ".join(_cycle(edges) or [])
+
+
+def test_no_module_imports_another_modules_private_names() -> None:
+    _, private = _graph()
+    assert not private, private
+
+
+def test_region_checker_imports_nothing_of_btlang() -> None:
+    edges, _ = _graph()
+    upward = sorted(f"{m} → {t}" for m, ts in edges.items() if m.startswith("region_checker")
+                    for t in ts if t.startswith("btlang"))
+    assert not upward, upward
+
+
+def test_the_cycle_finder_finds_a_cycle() -> None:
+    # The check above is only as good as this: a graph with a cycle through three nodes.
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None
