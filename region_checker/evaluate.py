@@ -29,7 +29,7 @@ class UnsupportedExpression(ValueError):
     """The expression uses something the checker has no sound enclosure for."""
 
 
-def _is_wrap(e: Any) -> bool:
+def is_wrap(e: Any) -> bool:
     """atan2(sin(u), cos(u)) with the same u: btlang's wrap(u)."""
     if not isinstance(e, sp.atan2):
         return False
@@ -37,7 +37,7 @@ def _is_wrap(e: Any) -> bool:
     return isinstance(y, sp.sin) and isinstance(x, sp.cos) and y.args[0] == x.args[0]
 
 
-def _is_neg_wrap_pair(e: Any) -> Any:
+def is_neg_wrap_pair(e: Any) -> Any:
     """atan2(-sin(u), -cos(u)) = wrap(u + π), how sympy writes wrap(u - π)."""
     if not isinstance(e, sp.atan2):
         return None
@@ -145,7 +145,7 @@ class IntervalEvaluator:
 
     def square(self, e: Any) -> iv.Interval:
         """e², sharp for wrap(u) at the jump (|wrap| near π there, not near 0)."""
-        if _is_wrap(e):
+        if is_wrap(e):
             return iv.ipow(iv.abs_wrap(self.value(e.args[0].args[0])), 2)
         return iv.ipow(self.value(e), 2)
 
@@ -212,14 +212,14 @@ class IntervalEvaluator:
         if isinstance(e, sp.atan):
             return iv.atan(self.value(e.args[0]))
         if isinstance(e, sp.atan2):
-            if _is_wrap(e):
+            if is_wrap(e):
                 return iv.wrap(self.value(e.args[0].args[0]))
-            shifted = _is_neg_wrap_pair(e)
+            shifted = is_neg_wrap_pair(e)
             if shifted is not None:
                 return iv.wrap(iv.add(self.value(shifted), iv.const(float(iv.PI_LO), float(iv.PI_HI), n)))
             return iv.atan2(self.value(e.args[0]), self.value(e.args[1]))
         if isinstance(e, sp.Abs):
-            if _is_wrap(e.args[0]):
+            if is_wrap(e.args[0]):
                 return iv.abs_wrap(self.value(e.args[0].args[0].args[0]))
             return iv.iabs(self.value(e.args[0]))
         if isinstance(e, sp.sign):

@@ -39,7 +39,7 @@ import sympy as sp
 from numpy.typing import NDArray
 
 from region_checker import interval as iv
-from region_checker.evaluate import IntervalEvaluator, UnsupportedExpression, _is_neg_wrap_pair, _is_wrap
+from region_checker.evaluate import IntervalEvaluator, UnsupportedExpression, is_neg_wrap_pair, is_wrap
 
 Array = NDArray[np.float64]
 Truth = tuple[NDArray[np.bool_], NDArray[np.bool_]]
@@ -204,18 +204,18 @@ class ClarkeGradient:
         if isinstance(e, sp.exp):
             return self._scale(ev.value(e), self.grad(e.args[0]))
         if isinstance(e, sp.atan2):
-            if _is_wrap(e):
+            if is_wrap(e):
                 u = e.args[0].args[0]
                 self.jumps |= self._jump_at(ev.value(u), math.pi)
                 return self.grad(u)
-            shifted = _is_neg_wrap_pair(e)
+            shifted = is_neg_wrap_pair(e)
             if shifted is not None:   # wrap(u + π): jumps where u meets 2πk
                 self.jumps |= self._jump_at(ev.value(shifted), 0.0)
                 return self.grad(shifted)
             raise UnsupportedExpression("no gradient rule for atan2")
         if isinstance(e, sp.Abs):
             a = e.args[0]
-            if _is_wrap(a):   # |wrap(u)| is continuous; its slope is ±1, both at 0 and at the jump
+            if is_wrap(a):   # |wrap(u)| is continuous; its slope is ±1, both at 0 and at the jump
                 s = iv.sign(ev.value(a))
                 return self._scale(s, self.grad(a.args[0].args[0]))
             return self._scale(iv.sign(ev.value(a)), self.grad(a))

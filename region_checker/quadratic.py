@@ -35,8 +35,8 @@ import sympy as sp
 from scipy.optimize import minimize_scalar
 
 from region_checker import interval as iv
-from region_checker.evaluate import IntervalEvaluator, _is_wrap, positive_definite, sqrt_upper
-from region_checker.smooth import _options, kinks
+from region_checker.evaluate import IntervalEvaluator, is_wrap, positive_definite, sqrt_upper
+from region_checker.smooth import branch_options, kinks
 
 Field = dict[sp.Symbol, Any]
 
@@ -83,7 +83,7 @@ def _resolve(e: Any, ev: IntervalEvaluator) -> Any:
     for _ in range(50):
         mapping = {}
         for node in kinks(e):
-            opts = _options(node, ev, 0)
+            opts = branch_options(node, ev, 0)
             if opts is not None and len(opts) == 1:
                 mapping[node] = opts[0]
         if not mapping:
@@ -174,7 +174,7 @@ def sector_lyapunov(V: Any, f: Field, level: Any, epsilon: Any, equilibrium: dic
     Raises NotApplicable when V, f or the equilibrium are not of the supported form.
     """
     start = time.perf_counter()
-    wraps = [n for n in sp.preorder_traversal(V) if _is_wrap(n)]
+    wraps = [n for n in sp.preorder_traversal(V) if is_wrap(n)]
     chart = {w: w.args[0].args[0] for w in wraps}
     Vc = V.xreplace(chart)
     xs = [x for x in f if x in Vc.free_symbols]

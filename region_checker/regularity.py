@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from region_checker.evaluate import IntervalEvaluator, _is_wrap
+from region_checker.evaluate import IntervalEvaluator, is_wrap
 
 
 def _interval(ev: IntervalEvaluator, e: Any) -> tuple[float, float]:
@@ -76,7 +76,7 @@ def _node(e: Any, ev: IntervalEvaluator) -> str | None:
         xlo, _ = _interval(ev, e.args[1])
         if xlo > 0 or ylo > 0 or yhi < 0:
             return None
-        what = "the angle wrap" if _is_wrap(e) else "atan2"
+        what = "the angle wrap" if is_wrap(e) else "atan2"
         return f"{e}: {what} jumps on its branch cut, which the box meets"
     if isinstance(e, sp.Abs):
         lo, hi = _interval(ev, e.args[0])
@@ -104,7 +104,7 @@ def discontinuity(e: Any, ev: IntervalEvaluator) -> str | None:
     distance to a multiple of 2π), whose jump from π to −π they do not see."""
     if not isinstance(e, sp.Basic) or e.is_Atom or e.is_number:
         return None
-    wrap_arg = _wrap_argument(e.args[0]) if e.args else None
+    wrap_arg = wrap_argument(e.args[0]) if e.args else None
     if wrap_arg is not None and (isinstance(e, sp.Abs | sp.sin | sp.cos)
                                  or isinstance(e, sp.Pow) and e.exp.is_Integer and e.exp > 0 and e.exp % 2 == 0):
         return discontinuity(wrap_arg, ev)
@@ -119,11 +119,11 @@ def discontinuity(e: Any, ev: IntervalEvaluator) -> str | None:
     return next((r for a in e.args if (r := discontinuity(a, ev)) is not None), None)
 
 
-def _wrap_argument(e: Any) -> Any:
+def wrap_argument(e: Any) -> Any:
     """u for btlang's wrap(u) = atan2(sin u, cos u), or for atan2(−sin u, −cos u) = wrap(u + π)."""
     if not isinstance(e, sp.atan2):
         return None
-    if _is_wrap(e):
+    if is_wrap(e):
         return e.args[0].args[0]
     y, x = e.args
     if isinstance(-y, sp.sin) and isinstance(-x, sp.cos) and (-y).args[0] == (-x).args[0]:

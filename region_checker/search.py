@@ -531,9 +531,9 @@ def _total(e: Any) -> bool:
     if isinstance(e, sp.Pow):
         return bool(e.exp.is_Integer and e.exp >= 0) and _total(e.base)
     if isinstance(e, sp.atan2):  # total only as an angle wrap: atan2(0, 0) is undefined
-        from region_checker.regularity import _wrap_argument
+        from region_checker.regularity import wrap_argument
 
-        u = _wrap_argument(e)
+        u = wrap_argument(e)
         return u is not None and _total(u)
     if isinstance(e, sp.Add | sp.Mul | sp.sin | sp.cos | sp.exp | sp.atan | sp.Abs | sp.Min | sp.Max):
         return all(_total(a) for a in e.args)

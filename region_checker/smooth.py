@@ -17,7 +17,7 @@ import sympy as sp
 from numpy.typing import NDArray
 
 from region_checker import interval as iv
-from region_checker.evaluate import IntervalEvaluator, UnsupportedExpression, _is_wrap
+from region_checker.evaluate import IntervalEvaluator, UnsupportedExpression, is_wrap
 
 MAX_VARIANTS = 16
 
@@ -33,7 +33,7 @@ def kinks(e: Any) -> list[Any]:
     return found
 
 
-def _options(node: Any, ev: IntervalEvaluator, k: int) -> list[Any] | None:
+def branch_options(node: Any, ev: IntervalEvaluator, k: int) -> list[Any] | None:
     """Branches of ``node`` still possible on box k (None: unsupported)."""
     if isinstance(node, sp.Min | sp.Max):
         vals = [ev.value(a) for a in node.args]
@@ -67,7 +67,7 @@ def _options(node: Any, ev: IntervalEvaluator, k: int) -> list[Any] | None:
                 out.append(value)
             earlier_true = bool(t[k])
         return out
-    if _is_wrap(node):
+    if is_wrap(node):
         u = node.args[0].args[0]
         lo, hi = ev.value(u)
         wlo, whi = iv.wrap((lo[k:k + 1], hi[k:k + 1]))
@@ -97,7 +97,7 @@ def variants_per_box(e: Any, symbols: tuple[sp.Symbol, ...], lo: NDArray[np.floa
     for k in range(len(lo)):
         options: list[tuple[Any, ...]] | None = []
         for node in nodes:
-            opts = _options(node, ev, k)
+            opts = branch_options(node, ev, k)
             if not opts:
                 options = None
                 break

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from region_checker import interval as iv
 from region_checker.cases import Atom, prove_nonnegative
-from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, _is_wrap, constant_interval,
+from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, is_wrap, constant_interval,
                                      float_function, interval_truth, interval_value, positive_definite,
                                      sqrt_upper)
 from region_checker.exact import exact_value, rationalized, sign
@@ -94,7 +94,7 @@ def specialize(e: Any, boxes: dict[sp.Symbol, tuple[float, float]]) -> Any:
                 if not f[0]:
                     raise _Undecided(str(x))
             raise _Undecided(str(x))
-        if _is_wrap(x):
+        if is_wrap(x):
             u = rec(x.args[0].args[0])
             lo, hi = ev.value(u)
             k = round((lo[0] + hi[0]) / 2 / (2 * np.pi))
@@ -282,7 +282,7 @@ def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equili
 
 
 # --- positive invariance ------------------------------------------------------------------------------
-def _certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0: NDArray[np.float64],
+def certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0: NDArray[np.float64],
                   active: Any = sp.true) -> dict[str, Any] | None:
     """Prove with intervals that the trajectory from x0 ∈ A leaves A through {h_i = 0} (under a
     mode of a switched system: ``active`` must hold on the whole box, so the mode stays active)."""
@@ -504,7 +504,7 @@ def invariant(h: list[Any], f: Field | None, domain: Domain, claim: str = "A pos
             assert m.field is not None
             for i, hi_ in enumerate(h):
                 for x0 in _exit_candidates(h, i, mdots[i], domain, samples, seed, m.active)[:tries]:
-                    exit_ = _certify_exit(h, i, mdots[i], m.field, domain, x0, m.active)
+                    exit_ = certify_exit(h, i, mdots[i], m.field, domain, x0, m.active)
                     if exit_ is not None:
                         under = f" under {m.name}" if named else ""
                         return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",
