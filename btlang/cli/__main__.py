@@ -1,0 +1,3 @@
+from btlang.cli.app import run
+
+raise SystemExit(run())

@@ -1,0 +1,85 @@
+"""``btlang check``: the report as text or JSON, and the exit code by its verdicts (0 only when
+every guarantee holds, with no undischarged assumption).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import TextIO
+
+from btlang.output import write_output
+from btlang.cli.arguments import format_counterexample
+from btlang.cli.simulate import campaign_executor, shutdown
+
+
+def check_text(report) -> str:  # type: ignore[no-untyped-def]
+    lines = [f"btlang check: {report.spec.source.source_map.file}"]
+    if report.roles:
+        lines.append("roles: " + ", ".join(f"{k} = {v}" for k, v in report.roles.items()))
+    lines.append("")
+    width = max(len(c.title) for c in report.checks) if report.checks else 10
+    width = min(width, 70)
+    for c in report.checks:
+        mark = {"proved": "✓", "tested": "~", "refuted": "✗", "unknown": "?", "assumed": "·"}[c.verdict.value]
+        if c.result.assumptions and c.verdict.passes:
+            mark = "!"  # proved or tested, provided something no check discharges: not a pass
+        lines.append(f"{mark} {c.verdict.value:<8} {c.title[:width]:<{width}}  [{c.reference}]")
+        if c.result.assumptions and c.verdict.passes:
+            lines.append(f"      {c.verdict.value}, {c.result.provided}: not a pass until that is discharged")
+        lines.append(f"      {c.result.evidence()}")
+        ce = c.result.counterexample or (c.result.witness if c.verdict.value == "proved" else None)
+        if ce:
+            label = {"refuted": "counterexample", "proved": "witness"}.get(c.verdict.value, "evidence state")
+            lines.append(f"      {label}: {format_counterexample(ce)}")
+    counts: dict[str, int] = {}
+    for c in report.checks:
+        kind = f"{c.verdict.value} provided" if c.result.assumptions and c.verdict.passes else c.verdict.value
+        counts[kind] = counts.get(kind, 0) + 1
+    lines.append("")
+    lines.append("summary: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) +
+                 f" ({report.seconds:.1f} s)")
+    if report.bounds:
+        lines.append("bounds: " + ", ".join(f"{k} = {v:.1f} s" for k, v in report.bounds.items()))
+    for note in report.notes:
+        lines.append(f"note: {note}")
+    for w in report.warnings:
+        lines.append(f"warning: {w}")
+    if report.holds:
+        lines.append("guarantees hold: every check proved or tested (tested means sampled, not proved)")
+    else:
+        lines.append("guarantees do NOT hold: a check is refuted, unknown, or rests on an undischarged assumption")
+    return "\n".join(lines) + "\n"
+
+
+def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
+    return {
+        "spec": report.spec.source.source_map.file, "holds": report.holds, "roles": report.roles,
+        "checks": [{"key": c.key, "title": c.title, "reference": c.reference, "passes": c.result.passes,
+                    **c.result.as_dict()}
+                   for c in report.checks],
+        "bounds": report.bounds, "notes": report.notes, "warnings": report.warnings,
+        "seconds": round(report.seconds, 3),
+    }
+
+
+def cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:
+    from btlang.check import Checker
+    from btlang.spec import load_spec
+
+    spec = load_spec(args.spec)
+    samples = args.samples or (spec.guarantees.samples if spec.guarantees else 200)
+    # The tested reach claims' simulations run on the campaign seam, in pieces of --chunk-size.
+    executor = campaign_executor(args, math.ceil(samples / args.chunk_size))
+    try:
+        report = Checker(spec, seed=args.seed, samples=args.samples, validated=args.validated, executor=executor,
+                         spec_path=str(Path(args.spec).resolve()), chunk_size=args.chunk_size).run()
+    finally:
+        if executor is not None:
+            shutdown(executor, cancel=True)
+    text = json.dumps(check_json(report), indent=2, ensure_ascii=False) + "\n" if args.format == "json" \
+        else check_text(report)
+    write_output(text, args.out, stdout)
+    return report.exit_code

@@ -1,0 +1,286 @@
+"""``btlang simulate`` (one run, or a Monte Carlo campaign with its figures and folder) and
+``btlang report`` (a campaign folder summarized from its files).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+from typing import Any, TextIO
+
+from btlang.errors import BtlangError
+from btlang.output import check_output_path, write_output
+from btlang.figures import campaign_figures, phase_path, trajectory_figures, write_trace
+from btlang.cli.arguments import EXIT_FAILED, EXIT_OK, PLOT_SUFFIXES, TRACE_SUFFIXES, parse_x0
+
+
+def check_simulate_outputs(args: argparse.Namespace) -> None:
+    """Every output of a run is checked before the run: a bad one costs nothing and writes nothing."""
+    if (args.trace or args.plot) and args.samples:
+        raise BtlangError("--trace and --plot record one run: drop --samples, or drop them (a campaign's "
+                          "figures: simulate --campaign DIR, then btlang report DIR --plot FILE)")
+    if args.campaign and not args.samples:
+        raise BtlangError("--campaign DIR keeps a Monte Carlo campaign: give --samples N")
+    if args.trace:
+        if Path(args.trace).suffix not in TRACE_SUFFIXES:
+            raise BtlangError(f"--trace {args.trace}: give a file ending in {', '.join(TRACE_SUFFIXES)}")
+        check_output_path(args.trace, "--trace")
+    if args.plot:
+        if Path(args.plot).suffix not in PLOT_SUFFIXES:
+            raise BtlangError(f"--plot {args.plot}: give a file ending in {', '.join(PLOT_SUFFIXES)}")
+        check_output_path(args.plot, "--plot")
+        check_output_path(str(phase_path(Path(args.plot))), "--plot")
+    if args.out:
+        check_output_path(args.out)
+    outputs = [p for p in (args.trace, args.plot, args.out) if p]
+    if len({str(Path(p).resolve()) for p in outputs}) < len(outputs):
+        raise BtlangError("--trace, --plot and -o name the same file: give each its own")
+
+
+def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
+    if args.integrator == "events" and args.samples:
+        raise BtlangError("--integrator events runs one trajectory: drop --samples, or use the batch "
+                          "integrator (--integrator rk4) for Monte Carlo campaigns")
+    if args.backend == "numba":
+        from btlang.kernels import BackendUnavailable, numba_available
+
+        if args.integrator == "events":
+            raise BtlangError("--backend numba computes the batch integrator's steps: drop it, or use "
+                              "--integrator rk4")
+        if not numba_available():
+            raise BackendUnavailable("--backend numba needs numba: pip install 'btlang[fast]' (or drop --backend)")
+    check_simulate_outputs(args)
+
+    from btlang.check import Checker
+    from btlang.regions import compile_tree
+    from btlang.simulate import Simulator
+    from btlang.spec import load_spec
+
+    spec = load_spec(args.spec)
+    # Names the run needs, before the checks run: a typo costs nothing.
+    if args.only is not None and args.only not in spec.controllers:
+        raise BtlangError(f"--only: no controller named '{args.only}'; the spec has "
+                          + ", ".join(spec.controllers))
+    if args.starts and args.starts not in spec.regions:
+        raise BtlangError(f"--starts {args.starts}: no region of that name; the spec has "
+                          + (", ".join(spec.regions) or "no regions"))
+    if args.x0:
+        parse_x0(args.x0, spec)
+    compiled = compile_tree(spec)
+    checker = Checker(spec, compiled, seed=args.seed, samples=args.check_samples)
+    report = checker.run()
+    # Only a refuted *safety* check stops a run: the tree may then enter O. Any other failed or
+    # unknown check (a convergence claim, a template that does not apply) is shown in the output.
+    refuted = report.refuted_safety
+    label = ""
+    if refuted:
+        if not args.force:
+            args.stderr.write(f"btlang: {len(refuted)} safety check(s) refuted (e.g. {refuted[0].title}); "
+                             "run `btlang check` to see them, or pass --force to simulate anyway\n")
+            return EXIT_FAILED
+        label = "GUARANTEES DO NOT HOLD: "
+    elif not report.holds:
+        label = "NOT ALL GUARANTEES HOLD: "
+    if args.samples:  # each chunk's process builds its own simulator
+        return monte_carlo(args, stdout, spec, checker, report, label)
+    return single_run(args, stdout, spec, Simulator(compiled, backend=args.backend), label)
+
+
+def campaign_executor(args: argparse.Namespace, chunks: int) -> Any:
+    """The executor the campaign's chunks run on: here (one chunk, or --workers 1), a local process
+    pool (--workers N, default: one per core), or Dask (--scheduler tcp://HOST:PORT or local:N)."""
+    if args.scheduler:
+        from btlang.campaign import DaskExecutor
+
+        return DaskExecutor.connect(args.scheduler)
+    workers = args.workers or min(os.cpu_count() or 1, chunks)
+    if workers <= 1 or chunks <= 1:
+        return None
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # Spawned workers inherit the environment: one BLAS thread each, or N processes × N threads
+    # oversubscribe the cores (measured: 2 workers slower than 1 on the MLP-heavy pendulum).
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report, label: str) -> int:  # type: ignore[no-untyped-def]
+    from btlang.campaign import combine, execute, plan, summarize
+    from btlang.progress import ChunkProgress
+
+    g = spec.guarantees
+    if args.starts and args.starts not in spec.regions:
+        raise BtlangError(f"--starts {args.starts}: no region of that name; the spec has "
+                          + (", ".join(spec.regions) or "no regions"))
+    if not args.starts and not (g and g.unsafe):
+        raise BtlangError("--samples needs guarantees.unsafe or --starts REGION")
+    runs: dict[str, str | None] = {"tree": None}
+    if args.compare:
+        roles = report.roles
+        for role in ("data_driven", "model_based"):
+            if role in roles:
+                runs[f"{role} alone"] = spec.node(roles[role]).controller
+    chunks = plan(args.samples, args.seed, args.chunk_size)
+    spec_path = str(Path(args.spec).resolve())
+    store = None
+    if args.campaign:
+        from btlang.campaign_store import CampaignDir, manifest_for
+
+        store = CampaignDir.open(args.campaign, manifest_for(
+            spec, spec_path, args.seed, args.samples, args.chunk_size, args.starts, args.t_max, args.dt,
+            tuple(runs.items()), chunks, label))
+    finished = {}
+    if store is not None:
+        for c in chunks:
+            loaded = store.load(c)
+            if loaded is not None:
+                finished[c.index] = loaded
+    quiet = args.quiet or args.format == "json"
+    progress = ChunkProgress(args.stderr, args.samples, len(runs) * round(args.t_max / args.dt), enabled=not quiet)
+
+    def run_progress(run_name: str, fraction: float) -> None:
+        args.stderr.write(f"\r[simulate] {run_name}: {fraction:4.0%}" + ("\n" if fraction >= 1.0 else ""))
+        args.stderr.flush()
+
+    long = args.samples * args.t_max / args.dt > 5e6 and not quiet
+    executor = campaign_executor(args, len(chunks) - len(finished))
+    interrupted = False
+    try:
+        results = execute(executor, spec_path, args.starts, chunks, args.t_max, args.dt, tuple(runs.items()),
+                          progress, run_progress if long and len(chunks) == 1 else None, finished,
+                          store.save if store is not None else None, backend=args.backend)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    finally:
+        if executor is not None:
+            shutdown(executor, cancel=interrupted)
+        if interrupted and store is not None:
+            saved = sum(store.chunk_file(c.index).is_file() for c in chunks)
+            args.stderr.write(f"\nbtlang: interrupted; {saved} of {len(chunks)} chunks are saved in {args.campaign}: "
+                             "run the same command again to finish the rest\n")
+    summary, lines = summarize(combine(results), runs, args.seed, label, args.starts, args.t_max, args.dt,
+                               len(chunks))
+    if store is not None:
+        lines.append(f"campaign folder: {args.campaign} (`btlang report {args.campaign}` prints this again)")
+    text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    write_output(text, args.out, stdout)
+    return EXIT_OK
+
+
+def shutdown(executor: Any, cancel: bool) -> None:
+    """Stop the pool; on an interrupt, drop the chunks not started (Dask's executor has no
+    cancel_futures)."""
+    try:
+        executor.shutdown(wait=True, cancel_futures=cancel)
+    except TypeError:
+        executor.shutdown(wait=True)
+
+
+def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
+    from btlang.campaign import combine, summarize
+    from btlang.campaign_store import CampaignDir
+
+    root = Path(args.campaign)
+    if not root.is_dir():
+        raise BtlangError(f"{args.campaign}: not a campaign folder (`btlang simulate SPEC --samples N --campaign "
+                          "DIR` makes one)")
+    if args.plot:
+        if Path(args.plot).suffix not in PLOT_SUFFIXES:
+            raise BtlangError(f"--plot {args.plot}: give a file ending in {', '.join(PLOT_SUFFIXES)}")
+        check_output_path(args.plot, "--plot")
+    if args.out:
+        check_output_path(args.out)
+    store = CampaignDir(root, CampaignDir.read_manifest(root))
+    m = store.manifest
+    chunks = store.chunks
+    results = [r for r in (store.load(c) for c in chunks) if r is not None]
+    if not results:
+        raise BtlangError(f"{args.campaign}: none of its {len(chunks)} chunks has finished yet")
+    complete = len(results) == len(chunks)
+    partial = "" if complete else f"PARTIAL ({len(results)} of {len(chunks)} chunks finished): "
+    runs = {name: only for name, only in m["runs"]}
+    merged = combine(results)
+    summary, lines = summarize(merged, runs, m["seed"], m.get("label", ""), m["starts"], m["t_max"], m["dt"],
+                               len(chunks), partial)
+    summary["complete"] = complete
+    summary["spec"], summary["spec_sha256"] = m["spec"], m["spec_sha256"]
+    lines.append(f"spec {m['spec']} (sha256 {m['spec_sha256'][:12]}…), btlang {m['versions']['btlang']}")
+    if not complete:
+        lines.append("run the campaign's command again to finish it (finished chunks are kept)")
+    figures = campaign_figures(Path(args.plot), merged, runs, summary, m) if args.plot else []
+    for path, data in figures:
+        write_output(data, str(path), stdout, "--plot")
+    if figures:
+        lines.append(f"figures written to {', '.join(str(p) for p, _ in figures)}")
+    text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    write_output(text, args.out, stdout)
+    return EXIT_OK if complete else EXIT_FAILED
+
+
+def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) -> int:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    names = list(spec.states)
+    x0 = np.array([parse_x0(args.x0, spec)]) if args.x0 else None
+    if x0 is None:
+        g = spec.guarantees
+        x0 = np.array([[float(g.safety_equilibrium.get(n, 0)) if g and g.safety_equilibrium else 0.0 for n in names]])
+    if args.only is not None and args.only not in spec.controllers:
+        raise BtlangError(f"--only: no controller named '{args.only}'")
+    if args.integrator == "events":
+        from btlang.events import run_events
+
+        res = run_events(sim, x0, args.t_max, args.dt, only=args.only)
+    else:
+        res = sim.run(x0, args.t_max, args.dt, record=True, only=args.only)
+    trace = res.trace
+    if args.only is not None:
+        label = f"{label}controller {args.only} alone (no tree): "
+    leaf_names = {leaf.id: leaf.name for leaf in spec.leaves}
+    reached = not np.isnan(res.time_to_goal[0])
+    g = spec.guarantees
+    goal_line = (f"  reached G: {'yes, at t = %.2f s' % res.time_to_goal[0] if reached else 'no'}"
+                 f"; in G at the end: {'yes' if res.in_goal_at_end[0] else 'no'}"
+                 if g is not None and g.goal else "  reached G: — (the spec names no guarantees.goal)")
+    unsafe_line = (f"  entered O: {'YES' if res.entered_unsafe[0] else 'no'}"
+                   + (f"; smallest margin to O: {res.min_margin[0]:.4g}" if np.isfinite(res.min_margin[0]) else "")
+                   if g is not None and g.unsafe else "  entered O: — (the spec names no guarantees.unsafe)")
+    lines = [f"{label}simulation of {args.spec} from " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, x0[0])),
+             goal_line,
+             unsafe_line,
+             "  max |state|: " + ", ".join(f"{n} {res.max_abs[n][0]:.3g}" for n in names),
+             "  time per leaf: " + ", ".join(f"{n} {t[0]:.1f} s" for n, t in res.leaf_time.items() if t[0] > 0),
+             f"  switches: {int(res.switches[0])} (max {int(res.max_switches_per_second[0])} in any 1 s)",
+             "  final state: " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, res.final[0]))]
+    if args.integrator == "events":
+        lines.insert(1, f"  integrator: event-located (DOP853, {trace['events']} region crossings located)")
+    if trace.get("chattering"):
+        lines.append(f"  stopped at t = {trace['t_stop']:.6g} s: chattering (20 switches within 1 s), a sliding mode "
+                     "at a region boundary, which has no classical solution; the run is not continued")
+    elif res.max_switches_per_second[0] >= 20:
+        lines.append("  warning: chattering (20 or more switches within 1 s): a sliding mode at a region boundary")
+    # Every figure is rendered before anything is written: a failing plot leaves no trace file.
+    figures = trajectory_figures(Path(args.plot), trace, names, leaf_names, label, sim, x0[0]) if args.plot else []
+    if args.trace:
+        write_trace(Path(args.trace), trace, names, spec, leaf_names, label)
+        lines.append(f"  trace written to {args.trace}")
+    for path, data in figures:
+        write_output(data, str(path), stdout, "--plot")
+    if figures:
+        lines.append(f"  figures written to {', '.join(str(p) for p, _ in figures)}")
+    summary = {"label": label.strip(), "x0": dict(zip(names, x0[0].tolist())), "reached_goal": bool(reached),
+               "time_to_goal": float(res.time_to_goal[0]) if reached else None,
+               "entered_unsafe": bool(res.entered_unsafe[0]), "switches": int(res.switches[0]),
+               "smallest_margin_to_unsafe": float(res.min_margin[0]) if np.isfinite(res.min_margin[0]) else None,
+               "final_cost": {n: float(res.final[0, j]) for j, (n, st) in enumerate(spec.states.items()) if st.cost},
+               "time_per_leaf": {n: float(t[0]) for n, t in res.leaf_time.items()},
+               "max_abs": {n: float(v[0]) for n, v in res.max_abs.items()},
+               "final": dict(zip(names, res.final[0].tolist()))}
+    text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    write_output(text, args.out, stdout)
+    return EXIT_OK
