@@ -21,7 +21,7 @@ from concurrent.futures import ProcessPoolExecutor  # noqa: E402
 from multiprocessing import get_context  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from btlang.campaign import combine, execute, plan  # noqa: E402
+from btlang.sim.campaign import combine, execute, plan  # noqa: E402
 
 SPEC = str(Path(__file__).resolve().parents[1] / "specs" / "pendulum.yaml")
 

@@ -30,7 +30,7 @@ REPORT = ROOT / "docs" / "benchmarks" / "check.md"
 _TIMED = """
 import sys, time
 from btlang.check import Checker
-from btlang.spec import load_spec
+from btlang.lang.spec import load_spec
 spec = load_spec(sys.argv[1])
 start = time.perf_counter()
 report = Checker(spec).run()
@@ -106,7 +106,7 @@ def side_by_side(baseline: Path, python: str, repeat: int) -> None:
 
 def alone() -> None:
     from btlang.check import Checker
-    from btlang.spec import load_spec
+    from btlang.lang.spec import load_spec
 
     for path in _specs():
         spec = load_spec(path)

@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from btlang.campaign import plan
+from btlang.sim.campaign import plan
 from btlang.check import Checker
 from btlang.mlp import load_mlp
-from btlang.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
+from btlang.learn.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
 from btlang.regions import compile_tree
-from btlang.simulate import Simulator
-from btlang.spec import load_spec
+from btlang.sim.simulate import Simulator
+from btlang.lang.spec import load_spec
 
 SPEC = Path(__file__).resolve().parent.parent / "specs" / "pendulum.yaml"
 SETS = (("B1", "O", True, 1, 150.0), ("S1'", "S1_in", False, 2, 150.0))

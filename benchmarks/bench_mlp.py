@@ -66,8 +66,8 @@ def closed_loop(starts: int) -> None:
     """The tree with the MLP in float32 against float64, from the same starts."""
     from btlang.check import Checker
     from btlang.regions import compile_tree
-    from btlang.simulate import Simulator
-    from btlang.spec import load_spec
+    from btlang.sim.simulate import Simulator
+    from btlang.lang.spec import load_spec
 
     spec = load_spec(ROOT / "specs" / "pendulum.yaml")
     ctrl = spec.controllers["u_DD"]
@@ -171,7 +171,7 @@ def verdicts() -> None:
     """`btlang check` on specs/pendulum.yaml with the network in float32 against float64: the
     error budget float32 must keep (the check's simulations run the network too)."""
     from btlang.check import check
-    from btlang.spec import load_spec
+    from btlang.lang.spec import load_spec
 
     spec = load_spec(ROOT / "specs" / "pendulum.yaml")
     spec32 = spec.with_mlp("u_DD", spec.controllers["u_DD"].mlp.with_precision("float32"))

@@ -38,8 +38,8 @@ import numpy as np  # noqa: E402
 
 from btlang.kernels import numba_available  # noqa: E402
 from btlang.regions import compile_tree  # noqa: E402
-from btlang.simulate import Simulator  # noqa: E402
-from btlang.spec import load_spec  # noqa: E402
+from btlang.sim.simulate import Simulator  # noqa: E402
+from btlang.lang.spec import load_spec  # noqa: E402
 
 SPEC = Path(__file__).resolve().parent.parent / "specs" / "pendulum.yaml"
 DT = 0.01

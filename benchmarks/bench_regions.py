@@ -23,10 +23,10 @@ from sympy.core.cache import clear_cache
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
-from btlang.dispatch import Dispatcher  # noqa: E402
+from btlang.regions.dispatch import Dispatcher  # noqa: E402
 from btlang.regions import compile_tree  # noqa: E402
-from btlang.semantics import TickWalker  # noqa: E402
-from btlang.spec import load_spec  # noqa: E402
+from btlang.regions.semantics import TickWalker  # noqa: E402
+from btlang.lang.spec import load_spec  # noqa: E402
 from helpers import sized_tree, spec_from_data, system  # noqa: E402
 
 
@@ -113,12 +113,12 @@ def mark(name):
     marks[name] = time.perf_counter()
 import sympy
 mark("import sympy")
-from btlang import render
-from btlang.loader import load_document
+from btlang.regions import render
+from btlang.lang.loader import load_document
 from btlang.regions import compile_tree
-from btlang.spec import resolve
+from btlang.lang.spec import resolve
 mark("import the rest")
-from btlang.grammar import parser
+from btlang.lang.grammar import parser
 parser()
 mark("parser tables")
 loaded = load_document(sys.argv[1])

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from btlang.regions import compile_tree
-from btlang.semantics import TickWalker
-from btlang.simulate import Simulator
-from btlang.spec import load_spec
+from btlang.regions.semantics import TickWalker
+from btlang.sim.simulate import Simulator
+from btlang.lang.spec import load_spec
 
 SPEC = Path(__file__).resolve().parent.parent / "specs" / "pendulum.yaml"
 

@@ -13,7 +13,7 @@ DATA = Path(__file__).resolve().parent / "data"
 
 @pytest.fixture(scope="session")
 def paper_spec():
-    from btlang.spec import load_spec
+    from btlang.lang.spec import load_spec
 
     return load_spec(SPECS / "pendulum_paper.yaml")
 

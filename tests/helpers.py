@@ -6,9 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from btlang.document import Document
-from btlang.loader import LoadedDocument, SourceMap
-from btlang.spec import Spec, resolve
+from btlang.lang.document import Document
+from btlang.lang.loader import LoadedDocument, SourceMap
+from btlang.lang.spec import Spec, resolve
 
 
 def spec_from_data(data: dict[str, Any]) -> Spec:
@@ -27,7 +27,7 @@ def system(states: dict[str, Any]) -> dict[str, Any]:
 def assert_reaches_goal_within(spec: Spec, tau0: float, starts: Any, dt: float = 0.01) -> None:
     """Every start reaches the goal within τ₀ and none enters O: the probe of a proved τ₀."""
     from btlang.regions import compile_tree
-    from btlang.simulate import Simulator
+    from btlang.sim.simulate import Simulator
 
     run = Simulator(compile_tree(spec)).run(starts, tau0, dt)
     assert not run.entered_unsafe.any()

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import binomtest
 
-from btlang.campaign import CHUNK, Chunk, clopper_pearson, execute, plan
+from btlang.sim.campaign import CHUNK, Chunk, clopper_pearson, execute, plan
 from btlang.cli import main
 from btlang.errors import BtlangError
 
@@ -183,7 +183,7 @@ def test_checks_tested_on_the_seam_give_the_same_report_for_one_and_two_workers_
 
 
 def test_a_task_that_fails_once_is_retried_and_its_result_kept() -> None:
-    from btlang.campaign import run_tasks
+    from btlang.sim.campaign import run_tasks
 
     calls: list[int] = []
 
@@ -202,7 +202,7 @@ def test_a_task_that_fails_once_is_retried_and_its_result_kept() -> None:
 def test_the_worker_allocator_restores_what_the_worker_had(monkeypatch) -> None:
     # Dask's nanny sets MALLOC_TRIM_THRESHOLD_; a chunk runs with glibc's defaults and hands the
     # worker's setting back. Here: the calls made, through a stand-in for libc's two functions.
-    import btlang.workers as workers
+    import btlang.sim.workers as workers
 
     made: list[tuple[str, int, int]] = []
 

@@ -14,10 +14,10 @@ import sympy as sp
 
 from btlang.check import Checker
 from btlang.cli import main
-from btlang.emit import to_bt, to_yaml
+from btlang.lang.emit import to_bt, to_yaml
 from btlang.errors import SpecValidationError
-from btlang.loader import load_text
-from btlang.spec import load_spec, resolve
+from btlang.lang.loader import load_text
+from btlang.lang.spec import load_spec, resolve
 from region_checker import Verdict
 from region_checker.evaluate import exact_truth
 from region_checker.vector_field import lie_derivative

@@ -10,8 +10,8 @@ import pytest
 
 from btlang.check import check
 from btlang.cli import main
-from btlang.loader import load_text
-from btlang.spec import load_spec, resolve
+from btlang.lang.loader import load_text
+from btlang.lang.spec import load_spec, resolve
 from region_checker import Verdict
 
 from conftest import SPECS

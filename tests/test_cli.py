@@ -12,8 +12,8 @@ import pytest
 import yaml
 
 from btlang.cli import main
-from btlang.document import Document
-from btlang.loader import load_document, load_text
+from btlang.lang.document import Document
+from btlang.lang.loader import load_document, load_text
 
 from conftest import SPECS
 

@@ -29,8 +29,8 @@ import btlang.check.sampled as sampled_module
 import region_checker.scope as scope_module
 from btlang.check import check
 from btlang.check.context import affine_in
-from btlang.loader import load_text
-from btlang.spec import resolve
+from btlang.lang.loader import load_text
+from btlang.lang.spec import resolve
 from region_checker import Verdict
 from region_checker.vector_field import exp_stable
 import region_checker.vector_field as vector_field_module

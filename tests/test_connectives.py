@@ -1,4 +1,4 @@
-"""btlang.connectives builds the very objects sympy's And/Or build: equal, same args, same order.
+"""btlang.regions.connectives builds the very objects sympy's And/Or build: equal, same args, same order.
 
 The region compiler's regions are compared, hashed, substituted into and printed by sympy; a join
 built in another argument order would be a different sympy object (``==`` compares ``args``), so
@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from sympy.core.cache import clear_cache
 
-from btlang.connectives import conjunction, disjunction, substitute
+from btlang.regions.connectives import conjunction, disjunction, substitute
 
 NAMES = sp.symbols("a b c S1 S10 S2 x_1 P3_2")
 x, y = sp.symbols("x y", real=True)

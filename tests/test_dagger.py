@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from btlang.cli import main
-from btlang.dagger import MIN_TIME_TO_GO, aggregate, anchors, label_states, score
-from btlang.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
-from btlang.train import TrainResult, train
+from btlang.learn.dagger import MIN_TIME_TO_GO, aggregate, anchors, label_states, score
+from btlang.learn.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
+from btlang.learn.train import TrainResult, train
 
 from conftest import SPECS
 
@@ -106,7 +106,7 @@ def test_the_first_failed_continuation_step_ends_the_path_at_the_last_solved_sta
     a costate that already nearly solves it. A single failure injected at the third solve (the real
     solver does the others) leaves the label at the second step's state; a failure at the first leaves
     no label; with none, the label is the target's."""
-    import btlang.dagger as dagger
+    import btlang.learn.dagger as dagger
 
     monkeypatch.setattr(dagger, "MAX_STEP", 0.01)
     k = 300
@@ -143,7 +143,7 @@ def test_labels_do_not_depend_on_who_computes_them(nominal) -> None:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from btlang.dagger import label
+    from btlang.learn.dagger import label
 
     rng = np.random.default_rng(3)
     targets = nominal["states"][[100, 250, 400, 550]] + rng.normal(0.0, 0.03, (4, 4))

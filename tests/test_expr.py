@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from btlang.errors import BtlangError, Location, SpecValidationError
-from btlang.expr import Typed, build_expression
-from btlang.printer import to_source
+from btlang.lang.expr import Typed, build_expression
+from btlang.lang.printer import to_source
 
 y, v, th = (sp.Symbol(n, real=True) for n in ("y", "v", "theta"))
 NAMES = {"y": y, "v": v, "theta": th}

@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from btlang.regions import compile_tree
-from btlang.simulate import Simulator
-from btlang.spec import load_spec
+from btlang.sim.simulate import Simulator
+from btlang.lang.spec import load_spec
 from region_checker.evaluate import IntervalEvaluator, float_function
 from region_checker.flow import SampledLoop, box_truth, reach_avoid, track
 

@@ -16,7 +16,7 @@ import yaml
 from lark import Token, Tree
 from lark.exceptions import UnexpectedInput
 
-from btlang import grammar
+from btlang.lang import grammar
 
 ROOT = Path(__file__).resolve().parent.parent
 STORED = json.loads((ROOT / "grammars" / grammar.TABLES_FILE).read_text(encoding="utf-8"))
@@ -25,7 +25,7 @@ SAME_LARK = STORED["lark"] == lark.__version__
 
 def test_the_shipped_tables_are_for_the_grammar_as_it_is() -> None:
     assert STORED["grammar_sha256"] == grammar.grammar_sha256(), (
-        "grammars/btlang.lark changed: run `python -m btlang.grammar` to rewrite the shipped tables")
+        "grammars/btlang.lark changed: run `python -m btlang.lang.grammar` to rewrite the shipped tables")
 
 
 @pytest.mark.skipif(not SAME_LARK, reason=f"tables written with lark {STORED['lark']}, "

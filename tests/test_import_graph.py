@@ -1,5 +1,5 @@
-"""The import graph of btlang and region_checker: no cycles, no private names across modules, and
-region_checker standalone.
+"""The import graph of btlang and region_checker: no cycles, no private names across modules, no
+import against the layers, and region_checker standalone.
 
 Every import statement counts, the ones inside functions too (a lazy import is still a
 dependency, only a later one). ``from pkg import sub`` where ``sub`` is a module is an edge to
@@ -101,3 +101,38 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
     # The check above is only as good as this: a graph with a cycle through three nodes.
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+# The layers a spec goes through, lowest first; a module may import its own layer and those below.
+# The checker and the simulator are one layer: tested claims simulate, campaigns sample start sets.
+LAYERS = (("btlang.errors", "btlang.mlp", "btlang.output", "btlang.kernels", "btlang"), ("btlang.lang",), ("btlang.regions",),
+          ("btlang.check", "btlang.sim"), ("btlang.learn", "btlang.interop"), ("btlang.cli",),
+          ("btlang.__main__",))
+
+
+def _layer(module: str) -> int | None:
+    """The module's layer; ``btlang`` itself (the package's ``__init__``: the version) is the lowest."""
+    for rank, prefixes in enumerate(LAYERS):
+        if any(module == p or (p != "btlang" and module.startswith(p + ".")) for p in prefixes):
+            return rank
+    return None
+
+
+def test_every_btlang_module_has_a_layer() -> None:
+    edges, _ = _graph()
+    assert not [m for m in edges if m.startswith("btlang") and _layer(m) is None]
+
+
+def _upward(edges: dict[str, set[str]]) -> list[str]:
+    return sorted(f"{m} → {t}" for m, ts in edges.items() if m.startswith("btlang")
+                  for t in ts if t.startswith("btlang") and (_layer(t) or 0) > (_layer(m) or 0))
+
+
+def test_no_module_imports_a_layer_above_its_own() -> None:
+    edges, _ = _graph()
+    assert not _upward(edges), _upward(edges)
+
+
+def test_the_layer_rule_finds_an_upward_import() -> None:
+    assert _upward({"btlang.lang.spec": {"btlang.sim.simulate"}, "btlang.cli.app": {"btlang.lang.spec"}}) == \
+        ["btlang.lang.spec → btlang.sim.simulate"]

@@ -13,8 +13,8 @@ import pytest
 from btlang.cli import main
 from btlang.interop.btcpp_xml import to_btcpp_xml
 from btlang.regions import compile_tree
-from btlang.simulate import Simulator
-from btlang.spec import load_spec
+from btlang.sim.simulate import Simulator
+from btlang.lang.spec import load_spec
 
 from conftest import SPECS
 
@@ -64,10 +64,10 @@ RUNTIMES = ["btcpp", "py_trees"]
 def _runtime(name: str):  # type: ignore[no-untyped-def]
     if name == "btcpp":
         pytest.importorskip("behaviortreepy")
-        from btlang.runtime import btcpp as module
+        from btlang.interop.runtime import btcpp as module
     else:
         pytest.importorskip("py_trees")
-        from btlang.runtime import py_trees as module
+        from btlang.interop.runtime import py_trees as module
     return module
 
 
@@ -134,7 +134,7 @@ def test_the_memory_bit_is_carried_on_the_btcpp_blackboard() -> None:
 
 def test_py_trees_renders_the_tree() -> None:
     pt = pytest.importorskip("py_trees")
-    from btlang.runtime.py_trees import build
+    from btlang.interop.runtime.py_trees import build
 
     spec = load_spec(SPECS / "pendulum.yaml")
     root = build(spec)
@@ -290,7 +290,7 @@ def test_py_trees_own_xml_loader_reads_the_export_and_ticks_like_btlang(tmp_path
     pytest.importorskip("py_trees")
     import warnings
 
-    from btlang.runtime.py_trees import PyTreesTree
+    from btlang.interop.runtime.py_trees import PyTreesTree
 
     spec = load_spec(SPECS / "pendulum.yaml")
     path = tmp_path / "pendulum.xml"

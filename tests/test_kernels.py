@@ -24,8 +24,8 @@ from btlang.cli import main  # noqa: E402
 from btlang.errors import SimulationError  # noqa: E402
 from btlang.kernels import RowKernel  # noqa: E402
 from btlang.regions import compile_tree  # noqa: E402
-from btlang.simulate import Simulator  # noqa: E402
-from btlang.spec import load_spec  # noqa: E402
+from btlang.sim.simulate import Simulator  # noqa: E402
+from btlang.lang.spec import load_spec  # noqa: E402
 
 from conftest import SPECS  # noqa: E402
 from helpers import spec_from_data, system  # noqa: E402

@@ -20,8 +20,8 @@ from btlang.check.activity import Bits
 from btlang.check.clocks import clocks
 from btlang.check.closure import closure_superset
 from btlang.regions import compile_tree
-from btlang.simulate import Simulator
-from btlang.spec import load_spec
+from btlang.sim.simulate import Simulator
+from btlang.lang.spec import load_spec
 from region_checker import Verdict
 from region_checker.regularity import box_evaluator, discontinuity
 from region_checker.search import propositionally_unsatisfiable
@@ -81,8 +81,8 @@ def test_the_paper_template_is_composed_by_the_leaf_graph_with_the_clock() -> No
 
 def _without_contracts(path: Path) -> Any:
     """The spec with every `fts:` line removed (the shipped certificates are one line each)."""
-    from btlang.loader import load_text
-    from btlang.spec import resolve
+    from btlang.lang.loader import load_text
+    from btlang.lang.spec import resolve
 
     text = "".join(line for line in path.read_text().splitlines(keepends=True) if not line.lstrip().startswith("fts:"))
     return resolve(load_text(text, str(path), "yaml", path))
@@ -134,8 +134,8 @@ def test_closure_keeps_only_relations_proved_continuous() -> None:
 
 
 def test_a_safe_promise_whose_start_set_meets_O_is_refuted_with_a_verified_state() -> None:
-    from btlang.loader import load_text
-    from btlang.spec import resolve
+    from btlang.lang.loader import load_text
+    from btlang.lang.spec import resolve
     from region_checker.evaluate import exact_truth
 
     text = (SPECS / "robot_dock.bt").read_text().replace("fts(from = not O and past_door,", "fts(from = past_door,")
@@ -170,8 +170,8 @@ def test_cli_checks_and_simulates_the_shipped_trees(name: str, summary: str, cod
 
 
 def test_a_contract_without_certificate_is_tested_and_so_is_the_composed_claim() -> None:
-    from btlang.loader import load_text
-    from btlang.spec import resolve
+    from btlang.lang.loader import load_text
+    from btlang.lang.spec import resolve
 
     text = (SPECS / "robot_door.bt").read_text().replace(
         "fts(from = not O and past_door, certificate = sqrt((px - goal_x)**2 + (py - goal_y)**2), decrease = 1/4)",
@@ -188,8 +188,8 @@ def test_a_contract_without_certificate_is_tested_and_so_is_the_composed_claim()
 
 
 def test_exponential_certificate_gives_the_log_bound_and_a_wrong_rate_is_refuted() -> None:
-    from btlang.loader import load_text
-    from btlang.spec import resolve
+    from btlang.lang.loader import load_text
+    from btlang.lang.spec import resolve
     from region_checker.evaluate import exact_truth
 
     spec = load_spec(SPECS / "robot_dock.bt")
@@ -248,8 +248,8 @@ def test_template_reach_claims_are_proved_where_sets_or_contracts_allow() -> Non
                    if not line.lstrip().startswith("fts:")).replace(
         "      controller: u_MB\n      success: G\n",
         "      controller: u_MB\n      success: G\n      fts: {from: G, certificate: V, rate: 1/2}\n")
-    from btlang.loader import load_text
-    from btlang.spec import resolve
+    from btlang.lang.loader import load_text
+    from btlang.lang.spec import resolve
 
     spec = resolve(load_text(text, str(SPECS / "double_integrator.yaml"), "yaml", SPECS / "double_integrator.yaml"))
     checker = Checker(spec, samples=20)
@@ -330,8 +330,8 @@ def test_cap_ranges_bound_the_expression_everywhere(expr, seed: int) -> None:
 
 def test_input_corners_refuse_dynamics_that_are_not_affine_in_the_input() -> None:
     # With ẋ = u² a convex combination of the corner fields is not the field: no corners.
-    from btlang.loader import load_text
-    from btlang.spec import resolve
+    from btlang.lang.loader import load_text
+    from btlang.lang.spec import resolve
 
     text = """btlang 1
 state x in [-2, 2]

@@ -46,8 +46,8 @@ def test_the_shipped_controller_gives_the_same_u_as_the_plain_formula() -> None:
 
 
 def _pendulum_with_float32():
-    from btlang.loader import load_text
-    from btlang.spec import resolve
+    from btlang.lang.loader import load_text
+    from btlang.lang.spec import resolve
 
     path = SPECS / "pendulum.yaml"
     text = path.read_text().replace("scale: u_m}", "scale: u_m, precision: float32}")
@@ -70,11 +70,11 @@ def test_float32_forward_stays_within_its_measured_tolerance() -> None:
 
 
 def test_precision_is_part_of_the_spec_in_both_formats_and_the_closed_loop_barely_moves() -> None:
-    from btlang.emit import to_bt
-    from btlang.loader import load_text
+    from btlang.lang.emit import to_bt
+    from btlang.lang.loader import load_text
     from btlang.regions import compile_tree
-    from btlang.simulate import Simulator
-    from btlang.spec import load_spec, resolve
+    from btlang.sim.simulate import Simulator
+    from btlang.lang.spec import load_spec, resolve
 
     spec32 = _pendulum_with_float32()
     assert spec32.controllers["u_DD"].mlp.precision == "float32"

@@ -11,12 +11,12 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from btlang.dispatch import Dispatcher
-from btlang.formula import evaluate_formula
+from btlang.regions.dispatch import Dispatcher
+from btlang.regions.formula import evaluate_formula
 from btlang.regions import compile_tree
-from btlang.render import parse_region, regions_json
-from btlang.semantics import Status, TickWalker, tick
-from btlang.spec import load_spec
+from btlang.regions.render import parse_region, regions_json
+from btlang.regions.semantics import Status, TickWalker, tick
+from btlang.lang.spec import load_spec
 
 from conftest import DATA, SPECS
 from helpers import spec_from_data, system
@@ -403,7 +403,7 @@ def test_json_regions_of_a_big_tree_carry_the_shared_definitions() -> None:
 
 
 def test_json_regions_of_a_big_tree_parse_back_to_the_compiled_regions() -> None:
-    from btlang.render import INLINE_NODES
+    from btlang.regions.render import INLINE_NODES
 
     _, spec = _big(120)
     compiled = compile_tree(spec)

@@ -17,7 +17,7 @@ import btlang.mlp as mlp_module
 from btlang.cli import main
 from btlang.errors import SpecValidationError
 from btlang.mlp import MlpFormatError, load_mlp
-from btlang.spec import load_spec
+from btlang.lang.spec import load_spec
 
 from conftest import SPECS
 
@@ -193,7 +193,7 @@ def test_simulate_without_a_goal_says_so_instead_of_no(tmp_path: Path) -> None:
                                          ("2001-12-14", "2001-12-14"), ("1_000", "1_000"), ("7", 7), ("-2.5", -2.5),
                                          ("true", True), ("~", None)])
 def test_plain_yaml_scalars_follow_the_yaml_1_2_core_schema(text: str, value: object) -> None:
-    from btlang.loader import parse_yaml
+    from btlang.lang.loader import parse_yaml
 
     data, _ = parse_yaml(f"key: {text}\n", "t.yaml")
     assert data["key"] == value and type(data["key"]) is type(value)
@@ -236,7 +236,7 @@ def _fallback_of(leaves: int) -> str:
 
 
 def test_a_wide_tree_naming_two_regions_compiles_and_a_tree_past_the_limit_is_a_clear_error(tmp_path: Path) -> None:
-    from btlang.spec import MAX_TREE_NODES
+    from btlang.lang.spec import MAX_TREE_NODES
 
     wide = tmp_path / "wide.yaml"
     wide.write_text(_fallback_of(2000))  # more than 200 s in `regions` before the compiler shared names

@@ -8,10 +8,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from btlang.document import Document
-from btlang.emit import to_bt, to_yaml
-from btlang.loader import load_document, load_text
-from btlang.spec import resolve
+from btlang.lang.document import Document
+from btlang.lang.emit import to_bt, to_yaml
+from btlang.lang.loader import load_document, load_text
+from btlang.lang.spec import resolve
 
 from conftest import SPECS
 

@@ -12,9 +12,9 @@ import pytest
 from btlang.cli import main
 from btlang.errors import SimulationError
 from btlang.regions import compile_tree
-from btlang.semantics import TickWalker
-from btlang.simulate import Simulator
-from btlang.spec import load_spec
+from btlang.regions.semantics import TickWalker
+from btlang.sim.simulate import Simulator
+from btlang.lang.spec import load_spec
 
 from conftest import SPECS
 from helpers import spec_from_data, system
@@ -40,7 +40,7 @@ def test_from_downright_rest_the_tree_reaches_the_goal_safely() -> None:
 
 
 def test_event_located_and_tick_integration_agree_on_the_pendulum(repaired_sim) -> None:
-    from btlang.events import run_events
+    from btlang.sim.events import run_events
 
     x0 = np.array([[0.0, 0.0, np.pi, 0.0, 0.0]])
     tick = repaired_sim.run(x0, 60.0, 0.01)

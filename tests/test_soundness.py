@@ -23,8 +23,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from btlang.check import check
-from btlang.loader import load_text
-from btlang.spec import resolve
+from btlang.lang.loader import load_text
+from btlang.lang.spec import resolve
 from region_checker import (Domain, Verdict, exp_stable, invariant, is_empty, lyapunov_decrease, nonempty,
                             subset)
 from region_checker.exact import float_enclosure, sign

@@ -11,8 +11,8 @@ import pytest
 
 from btlang.cli import main
 from btlang.mlp import Mlp, MlpFormatError, load_mlp
-from btlang.optimal import NOMINAL_COSTATE, NOMINAL_START, NOMINAL_T, Problem, solve
-from btlang.train import generate_dataset, init_params, loss_and_grad
+from btlang.learn.optimal import NOMINAL_COSTATE, NOMINAL_START, NOMINAL_T, Problem, solve
+from btlang.learn.train import generate_dataset, init_params, loss_and_grad
 
 from conftest import SPECS
 
@@ -155,7 +155,7 @@ def test_shipped_weights_have_provenance() -> None:
     assert "--dagger" in provenance["command"] and len(dagger["rounds"]) >= 2
     kept = [r for r in dagger["rounds"] if r["kept"]]
     assert len(kept) == 1 and provenance["closed_loop"] == kept[0]["closed_loop"]
-    from btlang.dagger import score
+    from btlang.learn.dagger import score
 
     assert kept[0]["score"] == list(score(kept[0]["closed_loop"]))
     assert all(tuple(r["score"]) <= tuple(kept[0]["score"]) for r in dagger["rounds"])
@@ -193,7 +193,7 @@ def test_evaluate_measures_the_weights_on_fresh_trajectories_and_records_it(tmp_
 def test_the_dataset_depends_on_the_seed_not_on_the_worker_count() -> None:
     """Two walks, two trajectories each (the first of a walk is the nominal start, the same for
     every seed; the second is the seeded proposal), on one process and on two: the same pairs."""
-    from btlang.train import generate_dataset
+    from btlang.learn.train import generate_dataset
 
     one = generate_dataset(4, seed=3, workers=1)
     two = generate_dataset(4, seed=3, workers=2)
@@ -208,7 +208,7 @@ def test_walks_on_a_dask_cluster_give_the_same_data() -> None:
     pytest.importorskip("dask.distributed")
     from dask.distributed import Client, LocalCluster
 
-    from btlang.train import generate_dataset
+    from btlang.learn.train import generate_dataset
 
     local = generate_dataset(4, seed=3, workers=1)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",

@@ -14,10 +14,10 @@ import pytest
 
 from btlang.check import check
 from btlang.cli import main
-from btlang.loader import load_text
+from btlang.lang.loader import load_text
 from btlang.regions import compile_tree
-from btlang.simulate import Simulator
-from btlang.spec import load_spec, resolve
+from btlang.sim.simulate import Simulator
+from btlang.lang.spec import load_spec, resolve
 from region_checker import Verdict
 from region_checker.evaluate import exact_truth
 

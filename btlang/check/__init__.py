@@ -27,7 +27,7 @@ from btlang.check.report import Check, Report
 from btlang.check.template import ROLES, PaperTemplate
 from btlang.check.tree_safety import TreeSafety
 from btlang.check.well_formed import WellFormedness
-from btlang.spec import Spec
+from btlang.lang.spec import Spec
 
 __all__ = ["Check", "Checker", "Report", "check"]
 

@@ -23,7 +23,7 @@ from typing import Any
 
 import sympy as sp
 
-from btlang.spec import Spec, SwitchingRegion
+from btlang.lang.spec import Spec, SwitchingRegion
 from region_checker import Verdict
 
 Assignment = tuple[bool, ...]

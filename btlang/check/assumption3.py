@@ -14,8 +14,8 @@ from btlang.check.activity import Activity, Bits
 from btlang.check.closure import closure_superset
 from btlang.check.report import assumed_unknown, structural, timed
 from btlang.check.sampled import SampledChecks
-from btlang.constraints import as_constraints
-from btlang.spec import Region, SwitchingRegion
+from btlang.regions.constraints import as_constraints
+from btlang.lang.spec import Region, SwitchingRegion
 from region_checker import (Domain, Result, Verdict, disjoint, exp_stable, invariant, is_empty, lyapunov_decrease,
                             nonempty, subset)
 from region_checker.evaluate import constant_interval, float_function, interval_value

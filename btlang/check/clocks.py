@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from btlang.spec import Spec
+from btlang.lang.spec import Spec
 from region_checker import Domain, Verdict, subset
 from region_checker.exact import sign
 from region_checker.evaluate import UnsupportedExpression, constant_interval, interval_value

@@ -14,10 +14,10 @@ import sympy as sp
 from numpy.typing import NDArray
 
 from btlang.check.activity import Activity
-from btlang.workers import CHUNK
+from btlang.sim.workers import CHUNK
 from btlang.check.report import Report
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
-from btlang.spec import Spec, TreeNode
+from btlang.lang.spec import Spec, TreeNode
 from region_checker import Domain, Result, Verdict, inherit
 from region_checker.scope import domain_scope
 from region_checker.regularity import box_evaluator
@@ -247,7 +247,7 @@ class CheckContext:
 
     def simulator(self):  # type: ignore[no-untyped-def]
         if self._sim is None:
-            from btlang.simulate import Simulator
+            from btlang.sim.simulate import Simulator
 
             self._sim = Simulator(self.compiled)
         return self._sim

@@ -30,8 +30,8 @@ import sympy as sp
 from btlang.check.activity import Activity
 from btlang.check.sampled import SampledChecks
 from btlang.check.report import assumed_unknown
-from btlang.constraints import as_constraints, relaxed
-from btlang.spec import FtsSpec, SwitchingRegion, TreeNode
+from btlang.regions.constraints import as_constraints, relaxed
+from btlang.lang.spec import FtsSpec, SwitchingRegion, TreeNode
 from region_checker import Result, Verdict, disjoint, inherit, invariant, is_empty, subset
 from region_checker.evaluate import UnsupportedExpression, constant_interval, float_function, interval_value
 from region_checker.regularity import periodic_in, singular_sets
@@ -269,7 +269,7 @@ class Contracts(SampledChecks):
     def _shell_samples(self, S: Any, outside: Any, n: int) -> np.ndarray:
         """States of ``outside`` in S's box cover widened by a quarter of each box's width: where
         a certificate centred in S takes its smallest values outside S (a guess for c only)."""
-        from btlang.dispatch import vectorize_predicate
+        from btlang.regions.dispatch import vectorize_predicate
 
         assert self.domain is not None
         try:

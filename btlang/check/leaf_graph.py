@@ -40,7 +40,7 @@ from btlang.check.closure import closure_superset, has_jump
 from btlang.check.context import MAX_CHECK_REGION_NODES, CheckContext
 from btlang.check.graph import find_cycle, longest_path, point_text, reachable
 from btlang.check.report import assumed_unknown
-from btlang.constraints import as_constraints, relaxed
+from btlang.regions.constraints import as_constraints, relaxed
 from btlang.regions import NodeRegions
 from region_checker import Result, Verdict, disjoint, inherit, is_empty, nonempty, subset
 from region_checker.regularity import irregularity

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-from btlang.spec import Spec
+from btlang.lang.spec import Spec
 from region_checker import Result, Verdict
 
 def timed(method):  # type: ignore[no-untyped-def]

@@ -48,7 +48,7 @@ def reach_times(sim: Any, symbols: list[Any], starts: NDArray[np.float64], contr
     second half by dt/2. The half-step rows exist only to confirm a run in which every start
     arrives: once a start fails at dt (it escapes, or the horizon passes), they are dropped and
     come back NaN. The first half of the rows returned is at dt, the second at dt/2."""
-    from btlang.dispatch import vectorize_predicate
+    from btlang.regions.dispatch import vectorize_predicate
 
     if halved and getattr(sim, "_rk4_kernel", None) is not None:  # a compiled kernel takes one step
         full, half = (reach_times(sim, symbols, starts, controller, target, stay_in, horizon, d) for d in (dt, dt / 2))
@@ -93,7 +93,7 @@ def reach_piece(spec_path: str, controller: str | None, target: Any, stay_in: An
                 horizon: float, halved: bool = False) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """:func:`reach_times` for one piece of a tested check's starts, on a campaign worker: the
     spec loaded (once per worker process) from ``spec_path``."""
-    from btlang.workers import worker_allocator
+    from btlang.sim.workers import worker_allocator
 
     symbols, sim = _worker_simulator(spec_path)
     with worker_allocator():
@@ -105,8 +105,8 @@ def _worker_simulator(spec_path: str) -> tuple[list[Any], Any]:
     """The state symbols, in the domain's order, and a simulator of the spec at ``spec_path``:
     once per worker process."""
     from btlang.regions import compile_tree
-    from btlang.simulate import Simulator
-    from btlang.spec import load_spec
+    from btlang.sim.simulate import Simulator
+    from btlang.lang.spec import load_spec
 
     spec = load_spec(spec_path)
     return [st.symbol for st in spec.states.values()], Simulator(compile_tree(spec))
@@ -125,7 +125,7 @@ class SampledChecks(CheckContext):
             parts = [reach_times(sim, symbols, piece, controller, target, stay_in, horizon, halved=halved)
                      for piece in pieces]
         else:
-            from btlang.workers import run_tasks
+            from btlang.sim.workers import run_tasks
 
             if self.spec_path is None:
                 raise ValueError("a Checker with an executor needs spec_path (the workers load the spec)")

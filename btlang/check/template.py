@@ -13,7 +13,7 @@ import sympy as sp
 
 from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown, structural
-from btlang.spec import Region, SwitchingRegion
+from btlang.lang.spec import Region, SwitchingRegion
 from region_checker import Result, Verdict, disjoint, equal, is_empty, subset
 
 ROLES = ("safety", "high_cost", "data_driven", "model_based")

@@ -25,7 +25,7 @@ import sympy as sp
 from btlang.check.closure import closure_superset, has_jump
 from btlang.check.context import MAX_BITS, MAX_CHECK_REGION_NODES, CheckContext
 from btlang.check.report import assumed_unknown
-from btlang.constraints import as_constraints, relaxed
+from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, inherit
 from region_checker.scope import domain_scope, widen
 from region_checker.vector_field import Mode, invariant

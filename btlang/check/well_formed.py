@@ -8,7 +8,7 @@ import sympy as sp
 
 from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown, timed
-from btlang.spec import Region, SwitchingRegion
+from btlang.lang.spec import Region, SwitchingRegion
 from region_checker import Result, Verdict, disjoint, nonempty
 
 

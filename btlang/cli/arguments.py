@@ -68,7 +68,7 @@ MAX_SEED = 2**32 - 1   # numpy seeds are non-negative; campaigns derive chunk se
 
 def compile_spec(path: str):  # type: ignore[no-untyped-def]
     from btlang.regions import compile_tree
-    from btlang.spec import load_spec
+    from btlang.lang.spec import load_spec
 
     return compile_tree(load_spec(path))
 
@@ -76,7 +76,7 @@ def compile_spec(path: str):  # type: ignore[no-untyped-def]
 def parse_x0(text: str, spec) -> "list[float]":  # type: ignore[no-untyped-def]
     """--x0 'y=0,v=0,theta=pi,omega=0,J=0' (missing states are 0); values are expressions."""
     from btlang.errors import Location, SpecValidationError
-    from btlang.expr import Typed, build_expression
+    from btlang.lang.expr import Typed, build_expression
 
     values = {name: 0.0 for name in spec.states}
     for part in filter(None, (p.strip() for p in text.split(","))):

@@ -13,10 +13,10 @@ from btlang.cli.arguments import EXIT_FAILED, EXIT_OK, state_text
 
 
 def cmd_certify(args: argparse.Namespace, stdout: TextIO) -> int:
-    from btlang.certify import certify
-    from btlang.emit import to_bt, to_yaml
-    from btlang.loader import detect_format
-    from btlang.spec import load_spec
+    from btlang.check.certify import certify
+    from btlang.lang.emit import to_bt, to_yaml
+    from btlang.lang.loader import detect_format
+    from btlang.lang.spec import load_spec
 
     spec = load_spec(args.spec)
     found = certify(spec, args.leaf, seed=args.seed, start=args.start, exits=args.exits)
@@ -51,8 +51,8 @@ def cmd_certify(args: argparse.Namespace, stdout: TextIO) -> int:
 
 def with_contract(doc: Any, leaf: str, found: Any) -> Any:
     """The document with ``leaf``'s fts contract replaced by the certified one."""
-    from btlang.document import FtsContract
-    from btlang.printer import to_source
+    from btlang.lang.document import FtsContract
+    from btlang.lang.printer import to_source
 
     best = found.best
     old = None

@@ -67,7 +67,7 @@ def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
 
 def cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.check import Checker
-    from btlang.spec import load_spec
+    from btlang.lang.spec import load_spec
 
     spec = load_spec(args.spec)
     samples = args.samples or (spec.guarantees.samples if spec.guarantees else 200)

@@ -13,9 +13,9 @@ from btlang.cli.arguments import EXIT_OK
 
 
 def cmd_fmt(args: argparse.Namespace, stdout: TextIO) -> int:
-    from btlang.emit import to_bt, to_yaml
-    from btlang.spec import resolve
-    from btlang.loader import load_document
+    from btlang.lang.emit import to_bt, to_yaml
+    from btlang.lang.spec import resolve
+    from btlang.lang.loader import load_document
 
     loaded = load_document(args.spec)
     # A spec that does not resolve is not reformatted; its weights need not exist to be converted.
@@ -26,7 +26,7 @@ def cmd_fmt(args: argparse.Namespace, stdout: TextIO) -> int:
 
 
 def cmd_schema(args: argparse.Namespace, stdout: TextIO) -> int:
-    from btlang.document import Document
+    from btlang.lang.document import Document
 
     schema = Document.model_json_schema()
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
@@ -37,7 +37,7 @@ def cmd_schema(args: argparse.Namespace, stdout: TextIO) -> int:
 
 def cmd_export(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.interop.btcpp_xml import to_btcpp_xml
-    from btlang.spec import load_spec
+    from btlang.lang.spec import load_spec
 
     if args.out:
         check_output_path(args.out)

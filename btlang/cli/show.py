@@ -12,7 +12,7 @@ from btlang.cli.arguments import EXIT_OK, compile_spec
 
 
 def cmd_regions(args: argparse.Namespace, stdout: TextIO) -> int:
-    from btlang import render
+    from btlang.regions import render
 
     compiled = compile_spec(args.spec)
     level = args.level
@@ -27,7 +27,7 @@ def cmd_regions(args: argparse.Namespace, stdout: TextIO) -> int:
 
 
 def cmd_graph(args: argparse.Namespace, stdout: TextIO) -> int:
-    from btlang import render
+    from btlang.regions import render
 
     compiled = compile_spec(args.spec)
     text = render.graph_mermaid(compiled) if args.format == "mermaid" else render.graph_dot(compiled)

@@ -12,7 +12,7 @@ from typing import Any, TextIO
 
 from btlang.errors import BtlangError
 from btlang.output import check_output_path, write_output
-from btlang.figures import campaign_figures, phase_path, trajectory_figures, write_trace
+from btlang.sim.figures import campaign_figures, phase_path, trajectory_figures, write_trace
 from btlang.cli.arguments import EXIT_FAILED, EXIT_OK, PLOT_SUFFIXES, TRACE_SUFFIXES, parse_x0
 
 
@@ -55,8 +55,8 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
 
     from btlang.check import Checker
     from btlang.regions import compile_tree
-    from btlang.simulate import Simulator
-    from btlang.spec import load_spec
+    from btlang.sim.simulate import Simulator
+    from btlang.lang.spec import load_spec
 
     spec = load_spec(args.spec)
     # Names the run needs, before the checks run: a typo costs nothing.
@@ -92,7 +92,7 @@ def campaign_executor(args: argparse.Namespace, chunks: int) -> Any:
     """The executor the campaign's chunks run on: here (one chunk, or --workers 1), a local process
     pool (--workers N, default: one per core), or Dask (--scheduler tcp://HOST:PORT or local:N)."""
     if args.scheduler:
-        from btlang.campaign import DaskExecutor
+        from btlang.sim.campaign import DaskExecutor
 
         return DaskExecutor.connect(args.scheduler)
     workers = args.workers or min(os.cpu_count() or 1, chunks)
@@ -109,8 +109,8 @@ def campaign_executor(args: argparse.Namespace, chunks: int) -> Any:
 
 
 def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report, label: str) -> int:  # type: ignore[no-untyped-def]
-    from btlang.campaign import combine, execute, plan, summarize
-    from btlang.progress import ChunkProgress
+    from btlang.sim.campaign import combine, execute, plan, summarize
+    from btlang.sim.progress import ChunkProgress
 
     g = spec.guarantees
     if args.starts and args.starts not in spec.regions:
@@ -128,7 +128,7 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
     spec_path = str(Path(args.spec).resolve())
     store = None
     if args.campaign:
-        from btlang.campaign_store import CampaignDir, manifest_for
+        from btlang.sim.campaign_store import CampaignDir, manifest_for
 
         store = CampaignDir.open(args.campaign, manifest_for(
             spec, spec_path, args.seed, args.samples, args.chunk_size, args.starts, args.t_max, args.dt,
@@ -182,8 +182,8 @@ def shutdown(executor: Any, cancel: bool) -> None:
 
 
 def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
-    from btlang.campaign import combine, summarize
-    from btlang.campaign_store import CampaignDir
+    from btlang.sim.campaign import combine, summarize
+    from btlang.sim.campaign_store import CampaignDir
 
     root = Path(args.campaign)
     if not root.is_dir():
@@ -233,7 +233,7 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
     if args.only is not None and args.only not in spec.controllers:
         raise BtlangError(f"--only: no controller named '{args.only}'")
     if args.integrator == "events":
-        from btlang.events import run_events
+        from btlang.sim.events import run_events
 
         res = run_events(sim, x0, args.t_max, args.dt, only=args.only)
     else:

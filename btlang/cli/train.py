@@ -19,7 +19,7 @@ from btlang.cli.simulate import campaign_executor
 def evaluate_weights(args: argparse.Namespace, stdout: TextIO, ctrl: Any, features: Any, scale: float,
                       out: Path, progress: Any) -> int:
     """train --evaluate N: the weights' error on fresh trajectories, printed and recorded."""
-    from btlang.evaluate_mlp import fresh_trajectory_error
+    from btlang.learn.evaluate_mlp import fresh_trajectory_error
     from btlang.mlp import load_mlp
 
     mlp = load_mlp(out).with_scale(scale)
@@ -52,9 +52,9 @@ def cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     import sympy as sp
 
     from btlang.errors import SpecValidationError
-    from btlang.loader import load_document
-    from btlang.spec import MlpControllerSpec, resolve
-    from btlang.pipeline import run_pipeline
+    from btlang.lang.loader import load_document
+    from btlang.lang.spec import MlpControllerSpec, resolve
+    from btlang.learn.pipeline import run_pipeline
 
     spec = resolve(load_document(args.spec), load_weights=False)
     mlps = {n: c for n, c in spec.controllers.items() if isinstance(c, MlpControllerSpec)}
@@ -99,8 +99,8 @@ def cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
     data_path = Path(args.data) if args.data else None
     dagger, evaluate = None, None
     if args.dagger:
-        from btlang.dagger import DaggerSettings
-        from btlang.evaluate_mlp import closed_loop
+        from btlang.learn.dagger import DaggerSettings
+        from btlang.learn.evaluate_mlp import closed_loop
 
         g = spec.guarantees
         if g is None or g.unsafe is None or g.goal is None:
@@ -134,7 +134,7 @@ def cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
             executor.shutdown()
     held = provenance["heldout_trajectories"]
     if args.closed_loop and "closed_loop" not in provenance:
-        from btlang.evaluate_mlp import closed_loop
+        from btlang.learn.evaluate_mlp import closed_loop
         from btlang.mlp import load_mlp
 
         if not args.quiet:

@@ -1,1 +1,3 @@
-"""Files other tools read and write: BehaviorTree.CPP v4 XML (export and import)."""
+"""Other behavior-tree tools: BehaviorTree.CPP v4 XML both ways (:mod:`.btcpp_xml` export,
+:mod:`.btcpp_import` import), and btlang trees ticked by BehaviorTree.CPP and py_trees
+(:mod:`.runtime`). Imports the language, the regions and the simulator."""

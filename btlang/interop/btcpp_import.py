@@ -224,7 +224,7 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None) -> Im
         raise SpecSyntaxError(f"cannot read {p} ({err})", Location(str(p), None, None, None)) from None
     sidecar: dict[str, Any] = {}
     if sidecar_path is not None:
-        from btlang.loader import parse_yaml
+        from btlang.lang.loader import parse_yaml
 
         sp_ = Path(sidecar_path)
         try:

@@ -7,7 +7,7 @@ own regions. The ``TreeNodesModel`` that Groot2 needs declares, for each leaf, a
 state it reads, an output port per input it writes (actions), and, for a switching success
 region, the input port of its memory bit; the regions and the controller are in its
 ``MetadataFields``. The tree's nodes carry no port attributes: the runtime adapters
-(:mod:`btlang.runtime.btcpp`) read the state from btlang, and BT.CPP checks every attribute
+(:mod:`btlang.interop.runtime.btcpp`) read the state from btlang, and BT.CPP checks every attribute
 against the registered ports.
 
 A switching success region's memory bit is a blackboard entry ``{<leaf>_bit}``: latched before
@@ -23,7 +23,7 @@ from xml.sax.saxutils import quoteattr
 import sympy as sp
 
 from btlang.errors import BtlangError
-from btlang.spec import Spec, SwitchingRegion, TreeNode
+from btlang.lang.spec import Spec, SwitchingRegion, TreeNode
 
 TREE_ID = "btlang"
 # Node IDs BT.CPP v4 registers itself; a leaf of the same name could not be registered.

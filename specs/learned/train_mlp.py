@@ -7,7 +7,7 @@ u = -tanh(x) for the cart on a rail of specs/learned_leaf.yaml (x' = u, |u| <= 1
 Training pairs are states drawn uniformly from the rail (seeded); the error is measured on a
 fresh set of states from another seed, which the training never saw (with one state variable
 and an exact target there is no trajectory structure to leak through a split of pairs).
-The network is btlang's own numpy MLP (btlang.train): softplus hidden layers, a tanh output.
+The network is btlang's own numpy MLP (btlang.learn.train): softplus hidden layers, a tanh output.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from btlang.train import to_mlp, train
+from btlang.learn.train import to_mlp, train
 
 HERE = Path(__file__).resolve().parent
 SETTINGS: dict[str, Any] = {"seed": 0, "test_seed": 1, "pairs": 4096, "test_pairs": 4096, "rail": [-10.0, 10.0],

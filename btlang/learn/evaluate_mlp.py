@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from btlang.train import generate_dataset
+from btlang.learn.train import generate_dataset
 
 Array = NDArray[np.float64]
 EARLY_SWING_S = 2.0     # the first seconds of a swing-up from near downright
@@ -60,7 +60,7 @@ def closed_loop(spec: Any, controller: str, weights: Any, starts: int, seed: int
     ``weights`` is the trained network (it replaces the one the spec points to). Rates of reaching
     G, being in G at the end and entering O; the mean time to G; the mean cost J at t_max."""
     from btlang.regions import compile_tree
-    from btlang.simulate import Simulator
+    from btlang.sim.simulate import Simulator
 
     g = spec.guarantees
     if g is None or g.unsafe is None or g.goal is None:

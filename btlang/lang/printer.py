@@ -1,6 +1,6 @@
 """Printing sympy back as text: the project's own expression syntax, and set notation.
 
-:func:`to_source` output parses back through :mod:`btlang.expr` to an equal sympy object (tested),
+:func:`to_source` output parses back through :mod:`btlang.lang.expr` to an equal sympy object (tested),
 which is what `btlang regions --format json` relies on.
 """
 

@@ -1,4 +1,4 @@
-"""Front ends: YAML text and .bt text → :class:`~btlang.document.Document`, with positions.
+"""Front ends: YAML text and .bt text → :class:`~btlang.lang.document.Document`, with positions.
 
 Both formats become plain data (dicts, lists, strings) plus a :class:`SourceMap` from data paths to
 file positions, then go through the same pydantic validation, so an error in either format is
@@ -22,10 +22,10 @@ from lark.exceptions import UnexpectedInput, VisitError
 from lark.visitors import Transformer
 from pydantic import ValidationError
 
-from btlang.document import Document
+from btlang.lang.document import Document
 from btlang.errors import BtlangError, Location, SpecSyntaxError, SpecValidationError, did_you_mean
-from btlang.expr import MAX_TREE_DEPTH, syntax_error_from_lark, too_deep_at, tree_depth
-from btlang.grammar import parser
+from btlang.lang.expr import MAX_TREE_DEPTH, syntax_error_from_lark, too_deep_at, tree_depth
+from btlang.lang.grammar import parser
 
 MAX_SPEC_BYTES = 1_000_000
 

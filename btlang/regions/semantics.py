@@ -14,7 +14,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
-from btlang.spec import Spec, SwitchingRegion, TreeNode
+from btlang.lang.spec import Spec, SwitchingRegion, TreeNode
 
 
 class Status(enum.Enum):

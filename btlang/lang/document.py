@@ -1,6 +1,6 @@
 """The spec as written: frozen pydantic models mirroring the YAML format.
 
-Expressions are kept as their source text here; :mod:`btlang.spec` parses and types them. Both
+Expressions are kept as their source text here; :mod:`btlang.lang.spec` parses and types them. Both
 front ends (YAML and .bt) produce a :class:`Document`, and both writers print one, so
 ``Document`` equality is the round-trip criterion. ``Document.model_json_schema()`` is the JSON
 Schema of the YAML format.

@@ -36,8 +36,8 @@ import sympy as sp
 
 from btlang.check import Checker
 from btlang.errors import BtlangError
-from btlang.printer import to_source
-from btlang.spec import FtsSpec, Region, Spec, SwitchingRegion, TreeNode
+from btlang.lang.printer import to_source
+from btlang.lang.spec import FtsSpec, Region, Spec, SwitchingRegion, TreeNode
 from region_checker import Result, Verdict
 
 
@@ -158,7 +158,7 @@ class PolynomialFit:
 
     def __init__(self, checker: Checker, node: TreeNode, symbols: list[Any], x_star: np.ndarray,
                  angles: list[bool], B: Any, target: Any, seed: int):
-        from btlang.dispatch import vectorize_predicate
+        from btlang.regions.dispatch import vectorize_predicate
 
         assert checker.domain is not None
         self.checker, self.node, self.seed = checker, node, seed
@@ -333,7 +333,7 @@ def _target(node: TreeNode) -> Any:
 def _equilibrium(checker: Checker, f: dict[Any, Any], symbols: list[Any], target: Any, seed: int) -> np.ndarray:
     """A root of the leaf's field inside its success region, from sampled states of it."""
     assert checker.domain is not None
-    from btlang.dispatch import vectorize_predicate
+    from btlang.regions.dispatch import vectorize_predicate
 
     names = list(checker.domain.symbols)
     residual = sp.lambdify(names, [f[s] for s in symbols], modules="numpy")

@@ -1,4 +1,4 @@
-"""Writers: :class:`~btlang.document.Document` → YAML text or .bt text.
+"""Writers: :class:`~btlang.lang.document.Document` → YAML text or .bt text.
 
 Expression texts are written as the user wrote them, so a round trip keeps their formatting;
 both writers emit every field that differs from its default, so reading the output back gives an
@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from btlang.document import (
+from btlang.lang.document import (
     Action, Condition, Document, Fallback, Guarantees, MlpController, OutputsController, Sequence,
     Switching, TreeNode,
 )

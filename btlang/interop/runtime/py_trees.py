@@ -14,9 +14,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from btlang.errors import BtlangError
-from btlang.runtime.common import LeafOracle, Trajectory, closed_loop
-from btlang.semantics import Status
-from btlang.spec import Spec, TreeNode
+from btlang.interop.runtime.common import LeafOracle, Trajectory, closed_loop
+from btlang.regions.semantics import Status
+from btlang.lang.spec import Spec, TreeNode
 
 NAMESPACE = "/btlang"
 
@@ -63,7 +63,7 @@ def _leaf_class(pt: Any, leaf: TreeNode, oracle: LeafOracle, sim: Any, with_port
 
 def _context(spec: Spec) -> tuple[Any, LeafOracle, Any]:
     from btlang.regions import compile_tree
-    from btlang.simulate import Simulator
+    from btlang.sim.simulate import Simulator
 
     return _py_trees(), LeafOracle(spec), Simulator(compile_tree(spec))
 

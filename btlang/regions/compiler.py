@@ -27,9 +27,9 @@ import numpy as np
 import sympy as sp
 from sympy.logic.boolalg import POSform, SOPform
 
-from btlang.connectives import conjunction, disjunction, substitute
-from btlang.formula import evaluate_formula
-from btlang.spec import Region, Spec, SwitchingRegion, TreeNode
+from btlang.regions.connectives import conjunction, disjunction, substitute
+from btlang.regions.formula import evaluate_formula
+from btlang.lang.spec import Region, Spec, SwitchingRegion, TreeNode
 
 # Boolean minimisation is exponential in the number of atoms: past this, Ω is kept as derived
 # (correct, just not minimal), so a large tree never hangs the compiler.

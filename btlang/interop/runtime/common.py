@@ -11,9 +11,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from btlang.regions import compile_tree
-from btlang.semantics import Status, TickWalker
-from btlang.simulate import Simulator
-from btlang.spec import Spec, TreeNode
+from btlang.regions.semantics import Status, TickWalker
+from btlang.sim.simulate import Simulator
+from btlang.lang.spec import Spec, TreeNode
 
 Array = NDArray[np.float64]
 

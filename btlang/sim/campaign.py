@@ -1,4 +1,4 @@
-"""Monte Carlo campaigns through one execution seam (:mod:`btlang.workers`): chunks of starts, each seeded from the
+"""Monte Carlo campaigns through one execution seam (:mod:`btlang.sim.workers`): chunks of starts, each seeded from the
 campaign's seed, run on any ``concurrent.futures.Executor`` — inline, a local process pool
 (``--workers N``), or a Dask cluster (``client.get_executor()``) — and combined in chunk order.
 
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from btlang.workers import CHUNK, run_tasks, worker_allocator
+from btlang.sim.workers import CHUNK, run_tasks, worker_allocator
 
 START_SEED_OFFSET = 17
 
@@ -49,8 +49,8 @@ def _loaded(spec_path: str, check_samples: int, backend: str = "numpy") -> tuple
     """Spec, checker (for sampling) and simulator, once per worker process."""
     from btlang.check import Checker
     from btlang.regions import compile_tree
-    from btlang.simulate import Simulator
-    from btlang.spec import load_spec
+    from btlang.sim.simulate import Simulator
+    from btlang.lang.spec import load_spec
 
     spec = load_spec(spec_path)
     compiled = compile_tree(spec)

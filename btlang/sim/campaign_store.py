@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from btlang import __version__
-from btlang.campaign import Chunk
+from btlang.sim.campaign import Chunk
 from btlang.errors import BtlangError
 from btlang.output import write_output  # temp file + rename: a chunk file is whole or absent
 
@@ -38,7 +38,7 @@ IDENTITY = ("format", "spec_sha256", "files_sha256", "seed", "samples", "chunk_s
 
 def spec_digests(spec: Any, spec_path: str) -> tuple[str, dict[str, str]]:
     """SHA-256 of the spec file and of each weights file its controllers load."""
-    from btlang.spec import MlpControllerSpec
+    from btlang.lang.spec import MlpControllerSpec
 
     files = {}
     for name, ctrl in spec.controllers.items():

@@ -46,7 +46,7 @@ def run_events(sim: Any, x0: Array, t_max: float, dt: float, only: str | None = 
 
     ``dt`` is only the sampling period of the recorded trace.
     """
-    from btlang.simulate import BatchResult
+    from btlang.sim.simulate import BatchResult
 
     spec = sim.spec
     symbols = spec.state_symbols

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from btlang.optimal import Problem, solve
+from btlang.learn.optimal import Problem, solve
 
 Array = NDArray[np.float64]
 SAMPLING_S = 0.01
@@ -119,7 +119,7 @@ def label_states(targets: Array, anchor_states: Array, anchor_costates: Array, a
 def label(data: dict[str, Any], targets: Array, u_max: float, keep_s: float, executor: Executor | None,
           chunk: int = 25) -> tuple[list[dict[str, Any]], dict[str, int]]:
     """Labels for ``targets`` in chunks (on ``executor`` when given), in target order."""
-    from btlang.workers import run_tasks
+    from btlang.sim.workers import run_tasks
 
     x_a, lam, tau = anchors(data, targets)
     tasks = [(targets[k:k + chunk], x_a[k:k + chunk], lam[k:k + chunk], tau[k:k + chunk], u_max, keep_s)
@@ -150,9 +150,9 @@ def visited_states(spec: Any, controller: str, mlp: Any, starts: int, seed: int,
     """``count`` states (seeded subsample, as (y, v, θ, ω)) where ``controller`` acts before the goal
     is reached: inside the tree from near downright rest and from B1 (and alone from B1, in B1, with
     ``alone``)."""
-    from btlang.evaluate_mlp import start_sets
+    from btlang.learn.evaluate_mlp import start_sets
     from btlang.regions import compile_tree
-    from btlang.simulate import Simulator
+    from btlang.sim.simulate import Simulator
 
     spec = spec.with_mlp(controller, mlp)
     sim = Simulator(compile_tree(spec))
@@ -215,7 +215,7 @@ def run_dagger(*, spec: Any, controller: str, data: dict[str, Any], result: Any,
                ) -> tuple[Any, dict[str, Any], list[dict[str, Any]]]:
     """DAgger rounds from the behavioral-cloning ``result``; returns the best training result, the
     aggregated data, and one record per round (round 0 is the starting network)."""
-    from btlang.train import to_mlp, train
+    from btlang.learn.train import to_mlp, train
 
     say = progress or (lambda message: None)
     history: list[dict[str, Any]] = []

@@ -15,9 +15,9 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
-from btlang.formula import BoolArray
-from btlang.regions import CompiledTree
-from btlang.spec import SwitchingRegion
+from btlang.regions.formula import BoolArray
+from btlang.regions.compiler import CompiledTree
+from btlang.lang.spec import SwitchingRegion
 
 
 

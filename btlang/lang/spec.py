@@ -1,6 +1,6 @@
-"""Resolution: :class:`~btlang.document.Document` → :class:`Spec`, a typed, checked model.
+"""Resolution: :class:`~btlang.lang.document.Document` → :class:`Spec`, a typed, checked model.
 
-Every expression text is parsed into sympy here (through :mod:`btlang.expr`), every name looked up
+Every expression text is parsed into sympy here (through :mod:`btlang.lang.expr`), every name looked up
 in the one namespace of a spec, dependencies followed lazily so cycles are found and reported at
 the reference that closes them, and the tree numbered in pre-order from 0 (the paper's numbering).
 """
@@ -18,10 +18,10 @@ from typing import Any, Literal
 
 import sympy as sp
 
-from btlang import document as d
+from btlang.lang import document as d
 from btlang.errors import Location, SpecValidationError, did_you_mean
-from btlang.expr import RESERVED, Typed, build_expression
-from btlang.loader import MAX_TREE_LEVELS, DataPath, LoadedDocument, SourceMap, load_document
+from btlang.lang.expr import RESERVED, Typed, build_expression
+from btlang.lang.loader import MAX_TREE_LEVELS, DataPath, LoadedDocument, SourceMap, load_document
 from btlang.mlp import Mlp, MlpFormatError, load_mlp
 
 NameKind = Literal["state", "input", "param", "definition", "region", "controller"]
@@ -158,7 +158,7 @@ def _require_identifier(name: str, kind: str, loc: Any) -> None:
 MLP_PATH = re.compile(r"[A-Za-z0-9._/-][A-Za-z0-9._/ -]{0,254}")
 
 MAX_EXPANDED_NODES = 200_000   # a named value's expression tree with every name substituted
-# The region compiler is linear in the tree (shared subexpressions, btlang/regions.py): about
+# The region compiler is linear in the tree (shared subexpressions, btlang/regions/compiler.py): about
 # 0.4–0.5 ms per node, 1 000 nodes in 0.4 s. Past this many nodes a user gets this limit, not a
 # silent wait: the tick costs about as the node count too, and `check` composes per leaf.
 MAX_TREE_NODES = 5000

@@ -2,7 +2,7 @@
 
 Building lark's LALR tables from the grammar takes ~0.1 s, at the start of every command. So the
 tables ship with the package too (``grammars/btlang.lalr.json``, written by
-``python -m btlang.grammar``), stamped with a fingerprint of what they were built from: the
+``python -m btlang.lang.grammar``), stamped with a fingerprint of what they were built from: the
 grammar's text, the parser options and lark's version. The shipped tables are used only when the
 fingerprint is this installation's; otherwise (another lark version, an edited grammar) the parser
 is built from the grammar as before. The file is JSON, read by our own decoder (no pickle, nothing
@@ -40,7 +40,7 @@ def _grammar_file(name: str) -> Any:
     try:
         return resources.files("btlang.grammars").joinpath(name)
     except ModuleNotFoundError:
-        return Path(__file__).resolve().parent.parent / "grammars" / name
+        return Path(__file__).resolve().parents[2] / "grammars" / name
 
 
 @lru_cache(maxsize=1)
@@ -126,7 +126,7 @@ def _decode(value: Any) -> Any:
     return value
 
 
-if __name__ == "__main__":  # python -m btlang.grammar: rewrite the shipped tables
-    target = Path(__file__).resolve().parent.parent / "grammars" / TABLES_FILE
+if __name__ == "__main__":  # python -m btlang.lang.grammar: rewrite the shipped tables
+    target = Path(__file__).resolve().parents[2] / "grammars" / TABLES_FILE
     target.write_text(tables_json(), encoding="utf-8")
     sys.stdout.write(f"wrote {target} ({lark.__version__}, {fingerprint()[:12]})\n")

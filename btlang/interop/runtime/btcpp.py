@@ -17,9 +17,9 @@ from numpy.typing import NDArray
 
 from btlang.errors import BtlangError
 from btlang.interop.btcpp_xml import to_btcpp_xml
-from btlang.runtime.common import LeafOracle, Trajectory, closed_loop
-from btlang.semantics import Status
-from btlang.spec import Spec
+from btlang.interop.runtime.common import LeafOracle, Trajectory, closed_loop
+from btlang.regions.semantics import Status
+from btlang.lang.spec import Spec
 
 
 def _bindings() -> Any:
@@ -66,6 +66,6 @@ class BtcppTree:
 
 
 def run(spec: Spec, x0: NDArray[np.float64], t_max: float, dt: float = 0.01) -> Trajectory:
-    """The closed loop with BT.CPP ticking the tree (see :func:`btlang.runtime.common.closed_loop`)."""
+    """The closed loop with BT.CPP ticking the tree (see :func:`btlang.interop.runtime.common.closed_loop`)."""
     tree = BtcppTree(spec)
     return closed_loop(spec, tree.tick, x0, t_max, dt)

@@ -1,7 +1,7 @@
 """``btlang train``'s pipeline: data, behavioral cloning, optional DAgger rounds, artifacts.
 
-The stages live below it — :mod:`btlang.train` (data and fitting), :mod:`btlang.dagger` (the
-rounds), :mod:`btlang.evaluate_mlp` (the closed-loop score) — and this module composes them, so
+The stages live below it — :mod:`btlang.learn.train` (data and fitting), :mod:`btlang.learn.dagger` (the
+rounds), :mod:`btlang.learn.evaluate_mlp` (the closed-loop score) — and this module composes them, so
 that none of those imports another upwards.
 """
 
@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from btlang.mlp import Mlp
-from btlang.optimal import Problem
-from btlang.train import (PAPER, WALKS, Array, TrainResult, dataset_digest, generate_dataset, load_dataset, mirror,
+from btlang.learn.optimal import Problem
+from btlang.learn.train import (PAPER, WALKS, Array, TrainResult, dataset_digest, generate_dataset, load_dataset, mirror,
                           save_dataset, to_mlp, train)
 
 
@@ -35,7 +35,7 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
                  progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Data, training, artifacts. ``split``: "pairs" is the paper's 90/10 of the pairs;
     "trajectories" holds out 10 % of the trajectories whole first (then 90/10 of the rest's pairs).
-    ``dagger`` (a :class:`btlang.dagger.DaggerSettings`) adds DAgger rounds after behavioral
+    ``dagger`` (a :class:`btlang.learn.dagger.DaggerSettings`) adds DAgger rounds after behavioral
     cloning, run on ``spec``'s tree with ``controller`` and compared by ``evaluate`` (closed loop);
     the best round's network is written."""
     wall = time.perf_counter()
@@ -121,7 +121,7 @@ def run_dagger_rounds(spec: Any, controller: str, data: dict[str, Any], result: 
     import contextlib
     from concurrent.futures import ProcessPoolExecutor
 
-    from btlang.dagger import run_dagger
+    from btlang.learn.dagger import run_dagger
 
     local = executor is None and workers > 1
     with (ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) if local

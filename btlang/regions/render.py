@@ -8,10 +8,10 @@ from typing import Any
 import sympy as sp
 
 from btlang.errors import Location
-from btlang.expr import Typed, build_expression
-from btlang.printer import to_latex, to_set_notation, to_source
-from btlang.regions import CompiledTree, NodeRegions
-from btlang.spec import Region, SwitchingRegion, TreeNode
+from btlang.lang.expr import Typed, build_expression
+from btlang.lang.printer import to_latex, to_set_notation, to_source
+from btlang.regions.compiler import CompiledTree, NodeRegions
+from btlang.lang.spec import Region, SwitchingRegion, TreeNode
 
 LEVELS = ("metadata", "abstract", "concrete")
 # A shared subexpression whose expansion has at most this many nodes is written out where it is

@@ -1,9 +1,9 @@
 """Behavioral cloning of optimal swing-up trajectories: data by Pontryagin, an MLP by Adam, in numpy.
 
-The pipeline (``btlang train SPEC``, composed in :mod:`btlang.pipeline`):
+The pipeline (``btlang train SPEC``, composed in :mod:`btlang.learn.pipeline`):
 
 1. **Data**: warm-started random walks of start states from downright rest, one per worker
-   process, each start solved by indirect shooting (:mod:`btlang.optimal`) and kept only if its
+   process, each start solved by indirect shooting (:mod:`btlang.learn.optimal`) and kept only if its
    terminal residual is below 1e-8; states and optimal controls sampled every 0.01 s. Seeded.
 2. **Features**: the spec's own ``mlp`` input expressions evaluated on the data states.
 3. **Training**: MLP (3 × 50 softplus, output ``scale·tanh``), Adam, learning rate 1e-3,
@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from btlang.mlp import Mlp
-from btlang.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
+from btlang.learn.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
 
 Array = NDArray[np.float64]
 

@@ -17,12 +17,12 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
-from btlang.constraints import as_constraints
-from btlang.dispatch import Dispatcher, vectorize_predicate
+from btlang.regions.constraints import as_constraints
+from btlang.regions.dispatch import Dispatcher, vectorize_predicate
 from btlang.errors import SimulationError
 from btlang.kernels import BACKENDS, FusedMlp, RowKernel, Rk4Kernel, StepKernel
 from btlang.regions import CompiledTree
-from btlang.spec import ExpressionController, MlpControllerSpec, Spec
+from btlang.lang.spec import ExpressionController, MlpControllerSpec, Spec
 
 Array = NDArray[np.float64]
 

@@ -19,7 +19,7 @@ from lark import Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from btlang.errors import Location, SpecSyntaxError, SpecValidationError, did_you_mean
-from btlang.grammar import parser
+from btlang.lang.grammar import parser
 
 MAX_EXPRESSION_CHARS = 20_000
 MAX_TREE_DEPTH = 200

@@ -2,7 +2,7 @@
 pool, or a Dask cluster — with a retry and a located failure, and the allocator settings a worker
 process runs them with.
 
-Campaigns (:mod:`btlang.campaign`), the checker's tested claims (:mod:`btlang.check.sampled`) and
+Campaigns (:mod:`btlang.sim.campaign`), the checker's tested claims (:mod:`btlang.check.sampled`) and
 DAgger's labelling run their work through :func:`run_tasks`. This module imports nothing of
 btlang but its errors, so every layer may use it.
 """
