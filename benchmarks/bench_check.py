@@ -30,7 +30,10 @@ REPORT = ROOT / "docs" / "benchmarks" / "check.md"
 _TIMED = """
 import sys, time
 from btlang.check import Checker
-from btlang.lang.spec import load_spec
+try:
+    from btlang.lang.spec import load_spec
+except ImportError:  # a baseline from before the stage subpackages
+    from btlang.spec import load_spec
 spec = load_spec(sys.argv[1])
 start = time.perf_counter()
 report = Checker(spec).run()
