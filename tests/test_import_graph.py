@@ -105,13 +105,13 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 
 # The layers a spec goes through, lowest first; a module may import its own layer and those below.
 # The checker and the simulator are one layer: tested claims simulate, campaigns sample start sets.
-LAYERS = (("btlang.errors", "btlang.mlp", "btlang.output", "btlang.kernels", "btlang"), ("btlang.lang",), ("btlang.regions",),
-          ("btlang.check", "btlang.sim"), ("btlang.learn", "btlang.interop"), ("btlang.cli",),
-          ("btlang.__main__",))
+LAYERS = (("btlang.version", "btlang.errors", "btlang.mlp", "btlang.output", "btlang.kernels"), ("btlang.lang",), ("btlang.regions",),
+          ("btlang.check", "btlang.sim"), ("btlang.learn", "btlang.interop"), ("btlang.api", "btlang.cli"),
+          ("btlang", "btlang.__main__"))
 
 
 def _layer(module: str) -> int | None:
-    """The module's layer; ``btlang`` itself (the package's ``__init__``: the version) is the lowest."""
+    """The module's layer; ``btlang`` itself (the package's ``__init__``: the API) is the highest."""
     for rank, prefixes in enumerate(LAYERS):
         if any(module == p or (p != "btlang" and module.startswith(p + ".")) for p in prefixes):
             return rank

@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 from typing import TextIO
 
-from btlang import __version__
+from btlang.version import __version__
 from btlang.errors import BtlangError
 from btlang.cli.arguments import EXIT_INTERRUPTED, EXIT_INVALID, MAX_DT, MAX_SAMPLES, MAX_SEED, MAX_T, MIN_DT, Parser, count_in, finite_in
 from btlang.cli.certify import cmd_certify

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from btlang import __version__
+from btlang.version import __version__
 from btlang.sim.campaign import Chunk
 from btlang.errors import BtlangError
 from btlang.output import write_output  # temp file + rename: a chunk file is whole or absent
