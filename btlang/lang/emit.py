@@ -76,6 +76,13 @@ def to_yaml(doc: Document) -> str:
 
 
 # --- .bt --------------------------------------------------------------------------------------
+
+def _declarations(out: list[str], keyword: str, items: dict[str, str]) -> None:
+    """``keyword name = text`` lines, one per item, after a blank line when there are any."""
+    if items:
+        out.append("")
+    out += [f"{keyword} {name} = {_one_line(text)}" for name, text in items.items()]
+
 def _one_line(text: str) -> str:
     """Expression text as written; the .bt grammar ignores newlines, so none need escaping."""
     return text
@@ -158,22 +165,13 @@ def to_bt(doc: Document) -> str:
     for name, inp in sys.inputs.items():
         bounds = f" in [{_one_line(inp.bounds[0])}, {_one_line(inp.bounds[1])}]" if inp.bounds else ""
         out.append(f"input {name}{bounds}")
-    if sys.params:
-        out.append("")
-    for name, text in sys.params.items():
-        out.append(f"param {name} = {_one_line(text)}")
-    if sys.definitions:
-        out.append("")
-    for name, text in sys.definitions.items():
-        out.append(f"define {name} = {_one_line(text)}")
+    _declarations(out, "param", sys.params)
+    _declarations(out, "define", sys.definitions)
     out += ["", "dynamics {"]
     for name, text in sys.dynamics.items():
         out.append(f"  {name}' = {_one_line(text)}")
     out.append("}")
-    if doc.regions:
-        out.append("")
-    for name, text in doc.regions.items():
-        out.append(f"region {name} = {_one_line(text)}")
+    _declarations(out, "region", doc.regions)
     if doc.controllers:
         out.append("")
     for name, ctrl in doc.controllers.items():
