@@ -80,16 +80,12 @@ class Contracts(SampledChecks):
             return
         B = c.start.predicate
         O = self.region(g.unsafe)
-        apart = disjoint(B, O, self.domain, "B ∩ O = ∅", seed=self.seed)
+        # Invariance is proved for B's closure {b ≥ 0}: that is the set that must miss O (the state
+        # can reach ∂B ∖ B). A state of the closure in O, outside B, refutes nothing.
         closed = relaxed(B)
-        if apart.verdict is Verdict.PROVED and closed != B:
-            # Invariance is proved for B's closure {b ≥ 0}: that is the set that must miss O (the
-            # state can reach ∂B ∖ B). A state of the closure in O, outside B, refutes nothing.
-            on_closure = disjoint(closed, O, self.domain, "cl(B) ∩ O = ∅", seed=self.seed)
-            apart = on_closure if on_closure.verdict is Verdict.PROVED else Result(
-                "B ∩ O = ∅", Verdict.UNKNOWN, on_closure.method, detail="B ∩ O = ∅, but B's closure, which the "
-                "invariance proof covers, is not proved to miss O: the state may reach O on B's boundary",
-                witness=on_closure.counterexample)
+        apart = _on_closure(disjoint(B, O, self.domain, "B ∩ O = ∅", seed=self.seed), B, closed,
+                            lambda: disjoint(closed, O, self.domain, "cl(B) ∩ O = ∅", seed=self.seed),
+                            consequence="the state may reach O on B's boundary")
         if apart.verdict is Verdict.PROVED:
             apart = self.scoped(apart, [closed, O], closed)
         parts = [("B ∩ O = ∅", apart)]
@@ -340,7 +336,8 @@ def _first_refuted(claim: str, steps: list[tuple[str, Result]]) -> Result | None
     return None
 
 
-def _on_closure(on_B: Result, B: Any, closed: Any, on_closed: Any) -> Result:
+def _on_closure(on_B: Result, B: Any, closed: Any, on_closed: Any,
+                consequence: str = "a solution from B can reach it") -> Result:
     """A claim proved on B, re-proved on B's closure when the two differ (a solution from B can
     reach ∂B ∖ B); a failure only on the closure is unknown, never a refutation of the claim on B."""
     if on_B.verdict is not Verdict.PROVED or closed == B:
@@ -349,4 +346,5 @@ def _on_closure(on_B: Result, B: Any, closed: Any, on_closed: Any) -> Result:
     if result.verdict is Verdict.PROVED:
         return result
     return Result(on_B.claim, Verdict.UNKNOWN, result.method, witness=result.counterexample,
-                  detail=f"{on_B.claim} holds, but not on B's closure, which a solution from B can reach")
+                  detail=f"{on_B.claim} holds, but it is not proved on B's closure, which the invariance proof "
+                         f"covers: {consequence}")
