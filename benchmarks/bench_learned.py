@@ -1,4 +1,4 @@
-"""The learned leaf in closed loop (#16): what the tree's time to G is made of, and how low it can go.
+"""The learned leaf in closed loop: what the tree's time to G is made of, and how low it can go.
 
     python benchmarks/bench_learned.py [WEIGHTS ...]
 

@@ -335,7 +335,7 @@ def main() -> None:
                      else "(controllers inside the fused tick)")
             print(f"  {'':<7} {label:<9} {rate_other:9,.0f} state-steps/s {where:<34}"
                   f"   {'':>13}ratio {rate_other / peer_rate:7.1f}x")
-    # The rate by batch size with the MLP active (#17: it dipped at N = 10³ to 0.5–0.7 of N = 10⁴).
+    # The rate by batch size with the MLP active (a dip at N = 10³ shows a per-pass overhead).
     by_size = [("numpy", sim)] + ([("numba f32", fast["float32"])] if fast else [])
     for label, other in by_size:
         rates = {}

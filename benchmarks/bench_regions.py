@@ -5,7 +5,7 @@
 1. Dispatcher vs reference tick walker on the pendulum tree, N = 10 000 states (goal ≥ 100×).
 2. Compile time and dispatch cost for random trees of 10, 50 and 200 nodes (goal: ≤ 2 s to
    compile 200 nodes; dispatch cost about linear in the number of leaves).
-3. Big trees (#17): generated trees of 100, 300 and 1 000 nodes, leaves with atoms of their own
+3. Big trees: generated trees of 100, 300 and 1 000 nodes, leaves with atoms of their own
    and leaves that all name two shared regions: compile time and its growth per node (goal:
    1 000 nodes ≤ 1 s, per-node time from 100 to 1 000 nodes grows ≤ 1.5×), and `btlang regions`
    on the 1 000-node tree as a user runs it, three fresh processes (goal ≤ 2 s), with its output size.
@@ -186,7 +186,7 @@ def big_trees() -> None:
                     path = Path(tmp) / "big.yaml"
                     path.write_text(yaml.safe_dump(data, sort_keys=False))
                     runs = []
-                    for _ in range(3):  # three fresh processes: the VM's speed drifts between runs
+                    for _ in range(3):  # three fresh processes: the machine's speed drifts between runs
                         start = time.perf_counter()
                         out = subprocess.run([sys.executable, "-m", "btlang", "regions", str(path)], check=True,
                                              capture_output=True, cwd=tmp).stdout

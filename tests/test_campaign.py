@@ -1,4 +1,4 @@
-"""Campaigns (#14): chunks seeded from the campaign's seed, the same summary whatever runs them
+"""Campaigns: chunks seeded from the campaign's seed, the same summary whatever runs them
 (inline, 2 local processes, a Dask LocalCluster), exact binomial intervals, failures named."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""DAgger for the learned leaf (#16): labels of visited states, aggregation, rounds kept by the
+"""DAgger for the learned leaf: labels of visited states, aggregation, rounds kept by the
 closed-loop measures, and the quick end-to-end run through ``btlang train --dagger``."""
 
 from __future__ import annotations

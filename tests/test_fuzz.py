@@ -1,4 +1,4 @@
-"""A small fuzzer (#18): seeded mutants of the shipped specs (bytes, tokens, lines) through `fmt`
+"""A small fuzzer: seeded mutants of the shipped specs (bytes, tokens, lines) through `fmt`
 and `regions`. Every mutant must give exit 0, 1 or 2, never a traceback, within a time limit."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Interop (#13): the exported BT.CPP v4 XML, and the tree run by BehaviorTree.CPP itself
+"""Interop: the exported BT.CPP v4 XML, and the tree run by BehaviorTree.CPP itself
 (behaviortreepy) and by py_trees, against btlang's own simulator and dispatcher."""
 
 from __future__ import annotations

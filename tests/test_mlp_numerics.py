@@ -1,4 +1,4 @@
-"""The MLP's softplus without subnormals (#17): the same values as the textbook form to within
+"""The MLP's softplus without subnormals: the same values as the textbook form to within
 4.3e-18, and the shipped controller's outputs unchanged."""
 
 from __future__ import annotations

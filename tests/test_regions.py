@@ -308,7 +308,7 @@ def test_dispatcher_agrees_with_ticking_when_success_and_failure_overlap(tree: d
 
 def test_the_issue_example_success_wins_in_the_dispatcher_and_in_regions() -> None:
     """Fal[a0 (success g > 1, failure z < -1), a1] at z = -2, g = 2: a0 has succeeded, so the
-    fallback returns success with a0 active — not a1 (#18)."""
+    fallback returns success with a0 active — not a1."""
     spec = spec_from_data({"btlang": 1, "system": system({"z": {"bounds": [-5, 5]}, "g": {"bounds": [-5, 5]}}),
                            "controllers": {"c": "0"},
                            "tree": {"fallback": [{"action": "a0", "controller": "c", "success": "g > 1",
@@ -322,7 +322,7 @@ def test_the_issue_example_success_wins_in_the_dispatcher_and_in_regions() -> No
     assert compiled.concrete(a1.omega).subs({spec.states["z"].symbol: -2, spec.states["g"].symbol: 2}) is sp.false
 
 
-# --- big trees: shared subexpressions (#17), no hang on many leaves naming few regions (#18) ------------
+# --- big trees: shared subexpressions, no hang on many leaves naming few regions ----------------------
 def _big(nodes: int, shared: tuple[str, ...] = (), seed: int = 1):
     from helpers import sized_tree
 

@@ -1,4 +1,4 @@
-"""What a fuzzer and a hostile user found (#18): no traceback, nothing written half-way, no file
+"""What a fuzzer and a hostile user found: no traceback, nothing written half-way, no file
 clobbered that the user did not name, and limits that are enforced with a clear error."""
 
 from __future__ import annotations

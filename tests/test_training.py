@@ -145,7 +145,7 @@ def test_shipped_weights_have_provenance() -> None:
     assert mlp.n_inputs == provenance["architecture"]["inputs"]
     assert provenance["max_terminal_residual"] < 1e-8
     assert provenance["mirrored"] is False
-    # The paper's pair-split figure and the honest ones side by side (#16): whole trajectories held
+    # The paper's pair-split figure and the honest ones side by side: whole trajectories held
     # out (their error far above the pair split's, as expected), the data's hash, DAgger's rounds
     # with the closed-loop measures that chose the kept one.
     held = provenance["heldout_trajectories"]
@@ -165,7 +165,7 @@ def test_shipped_weights_have_provenance() -> None:
 
 def test_evaluate_measures_the_weights_on_fresh_trajectories_and_records_it(tmp_path: Path) -> None:
     """train --evaluate: the shipped weights on 2 fresh optimal trajectories from seed 5; the result
-    is the error against the solver's controls, recorded in the provenance file (#16)."""
+    is the error against the solver's controls, recorded in the provenance file."""
     import shutil
 
     shutil.copytree(SPECS / "pendulum", tmp_path / "pendulum")
@@ -204,7 +204,7 @@ def test_the_dataset_depends_on_the_seed_not_on_the_worker_count() -> None:
 
 
 def test_walks_on_a_dask_cluster_give_the_same_data() -> None:
-    """The execution seam (#14) for train: the walks on a 2-worker Dask LocalCluster (loopback)."""
+    """The execution seam for train: the walks on a 2-worker Dask LocalCluster (loopback)."""
     pytest.importorskip("dask.distributed")
     from dask.distributed import Client, LocalCluster
 
@@ -219,7 +219,7 @@ def test_walks_on_a_dask_cluster_give_the_same_data() -> None:
 
 @pytest.mark.slow
 def test_regenerated_walks_give_the_shipped_data() -> None:
-    """#16 item 4: the provenance's seed regenerates the very pairs the shipped weights were trained
+    """The provenance's seed regenerates the very pairs the shipped weights were trained
     on (their SHA-256 is recorded). About 8 min on 2 cores."""
     provenance = json.loads((SPECS / "pendulum" / "mlp.provenance.json").read_text())
     data = generate_dataset(provenance["trajectories"], provenance["seed"], workers=2, walks=provenance["walks"])
@@ -231,7 +231,7 @@ def test_regenerated_walks_give_the_shipped_data() -> None:
 @pytest.mark.slow
 def test_the_shipped_training_command_reproduces_the_shipped_weights(tmp_path: Path) -> None:
     """The provenance's command, from scratch (no saved dataset), into a scratch file: the same data,
-    the same kept round and closed-loop figures, and the goals of #16 that the README says are met.
+    the same kept round and closed-loop figures, and the goals the README says are met.
     About 30 min on 2 cores."""
     shipped = json.loads((SPECS / "pendulum" / "mlp.provenance.json").read_text())
     out = tmp_path / "mlp.npz"

@@ -1,4 +1,4 @@
-"""Data aggregation for the learned leaf (DAgger, Ross, Gordon & Bagnell 2011), issue #16.
+"""Data aggregation for the learned leaf (DAgger, Ross, Gordon & Bagnell 2011).
 
 Behavioral cloning fits the optimal controller on the states the *optimal* trajectories visit;
 the network, run in closed loop, drifts to states that no trajectory came near, where its error is
@@ -188,7 +188,7 @@ def visited_states(spec: Any, controller: str, mlp: Any, starts: int, seed: int,
 
 
 # --- the loop --------------------------------------------------------------------------------------
-REACH_BAR = 0.9   # the controller alone should reach G from 90 % of the starts of each set (#16)
+REACH_BAR = 0.9   # the controller alone should reach G from 90 % of the starts of each set
 
 
 def _start_sets(loop: dict[str, Any]) -> list[tuple[str, dict[str, Any], dict[str, Any]]]:

@@ -1,4 +1,4 @@
-"""How well a trained controller generalizes, measured where it matters (#16): on optimal
+"""How well a trained controller generalizes, measured where it matters: on optimal
 trajectories from a seed the training never saw, whole trajectories at a time.
 
 The paper's 90/10 split is of the state–control *pairs*, sampled every 0.01 s along each
@@ -55,7 +55,7 @@ def fresh_trajectory_error(predict: Callable[[Array], Array], features: Callable
 
 
 def closed_loop(spec: Any, controller: str, weights: Any, starts: int, seed: int, t_max: float) -> dict[str, Any]:
-    """The learned controller in closed loop (#16), where its design is meant to pay off: alone
+    """The learned controller in closed loop, where its design is meant to pay off: alone
     and inside the tree, from the same fixed starts near downright rest (S1') and in B1 = Oᶜ.
     ``weights`` is the trained network (it replaces the one the spec points to). Rates of reaching
     G, being in G at the end and entering O; the mean time to G; the mean cost J at t_max."""

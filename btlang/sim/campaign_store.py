@@ -1,4 +1,4 @@
-"""A campaign on disk (#14): ``simulate --campaign DIR`` keeps a manifest and one ``.npz`` per
+"""A campaign on disk: ``simulate --campaign DIR`` keeps a manifest and one ``.npz`` per
 finished chunk, written as each chunk finishes. Re-running the same command with the same DIR
 loads the finished chunks and runs only the rest, so an interrupted campaign (Ctrl-C, a killed
 worker, a lost machine) loses nothing that was written; ``btlang report DIR`` summarizes from the
