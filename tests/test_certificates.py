@@ -12,7 +12,7 @@ import re
 import pytest
 import sympy as sp
 
-from btlang.check import Checker
+from btlang.check import Assumption3, Checker, Contracts, TemplateShape
 from btlang.cli import main
 from btlang.lang.emit import to_bt, to_yaml
 from btlang.errors import SpecValidationError
@@ -31,7 +31,7 @@ DI = SPECS / "double_integrator.yaml"
 def _di_contracts() -> Checker:
     """The shipped double integrator's contracts, proved once (the full check: test_check.py)."""
     checker = Checker(load_spec(DI), samples=20)
-    checker.contracts()
+    Contracts(checker).run()
     return checker
 
 
@@ -65,9 +65,9 @@ def _certified_times_hold(n: int) -> None:
         starts = checker.sample(B, n, seed=99)
         assert len(starts) == n
         if node.fts.exits:
-            run = checker._reach(starts, node.controller, sp.Or(target, sp.Not(B)), tau + 0.02, leaf)
+            run = Contracts(checker)._reach(starts, node.controller, sp.Or(target, sp.Not(B)), tau + 0.02, leaf)
         else:
-            run = checker._reach(starts, node.controller, target, tau + 0.02, leaf, stay_in=B)
+            run = Contracts(checker)._reach(starts, node.controller, target, tau + 0.02, leaf, stay_in=B)
         assert run.verdict is Verdict.TESTED, (leaf, run.detail)
         assert run.extra["worst_time"] <= tau
 
@@ -82,7 +82,7 @@ def test_a_polynomial_certificate_with_a_rate_it_does_not_have_is_refuted_at_a_v
     line = next(ln for ln in text.splitlines() if ln.lstrip().startswith("fts: {from: not O"))
     wrong = _spec_with(text.replace(line, re.sub(r"rate: [0-9/]+", "rate: 5", line)))
     checker = Checker(wrong, samples=20)
-    result = checker._fts(wrong.node("safety"), wrong.node("safety").fts)  # the proof `check` runs
+    result = Contracts(checker).prove(wrong.node("safety"), wrong.node("safety").fts)  # the proof `check` runs
     assert result.verdict is Verdict.REFUTED and "V̇ ≤ −λV" in result.method
     c = wrong.node("safety").fts
     f = checker.field_under("u_S", with_cost=True)
@@ -100,7 +100,7 @@ def test_an_exits_contract_with_a_rate_it_does_not_have_is_refuted_at_a_verified
     node = wrong.node("model_based")
     assert node.fts.exits
     checker = Checker(wrong, samples=20)
-    result = checker._fts(node, node.fts)
+    result = Contracts(checker).prove(node, node.fts)
     assert result.verdict is Verdict.REFUTED and "V̇ ≤ −λV" in result.method
     f = checker.field_under("u_MB", with_cost=True)
     violation = sp.And(node.fts.start.predicate, sp.Not(node.success.predicate),
@@ -110,15 +110,18 @@ def test_an_exits_contract_with_a_rate_it_does_not_have_is_refuted_at_a_verified
 
 
 def test_an_exits_contract_proves_only_claims_that_allow_leaving() -> None:
-    checker = _di_contracts()
+    checker = Checker(load_spec(DI), samples=20)
     spec = checker.spec
+    roles = TemplateShape(checker).run()
+    assert roles is not None
+    template = Assumption3(checker, roles, Contracts(checker).run())
     inner, outer = spec.regions["S1_in"], spec.regions["S1_out"]
     # "Reach G staying in S1''" needs an invariant B: the exits contract does not give it ...
-    assert checker._by_contract("model_based", inner, outer) is None
+    assert template._by_contract("model_based", inner, outer) is None
     # ... but "reach G or leave S1''" it does, and only where B contains the set left.
-    proved = checker._by_contract("model_based", inner, outer, exits=True)
+    proved = template._by_contract("model_based", inner, outer, exits=True)
     assert proved is not None and proved.verdict is Verdict.PROVED
-    assert checker._by_contract("model_based", spec.regions["K"], spec.regions["K"], exits=True) is None
+    assert template._by_contract("model_based", spec.regions["K"], spec.regions["K"], exits=True) is None
 
 
 def test_certify_fits_an_exits_certificate_that_check_then_proves(tmp_path) -> None:
@@ -135,7 +138,7 @@ def test_certify_fits_an_exits_certificate_that_check_then_proves(tmp_path) -> N
     spec = load_spec(target)
     node = spec.node("model_based")
     assert node.fts.exits
-    assert Checker(spec, samples=20)._fts(node, node.fts).verdict is Verdict.PROVED
+    assert Contracts(Checker(spec, samples=20)).prove(node, node.fts).verdict is Verdict.PROVED
 
 
 def test_the_exits_flag_round_trips_and_is_refused_with_safe() -> None:

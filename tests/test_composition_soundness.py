@@ -133,7 +133,7 @@ def test_a_fast_rotation_is_not_tested_as_reaching_its_target() -> None:
 
 
 def test_without_the_step_check_the_fast_rotation_would_be_tested(monkeypatch) -> None:
-    monkeypatch.setattr(sampled_module.SampledChecks, "_unresolved", lambda self, *args: None)
+    monkeypatch.setattr(sampled_module.SampledStage, "_unresolved", lambda self, *args: None)
     checks = _verdicts(_report("fast_rotation.bt"))
     assert checks["fts:spin"].verdict is Verdict.TESTED
 

@@ -15,7 +15,8 @@ import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from btlang.check import Checker, check
+from btlang.check import (Assumption3, Checker, Contracts, LeafGraph, TemplateMetadata, TemplateShape, TreeSafety,
+                          check)
 from btlang.check.activity import Bits
 from btlang.check.clocks import clocks
 from btlang.check.closure import closure_superset
@@ -92,10 +93,13 @@ def test_theorem_3_gap_is_reported_without_the_model_based_turn() -> None:
     # Without the activity from anywhere, the model-based leaf can take over from the learned
     # leaf when the clock runs out, at states of S1'' outside S1': nothing covers them.
     checker = Checker(_without_contracts(SPECS / "double_integrator.yaml"), samples=20)
-    for stage in ("well_formedness", "tree_safety", "contracts", "structure", "metadata", "stability", "theorem"):
-        getattr(checker, stage)()
-    checker.activities = [a for a in checker.activities if a.label != "any entry"]
-    checker.leaf_graph()
+    safety = TreeSafety(checker).run()
+    contracts = Contracts(checker).run()
+    roles = TemplateShape(checker).run()
+    assert roles is not None and TemplateMetadata(checker, roles).run()
+    template = Assumption3(checker, roles, contracts).run()
+    activities = [a for a in contracts.activities + template.activities if a.label != "any entry"]
+    LeafGraph(checker, safety, activities).run()
     result = checker.report.checks[-1].result
     assert result.verdict is Verdict.UNKNOWN
     assert "model_based can become active from data_driven outside the start sets" in result.detail
@@ -222,7 +226,7 @@ def _contract_times_hold(n: int) -> None:
         node = spec.node(leaf)
         B = node.fts.start.predicate
         starts = checker.sample(B, n, seed=99)
-        run = checker._reach(starts, node.controller, node.success.predicate, proved.extra["tau"] + 0.02,
+        run = Contracts(checker)._reach(starts, node.controller, node.success.predicate, proved.extra["tau"] + 0.02,
                              leaf, stay_in=B)
         assert run.verdict is Verdict.TESTED, (leaf, run.detail)
         assert run.extra["worst_time"] <= proved.extra["tau"]
@@ -253,13 +257,16 @@ def test_template_reach_claims_are_proved_where_sets_or_contracts_allow() -> Non
 
     spec = resolve(load_text(text, str(SPECS / "double_integrator.yaml"), "yaml", SPECS / "double_integrator.yaml"))
     checker = Checker(spec, samples=20)
-    checker.contracts()
-    assert next(c for c in checker.report.checks if c.key == "fts:model_based").verdict is Verdict.PROVED
+    contracts = Contracts(checker).run()
+    assert contracts.fts["model_based"].verdict is Verdict.PROVED
+    roles = TemplateShape(checker).run()
+    assert roles is not None
+    template = Assumption3(checker, roles, contracts)
     G, inner, outer = spec.regions["G"], spec.regions["S1_in"], spec.regions["S1_out"]
-    by_contract = checker._by_contract("model_based", inner, outer)
+    by_contract = template._by_contract("model_based", inner, outer)
     assert by_contract is not None and by_contract.verdict is Verdict.PROVED and "fts contract" in by_contract.method
-    assert checker._by_contract("model_based", spec.regions["K"], outer) is None  # B does not cover K
-    assert checker._by_contract("model_based", inner, G) is not None
+    assert template._by_contract("model_based", spec.regions["K"], outer) is None  # B does not cover K
+    assert template._by_contract("model_based", inner, G) is not None
 
 
 def test_certify_synthesizes_a_certificate_that_check_then_proves(tmp_path) -> None:

@@ -12,7 +12,7 @@ import io
 import numpy as np
 import pytest
 
-from btlang.check import check
+from btlang.check import Checker, Contracts, TreeSafety, check
 from btlang.cli import main
 from btlang.lang.loader import load_text
 from btlang.regions import compile_tree
@@ -133,7 +133,6 @@ def test_two_hundred_random_trees_claimed_safe_never_enter_the_unsafe_region() -
 
 # --- leaf contracts -----------------------------------------------------------------------------------
 def test_robot_contracts_are_proved_and_their_bounds_hold_in_simulation() -> None:
-    from btlang.check import Checker
 
     spec = load_spec(ROBOT)
     checker = Checker(spec, samples=20)
@@ -147,7 +146,7 @@ def test_robot_contracts_are_proved_and_their_bounds_hold_in_simulation() -> Non
         node = spec.node(leaf)
         starts = checker.sample(node.fts.start.predicate, 500, int(rng.integers(1 << 30)))
         assert len(starts) >= 400
-        simulated = checker._reach(starts, node.controller, node.success.predicate, tau, f"{leaf} reaches S")
+        simulated = Contracts(checker)._reach(starts, node.controller, node.success.predicate, tau, f"{leaf} reaches S")
         # Every sampled start arrives within the proved bound, under the leaf alone.
         assert simulated.verdict is Verdict.TESTED and simulated.extra["worst_time"] <= tau
 
@@ -362,7 +361,6 @@ def test_a_law_without_rest_points_in_B_minus_S_stays_tested() -> None:
 def test_the_swing_up_alone_is_at_rest_at_downright_rest_and_check_says_so() -> None:
     """The shipped model-based law before its repair: 5·E·ω·cos θ − 0.05 y − 0.3 v is 0 at downright
     rest, inside S1' and outside G, so "reaches G from S1'" is refuted at θ = π exactly."""
-    from btlang.check import Checker
 
     text = (SPECS / "pendulum.yaml").read_text().replace(
         "- (1 - w_rest)*0.05*y - 0.3*v + 0.5*w_rest", "- 0.05*y - 0.3*v")
@@ -371,13 +369,13 @@ def test_the_swing_up_alone_is_at_rest_at_downright_rest_and_check_says_so() -> 
     checker = Checker(spec)
     inner = spec.node("safety").success.inner.predicate
     starts = checker.sample(inner, 20, 0)
-    result = checker._rest_point("u_MB", inner, spec.regions["G"], starts, "MB reaches G from S1'")
+    result = Contracts(checker)._rest_point("u_MB", inner, spec.regions["G"], starts, "MB reaches G from S1'")
     assert result is not None and result.verdict is Verdict.REFUTED
     assert result.counterexample["theta"] == pytest.approx(np.pi) and result.counterexample["omega"] == 0
     assert "theta = pi" in result.detail
     # The repaired law (the shipped spec) has no rest point there.
     shipped = Checker(load_spec(SPECS / "pendulum.yaml"))
-    assert shipped._rest_point("u_MB", inner, spec.regions["G"], starts, "MB reaches G from S1'") is None
+    assert Contracts(shipped)._rest_point("u_MB", inner, spec.regions["G"], starts, "MB reaches G from S1'") is None
 
 
 def _big_tree_with(controller_of_last_leaf: str):
@@ -418,8 +416,8 @@ def test_a_leaf_whose_region_is_too_large_to_use_is_taken_as_active_anywhere_nev
 
 
 def _tree_safety(spec, compiled):  # type: ignore[no-untyped-def]
-    from btlang.check import Checker
 
     checker = Checker(spec, compiled)
-    checker.tree_safety()  # that stage alone: the others are not what this test is about
-    return next(c for c in checker.report.checks if c.key == "tree-safety").result
+    result = TreeSafety(checker).run().tree_safety  # that stage alone: the others are not what this test is about
+    assert result is not None
+    return result

@@ -21,31 +21,50 @@ from __future__ import annotations
 import time
 
 from btlang.check.assumption3 import Assumption3
+from btlang.check.context import CheckContext
 from btlang.check.contracts import Contracts
+from btlang.check.facts import ContractFacts, Roles, SafetyFacts, Stage, TemplateFacts
 from btlang.check.leaf_graph import LeafGraph
 from btlang.check.report import Check, Report
-from btlang.check.template import ROLES, PaperTemplate
+from btlang.check.template import TemplateMetadata, TemplateShape, Theorems
 from btlang.check.tree_safety import TreeSafety
 from btlang.check.well_formed import WellFormedness
 from btlang.lang.spec import Spec
 
-__all__ = ["Check", "Checker", "Report", "check"]
+__all__ = ["Assumption3", "Check", "Checker", "ContractFacts", "Contracts", "LeafGraph", "Report", "Roles",
+           "SafetyFacts", "Stage", "TemplateFacts", "TemplateMetadata", "TemplateShape", "Theorems", "TreeSafety",
+           "WellFormedness", "check"]
 
 
-class Checker(WellFormedness, TreeSafety, Contracts, LeafGraph, PaperTemplate, Assumption3):
-    """Runs every check that applies to one spec."""
+class Checker(CheckContext):
+    """Runs every check that applies to one spec: the context (spec, compiled regions, domain,
+    samplers, report) and the pipeline of stages over it.
+
+    The stages run in this order, each given exactly the facts it builds on::
+
+        WellFormedness()                                  -> None
+        TreeSafety()                                      -> SafetyFacts
+        Contracts()                                       -> ContractFacts
+        TemplateShape()                                   -> Roles | None      (Assumption 1)
+        TemplateMetadata(roles)                           -> bool              (Assumption 2)
+        Assumption3(roles, contracts)                     -> TemplateFacts
+        Theorems(roles, template)                         -> None
+        LeafGraph(safety, contracts + template activities) -> None
+    """
 
     def run(self) -> Report:
         start = time.perf_counter()
-        self.well_formedness()
-        self.tree_safety()
-        self.contracts()
-        self.structure()
-        # The template's later stages need its regions; without them metadata() says which to name.
-        if all(r in self.report.roles for r in ROLES) and self.metadata():
-            self.stability()
-            self.theorem()
-        self.leaf_graph()  # convergence composed from the activities the checks above established
+        WellFormedness(self).run()
+        safety = TreeSafety(self).run()
+        contracts = Contracts(self).run()
+        roles = TemplateShape(self).run()
+        template = TemplateFacts()
+        # The template's later stages need its regions; without them Assumption 2 says which to name.
+        if roles is not None and roles.complete and TemplateMetadata(self, roles).run():
+            template = Assumption3(self, roles, contracts).run()
+            Theorems(self, roles, template).run()
+        # Convergence, composed from the activities the stages above established.
+        LeafGraph(self, safety, contracts.activities + template.activities).run()
         self.report.seconds = time.perf_counter() - start
         return self.report
 

@@ -5,10 +5,10 @@ from a state of ``entry`` stays in ``within`` until it reaches ``target`` (or, w
 it leaves ``within``), and that takes at most ``tau`` seconds*. An FTS contract (B invariant,
 reach S) is ``entry = within = B``; the paper's reach-avoid form for the model-based leaf is
 ``entry = S1'``, ``within = S1''``; an activity bound (reach S or leave a set outside which the leaf
-is not active) has ``exits``. Contracts proved or tested elsewhere register their activities on
-the context; the leaf graph only composes them.
+is not active) has ``exits``. The stages that prove or test contracts return their activities as
+facts (:mod:`btlang.check.facts`); the leaf graph only composes them.
 
-Switching bits (DESIGN §1.4) are updated before each tick's dispatch: a bit latches on where x is
+Switching bits (docs/semantics.md) are updated before each tick's dispatch: a bit latches on where x is
 in the inner region S', drops where x is outside S' ∪ S'', and keeps its value in between. So the
 bits in force at a state satisfy: on ⇒ x ∈ S' ∪ S'', off ⇒ x ∉ S'. :class:`Bits` refines every
 operating region by these facts (the paper's Ω1 with the bit on is S1ᶜ ∩ S1'' ∩ (S1' ∪ S1'') = ∅
@@ -24,7 +24,7 @@ from typing import Any
 import sympy as sp
 
 from btlang.lang.spec import Spec, SwitchingRegion
-from region_checker import Verdict
+from region_checker import Result, Verdict
 
 Assignment = tuple[bool, ...]
 
@@ -37,9 +37,13 @@ class Activity:
     within: Any
     target: Any
     tau: float
-    verdict: Verdict  # PROVED or TESTED: the weakest of the claims it rests on
-    source: str  # the keys of the checks it comes from
+    basis: tuple[tuple[str, Result], ...]  # the checks it rests on, by report key: their assumptions carry over
     exits: bool = False
+
+    @property
+    def verdict(self) -> Verdict:
+        """PROVED when every claim it rests on is proved, else TESTED (the weakest of them)."""
+        return Verdict.PROVED if all(r.verdict is Verdict.PROVED for _, r in self.basis) else Verdict.TESTED
 
 
 @dataclass(frozen=True)

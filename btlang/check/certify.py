@@ -35,6 +35,7 @@ import scipy.optimize
 import sympy as sp
 
 from btlang.check import Checker
+from btlang.check.contracts import Contracts
 from btlang.errors import BtlangError
 from btlang.lang.printer import to_source
 from btlang.lang.spec import FtsSpec, Region, Spec, SwitchingRegion, TreeNode
@@ -114,10 +115,12 @@ def certify(spec: Spec, leaf_name: str, seed: int = 0, deadline: float = 180.0, 
     out = Certified(leaf_name, start_text, {st.name: float(v) for st, v in zip(states, x_star)}, exits=exits)
     angles = [st.angle for st in states]
 
+    contracts = Contracts(checker)
+
     def verify(form: str, certificate: Any, value: Any) -> Result:
         contract = FtsSpec(Region(B), certificate, value if form == "decrease" else None,
                            rate=value if form == "rate" else None, exits=exits)
-        result = checker._fts(node, contract)  # noqa: SLF001 - the very proof `check` runs
+        result = contracts.prove(node, contract)  # the very proof `check` runs
         out.attempts.append(Attempt(form, certificate, value, result))
         if result.verdict is Verdict.REFUTED and not result.method.startswith("V"):
             # B meets the failure region or is not invariant: no certificate can help.

@@ -13,11 +13,10 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
-from btlang.check.activity import Activity
 from btlang.sim.workers import CHUNK
 from btlang.check.report import Report
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
-from btlang.lang.spec import Spec, TreeNode
+from btlang.lang.spec import Spec
 from region_checker import Domain, Result, Verdict, inherit
 from region_checker.scope import domain_scope
 from region_checker.regularity import box_evaluator
@@ -50,8 +49,6 @@ class CheckContext:
         self.cost_states = [s for s in spec.states.values() if s.cost]
         self.domain = self._domain()
         self._sim = None
-        self.activities: list[Activity] = []  # what the leaf graph composes (contracts.py, assumption3.py)
-        self._invariance: dict[str, Result] = {}  # each fts contract's B-invariance proof, by leaf
         self._corner_proofs: dict[Any, Result | None] = {}
         self._fields: dict[tuple[str | None, bool], dict[sp.Symbol, Any]] = {}
 
@@ -103,10 +100,6 @@ class CheckContext:
         g = self.spec.guarantees
         assert g is not None and g.unsafe is not None
         return g.start if g.start is not None else sp.Not(self.region(g.unsafe))
-
-    def leaf(self, role: str) -> TreeNode | None:
-        name = self.report.roles.get(role)
-        return self.spec.node(name) if name else None
 
     def field_under(self, controller: str | None, with_cost: bool = False) -> dict[sp.Symbol, Any]:
         """ẋ = f(x, u(x)) with u saturated to its bounds: the non-cost states, or all states

@@ -28,7 +28,9 @@ import numpy as np
 import sympy as sp
 
 from btlang.check.activity import Activity
-from btlang.check.sampled import SampledChecks
+from btlang.check.context import CheckContext
+from btlang.check.facts import ContractFacts
+from btlang.check.sampled import SampledStage
 from btlang.check.report import assumed_unknown
 from btlang.regions.constraints import as_constraints, relaxed
 from btlang.lang.spec import FtsSpec, SwitchingRegion, TreeNode
@@ -39,62 +41,70 @@ from region_checker.search import cover, find_point
 from region_checker.vector_field import lie_derivative
 
 
-class Contracts(SampledChecks):
-    def contracts(self) -> None:
-        """Every leaf contract the spec states, proved or refuted on its own."""
-        if self.domain is None:
-            return
-        for leaf in self.spec.leaves:
+class Contracts(SampledStage):
+    """Every leaf contract the spec states, proved or refuted on its own."""
+
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        self._invariance: dict[str, Result] = {}  # each fts contract's B-invariance proof, by leaf
+
+    def run(self) -> ContractFacts:
+        fts: dict[str, Result] = {}
+        activities: list[Activity] = []
+        if self.ctx.domain is None:
+            return ContractFacts()
+        for leaf in self.ctx.spec.leaves:
             if leaf.kind == "action" and leaf.fts is not None:
-                result = self._fts(leaf, leaf.fts)
+                result = self.prove(leaf, leaf.fts)
                 tau = result.extra.get("tau")
                 reach = "reaches its success region or leaves B" if leaf.fts.exits else "reaches its success region"
                 title = (f"{leaf.name} {reach} from B within τ = {tau:.4g} s" if tau is not None
                          else f"{leaf.name} {reach} from B in finite time")
                 how = "ranking certificate" if leaf.fts.certificate is not None else "no certificate: simulated"
-                self.report.add(f"fts:{leaf.name}", title, f"FTS contract ({how})", result)
+                self.ctx.report.add(f"fts:{leaf.name}", title, f"FTS contract ({how})", result)
+                fts[leaf.name] = result
                 if tau is not None:
-                    self.report.bounds[f"tau_{leaf.name}"] = tau
+                    self.ctx.report.bounds[f"tau_{leaf.name}"] = tau
                 if leaf.fts.safe:
                     self._safe(leaf, leaf.fts, result)
                 if result.verdict in (Verdict.PROVED, Verdict.TESTED):
                     B = leaf.fts.start.predicate
                     # Entered from B; the turn stays in the set the proof covers, B's closure {b ≥ 0}.
-                    self.activities.append(Activity(leaf.name, "fts contract", entry=B, within=relaxed(B),
-                                                    target=self._target(leaf), tau=result.extra["tau"],
-                                                    verdict=result.verdict, source=f"fts:{leaf.name}",
-                                                    exits=leaf.fts.exits))
+                    activities.append(Activity(leaf.name, "fts contract", entry=B, within=relaxed(B),
+                                               target=self._target(leaf), tau=result.extra["tau"],
+                                               basis=((f"fts:{leaf.name}", result),), exits=leaf.fts.exits))
+        return ContractFacts(fts, tuple(activities))
 
     def _safe(self, leaf: TreeNode, c: FtsSpec, fts: Result) -> None:
         """The paper's *safe* (B ⊆ Oᶜ, B invariant) and *safeguarding* (also FTS, and S ⊆ B)."""
-        g = self.spec.guarantees
-        assert self.domain is not None
+        g = self.ctx.spec.guarantees
+        assert self.ctx.domain is not None
         word = "safeguarding" if c.safeguarding else "safe"
         claim = f"{leaf.name} {word} w.r.t. O"
         title = (f"{leaf.name} is safeguarding: FTS from B, B ∩ O = ∅, its success region inside B" if c.safeguarding
                  else f"{leaf.name} is safe: B ∩ O = ∅ and B invariant under it")
-        key, reference = f"{word}:{leaf.name}", f"{word} leaf (Definitions; DESIGN §1.5)"
+        key, reference = f"{word}:{leaf.name}", f"{word} leaf (docs/checks.md)"
         if g is None or g.unsafe is None:
-            self.report.add(key, title, reference, assumed_unknown(claim, "name the unsafe region: guarantees.unsafe"),
+            self.ctx.report.add(key, title, reference, assumed_unknown(claim, "name the unsafe region: guarantees.unsafe"),
                             safety=True)
             return
         B = c.start.predicate
-        O = self.region(g.unsafe)
+        O = self.ctx.region(g.unsafe)
         # Invariance is proved for B's closure {b ≥ 0}: that is the set that must miss O (the state
         # can reach ∂B ∖ B). A state of the closure in O, outside B, refutes nothing.
         closed = relaxed(B)
-        apart = _on_closure(disjoint(B, O, self.domain, "B ∩ O = ∅", seed=self.seed), B, closed,
-                            lambda: disjoint(closed, O, self.domain, "cl(B) ∩ O = ∅", seed=self.seed),
+        apart = _on_closure(disjoint(B, O, self.ctx.domain, "B ∩ O = ∅", seed=self.ctx.seed), B, closed,
+                            lambda: disjoint(closed, O, self.ctx.domain, "cl(B) ∩ O = ∅", seed=self.ctx.seed),
                             consequence="the state may reach O on B's boundary")
         if apart.verdict is Verdict.PROVED:
-            apart = self.scoped(apart, [closed, O], closed)
+            apart = self.ctx.scoped(apart, [closed, O], closed)
         parts = [("B ∩ O = ∅", apart)]
         if c.safeguarding:
             success = leaf.success
             regions = [success.inner, success.outer] if isinstance(success, SwitchingRegion) else [success]
             for part in regions:
-                parts.append((f"{part.name or 'S'} ⊆ B", subset(part.predicate, B, self.domain,  # type: ignore[union-attr]
-                                                               seed=self.seed)))
+                parts.append((f"{part.name or 'S'} ⊆ B", subset(part.predicate, B, self.ctx.domain,  # type: ignore[union-attr]
+                                                               seed=self.ctx.seed)))
         # Safe: B invariant under the leaf (from the fts proof); safeguarding: the whole fts contract.
         if c.safeguarding:
             parts.append(("FTS", fts))
@@ -117,26 +127,28 @@ class Contracts(SampledChecks):
         else:
             n, r = next((n, r) for n, r in parts if r.verdict is not Verdict.PROVED)
             result = Result(claim, Verdict.UNKNOWN, f"{n}: {r.method}", detail=r.detail or r.evidence())
-        self.report.add(key, title, reference, result, safety=True)
+        self.ctx.report.add(key, title, reference, result, safety=True)
 
     @staticmethod
     def _target(leaf: TreeNode) -> Any:
         success = leaf.success
         return success.inner.predicate if isinstance(success, SwitchingRegion) else success.predicate  # type: ignore[union-attr]
 
-    def _fts(self, leaf: TreeNode, c: FtsSpec) -> Result:
+    def prove(self, leaf: TreeNode, c: FtsSpec) -> Result:
+        """The contract ``c`` on ``leaf``, proved, refuted or left unknown (also what ``certify``
+        runs on each candidate certificate, so that what it reports is what ``check`` proves)."""
         result = self._fts_unscoped(leaf, c)
         if result.verdict.passes:
             # Every claim of the proof is over the domain: a coordinate the contract's set does not
             # keep inside it, and that the proof reads, is an assumption; so are the invariance's.
             B = c.start.predicate
-            f = self.field_under(leaf.controller, with_cost=True)
+            f = self.ctx.field_under(leaf.controller, with_cost=True)
             V = c.certificate
             reads = [relaxed(B), self._target(leaf), leaf.failure.predicate if leaf.failure is not None else sp.false]
             if V is not None:
                 reads += [V, lie_derivative(V, f)]
             # An exits contract ends when the state leaves B: B bounds it for as long as the claim runs.
-            result = self.scoped(result, reads, relaxed(B), kept_by="B keeps it inside while the contract runs"
+            result = self.ctx.scoped(result, reads, relaxed(B), kept_by="B keeps it inside while the contract runs"
                                  if c.exits else "the proved invariant set keeps it inside")
             invariance = self._invariance.get(leaf.name)
             if invariance is not None and not c.exits:
@@ -144,10 +156,10 @@ class Contracts(SampledChecks):
         return result
 
     def _fts_unscoped(self, leaf: TreeNode, c: FtsSpec) -> Result:
-        D = self.domain
+        D = self.ctx.domain
         assert D is not None
         claim = f"FTS of {leaf.name}"
-        f = self.field_under(leaf.controller, with_cost=True)
+        f = self.ctx.field_under(leaf.controller, with_cost=True)
         if not f:
             return assumed_unknown(claim, "the controller has no closed form to differentiate (a learned leaf)")
         B = c.start.predicate
@@ -158,14 +170,14 @@ class Contracts(SampledChecks):
         # solution from B may reach its boundary: every other claim is proved on that closure too.
         h = as_constraints(sp.to_nnf(B))
         closed = relaxed(B)
-        steps.append(("B ∩ F = ∅", _on_closure(disjoint(B, F, D, "B ∩ F = ∅", seed=self.seed), B, closed,
-                                               lambda: disjoint(closed, F, D, "cl(B) ∩ F = ∅", seed=self.seed))))
+        steps.append(("B ∩ F = ∅", _on_closure(disjoint(B, F, D, "B ∩ F = ∅", seed=self.ctx.seed), B, closed,
+                                               lambda: disjoint(closed, F, D, "cl(B) ∩ F = ∅", seed=self.ctx.seed))))
         if c.exits:
             pass  # reach S or leave B: nothing to prove about staying in B
         elif h is None:
             steps.append(("B invariant", assumed_unknown("B invariant", "B is not a conjunction of inequalities")))
         else:
-            steps.append(("B invariant", invariant(h, f, D, "B invariant under the leaf", seed=self.seed,
+            steps.append(("B invariant", invariant(h, f, D, "B invariant under the leaf", seed=self.ctx.seed,
                                                    max_boxes=200_000)))
             self._invariance[leaf.name] = steps[-1][1]  # the safe promise rests on it too
         V, eps, lam = c.certificate, c.decrease, c.rate
@@ -177,7 +189,7 @@ class Contracts(SampledChecks):
         B = closed
         singular = singular_sets(V)
         outside = sp.And(B, sp.Not(S))
-        wrapped = [st.name for st in self.spec.states.values()
+        wrapped = [st.name for st in self.ctx.spec.states.values()
                    if st.angle and st.symbol in V.free_symbols and not periodic_in(V, st.symbol)]
         if wrapped:
             # V(x(t)) is continuous along a solution only if V is: on an angle that wraps, V must
@@ -192,11 +204,11 @@ class Contracts(SampledChecks):
             Vdot = lie_derivative(V, f)
             if lam is not None:
                 steps.append(("V̇ ≤ −λV on B ∖ S", is_empty(sp.And(outside, Vdot + lam * V > 0), D,
-                                                             "V̇ ≤ −λV on B ∖ S", seed=self.seed, max_boxes=200_000)))
+                                                             "V̇ ≤ −λV on B ∖ S", seed=self.ctx.seed, max_boxes=200_000)))
             else:
                 assert eps is not None
                 steps.append(("V̇ ≤ −ε on B ∖ S", is_empty(sp.And(outside, Vdot > -eps), D, "V̇ ≤ −ε on B ∖ S",
-                                                            seed=self.seed, max_boxes=200_000)))
+                                                            seed=self.ctx.seed, max_boxes=200_000)))
         refuted = _first_refuted(claim, steps)
         if refuted is not None:
             return refuted
@@ -207,7 +219,7 @@ class Contracts(SampledChecks):
         invariance = steps[1][1] if not c.exits else None
         caveat = (f"; B invariant: {invariance.detail.split('; ')[-1]}" if invariance is not None and invariance.detail
                   else "; reaches S or leaves B (exits)" if c.exits else "")
-        if is_empty(outside, D, seed=self.seed, max_boxes=2_000, deadline=1.0).verdict is Verdict.PROVED:
+        if is_empty(outside, D, seed=self.ctx.seed, max_boxes=2_000, deadline=1.0).verdict is Verdict.PROVED:
             return Result(claim, Verdict.PROVED, "B ⊆ S: B ∩ F = ∅" + ("" if c.exits else ", B invariant"),
                           extra={"tau": 0.0},
                           detail=f"τ = 0: every state of B is in S already{caveat}")
@@ -232,21 +244,21 @@ class Contracts(SampledChecks):
         """ln(b / c)/λ, rounded up, with b ≥ sup_B V (intervals on a box cover of B) and c > 0 proved
         ≤ V on B ∖ S (an emptiness claim, for c a little below the smallest sampled value): while
         outside S, V(t) ≤ V(0)e^{−λt}, and a state of B with V < c is in S."""
-        assert self.domain is not None
+        assert self.ctx.domain is not None
         try:
-            lo, hi = cover(B, self.domain)
-            _, vhi = interval_value(V, self.domain.symbols, lo, hi)
+            lo, hi = cover(B, self.ctx.domain)
+            _, vhi = interval_value(V, self.ctx.domain.symbols, lo, hi)
             lam_lo = constant_interval(lam)[0]
         except UnsupportedExpression:
             return None
         top = float(np.max(vhi)) if len(vhi) else 0.0
-        X = self.sample(outside, 4096, self.seed + 11)
+        X = self.ctx.sample(outside, 4096, self.ctx.seed + 11)
         if S is not None:  # the infimum sits just outside S: states of a shell around S's cover
             X = np.vstack([X, self._shell_samples(S, outside, 4096)]) if len(X) else X
         if len(X) == 0:
             return None
         with np.errstate(all="ignore"):
-            values = np.broadcast_to(np.asarray(float_function(self.domain.symbols, V)(*X.T), dtype=float), (len(X),))
+            values = np.broadcast_to(np.asarray(float_function(self.ctx.domain.symbols, V)(*X.T), dtype=float), (len(X),))
         smallest = float(np.nanmin(values)) if np.isfinite(values).any() else 0.0
         if not (smallest > 0 and np.isfinite(top) and lam_lo > 0):
             return None
@@ -254,7 +266,7 @@ class Contracts(SampledChecks):
         # with ln(1/share), so small shares cost little.
         for share in (0.9, 0.5, 0.25, 0.1, 0.01, 0.001):
             c = sp.Rational(f"{smallest * share:.3g}")
-            if c > 0 and is_empty(sp.And(outside, V < c), self.domain, seed=self.seed, max_boxes=50_000,
+            if c > 0 and is_empty(sp.And(outside, V < c), self.ctx.domain, seed=self.ctx.seed, max_boxes=50_000,
                                   deadline=10.0).verdict is Verdict.PROVED:
                 c_low = constant_interval(c)[0]
                 ratio = np.nextafter(top / c_low, np.inf)
@@ -267,21 +279,21 @@ class Contracts(SampledChecks):
         a certificate centred in S takes its smallest values outside S (a guess for c only)."""
         from btlang.regions.dispatch import vectorize_predicate
 
-        assert self.domain is not None
+        assert self.ctx.domain is not None
         try:
-            lo, hi = cover(S, self.domain, max_boxes=256)
+            lo, hi = cover(S, self.ctx.domain, max_boxes=256)
         except UnsupportedExpression:
-            return np.zeros((0, len(self.domain.symbols)))
+            return np.zeros((0, len(self.ctx.domain.symbols)))
         if len(lo) == 0:
-            return np.zeros((0, len(self.domain.symbols)))
-        dlo, dhi = self.domain.float_box
+            return np.zeros((0, len(self.ctx.domain.symbols)))
+        dlo, dhi = self.ctx.domain.float_box
         pad = (hi - lo) / 4 + 1e-9 * np.maximum(np.abs(lo), 1.0)
         lo, hi = np.maximum(lo - pad, dlo), np.minimum(hi + pad, dhi)
-        rng = np.random.default_rng(self.seed + 12)
+        rng = np.random.default_rng(self.ctx.seed + 12)
         k = rng.integers(0, len(lo), n)
         X = lo[k] + rng.random((n, lo.shape[1])) * (hi[k] - lo[k])
         with np.errstate(all="ignore"):
-            keep = np.broadcast_to(np.asarray(vectorize_predicate(list(self.domain.symbols), outside)(*X.T),
+            keep = np.broadcast_to(np.asarray(vectorize_predicate(list(self.ctx.domain.symbols), outside)(*X.T),
                                               dtype=bool), (n,))
         return X[keep]
 
@@ -291,9 +303,9 @@ class Contracts(SampledChecks):
         refuted = _first_refuted(claim, steps)
         if refuted is not None:
             return refuted
-        g = self.spec.guarantees
+        g = self.ctx.spec.guarantees
         horizon = g.horizon if g is not None else 150.0
-        starts = self.sample(B, self.samples, self.seed + 7)
+        starts = self.ctx.sample(B, self.ctx.samples, self.ctx.seed + 7)
         if leaf.fts is not None and leaf.fts.exits:
             reach = self._reach(starts, leaf.controller, sp.Or(S, sp.Not(B)), horizon,
                                 f"{leaf.name} reaches S or leaves B", entry=B)
@@ -312,12 +324,12 @@ class Contracts(SampledChecks):
 
     def _time_bound(self, B: Any, V: Any, eps: Any) -> float | None:
         """(sup_B V − inf_B V)/ε, rounded up, from intervals on a box cover of B ∩ D."""
-        assert self.domain is not None
-        lo, hi = cover(B, self.domain)
+        assert self.ctx.domain is not None
+        lo, hi = cover(B, self.ctx.domain)
         if len(lo) == 0:
             return 0.0
         try:
-            vlo, vhi = interval_value(V, self.domain.symbols, lo, hi)
+            vlo, vhi = interval_value(V, self.ctx.domain.symbols, lo, hi)
             eps_lo = constant_interval(eps)[0]
         except UnsupportedExpression:
             return None

@@ -1,4 +1,4 @@
-"""Convergence of any tree from its leaves' contracts: the leaf graph (COMPOSITION.md §4).
+"""Convergence of any tree from its leaves' contracts: the leaf graph (docs/checks.md).
 
 Setting: B₀ is proved invariant under the tree (:mod:`.tree_safety`), so the state never leaves
 it. The leaves of the partition P that can be active in B₀ are the candidates; their operating
@@ -30,7 +30,7 @@ sliding mode along a switching surface is not covered.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import sympy as sp
 
@@ -38,6 +38,7 @@ from btlang.check.activity import Activity, Assignment, Bits
 from btlang.check.clocks import ClockBound, clock_bound, clocks
 from btlang.check.closure import closure_superset, has_jump
 from btlang.check.context import MAX_CHECK_REGION_NODES, CheckContext
+from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.graph import find_cycle, longest_path, point_text, reachable
 from btlang.check.report import assumed_unknown
 from btlang.regions.constraints import as_constraints, relaxed
@@ -79,17 +80,25 @@ class _Stop(Exception):
         self.result = result
 
 
-class LeafGraph(CheckContext):
-    def leaf_graph(self) -> None:
-        """The tree reaches its goal from B₀ within τ₀, composed from the leaves' activities."""
-        g = self.spec.guarantees
-        if g is None or self.domain is None or (g.unsafe is None and g.goal is None):
+class LeafGraph(Stage):
+    """The tree reaches its goal from B₀ within τ₀, composed from the leaves' activities: those
+    the contracts and the template's Assumption 3 establish, on B₀ proved invariant by the
+    tree-safety stage."""
+
+    def __init__(self, ctx: CheckContext, safety: SafetyFacts, activities: Sequence[Activity]) -> None:
+        super().__init__(ctx)
+        self.safety = safety
+        self.activities = tuple(activities)
+
+    def run(self) -> None:
+        g = self.ctx.spec.guarantees
+        if g is None or self.ctx.domain is None or (g.unsafe is None and g.goal is None):
             return
         title = "the tree reaches its goal from B₀ within τ₀ (leaf graph of the contracts)"
-        reference = "sequential composition (COMPOSITION §4; docs/checks.md)"
+        reference = "sequential composition (docs/checks.md)"
         if g.unsafe is None:
             # A named goal is a claim: left unchecked, it must not let "guarantees hold" through.
-            self.report.add("tree-convergence", title, reference, assumed_unknown(
+            self.ctx.report.add("tree-convergence", title, reference, assumed_unknown(
                 "tree convergence", "the leaf graph is built on a start set proved invariant under "
                 "the tree, which needs guarantees.unsafe: name the region the tree must avoid"))
             return
@@ -97,41 +106,41 @@ class LeafGraph(CheckContext):
             result = self._converges()
         except _Stop as stop:
             result = stop.result
-        self.report.add("tree-convergence", title, reference, result)
+        self.ctx.report.add("tree-convergence", title, reference, result)
         if result.verdict.passes:
-            self.report.bounds["tau0"] = result.extra["tau0"]
+            self.ctx.report.bounds["tau0"] = result.extra["tau0"]
 
     # --- small proofs ------------------------------------------------------------------------
     # Every set claim the graph rests on is proved over the domain box: each predicate is logged
     # in ``_read``, and the verdict is scoped by all of them (a coordinate they read and that B₀
     # does not keep inside the box is an assumption of the verdict).
     def _empty(self, p: Any, max_boxes: int = 20_000, deadline: float = 5.0) -> bool:
-        assert self.domain is not None
+        assert self.ctx.domain is not None
         self._read.append(p)
-        return is_empty(p, self.domain, seed=self.seed, max_boxes=max_boxes, deadline=deadline).verdict \
+        return is_empty(p, self.ctx.domain, seed=self.ctx.seed, max_boxes=max_boxes, deadline=deadline).verdict \
             is Verdict.PROVED
 
     def _subset(self, a: Any, b: Any) -> Result:
-        assert self.domain is not None
+        assert self.ctx.domain is not None
         self._read += [a, b]
-        return subset(a, b, self.domain, seed=self.seed, max_boxes=50_000, deadline=10.0)
+        return subset(a, b, self.ctx.domain, seed=self.ctx.seed, max_boxes=50_000, deadline=10.0)
 
     def _closure(self, p: Any) -> Any:
         if p not in self._closures:
-            self._closures[p] = closure_superset(p, self.domain_box)
+            self._closures[p] = closure_superset(p, self.ctx.domain_box)
         return self._closures[p]
 
     # --- the graph ---------------------------------------------------------------------------
     def _converges(self) -> Result:
-        g = self.spec.guarantees
-        assert self.domain is not None and g is not None
+        g = self.ctx.spec.guarantees
+        assert self.ctx.domain is not None and g is not None
         claim = "tree convergence"
-        safety = next((c for c in self.report.checks if c.key == "tree-safety"), None)
+        safety = self.safety.tree_safety
         if safety is None or not safety.verdict.passes:
             return assumed_unknown(claim, "needs B₀ proved invariant under the tree (tree-safety)")
         if g.goal is None:
             return assumed_unknown(claim, "name the goal region: guarantees.goal")
-        large = [(lf.node.name, size) for lf in self.compiled.partition if (size := self.region_too_large(lf))]
+        large = [(lf.node.name, size) for lf in self.ctx.compiled.partition if (size := self.ctx.region_too_large(lf))]
         if large:
             name, size = max(large, key=lambda item: item[1])
             return assumed_unknown(claim, f"{len(large)} operating regions are too large to compose ({name}'s has "
@@ -139,19 +148,19 @@ class LeafGraph(CheckContext):
                                           "split the tree into subtrees checked on their own")
         # Tree safety proves {h ≥ 0} invariant: B₀ with strict inequalities relaxed. The graph is
         # built on that set, so a state on the boundary of a strict B₀ is not lost.
-        self._B0 = relaxed(self.start_set())
-        self._goal, self._bits = self.region(g.goal), Bits(self.spec)
+        self._B0 = relaxed(self.ctx.start_set())
+        self._goal, self._bits = self.ctx.region(g.goal), Bits(self.ctx.spec)
         self._closures: dict[Any, Any] = {}
         self._read: list[Any] = [self._B0]
         if len(self._bits) > GRAPH_BITS:
             return assumed_unknown(claim, f"more than {GRAPH_BITS} switching bits")
         leaves = self._leaves()
-        clock_list = clocks(self.spec, self.domain)
-        every_region = [self.compiled.concrete(lf.node.omega) for lf in leaves.values()]
+        clock_list = clocks(self.ctx.spec, self.ctx.domain)
+        every_region = [self.ctx.compiled.concrete(lf.node.omega) for lf in leaves.values()]
         clocked: dict[str, ClockBound] = {}
         for name, lf in leaves.items():
             if lf.node.node.kind == "action":
-                bound = clock_bound(lf.anywhere, every_region, clock_list, self.domain, self.seed)
+                bound = clock_bound(lf.anywhere, every_region, clock_list, self.ctx.domain, self.ctx.seed)
                 if bound is not None:
                     clocked[name] = bound
         for lf in leaves.values():
@@ -207,21 +216,21 @@ class LeafGraph(CheckContext):
             del edges[gone[0]][gone[1]]
         live = reachable(edges, sources)
         edges = {a: {b: e for b, e in out.items() if b in live} for a, out in edges.items() if a in live}
-        result = self._verdict(claim, edges, clocked, safety.result)
+        result = self._verdict(claim, edges, clocked, safety)
         if result.verdict.passes:
             # The graph's set claims are proved over the domain: scoped by the invariant set.
             reads = [*self._read, self._goal, *every_region,
                      *(e for acts in self._activities.values() for a in acts for e in (a.entry, a.within, a.target)),
-                     *(self.spec.dynamics[c.clock.name] for c in clocked.values())]
-            result = self.scoped(result, reads, self._B0)
+                     *(self.ctx.spec.dynamics[c.clock.name] for c in clocked.values())]
+            result = self.ctx.scoped(result, reads, self._B0)
         return result
 
     def _no_handover(self, edge: "_Edge") -> bool:
         """Proved: no handover along this edge (none at all, or all of them inside the goal)."""
-        assert self.domain is not None
+        assert self.ctx.domain is not None
         edge.checked = True
         self._read.append(edge.narrow)
-        found = nonempty(edge.narrow, self.domain, seed=self.seed, max_boxes=5_000, deadline=2.0)
+        found = nonempty(edge.narrow, self.ctx.domain, seed=self.ctx.seed, max_boxes=5_000, deadline=2.0)
         edge.witness = found.witness
         if found.verdict is Verdict.REFUTED:
             return True
@@ -229,8 +238,8 @@ class LeafGraph(CheckContext):
 
     def _leaves(self) -> dict[str, _Leaf]:
         out = {}
-        for leaf in self.compiled.partition:
-            omega = self.compiled.concrete(leaf.omega)
+        for leaf in self.ctx.compiled.partition:
+            omega = self.ctx.compiled.concrete(leaf.omega)
             regions = {}
             for m in self._bits.assignments():
                 region = sp.And(self._bits.refined(omega, m), self._B0)
@@ -244,7 +253,7 @@ class LeafGraph(CheckContext):
         """The leaf's activities, each checked to end its turn: at its target the leaf is inactive
         or the goal is reached, and an activity bound's W contains every state where it is active."""
         claim = "tree convergence"
-        acts = [a for a in getattr(self, "activities", []) if a.leaf == lf.name]
+        acts = [a for a in self.activities if a.leaf == lf.name]
         if not acts:
             raise _Stop(Result(claim, Verdict.UNKNOWN, "leaf graph", detail=f"leaf {lf.name} has no contract and no "
                                "clock bounds its operating region: nothing bounds how long it stays active"))
@@ -273,15 +282,15 @@ class LeafGraph(CheckContext):
             if covered.verdict is Verdict.PROVED:
                 return [0]
         else:
-            assert self.domain is not None
+            assert self.ctx.domain is not None
             for k, a in enumerate(acts):  # one activity covering all: fewer edges (a small budget each)
-                if subset(outside, a.entry, self.domain, seed=self.seed, max_boxes=500, deadline=0.3,
+                if subset(outside, a.entry, self.ctx.domain, seed=self.ctx.seed, max_boxes=500, deadline=0.3,
                           falsify_samples=256).verdict is Verdict.PROVED:
                     return [k]
             covered = self._subset(outside, sp.Or(*[a.entry for a in acts]))
         if covered.verdict is Verdict.PROVED:
-            assert self.domain is not None
-            return [k for k, a in enumerate(acts) if disjoint(outside, a.entry, self.domain, seed=self.seed,
+            assert self.ctx.domain is not None
+            return [k for k, a in enumerate(acts) if disjoint(outside, a.entry, self.ctx.domain, seed=self.ctx.seed,
                                                                max_boxes=20_000, deadline=5.0).verdict
                     is not Verdict.PROVED]
         # Unknown, not refuted, even with a verified uncovered state: the handover set is a
@@ -324,13 +333,13 @@ class LeafGraph(CheckContext):
 
     def _face_rule(self, within: Any, src: _Leaf, dst: _Leaf, omega_j: Any) -> Any:
         constraints = as_constraints(sp.to_nnf(within))
-        if constraints is not None and any(irregularity(b, self.domain_box, allow_abs_products=True) is not None
+        if constraints is not None and any(irregularity(b, self.ctx.domain_box, allow_abs_products=True) is not None
                                            for b in constraints):
             constraints = None  # the face argument differentiates b_k: it must be C¹
         fields = []
         for lf in (src, dst):
             node = lf.node.node
-            f = self.field_under(node.controller, with_cost=True) if node.kind == "action" else None
+            f = self.ctx.field_under(node.controller, with_cost=True) if node.kind == "action" else None
             fields.append(None if not f or any(has_jump(fx) for fx in f.values()) else f)  # continuous only
         on_faces = constraints is not None and fields[1] is not None and self._misses_interior(constraints, omega_j)
         # W may be open (a template activity's set): a turn in it ends on its closure.
@@ -363,16 +372,14 @@ class LeafGraph(CheckContext):
         parts.append(f"then {' → '.join(self._label(n) for n in path) or 'no action'}")
         parts.append("edges " + (", ".join(f"{self._label(a)} → {self._label(b)}" for a in edges for b in edges[a])
                                  or "none"))
+        basis = {"tree-safety": safety} | {k: r for a in acts for k, r in a.basis}
         if tested:
-            keys = {"tree-safety"} | {k for a in acts for k in a.source.split(", ")}
-            parts.append("tested, not proved: " + ", ".join(c.key for c in self.report.checks
-                                                            if c.key in keys and c.verdict is Verdict.TESTED))
+            parts.append("tested, not proved: " + ", ".join(k for k, r in basis.items() if r.verdict is Verdict.TESTED))
         method = "leaf graph: clocks, coverage, activities, acyclic handovers"
         result = Result(claim, Verdict.TESTED if tested else Verdict.PROVED, method, detail="; ".join(parts),
                         extra={"tau0": T + longest, "path": [n for n, _ in path], "T": T})
         # The parts' assumptions carry over: the claim holds only under every condition they rest on.
-        sources = {k for a in acts for k in a.source.split(", ")}
-        return inherit(result, safety, *(c.result for c in self.report.checks if c.key in sources))
+        return inherit(result, *basis.values())
 
 
 def _handover_points(W: Any, omega_j: Any, B0: Any, constraints: list[Any] | None, f_j: dict[Any, Any] | None,

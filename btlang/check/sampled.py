@@ -11,7 +11,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
-from btlang.check.context import CheckContext
+from btlang.check.facts import Stage
 from btlang.check.report import assumed_unknown, timed
 from region_checker import Result, Verdict
 from region_checker.evaluate import float_function
@@ -112,27 +112,29 @@ def _worker_simulator(spec_path: str) -> tuple[list[Any], Any]:
     return [st.symbol for st in spec.states.values()], Simulator(compile_tree(spec))
 
 
-class SampledChecks(CheckContext):
+class SampledStage(Stage):
+    """A stage with tested claims: reach times and invariance from simulated starts."""
+
     def _reach_times(self, starts: NDArray[np.float64], controller: str | None, target: Any, stay_in: Any,
                      horizon: float, halved: bool = False) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """:func:`reach_times` over pieces of ``chunk_size`` starts (fixed by the sample count, never
         by the workers: the verdict and its numbers are the same on 1 or N workers), on the
         context's executor when it has one (the campaign seam: a process pool or Dask)."""
-        assert self.domain is not None
-        pieces = [starts[k:k + self.chunk_size] for k in range(0, len(starts), self.chunk_size)]
-        if self.executor is None or len(pieces) == 1:
-            sim, symbols = self.simulator(), list(self.domain.symbols)
+        assert self.ctx.domain is not None
+        pieces = [starts[k:k + self.ctx.chunk_size] for k in range(0, len(starts), self.ctx.chunk_size)]
+        if self.ctx.executor is None or len(pieces) == 1:
+            sim, symbols = self.ctx.simulator(), list(self.ctx.domain.symbols)
             parts = [reach_times(sim, symbols, piece, controller, target, stay_in, horizon, halved=halved)
                      for piece in pieces]
         else:
             from btlang.sim.workers import run_tasks
 
-            if self.spec_path is None:
+            if self.ctx.spec_path is None:
                 raise ValueError("a Checker with an executor needs spec_path (the workers load the spec)")
-            tasks = [(self.spec_path, controller, target, stay_in, piece, horizon, halved) for piece in pieces]
-            parts = run_tasks(self.executor, reach_piece, tasks,
-                              lambda k: f"tested check: starts {k * self.chunk_size}–"
-                                        f"{k * self.chunk_size + len(pieces[k]) - 1} of seed {self.seed}")
+            tasks = [(self.ctx.spec_path, controller, target, stay_in, piece, horizon, halved) for piece in pieces]
+            parts = run_tasks(self.ctx.executor, reach_piece, tasks,
+                              lambda k: f"tested check: starts {k * self.ctx.chunk_size}–"
+                                        f"{k * self.ctx.chunk_size + len(pieces[k]) - 1} of seed {self.ctx.seed}")
         if halved:  # each piece is [its starts at dt; at dt/2]: all at dt first, then all at dt/2
             parts = [(t[: len(t) // 2], e[: len(e) // 2]) for t, e in parts] + \
                     [(t[len(t) // 2:], e[len(e) // 2:]) for t, e in parts]
@@ -146,10 +148,10 @@ class SampledChecks(CheckContext):
         unknown, with the simulation as evidence."""
         from region_checker.vector_field import certify_exit, lie_derivative, project_to_boundary
 
-        starts = self.sample(inside, self.samples, self.seed + 2)
+        starts = self.ctx.sample(inside, self.ctx.samples, self.ctx.seed + 2)
         if len(starts) == 0:
             return unknown
-        assert self.domain is not None
+        assert self.ctx.domain is not None
         X = starts
         # A fixed step can step over a thin exit: no exit counts only when half the step sees none
         # either (and an exit seen at half the step is evidence like any other).
@@ -163,15 +165,15 @@ class SampledChecks(CheckContext):
                           samples=len(X))
         rows = np.flatnonzero(left)
         if constraints is not None and f is not None:
-            h_fns = [float_function(self.domain.symbols, h) for h in constraints]
+            h_fns = [float_function(self.ctx.domain.symbols, h) for h in constraints]
             for k in rows[:10]:
                 for i, h in enumerate(constraints):
                     # The constraint the trajectory crossed: project onto its boundary, certify there.
                     with np.errstate(all="ignore"):
                         if float(np.asarray(h_fns[i](*first_outside[k])).ravel()[0]) >= 0:
                             continue
-                    x0 = project_to_boundary(h, self.domain.symbols, last_inside[k])
-                    exit_ = certify_exit(constraints, i, lie_derivative(h, f), f, self.domain, x0)
+                    x0 = project_to_boundary(h, self.ctx.domain.symbols, last_inside[k])
+                    exit_ = certify_exit(constraints, i, lie_derivative(h, f), f, self.ctx.domain, x0)
                     if exit_ is not None:
                         return Result(unknown.claim, Verdict.REFUTED,
                                       "simulation, then the exit certified by intervals",
@@ -183,15 +185,15 @@ class SampledChecks(CheckContext):
         return Result(unknown.claim, Verdict.UNKNOWN, "simulation (RK4, dt = 0.01 s)",
                       detail=(f"{len(rows)} of {len(X)} simulated starts left the set within 20 s (evidence "
                               "against invariance, not certified)"),
-                      counterexample={s.name: float(v) for s, v in zip(self.domain.symbols, starts[k])})
+                      counterexample={s.name: float(v) for s, v in zip(self.ctx.domain.symbols, starts[k])})
 
     def _exits(self, starts: NDArray[np.float64], controller: str | None, inside: Any, dt: float,
                horizon: float = 20.0) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
         """RK4 at step ``dt`` from each start for ``horizon`` seconds: which left ``inside``, and
         the last state inside and the first outside of each that did."""
-        assert self.domain is not None
-        sim = self.simulator()
-        fn = float_function(self.domain.symbols, inside)
+        assert self.ctx.domain is not None
+        sim = self.ctx.simulator()
+        fn = float_function(self.ctx.domain.symbols, inside)
         X = starts.copy()
         left = np.zeros(len(X), dtype=bool)
         last_inside, first_outside = X.copy(), X.copy()
@@ -213,20 +215,20 @@ class SampledChecks(CheckContext):
         outside the target (see :mod:`btlang.check.equilibria`)."""
         from btlang.check.equilibria import rest_point
 
-        assert self.domain is not None
-        field = self.field_under(controller)
-        g = self.spec.guarantees
+        assert self.ctx.domain is not None
+        field = self.ctx.field_under(controller)
+        g = self.ctx.spec.guarantees
         named = []
         for eq in (g.safety_equilibrium, g.goal_equilibrium) if g is not None else ():
             if eq:
-                named.append({self.spec.states[k].symbol: v for k, v in eq.items()})
-        lo, hi = self.domain.float_box
-        sim = self.simulator()
+                named.append({self.ctx.spec.states[k].symbol: v for k, v in eq.items()})
+        lo, hi = self.ctx.domain.float_box
+        sim = self.ctx.simulator()
 
         def numeric(X: NDArray[np.float64]) -> NDArray[np.float64]:
             return sim.plant(X, sim.inputs(X, np.full(len(X), -1), only=controller))
 
-        point = rest_point(list(self.domain.symbols), field, numeric, entry, target, lo, hi, starts, named)
+        point = rest_point(list(self.ctx.domain.symbols), field, numeric, entry, target, lo, hi, starts, named)
         if point is None:
             return None
         text = ", ".join(f"{s.name} = {sp.sstr(v)}" for s, v in point.items())
@@ -246,7 +248,7 @@ class SampledChecks(CheckContext):
             stuck = self._rest_point(controller, entry, target, starts, claim)
             if stuck is not None:
                 return stuck
-        assert self.domain is not None
+        assert self.ctx.domain is not None
         n = len(starts)
         # Every start at dt and at dt/2 together: the outcome must not depend on the step.
         t_both, escaped_both = self._reach_times(starts, controller, target, stay_in, horizon, halved=True)
@@ -258,7 +260,7 @@ class SampledChecks(CheckContext):
             return Result(claim, Verdict.UNKNOWN, "simulation (RK4, dt = 0.01 s)",
                           detail=(f"{int(missed.sum())} of {n} sampled starts failed; this one {why} "
                                   "(evidence against, not a proof)"),
-                          counterexample={s.name: float(v) for s, v in zip(self.domain.symbols, starts[k])})
+                          counterexample={s.name: float(v) for s, v in zip(self.ctx.domain.symbols, starts[k])})
         unresolved = self._unresolved(starts, t_hit, escaped, t_half, escaped_half, claim)
         if unresolved is not None:
             return unresolved
@@ -267,7 +269,7 @@ class SampledChecks(CheckContext):
                                                f"outcome reproduced at dt = {REACH_DT / 2:g} s)",
                         detail=f"all {n} arrived; worst time {worst:.1f} s, mean {float(np.nanmean(t_hit)):.1f} s",
                         samples=n, extra={"worst_time": worst})
-        if self.validated and entry is not None:
+        if self.ctx.validated and entry is not None:
             return self._validated_reach(tested, controller, entry, target, stay_in, horizon)
         return tested
 
@@ -279,7 +281,7 @@ class SampledChecks(CheckContext):
         :data:`WORST_TIME_AGREEMENT`. A fixed-step RK4 can damp a fast rotation into the target, or step over
         a thin region, at a step its dynamics do not allow; single arrival times of a switching
         law may move by a swing between the two steps without the outcome changing."""
-        assert self.domain is not None
+        assert self.ctx.domain is not None
         arrived, arrived_half = ~np.isnan(t_hit) & ~escaped, ~np.isnan(t_half) & ~escaped_half
         differs = (arrived != arrived_half) | (escaped != escaped_half)
 
@@ -293,7 +295,7 @@ class SampledChecks(CheckContext):
                           detail=(f"integration not resolved: for {int(differs.sum())} of {len(starts)} sampled starts "
                                   f"the two steps disagree; this one {outcome(t_hit[k], escaped[k])} at dt = "
                                   f"{REACH_DT:g} s and {outcome(t_half[k], escaped_half[k])} at dt = {REACH_DT / 2:g} s"),
-                          witness={s.name: float(v) for s, v in zip(self.domain.symbols, starts[k])})
+                          witness={s.name: float(v) for s, v in zip(self.ctx.domain.symbols, starts[k])})
         if arrived.any():
             worst, worst_half = float(np.nanmax(t_hit[arrived])), float(np.nanmax(t_half[arrived]))
             if abs(worst - worst_half) > 2 * REACH_DT + WORST_TIME_AGREEMENT * max(worst, worst_half):
@@ -311,8 +313,8 @@ class SampledChecks(CheckContext):
         from region_checker.flow import SampledLoop, reach_avoid
         from region_checker.search import cover
 
-        assert self.domain is not None
-        spec = self.spec
+        assert self.ctx.domain is not None
+        spec = self.ctx.spec
         ctrl = spec.controllers.get(controller) if controller else None
         if ctrl is None or not hasattr(ctrl, "outputs"):
             return _with(tested, "validated integration: not tried (the controller is not an expression)")
@@ -323,11 +325,11 @@ class SampledChecks(CheckContext):
                 u = sp.Min(sp.Max(u, inp.bounds[0]), inp.bounds[1])
             controls.append(u)
         try:
-            loop = SampledLoop(self.domain.symbols, [spec.dynamics[n] for n in spec.states],
+            loop = SampledLoop(self.ctx.domain.symbols, [spec.dynamics[n] for n in spec.states],
                                [i.symbol for i in spec.inputs.values()], controls, 0.01)
         except UnsupportedExpression as err:
             return _with(tested, f"validated integration: not tried ({err})")
-        lo, hi = cover(entry, self.domain, max_boxes=VALIDATED_BOXES // 4)
+        lo, hi = cover(entry, self.ctx.domain, max_boxes=VALIDATED_BOXES // 4)
         total = float(np.prod(hi - lo, axis=1).sum()) or 1.0
         proved_volume, worst, seconds, reasons = 0.0, 0.0, 0.0, []
         for round_ in range(VALIDATED_ROUNDS):
@@ -344,7 +346,7 @@ class SampledChecks(CheckContext):
             reasons = [result.reason[k] for k in np.flatnonzero(failed)]
             if not failed.any() or round_ == VALIDATED_ROUNDS - 1 or 2 * failed.sum() > VALIDATED_BOXES:
                 break
-            lo, hi = _bisect(lo[failed], hi[failed], self.domain)
+            lo, hi = _bisect(lo[failed], hi[failed], self.ctx.domain)
         fraction = proved_volume / total
         if not reasons:
             return Result(tested.claim, Verdict.PROVED,

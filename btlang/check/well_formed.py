@@ -6,16 +6,18 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from btlang.check.context import CheckContext
+from btlang.check.facts import Stage
 from btlang.check.report import assumed_unknown, timed
 from btlang.lang.spec import Region, SwitchingRegion
 from region_checker import Result, Verdict, disjoint, nonempty
 
 
-class WellFormedness(CheckContext):
-    def well_formedness(self) -> None:
-        rep, spec = self.report, self.spec
-        if self.domain is None:
+class WellFormedness(Stage):
+    """Def. 1 for every action, every named region non-empty, the operating regions a partition."""
+
+    def run(self) -> None:
+        rep, spec = self.ctx.report, self.ctx.spec
+        if self.ctx.domain is None:
             missing = [n for n, b in spec.domain.items() if b is None]
             rep.add("domain", "bounded domain for the checks", "—",
                     assumed_unknown("domain", f"states without bounds: {', '.join(missing)}; give them "
@@ -30,25 +32,25 @@ class WellFormedness(CheckContext):
                 assert isinstance(part, Region)
                 name = part.name or "success"
                 rep.add(f"disjoint:{leaf.name}:{name}", f"{leaf.name}: success {name} ∩ failure = ∅",
-                        "Def. 1", disjoint(part.predicate, leaf.failure.predicate, self.domain,
-                                           f"S ∩ F = ∅ for {leaf.name}", seed=self.seed))
+                        "Def. 1", disjoint(part.predicate, leaf.failure.predicate, self.ctx.domain,
+                                           f"S ∩ F = ∅ for {leaf.name}", seed=self.ctx.seed))
         for name, pred in spec.regions.items():
             rep.add(f"nonempty:{name}", f"region {name} is non-empty", "—",
-                    nonempty(pred, self.domain, f"{name} ≠ ∅", seed=self.seed))
+                    nonempty(pred, self.ctx.domain, f"{name} ≠ ∅", seed=self.ctx.seed))
         rep.add("partition", "operating regions partition the state space", "Thm. (operating regions)",
                 self._partition())
 
     @timed
     def _partition(self) -> Result:
         """Leaf Ω's pairwise disjoint and covering, as boolean formulas over the atoms (exact)."""
-        leaves = self.compiled.partition
+        leaves = self.ctx.compiled.partition
         omegas = [r.omega for r in leaves]
-        atoms = sorted(self.compiled.abstract_atoms_in(omegas), key=str)
+        atoms = sorted(self.ctx.compiled.abstract_atoms_in(omegas), key=str)
         if len(atoms) > 16:
             return assumed_unknown("partition", f"{len(atoms)} atoms: too many for the exact truth table")
         rows = np.arange(2 ** len(atoms))
         cols = {a: ((rows >> k) & 1).astype(bool) for k, a in enumerate(atoms)}
-        masks = np.stack(self.compiled.evaluate(omegas, cols, len(rows)))
+        masks = np.stack(self.ctx.compiled.evaluate(omegas, cols, len(rows)))
         counts = masks.sum(axis=0)
         if np.all(counts == 1):
             # Every assignment, with no precondition: success is tested before failure (F = Q ∖ S),
