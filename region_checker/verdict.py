@@ -1,4 +1,4 @@
-"""Verdicts and their evidence (DESIGN.md §1.6).
+"""Verdicts and their evidence.
 
 * ``PROVED`` — a sound argument: symbolic identity, outward-rounded interval branch-and-bound,
   exact algebra.

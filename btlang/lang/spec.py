@@ -1,186 +1,39 @@
-"""Resolution: :class:`~btlang.lang.document.Document` → :class:`Spec`, a typed, checked model.
+"""Resolution: :class:`~btlang.lang.document.Document` → :class:`~btlang.lang.model.Spec`, a
+typed, checked model.
 
-Every expression text is parsed into sympy here (through :mod:`btlang.lang.expr`), every name looked up
-in the one namespace of a spec, dependencies followed lazily so cycles are found and reported at
-the reference that closes them, and the tree numbered in pre-order from 0 (the paper's numbering).
+The sections of a document — states and inputs with their bounds, dynamics, controllers, the tree
+(numbered in pre-order from 0, the paper's numbering), contracts and guarantees — resolved in the
+document's :class:`~btlang.lang.names.Namespace`. The model's classes are re-exported here: this is
+the module a caller loads specs from.
 """
 
 from __future__ import annotations
 
-import dataclasses
-
 import re
-
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import sympy as sp
 
 from btlang.lang import document as d
-from btlang.errors import Location, SpecValidationError, did_you_mean
-from btlang.lang.expr import RESERVED, Typed, build_expression
-from btlang.lang.loader import MAX_TREE_LEVELS, DataPath, LoadedDocument, SourceMap, load_document
-from btlang.mlp import Mlp, MlpFormatError, load_mlp
+from btlang.errors import SpecValidationError, did_you_mean
+from btlang.lang.loader import MAX_TREE_LEVELS, DataPath, LoadedDocument, load_document
+from btlang.lang.model import (ControllerSpec, ExpressionController, FtsSpec, InputVar, MlpControllerSpec, Region,
+                               ResolvedGuarantees, Spec, StateVar, SwitchingRegion, TreeNode)
+from btlang.lang.names import CONTROLLER_NAMES, Namespace, require_identifier
+from btlang.mlp import MlpFormatError, load_mlp
 
-NameKind = Literal["state", "input", "param", "definition", "region", "controller"]
-
-
-@dataclass(frozen=True)
-class StateVar:
-    name: str
-    symbol: sp.Symbol
-    bounds: tuple[sp.Expr, sp.Expr] | None
-    angle: bool
-    cost: bool
-
-
-@dataclass(frozen=True)
-class InputVar:
-    name: str
-    symbol: sp.Symbol
-    bounds: tuple[sp.Expr, sp.Expr] | None
-
-
-@dataclass(frozen=True)
-class Region:
-    """A leaf's success or failure region: a predicate, named when the spec names it."""
-
-    predicate: Any
-    name: str | None = None
-
-
-@dataclass(frozen=True)
-class SwitchingRegion:
-    """Success region with memory (DESIGN §1.4): S = outer if the bit is set, else inner."""
-
-    inner: Region
-    outer: Region
-    initial: Literal["inner", "outer", "auto"]
-    memory: sp.Symbol
-
-    def predicate_with(self, bit: Any) -> Any:
-        return sp.Or(sp.And(bit, self.outer.predicate), sp.And(sp.Not(bit), self.inner.predicate))
-
-
-@dataclass(frozen=True)
-class ExpressionController:
-    name: str
-    outputs: dict[str, sp.Expr]
-
-
-@dataclass(frozen=True)
-class MlpControllerSpec:
-    name: str
-    path: Path
-    inputs: tuple[sp.Expr, ...]
-    input_names: tuple[str, ...]
-    output: str
-    scale: sp.Expr
-    mlp: Mlp | None  # None only when resolved for training (the weights do not exist yet)
-
-
-ControllerSpec = ExpressionController | MlpControllerSpec
-
-
-@dataclass(frozen=True)
-class FtsSpec:
-    """A leaf's finite-time-success contract: from B it reaches its success region, with the
-    ranking certificate V decreasing at rate ε on B outside that region."""
-
-    start: Region
-    certificate: sp.Expr | None  # None: the reach claim is tested by simulation
-    decrease: sp.Expr | None
-    safe: bool = False  # also B ∩ O = ∅
-    safeguarding: bool = False  # safe, and S ⊆ B
-    rate: sp.Expr | None = None  # λ: V̇ ≤ −λV on B ∖ S (then decrease is None)
-    exits: bool = False  # reaches S *or leaves B* within τ; B need not be invariant
-
-
-@dataclass(eq=False)
-class TreeNode:
-    """A node of the resolved tree. ``id`` is its pre-order number; ``path`` its data path."""
-
-    id: int
-    kind: Literal["sequence", "fallback", "action", "condition"]
-    name: str
-    path: DataPath
-    children: list["TreeNode"] = field(default_factory=list)
-    controller: str | None = None
-    success: Region | SwitchingRegion | None = None
-    failure: Region | None = None
-    fts: FtsSpec | None = None
-
-    @property
-    def is_leaf(self) -> bool:
-        return self.kind in ("action", "condition")
-
-    def walk(self) -> Iterator["TreeNode"]:
-        """Pre-order traversal (iterative: deep trees must not hit the recursion limit)."""
-        stack = [self]
-        while stack:
-            node = stack.pop()
-            yield node
-            stack.extend(reversed(node.children))
-
-
-@dataclass(frozen=True)
-class ResolvedGuarantees:
-    theorem: Literal["constant", "switching"]
-    unsafe: str | None
-    goal: str | None
-    high_cost: str | None
-    roles: dict[str, str]
-    b5: Any | None
-    safety_equilibrium: dict[str, sp.Expr] | None = None
-    goal_equilibrium: dict[str, sp.Expr] | None = None
-    samples: int = 200
-    horizon: float = 120.0
-    start: Any | None = None  # B₀, the start set of the tree's guarantees (None: not unsafe)
-
-
-IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
-
-
-def _require_identifier(name: str, kind: str, loc: Any) -> None:
-    """Names are identifiers, as in the .bt grammar: a YAML key may hold any text, and a quote,
-    newline or escape sequence in a name would break out of a DOT or Mermaid label or reach the
-    terminal through `regions`."""
-    if not isinstance(name, str) or IDENTIFIER.fullmatch(name) is None:
-        shown = repr(name)[:40]
-        raise SpecValidationError(f"{shown} cannot name a {kind}", loc,
-                                  "use letters, digits and _ (not first a digit), at most 64 characters")
-
+__all__ = ["ControllerSpec", "ExpressionController", "FtsSpec", "InputVar", "MAX_TREE_NODES", "MlpControllerSpec",
+           "Region", "ResolvedGuarantees", "Spec", "StateVar", "SwitchingRegion", "TreeNode", "load_spec", "resolve"]
 
 # Weights paths print into .bt and YAML and reach the file system: plain path characters only
 # (a quote or newline made `fmt --to bt` print an unparsable file, a NUL byte was a traceback).
 MLP_PATH = re.compile(r"[A-Za-z0-9._/-][A-Za-z0-9._/ -]{0,254}")
 
-MAX_EXPANDED_NODES = 200_000   # a named value's expression tree with every name substituted
 # The region compiler is linear in the tree (shared subexpressions, btlang/regions/compiler.py): about
 # 0.4–0.5 ms per node, 1 000 nodes in 0.4 s. Past this many nodes a user gets this limit, not a
 # silent wait: the tick costs about as the node count too, and `check` composes per leaf.
 MAX_TREE_NODES = 5000
-MAX_CONSTANT_BITS = 33_220     # about 10 000 decimal digits
-
-
-def _tree_size(e: Any, memo: dict[Any, int]) -> int:
-    """Nodes of the expression tree with shared subexpressions counted each time they occur
-    (computed on the DAG, so it costs its number of distinct nodes, not the tree's)."""
-    stack = [e]
-    while stack:
-        node = stack[-1]
-        if node in memo:
-            stack.pop()
-            continue
-        pending = [a for a in node.args if a not in memo]
-        if pending:
-            stack.extend(pending)
-            continue
-        memo[node] = 1 + sum(memo[a] for a in node.args)
-        stack.pop()
-    return memo[e]
 
 
 def _finite_float(e: Any) -> float | None:
@@ -201,218 +54,8 @@ def _finite_float(e: Any) -> float | None:
 MAX_HORIZON = 1e5   # s: the tested checks simulate this long at dt = 0.01 s
 
 
-@dataclass
-class Spec:
-    """A validated spec: symbols, exact constants, sympy expressions and the numbered tree."""
-
-    source: LoadedDocument
-    states: dict[str, StateVar]
-    inputs: dict[str, InputVar]
-    params: dict[str, sp.Expr]
-    definitions: dict[str, sp.Expr]
-    dynamics: dict[str, sp.Expr]
-    regions: dict[str, Any]
-    controllers: dict[str, ControllerSpec]
-    root: TreeNode
-    guarantees: ResolvedGuarantees | None
-    domain: dict[str, tuple[sp.Expr, sp.Expr] | None]
-
-    @property
-    def document(self) -> d.Document:
-        return self.source.document
-
-    @property
-    def nodes(self) -> list[TreeNode]:
-        return list(self.root.walk())
-
-    @property
-    def leaves(self) -> list[TreeNode]:
-        return [n for n in self.root.walk() if n.is_leaf]
-
-    def node(self, name: str) -> TreeNode:
-        for n in self.root.walk():
-            if n.name == name:
-                return n
-        raise KeyError(name)
-
-    def with_mlp(self, controller: str, mlp: Mlp) -> "Spec":
-        """The same spec with the network of the mlp controller ``controller`` replaced (freshly
-        trained weights, another precision), its scale kept."""
-        ctrl = self.controllers[controller]
-        assert isinstance(ctrl, MlpControllerSpec)
-        swapped = dataclasses.replace(ctrl, mlp=mlp.with_scale(float(ctrl.scale)))
-        return dataclasses.replace(self, controllers={**self.controllers, controller: swapped})
-
-    @property
-    def state_symbols(self) -> list[sp.Symbol]:
-        return [s.symbol for s in self.states.values()]
-
-    @property
-    def memory_symbols(self) -> list[sp.Symbol]:
-        return [n.success.memory for n in self.leaves if isinstance(n.success, SwitchingRegion)]
-
-
-class _Resolver:
-    """Resolves one document. Names are looked up lazily so definition order does not matter."""
-
-    def __init__(self, loaded: LoadedDocument, load_weights: bool = True):
-        self.loaded = loaded
-        self.load_weights = load_weights
-        self.doc = loaded.document
-        self.smap: SourceMap = loaded.source_map
-        self.kinds: dict[str, NameKind] = {}
-        self.paths: dict[str, DataPath] = {}
-        self.symbols: dict[str, sp.Symbol] = {}
-        self.done: dict[str, Typed] = {}
-        self.stack: list[str] = []
-        self._sizes: dict[Any, int] = {}
-        self._declare_names()
-
-    # --- names -------------------------------------------------------------------------------
-    def _declare(self, name: str, kind: NameKind, path: DataPath) -> None:
-        loc = self.smap.location(path, key=True)
-        _require_identifier(name, kind, loc)
-        if name in RESERVED:
-            raise SpecValidationError(
-                f"'{name}' is a reserved word and cannot name a {kind}", loc, "choose another name"
-            )
-        if name in self.kinds:
-            first = self.smap.location(self.paths[name], key=True)
-            raise SpecValidationError(
-                f"'{name}' is already defined as a {self.kinds[name]} (line {first.line})", loc,
-                "names of states, inputs, params, definitions, regions and controllers share "
-                "one namespace",
-            )
-        self.kinds[name] = kind
-        self.paths[name] = path
-
-    def _declare_names(self) -> None:
-        sys = self.doc.system
-        for name in sys.states:
-            self._declare(name, "state", ("system", "states", name))
-            self.symbols[name] = sp.Symbol(name, real=True)
-        for name in sys.inputs:
-            self._declare(name, "input", ("system", "inputs", name))
-            self.symbols[name] = sp.Symbol(name, real=True)
-        for name in sys.params:
-            self._declare(name, "param", ("system", "params", name))
-        for name in sys.definitions:
-            self._declare(name, "definition", ("system", "definitions", name))
-        for name in self.doc.regions:
-            self._declare(name, "region", ("regions", name))
-        for name in self.doc.controllers:
-            self._declare(name, "controller", ("controllers", name))
-
-    def _resolver(self, allowed: set[NameKind], context: str) -> Callable[[str, Location], Typed]:
-        def resolve(name: str, loc: Location) -> Typed:
-            kind = self.kinds.get(name)
-            if kind is None:
-                candidates = [n for n, k in self.kinds.items() if k in allowed] + ["pi"]
-                raise SpecValidationError(
-                    f"unknown name '{name}'", loc, did_you_mean(name, candidates)
-                    or f"{context} may use {_kinds_text(allowed)}",
-                )
-            if kind not in allowed:
-                article = "an" if kind[0] in "aeiou" else "a"
-                raise SpecValidationError(
-                    f"'{name}' is {article} {kind}, which cannot be used in {context}", loc,
-                    f"{context} may use {_kinds_text(allowed)}",
-                )
-            if kind in ("state", "input"):
-                return Typed(self.symbols[name], False)
-            return self._named(name, loc)
-
-        return resolve
-
-    def _named(self, name: str, loc: Location) -> Typed:
-        if name in self.done:
-            return self.done[name]
-        if name in self.stack:
-            cycle = " -> ".join(self.stack[self.stack.index(name):] + [name])
-            raise SpecValidationError(
-                f"cyclic definition: {cycle}", loc, "break the cycle; a name cannot depend on itself"
-            )
-        self.stack.append(name)
-        try:
-            kind = self.kinds[name]
-            if kind == "param":
-                value = self.expression(("system", "params", name),
-                                        self.doc.system.params[name], {"param"}, "a param")
-                if value.free_symbols:  # pragma: no cover - params only see params
-                    raise SpecValidationError("params must be constants", self._loc(name))
-                self._require_small(value, name, "param")
-                typed = Typed(value, False)
-            elif kind == "definition":
-                typed = Typed(self.expression(("system", "definitions", name),
-                                              self.doc.system.definitions[name],
-                                              {"state", "param", "definition"}, "a definition"), False)
-                self._require_small(typed.value, name, "definition")
-            elif kind == "region":
-                typed = Typed(self.predicate(("regions", name), self.doc.regions[name], "a region"),
-                              True)
-            else:
-                ctrl = self.doc.controllers[name]
-                if not isinstance(ctrl, str):
-                    raise SpecValidationError(
-                        f"controller '{name}' is not an expression and cannot be used inside one",
-                        self.smap.location(self.stack_location()),
-                    )
-                typed = Typed(self.expression(("controllers", name), ctrl, _CONTROLLER_NAMES,
-                                              "a controller"), False)
-            self.done[name] = typed
-            return typed
-        finally:
-            self.stack.pop()
-
-    def _require_small(self, value: Any, name: str, kind: str) -> None:
-        """Refuse, before anything builds on it, a named value that is too large to work with:
-        chained definitions double an expression at each step (d_i = sin(d_{i-1}) + cos(d_{i-1})),
-        and chained products double a constant's digits (p_i = p_{i-1}**2 from 1e300)."""
-        nodes = _tree_size(value, self._sizes)
-        if nodes > MAX_EXPANDED_NODES:
-            raise SpecValidationError(
-                f"{kind} {name} expands to {nodes:,} nodes once the names in it are substituted, more than "
-                f"{MAX_EXPANDED_NODES:,}", self._loc(name), "split the computation, or use fewer nested definitions")
-        for atom in value.atoms(sp.Rational):
-            if max(abs(atom.p).bit_length(), atom.q.bit_length()) > MAX_CONSTANT_BITS:
-                raise SpecValidationError(
-                    f"{kind} {name} is an exact number of more than {MAX_CONSTANT_BITS * 30103 // 100000:,} digits",
-                    self._loc(name), "write it as a float, or keep exact products small")
-
-    def stack_location(self) -> DataPath:
-        return self.paths[self.stack[-1]] if self.stack else ()
-
-    def _loc(self, name: str) -> Location:
-        return self.smap.location(self.paths[name], key=True)
-
-    # --- expressions -------------------------------------------------------------------------
-    def _build(self, path: DataPath, text: str, allowed: set[NameKind], context: str) -> Typed:
-        base = self.smap.expression_base(path)
-        original = self.smap.original_text(path, text)
-        return build_expression(original, base, self._resolver(allowed, context))
-
-    def expression(self, path: DataPath, text: str, allowed: set[NameKind], context: str) -> sp.Expr:
-        typed = self._build(path, text, allowed, context)
-        if typed.is_predicate:
-            raise SpecValidationError(
-                f"{context} must be an expression, but this is a predicate",
-                self.smap.expression_base(path),
-                "a predicate (comparison, and/or/not) belongs in regions and success/failure",
-            )
-        return typed.value
-
-    def predicate(self, path: DataPath, text: str, context: str) -> Any:
-        typed = self._build(path, text, _PREDICATE_NAMES, context)
-        if not typed.is_predicate:
-            raise SpecValidationError(
-                f"{context} must be a predicate, but this is an expression",
-                self.smap.expression_base(path),
-                "compare it with something, e.g. `abs(y) <= 1`, or name a region",
-            )
-        return typed.value
-
-    def constant(self, path: DataPath, text: str, context: str) -> sp.Expr:
-        return self.expression(path, text, {"param"}, context)
+class _Resolver(Namespace):
+    """Resolves one document's sections in its namespace."""
 
     # --- sections ----------------------------------------------------------------------------
     def resolve(self) -> Spec:
@@ -495,7 +138,7 @@ class _Resolver:
                                                                         key=True),
                         did_you_mean(inp, inputs),
                     )
-                outputs[inp] = self.expression(path + ("outputs", inp), text, _CONTROLLER_NAMES,
+                outputs[inp] = self.expression(path + ("outputs", inp), text, CONTROLLER_NAMES,
                                                "a controller")
             missing = [i for i in inputs if i not in outputs]
             if missing:
@@ -654,7 +297,7 @@ class _Resolver:
     def _leaf_name(self, name: str, path: DataPath, names: dict[str, DataPath],
                    key: str | None) -> None:
         loc = self.smap.location(path + (key,) if key else path)
-        _require_identifier(name, "node", loc)
+        require_identifier(name, "node", loc)
         if name in names:
             first = self.smap.location(names[name])
             raise SpecValidationError(
@@ -731,16 +374,6 @@ class _Resolver:
             else:
                 domain[name] = None
         return domain
-
-
-def _kinds_text(kinds: set[NameKind]) -> str:
-    order = ["state", "input", "param", "definition", "region", "controller"]
-    names = [k + "s" for k in order if k in kinds]
-    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-
-
-_PREDICATE_NAMES: set[NameKind] = {"state", "param", "definition", "region"}
-_CONTROLLER_NAMES: set[NameKind] = {"state", "param", "definition", "region", "controller"}
 
 
 def resolve(loaded: LoadedDocument, load_weights: bool = True) -> Spec:

@@ -7,6 +7,7 @@ reference tick walker, :mod:`.render` draws the tree, and :mod:`.constraints` tu
 {h ≥ 0}. Imports the language (:mod:`btlang.lang`) and nothing above it.
 """
 
-from btlang.regions.compiler import CompiledTree, NodeRegions, compile_tree
+from btlang.regions.compiled import CompiledTree, NodeRegions
+from btlang.regions.compiler import compile_tree
 
 __all__ = ["CompiledTree", "NodeRegions", "compile_tree"]

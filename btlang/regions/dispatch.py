@@ -16,7 +16,7 @@ import sympy as sp
 from numpy.typing import NDArray
 
 from btlang.regions.formula import BoolArray
-from btlang.regions.compiler import CompiledTree
+from btlang.regions.compiled import CompiledTree
 from btlang.lang.spec import SwitchingRegion
 
 
@@ -150,7 +150,7 @@ class Dispatcher:
         return M
 
     def update_memory(self, X: NDArray[np.float64], M: BoolArray) -> BoolArray:
-        """Latch to outer where x ∈ inner, drop to inner where x ∉ outer (DESIGN §1.4)."""
+        """Latch to outer where x ∈ inner, drop to inner where x ∉ outer (docs/semantics.md, switching regions)."""
         M = M.copy()
         cols = self._columns(X, M)
         n = M.shape[0]

@@ -10,7 +10,7 @@ import sympy as sp
 from btlang.errors import Location
 from btlang.lang.expr import Typed, build_expression
 from btlang.lang.printer import to_latex, to_set_notation, to_source
-from btlang.regions.compiler import CompiledTree, NodeRegions
+from btlang.regions.compiled import CompiledTree, NodeRegions
 from btlang.lang.spec import Region, SwitchingRegion, TreeNode
 
 LEVELS = ("metadata", "abstract", "concrete")
