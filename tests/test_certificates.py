@@ -114,13 +114,18 @@ def test_an_exits_contract_proves_only_claims_that_allow_leaving() -> None:
     spec = checker.spec
     roles = TemplateShape(checker).run()
     assert roles is not None
-    template = Assumption3(checker, roles, Contracts(checker).run())
+    contracts = Contracts(checker).run()
+    template = Assumption3(checker, roles, contracts)
     inner, outer = spec.regions["S1_in"], spec.regions["S1_out"]
     # "Reach G staying in S1''" needs an invariant B: the exits contract does not give it ...
     assert template._by_contract("model_based", inner, outer) is None
     # ... but "reach G or leave S1''" it does, and only where B contains the set left.
     proved = template._by_contract("model_based", inner, outer, exits=True)
     assert proved is not None and proved.verdict is Verdict.PROVED
+    # A claim proved by the contract rests on everything the contract rests on.
+    contract = contracts.fts["model_based"]
+    assert contract.discharged and proved.discharged == contract.discharged
+    assert set(contract.assumptions) <= set(proved.assumptions)
     assert template._by_contract("model_based", spec.regions["K"], spec.regions["K"], exits=True) is None
 
 
