@@ -14,7 +14,8 @@ branch-and-bound with outward rounding (``region_checker.interval``).
 """
 
 from region_checker.claims import covers, disjoint, equal, is_empty, nonempty, subset
-from region_checker.search import Domain, find_point
+from region_checker.domain import Domain
+from region_checker.search import find_point
 from region_checker.vector_field import exp_stable, invariant, lie_derivative, lyapunov_decrease
 from region_checker.verdict import Assumption, Result, Verdict, confidence_bound, discharge, inherit
 

@@ -9,7 +9,8 @@ from typing import Any
 
 import sympy as sp
 
-from region_checker.search import Domain, SearchOutcome, find_point
+from region_checker.domain import Domain, SearchOutcome
+from region_checker.search import find_point
 from region_checker.verdict import Result, Verdict
 
 

@@ -36,7 +36,8 @@ import sympy as sp
 
 from region_checker.evaluate import positive_definite
 from region_checker.exact import rationalized, sign
-from region_checker.search import Domain, find_point
+from region_checker.domain import Domain
+from region_checker.search import find_point
 from region_checker.verdict import Assumption
 
 _RELATIONS = (sp.LessThan, sp.StrictLessThan, sp.GreaterThan, sp.StrictGreaterThan)

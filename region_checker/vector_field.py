@@ -35,7 +35,9 @@ from region_checker.exact import exact_value, rationalized, sign
 from region_checker.quadratic import NotApplicable, sector_lyapunov
 from region_checker.regularity import box_evaluator, irregularity, periodic_in, singular_sets
 from region_checker.scope import domain_scope
-from region_checker.search import Domain, find_point, verify_point
+from region_checker.domain import Domain
+from region_checker.search import find_point
+from region_checker.witness import verify_point
 from region_checker.smooth import prove_nonpositive
 from region_checker.verdict import Result, Verdict
 

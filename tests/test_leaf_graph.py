@@ -25,7 +25,7 @@ from btlang.sim.simulate import Simulator
 from btlang.lang.spec import load_spec
 from region_checker import Verdict
 from region_checker.regularity import box_evaluator, discontinuity
-from region_checker.search import propositionally_unsatisfiable
+from region_checker.propositional import propositionally_unsatisfiable
 
 from conftest import SPECS
 from helpers import assert_reaches_goal_within

@@ -375,16 +375,16 @@ _formulas = st.recursive(st.sampled_from([*_letters, sp.true, sp.false]), lambda
 def test_the_skeleton_truth_table_agrees_with_sympys_dpll(formula) -> None:
     from sympy.logic.inference import satisfiable
 
-    from region_checker.search import _truth_table
+    from region_checker.propositional import truth_table
 
     letters = sorted(formula.atoms(sp.Symbol), key=sp.default_sort_key)
-    value = _truth_table(formula, letters)
+    value = truth_table(formula, letters)
     assert value is not None
     assert bool(value.any()) == (satisfiable(formula) is not False)
 
 
 def test_the_skeleton_decides_complementary_relations_and_stays_sound_past_its_letter_count() -> None:
-    from region_checker.search import TRUTH_TABLE_LETTERS, propositionally_unsatisfiable
+    from region_checker.propositional import TRUTH_TABLE_LETTERS, propositionally_unsatisfiable
 
     # x < 1/3 and x >= 1/3 are one letter and its negation (a non-dyadic bound): A ∧ (¬A ∨ B) ∧ (¬A ∨ ¬B)
     # is empty at every point (sympy does not simplify it away by itself).

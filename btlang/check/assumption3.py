@@ -12,17 +12,17 @@ import sympy as sp
 
 from btlang.check.activity import Activity, Bits
 from btlang.check.closure import closure_superset
-from btlang.check.report import assumed_unknown, structural, timed
 from btlang.check.context import CheckContext
 from btlang.check.facts import ContractFacts, Roles, TemplateFacts
+from btlang.check.report import assumed_unknown, structural, timed
 from btlang.check.sampled import SampledStage
-from btlang.regions.constraints import as_constraints
 from btlang.lang.spec import Region, SwitchingRegion
+from btlang.regions.constraints import as_constraints
 from region_checker import (Domain, Result, Verdict, inherit, disjoint, exp_stable, invariant, is_empty, lyapunov_decrease,
                             nonempty, subset)
 from region_checker.evaluate import constant_interval, float_function, interval_value
-from region_checker.vector_field import Mode
 from region_checker.search import sample_region
+from region_checker.vector_field import Mode
 
 
 class Assumption3(SampledStage):

@@ -10,8 +10,8 @@ leaf, which promises nothing, still lets the tree reach its goal in bounded time
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from collections.abc import Iterable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -19,8 +19,8 @@ import sympy as sp
 
 from btlang.lang.spec import Spec
 from region_checker import Domain, Verdict, subset
-from region_checker.exact import sign
 from region_checker.evaluate import UnsupportedExpression, constant_interval, interval_value
+from region_checker.exact import sign
 
 
 @dataclass(frozen=True)

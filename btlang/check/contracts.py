@@ -30,10 +30,10 @@ import sympy as sp
 from btlang.check.activity import Activity
 from btlang.check.context import CheckContext
 from btlang.check.facts import ContractFacts
-from btlang.check.sampled import SampledStage
 from btlang.check.report import assumed_unknown
-from btlang.regions.constraints import as_constraints, relaxed
+from btlang.check.sampled import SampledStage
 from btlang.lang.spec import FtsSpec, SwitchingRegion, TreeNode
+from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, inherit, invariant, is_empty, subset
 from region_checker.evaluate import UnsupportedExpression, constant_interval, float_function, interval_value
 from region_checker.regularity import periodic_in, singular_sets

@@ -41,8 +41,8 @@ from btlang.check.context import MAX_CHECK_REGION_NODES, CheckContext
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.graph import find_cycle, longest_path, point_text, reachable
 from btlang.check.report import assumed_unknown
-from btlang.regions.constraints import as_constraints, relaxed
 from btlang.regions import NodeRegions
+from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, inherit, is_empty, nonempty, subset
 from region_checker.regularity import irregularity
 from region_checker.vector_field import lie_derivative

@@ -15,8 +15,8 @@ from typing import Any, Literal
 
 import sympy as sp
 
-from btlang.lang import document as d
 from btlang.errors import SpecValidationError, did_you_mean
+from btlang.lang import document as d
 from btlang.lang.loader import MAX_TREE_LEVELS, DataPath, LoadedDocument, load_document
 from btlang.lang.model import (ControllerSpec, ExpressionController, FtsSpec, InputVar, MlpControllerSpec, Region,
                                ResolvedGuarantees, Spec, StateVar, SwitchingRegion, TreeNode)

@@ -13,9 +13,9 @@ from typing import Any
 
 import sympy as sp
 
+from btlang.lang.spec import Spec, TreeNode
 from btlang.regions.connectives import substitute
 from btlang.regions.formula import evaluate_formula
-from btlang.lang.spec import Spec, TreeNode
 
 @dataclass(frozen=True)
 class LeafAtoms:

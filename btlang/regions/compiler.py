@@ -23,10 +23,10 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from btlang.lang.spec import Region, Spec, SwitchingRegion, TreeNode
 from btlang.regions.compiled import CompiledTree, LeafAtoms, NodeRegions, SharedRegions, unique_name
 from btlang.regions.connectives import conjunction, disjunction
 from btlang.regions.formula import evaluate_formula
-from btlang.lang.spec import Region, Spec, SwitchingRegion, TreeNode
 from btlang.regions.simplify import MAX_CONSTANT_ATOMS, atom_name, minimal_form, simplify_region, truth_table_columns
 
 __all__ = ["CompiledTree", "NodeRegions", "compile_tree", "simplify_region"]
