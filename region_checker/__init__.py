@@ -15,8 +15,10 @@ branch-and-bound with outward rounding (``region_checker.interval``).
 
 from region_checker.claims import covers, disjoint, equal, is_empty, nonempty, subset
 from region_checker.domain import Domain
+from region_checker.invariance import invariant
 from region_checker.search import find_point
-from region_checker.vector_field import exp_stable, invariant, lie_derivative, lyapunov_decrease
+from region_checker.stability import exp_stable, lyapunov_decrease
+from region_checker.vector_field import lie_derivative
 from region_checker.verdict import Assumption, Result, Verdict, confidence_bound, discharge, inherit
 
 __all__ = [

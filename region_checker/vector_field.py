@@ -1,45 +1,20 @@
-"""Claims about ẋ = f(x): positive invariance, Lyapunov decrease, exponential stability.
+"""Vector fields ẋ = f(x): Lie derivatives, and expressions specialised to a box.
 
-* :func:`invariant` — A = {h_i ≥ 0} is positively invariant if, for each i, ḣ_i ≥ 0 on the
-  exterior shell −δ ≤ h_i < 0 where the other constraints (nearly) hold: then no constraint can
-  be the first to turn negative (see the function for the argument). Tight shells — a safety
-  filter that enforces its barrier with equality, full braking that keeps the braking point
-  fixed — are decided by the case analysis of :mod:`region_checker.cases`. Refutations: a
-  boundary state where the field points out of A, *certified* with intervals: on a box B around
-  x0, ḣ_i ≤ −c and |f| ≤ M, so the state leaves A before it can leave B.
-* :func:`lyapunov_decrease` — V̇ ≤ −ε·V on {V ≤ c} ∩ D: first by a parameter-dependent quadratic
-  certificate when V is a quadratic form and f is linear up to sector nonlinearities
-  (:mod:`region_checker.quadratic`), else by branch-and-bound with a second-order certificate at
-  the equilibrium where intervals alone cannot decide (V̇ + εV vanishes there).
-* :func:`exp_stable` — the Jacobian at the equilibrium is Hurwitz (exact Routh–Hurwitz with
-  sympy); for C¹ fields this is equivalent to local exponential stability.
+The claims about a field live in :mod:`region_checker.invariance` (positive invariance of
+{h ≥ 0}) and :mod:`region_checker.stability` (Lyapunov decrease, exponential stability).
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass
-from fractions import Fraction
 from typing import Any
 
 import numpy as np
 import sympy as sp
-from numpy.typing import NDArray
 
 from region_checker import interval as iv
-from region_checker.cases import Atom, prove_nonnegative
-from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, is_wrap, constant_interval,
-                                     float_function, interval_truth, interval_value, positive_definite,
-                                     sqrt_upper)
-from region_checker.exact import exact_value, rationalized, sign
-from region_checker.quadratic import NotApplicable, sector_lyapunov
-from region_checker.regularity import box_evaluator, irregularity, periodic_in, singular_sets
-from region_checker.scope import domain_scope
-from region_checker.domain import Domain
-from region_checker.search import find_point
-from region_checker.witness import verify_point
-from region_checker.smooth import prove_nonpositive
-from region_checker.verdict import Result, Verdict
+from region_checker.evaluate import IntervalEvaluator, is_wrap
+from region_checker.exact import rationalized
+from region_checker.regularity import irregularity
 
 Field = dict[sp.Symbol, Any]
 
@@ -50,13 +25,13 @@ def lie_derivative(h: Any, f: Field) -> Any:
 
 
 # --- specialisation: resolve branches that are certain on a box ---------------------------------
-class _Undecided(Exception):
+class Undecided(Exception):
     pass
 
 
 def specialize(e: Any, boxes: dict[sp.Symbol, tuple[float, float]]) -> Any:
     """``e`` with every Min/Max/Abs/sign/Piecewise/wrap replaced by the branch that holds on the
-    whole box; raises _Undecided if some branch is not determined."""
+    whole box; raises Undecided if some branch is not determined."""
     ev = IntervalEvaluator({s: (np.array([lo]), np.array([hi])) for s, (lo, hi) in boxes.items()}, 1)
 
     def rec(x: Any) -> Any:
@@ -72,7 +47,7 @@ def specialize(e: Any, boxes: dict[sp.Symbol, tuple[float, float]]) -> Any:
                     return rec(x.args[i])
                 if isinstance(x, sp.Max) and all(lo_i[0] >= v[1][0] for v in others):
                     return rec(x.args[i])
-            raise _Undecided(str(x))
+            raise Undecided(str(x))
         if isinstance(x, sp.Abs):
             a = rec(x.args[0])
             lo, hi = ev.value(a)
@@ -80,22 +55,22 @@ def specialize(e: Any, boxes: dict[sp.Symbol, tuple[float, float]]) -> Any:
                 return a
             if hi[0] <= 0:
                 return -a
-            raise _Undecided(str(x))
+            raise Undecided(str(x))
         if isinstance(x, sp.sign):
             lo, hi = ev.value(x.args[0])
             if lo[0] > 0:
                 return sp.Integer(1)
             if hi[0] < 0:
                 return sp.Integer(-1)
-            raise _Undecided(str(x))
+            raise Undecided(str(x))
         if isinstance(x, sp.Piecewise):
             for value, cond in x.args:
                 t, f = ev.truth(cond)
                 if t[0]:
                     return rec(value)
                 if not f[0]:
-                    raise _Undecided(str(x))
-            raise _Undecided(str(x))
+                    raise Undecided(str(x))
+            raise Undecided(str(x))
         if is_wrap(x):
             u = rec(x.args[0].args[0])
             lo, hi = ev.value(u)
@@ -103,7 +78,7 @@ def specialize(e: Any, boxes: dict[sp.Symbol, tuple[float, float]]) -> Any:
             wlo, whi = iv.wrap((lo, hi))
             if wlo[0] > -np.pi + 1e-12 and whi[0] < np.pi - 1e-12:
                 return u - 2 * k * sp.pi
-            raise _Undecided(str(x))
+            raise Undecided(str(x))
         return x.func(*[rec(a) for a in x.args])
 
     out = rec(e)
@@ -111,537 +86,10 @@ def specialize(e: Any, boxes: dict[sp.Symbol, tuple[float, float]]) -> Any:
     # atan2(-sin u, -cos u), a jump at u = 0), no pole, no root or log of a value near 0.
     reason = irregularity(out, ev)
     if reason is not None:
-        raise _Undecided(reason)
+        raise Undecided(reason)
     return out
 
 
-# --- exact algebra --------------------------------------------------------------------------------
-def _fraction(x: float) -> Fraction:
-    return Fraction(float(x))
-
-
-def negative_definite_hull(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> bool:
-    """Is every symmetric matrix with entries in [lo, hi] negative definite? Exact rationals.
-
-    With H = C + E (C the midpoint, |E_ij| ≤ R_ij): λ_max(H) ≤ λ_max(C) + ‖R‖_F, so −C − s·I
-    positive definite with s ≥ ‖R‖_F suffices; that is decided by an exact LDLᵀ.
-    """
-    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-        return False
-    n = lo.shape[0]
-    lo = np.minimum(lo, lo.T)  # symmetrise outward
-    hi = np.maximum(hi, hi.T)
-    C = [[(_fraction(lo[i, j]) + _fraction(hi[i, j])) / 2 for j in range(n)] for i in range(n)]
-    R2 = sum(((_fraction(hi[i, j]) - _fraction(lo[i, j])) / 2) ** 2 for i in range(n) for j in range(n))
-    s = sqrt_upper(Fraction(R2))
-    return positive_definite([[-C[i][j] - (s if i == j else 0) for j in range(n)] for i in range(n)])
-
-
-def _positive(m: Any, parameters: Domain | None) -> tuple[bool | None, dict[str, Any] | None]:
-    """Is m > 0? (True: for every parameter value; False: m ≤ 0 at the returned parameter point,
-    or certainly for a constant; None: undecided.) Certified signs, branch-and-bound over the
-    parameter box, never symbol assumptions."""
-    if not m.free_symbols:
-        s = sign(m)
-        return (None if s is None else s > 0), None
-    if parameters is None or not m.free_symbols <= set(parameters.symbols):
-        return None, None
-    outcome = find_point(m <= 0, parameters, max_boxes=50_000, deadline=5.0)
-    if outcome.status == "empty":
-        return True, None
-    if outcome.status == "witness":
-        return False, outcome.witness
-    return None, None
-
-
-def hurwitz(poly: sp.Poly, parameters: Domain | None = None
-            ) -> tuple[bool | None, list[Any], dict[str, Any] | None]:
-    """Routh–Hurwitz: are all roots in the open left half-plane (for every parameter value)?
-
-    Exact coefficients, Hurwitz minors decided by certified signs (or over the parameter box).
-    Returns (verdict or None, the minors, a parameter point where a minor is ≤ 0).
-    """
-    coeffs = poly.all_coeffs()
-    lead, _ = _positive(coeffs[0], parameters)
-    if lead is None:
-        return None, [], None
-    if not lead:
-        coeffs = [-c for c in coeffs]
-    n = len(coeffs) - 1
-    a = lambda k: coeffs[k] if 0 <= k <= n else 0  # noqa: E731
-    H = sp.Matrix(n, n, lambda i, j: a(2 * j - i + 1))
-    minors = [sp.expand(H[:k, :k].det()) for k in range(1, n + 1)]
-    undecided = False
-    for m in minors:
-        positive, witness = _positive(m, parameters)
-        if positive is False:
-            return False, minors, witness
-        undecided |= positive is None
-    return (None if undecided else True), minors, None
-
-
-def plain_symbols(exprs: list[Any]) -> dict[sp.Symbol, sp.Symbol]:
-    """For every symbol in ``exprs`` that carries sympy assumptions (positive, real, integer, …),
-    a plain symbol of the same name to replace it with."""
-    found: set[sp.Symbol] = set()
-    for e in exprs:
-        found |= {s for s in getattr(e, "free_symbols", set()) if isinstance(s, sp.Symbol)}
-    bare = sp.Symbol("_").assumptions0
-    return {s: sp.Symbol(s.name) for s in found if s.assumptions0 != bare}
-
-
-def _exact_field(f: Field) -> Field:
+def exact_field(f: Field) -> Field:
+    """The field with its float constants replaced by the rationals they are (for exact algebra)."""
     return {x: rationalized(fx) for x, fx in f.items()}
-
-
-def exp_stable(f: Field, equilibrium: dict[sp.Symbol, Any], claim: str = "equilibrium exponentially stable",
-               parameters: dict[sp.Symbol, tuple[Any, Any]] | None = None) -> Result:
-    """Local exponential stability of ``equilibrium`` for ẋ = f(x) (the coordinates of ``f``).
-
-    ``parameters`` are other symbols of f with their ranges: the verdict holds for all of them
-    (branches must be decided over the whole range, and the Hurwitz minors are decided over the
-    range by branch-and-bound). Floats, in f or in the equilibrium, are their exact binary values
-    (no rounding to "nice" numbers), and the field must be analytic near the equilibrium.
-    """
-    start = time.perf_counter()
-
-    def done(verdict: Verdict, method: str, **kw: Any) -> Result:
-        return Result(claim, verdict, method, seconds=time.perf_counter() - start, **kw)
-
-    # A parameter's declared range is the only thing known about it: a symbol's own assumptions
-    # (Symbol("kp", positive=True) given the range [-1, 1]) would let sympy decide signs the
-    # range does not, so every symbol is replaced by a plain one of the same name.
-    plain = plain_symbols([*f, *f.values(), *equilibrium, *equilibrium.values(), *(parameters or {})])
-    f = {plain.get(x, x): fx.xreplace(plain) for x, fx in f.items()}
-    equilibrium = {plain.get(x, x): v.xreplace(plain) if isinstance(v, sp.Basic) else v for x, v in equilibrium.items()}
-    if parameters:
-        parameters = {plain.get(p, p): r for p, r in parameters.items()}
-    f = _exact_field(f)
-    xs = list(f)
-    try:
-        at_eq = {x: exact_value(equilibrium[x]) for x in xs}
-        param_domain = Domain.of(parameters) if parameters else None
-    except (TypeError, ValueError) as err:
-        return done(Verdict.UNKNOWN, "linearization", detail=str(err))
-    radius = 1e-9
-    box = {s: (float(lo), float(hi)) for s, (lo, hi) in (param_domain.float_bounds() if param_domain else {}).items()}
-    try:
-        for x in xs:
-            lo, hi = constant_interval(at_eq[x])
-            box[x] = (lo - radius * (1 + abs(lo)), hi + radius * (1 + abs(hi)))
-        smooth = {x: specialize(fx, box) for x, fx in f.items()}
-    except UnsupportedExpression as err:
-        return done(Verdict.UNKNOWN, "linearization", detail=str(err))
-    except _Undecided as err:
-        return done(Verdict.UNKNOWN, "linearization", detail=f"the field is not smooth at the equilibrium ({err})")
-    # f(x*) = 0, decided by certified signs (a disguised zero is not "nonzero").
-    for x, fx in smooth.items():
-        r = fx.xreplace(at_eq)
-        if r.free_symbols:  # depends on parameters: zero for all of them, or a value where it is not
-            if sp.expand(r) == 0:
-                continue
-            nonzero = (find_point(sp.Or(r > 0, r < 0), param_domain, max_boxes=50_000, deadline=5.0)
-                       if param_domain is not None and r.free_symbols <= set(param_domain.symbols) else None)
-            if nonzero is not None and nonzero.status == "empty":
-                continue
-            if nonzero is not None and nonzero.status == "witness":
-                return done(Verdict.REFUTED, "certified evaluation",
-                            detail=f"not an equilibrium: d{x.name}/dt = {sp.sstr(r)} ≠ 0 at a parameter value",
-                            counterexample={**{k.name: str(v) for k, v in at_eq.items()}, **(nonzero.witness or {})})
-            return done(Verdict.UNKNOWN, "certified evaluation",
-                        detail=f"cannot decide whether d{x.name}/dt = {sp.sstr(r)} vanishes at the equilibrium")
-        s = sign(r)
-        if s is None:
-            return done(Verdict.UNKNOWN, "certified evaluation",
-                        detail=f"cannot decide the sign of d{x.name}/dt = {sp.sstr(r)} at the equilibrium")
-        if s != 0:
-            return done(Verdict.REFUTED, "certified evaluation",
-                        detail=f"not an equilibrium: d{x.name}/dt = {sp.sstr(r)} ≠ 0",
-                        counterexample={k.name: str(v) for k, v in at_eq.items()})
-    J = sp.Matrix([[sp.diff(fx, x) for x in xs] for fx in smooth.values()]).xreplace(at_eq)
-    if J.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
-        return done(Verdict.UNKNOWN, "linearization", detail="the Jacobian is not finite at the equilibrium")
-    s = sp.Symbol("s")
-    poly = sp.Poly(J.charpoly(s).as_expr(), s)
-    ok, _, witness = hurwitz(poly, param_domain)
-    extra: dict[str, Any] = {}
-    if J.free_symbols:  # parameters left in the Jacobian: the exact test decides, no numbers to show
-        eig_text = f"depending on {', '.join(sorted(str(p) for p in J.free_symbols))}"
-    else:
-        eig = np.linalg.eigvals(np.array(J.evalf(30).tolist(), dtype=float))
-        eig_text = ", ".join(f"{e.real:.4g}{e.imag:+.4g}j" for e in sorted(eig, key=lambda e: (e.real, e.imag)))
-        extra = {"eigenvalues": [[float(e.real), float(e.imag)] for e in eig]}
-    method = "exact Routh–Hurwitz on the Jacobian"
-    if ok is True:
-        return done(Verdict.PROVED, method, detail=f"eigenvalues ≈ {eig_text}", extra=extra)
-    if ok is False:
-        where = f" at {', '.join(f'{k} = {v}' for k, v in witness.items())}" if witness else ""
-        return done(Verdict.REFUTED, method,
-                    detail=f"the Jacobian is not Hurwitz{where}: eigenvalues ≈ {eig_text} (a root with Re ≥ 0)",
-                    counterexample={"eigenvalues": eig_text, **(witness or {})}, extra=extra)
-    return done(Verdict.UNKNOWN, "Routh–Hurwitz",
-                detail=f"the sign of a Hurwitz minor is undecided; eigenvalues ≈ {eig_text}", extra=extra)
-
-
-# --- positive invariance ------------------------------------------------------------------------------
-def certify_exit(h: list[Any], i: int, hdot: Any, f: Field, domain: Domain, x0: NDArray[np.float64],
-                  active: Any = sp.true) -> dict[str, Any] | None:
-    """Prove with intervals that the trajectory from x0 ∈ A leaves A through {h_i = 0} (under a
-    mode of a switched system: ``active`` must hold on the whole box, so the mode stays active)."""
-    symbols = domain.symbols
-    inside = verify_point(sp.And(*[hj >= 0 for hj in h]), domain, x0)  # x0 ∈ A ∩ D, exactly
-    if inside is None:
-        return None
-    point = {s: exact_value(inside[s.name]) for s in symbols}
-    try:
-        h0 = constant_interval(h[i].xreplace(point))[1]  # an upper bound of h_i(x0) ≥ 0
-    except UnsupportedExpression:
-        return None
-    x0 = np.array([constant_interval(point[s])[0] for s in symbols])
-    fs = [f.get(s, sp.Integer(0)) for s in symbols]
-    for radius in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
-        r = radius * (1 + np.abs(x0))
-        lo, hi = (x0 - r)[None, :], (x0 + r)[None, :]
-        # ḣ_i is the derivative of t ↦ h_i(x(t)) only where h_i is C¹.
-        if irregularity(h[i], box_evaluator({s: (lo[0, j], hi[0, j]) for j, s in enumerate(symbols)}),
-                        allow_abs_products=True) is not None:
-            return None
-        if active is not sp.true:
-            try:
-                surely_active, _ = interval_truth(active, symbols, lo, hi)
-            except UnsupportedExpression:
-                return None
-            if not surely_active[0]:
-                continue
-        try:
-            dlo, dhi = interval_value(hdot, symbols, lo, hi)
-            speeds = [interval_value(fx, symbols, lo, hi) for fx in fs]
-        except UnsupportedExpression:
-            return None
-        c = -dhi[0]
-        if not c > 0:
-            continue
-        M = np.array([max(abs(a[0][0]), abs(a[1][0])) for a in speeds])
-        with np.errstate(divide="ignore"):
-            t_box = float(np.min(np.where(M > 0, r / M, np.inf)))
-        # A margin of 1 % absorbs the rounding of r / M and c · t (both far coarser than an ulp).
-        if h0 < 0.99 * c * t_box:
-            return {"state": inside,
-                    "h": h0, "outward_rate": -float(dhi[0]), "exit_within_s": h0 / c}
-    return None
-
-
-def project_to_boundary(h: Any, symbols: tuple[sp.Symbol, ...], x: NDArray[np.float64],
-                        inward: float = 1e-9) -> NDArray[np.float64]:
-    """Newton steps along ∇h onto {h = 0}, then a step of ``inward`` (relative) back into h > 0."""
-    hf = float_function(symbols, h)
-    grad = [float_function(symbols, sp.diff(h, s)) for s in symbols]
-    X = np.array(x, dtype=float)[None, :]
-    with np.errstate(all="ignore"):
-        for _ in range(12):
-            value = float(np.asarray(hf(*X.T)).ravel()[0])
-            G = np.array([float(np.asarray(g(*X.T)).ravel()[0]) for g in grad])
-            X = X - (value / max(float(G @ G), 1e-300)) * G[None, :]
-        G = np.array([float(np.asarray(g(*X.T)).ravel()[0]) for g in grad])
-        X = X + inward * (1 + np.abs(X).max()) * G[None, :] / max(float(np.sqrt(G @ G)), 1e-300)
-    return X[0]
-
-
-def _exit_candidates(h: list[Any], i: int, hdot: Any, domain: Domain, n: int, seed: int,
-                     active: Any = sp.true) -> NDArray[np.float64]:
-    """Points on {h_i = 0} (Newton projection) inside the other constraints, most outward first."""
-    lo, hi = domain.float_box
-    rng = np.random.default_rng(seed)
-    X = lo + rng.random((n, len(lo))) * (hi - lo)
-    symbols = domain.symbols
-    hf = float_function(symbols, h[i])
-    grad = [float_function(symbols, sp.diff(h[i], s)) for s in symbols]
-    with np.errstate(all="ignore"):
-        for _ in range(8):
-            value = np.broadcast_to(np.asarray(hf(*X.T), dtype=float), (n,))
-            G = np.column_stack([np.broadcast_to(np.asarray(g(*X.T), dtype=float), (n,)) for g in grad])
-            norm2 = np.maximum((G * G).sum(axis=1), 1e-300)
-            X = X - (value / norm2)[:, None] * G
-        value = np.broadcast_to(np.asarray(hf(*X.T), dtype=float), (n,))
-        G = np.column_stack([np.broadcast_to(np.asarray(g(*X.T), dtype=float), (n,)) for g in grad])
-        # Step just inside A along the gradient of h_i so the start state is in A.
-        X = X + (1e-9 * (1 + np.abs(X).max(axis=1)) / np.sqrt(np.maximum((G * G).sum(axis=1), 1e-300)))[:, None] * G
-        ok = np.all((X >= lo) & (X <= hi), axis=1) & np.isfinite(X).all(axis=1)
-        for j, hj in enumerate(h):
-            hv = np.broadcast_to(np.asarray(float_function(symbols, hj)(*X.T), dtype=float), (n,))
-            ok &= hv >= 0
-        rate = np.broadcast_to(np.asarray(float_function(symbols, hdot)(*X.T), dtype=float), (n,))
-        if active is not sp.true:
-            ok &= np.broadcast_to(np.asarray(float_function(symbols, active)(*X.T), dtype=bool), (n,))
-    ok &= rate < 0
-    order = np.argsort(rate[ok])
-    return X[ok][order]
-
-
-SHELL_DEPTH = sp.Rational(1, 1000)
-
-
-def _shell_condition(h: list[Any], i: int, hdot: Any, established: list[int], domain: Domain, seed: int,
-                     region: Any = sp.true, **budget: Any) -> Any:
-    """Search for a state of the exterior shell of h_i where ḣ_i < 0 (empty: the face holds)."""
-    delta = SHELL_DEPTH
-    atoms = [Atom(h[i] + delta), Atom(-h[i], strict=True)]
-    atoms += [Atom(h[j]) if j in established else Atom(h[j] + delta) for j in range(len(h)) if j != i]
-    shell = sp.And(*[a.expr > 0 if a.strict else a.expr >= 0 for a in atoms])
-    symbols = domain.symbols
-    # Split the coordinates of the constraint first: the case analysis usually needs only
-    # those narrow (the control law's other inputs drop out of its envelopes).
-    weights = {s: 1.0 if s in h[i].free_symbols else 0.02 for s in symbols}
-    # No up-front random sampling: the shell is thin, samples of D almost never land in it.
-    budget.setdefault("falsify_samples", 0)
-    return find_point(sp.And(shell, region, hdot < 0), domain, seed=seed, split_weights=weights,
-                      discharge=lambda lo, hi: prove_nonnegative(hdot, atoms, symbols, lo, hi), **budget)
-
-
-def split_constraints(h: list[Any]) -> list[Any]:
-    """Equivalent constraints without a kink at the top: Min(a, b) ≥ 0 is a ≥ 0 and b ≥ 0, and
-    r − k·|a| ≥ 0 (k > 0) is r − k·a ≥ 0 and r + k·a ≥ 0."""
-    out: list[Any] = []
-    pending = list(h)
-    while pending:
-        e = pending.pop(0)
-        if isinstance(e, sp.Min):
-            pending[:0] = list(e.args)
-            continue
-        terms = sp.Add.make_args(e)
-        split = next(((t, ka) for t in terms if (ka := _negative_abs(t)) is not None), None)
-        if split is not None:
-            term, (k, a) = split
-            rest = e - term
-            pending[:0] = [rest - k * a, rest + k * a]
-            continue
-        out.append(e)
-    return out
-
-
-def _negative_abs(t: Any) -> tuple[Any, Any] | None:
-    """(k, a) when the term is −k·|a| with a number k > 0."""
-    coeff, rest = t.as_coeff_Mul()
-    if isinstance(rest, sp.Abs) and coeff.is_number and sign(coeff) == -1:
-        return -coeff, rest.args[0]
-    return None
-
-
-def _fieldless_on_shell(h: list[Any], modes: list[Mode], domain: Domain, seed: int) -> str | None:
-    """Why a mode without a field is a problem: it may be active within δ outside A (None: not)."""
-    near = sp.And(*[hi_ + SHELL_DEPTH >= 0 for hi_ in h], sp.Or(*[hi_ < 0 for hi_ in h]))
-    for m in modes:
-        outcome = find_point(sp.And(near, m.region), domain, seed=seed, max_boxes=50_000, deadline=10.0)
-        if outcome.status != "empty":
-            return f"{m.name} has no controller and may be active at the boundary"
-    return None
-
-
-def _barrier_irregularity(h: list[Any], domain: Domain) -> str | None:
-    """Why the shell criterion does not apply (None: it does). It needs every h_i C¹ on D, and
-    2π-periodic in every angle it depends on (else h_i jumps where the angle wraps)."""
-    lo, hi = domain.float_box
-    ev = box_evaluator({s: (a, b) for s, a, b in zip(domain.symbols, lo, hi)})
-    for hi_ in h:
-        reason = irregularity(hi_, ev, allow_abs_products=True)
-        if reason is not None:
-            return f"the constraint {sp.sstr(hi_)} >= 0 is not proved C¹ on the domain ({reason})"
-        for j, s in enumerate(domain.symbols):
-            if domain.periodic and domain.periodic[j] and not periodic_in(hi_, s):
-                return (f"the constraint {sp.sstr(hi_)} >= 0 is not 2π-periodic in the angle {s.name}: it jumps where "
-                        f"{s.name} wraps, and the set is left there")
-    return None
-
-
-@dataclass(frozen=True)
-class Mode:
-    """One leaf of a switched system: its field, a superset of where it can be active (its
-    obligations hold there), and a subset of where it certainly is active (for exit certificates)."""
-
-    name: str
-    field: Field | None  # None: no field (nothing may be claimed where this mode meets the shell)
-    region: Any = sp.true
-    active: Any = sp.true
-
-
-def invariant(h: list[Any], f: Field | None, domain: Domain, claim: str = "A positively invariant",
-              seed: int = 0, modes: list[Mode] | None = None, reads: tuple[Any, ...] = (), **budget: Any) -> Result:
-    """Positive invariance of A = {h_i ≥ 0 for all i} on D under ẋ = f(x).
-
-    Proof (an exterior-shell form of Nagumo's condition, sound for continuous f and C¹ h_i, with
-    no regularity or uniqueness assumption): for each i, ḣ_i ≥ 0 wherever −δ ≤ h_i < 0 and the
-    other constraints hold — exactly (h_j ≥ 0) for those already established, up to δ for the
-    rest. Then no constraint can be the first to turn negative: just after the first exit time
-    every h_j ≥ −δ, the established ones stay ≥ 0 by induction, and a violated h_i would have to
-    decrease somewhere on its shell. Established constraints are fixed in order, which lets a
-    constraint rely on the others (|y| ≤ y_m on the braking constraint |s| ≤ y_m).
-
-    Refutation: a boundary state where the field points out of A, certified with intervals. A few
-    candidates are tried first (cheap); if a shell then fails, a wider search runs before the
-    verdict is left unknown.
-
-    Scope (:mod:`region_checker.scope`): the proof reads h, every ḣ_i, the modes' regions and the
-    caller's ``reads`` (what else its argument rests on, such as the regions of modes it removed
-    as never active there); a coordinate among them that A does not keep inside D, and that is not
-    read only through thresholds inside its bounds, becomes an assumption of the result.
-    """
-    start = time.perf_counter()
-    h = split_constraints([rationalized(hi_) for hi_ in h])
-    modes = modes if modes is not None else [Mode("", f)]
-    reason = _barrier_irregularity(h, domain)
-    if reason is None and any(m.field is None for m in modes):
-        # A mode without a field may be active only where it cannot reach the shell.
-        reason = _fieldless_on_shell(h, [m for m in modes if m.field is None], domain, seed)
-    if reason is not None:
-        return Result(claim, Verdict.UNKNOWN, "exterior-shell condition (not applicable)", detail=reason,
-                      seconds=time.perf_counter() - start)
-    modes = [Mode(m.name, _exact_field(m.field), m.region, m.active) for m in modes if m.field is not None]
-    fields = [m.field for m in modes if m.field is not None]
-    hdots_of = [[lie_derivative(hi_, field) for hi_ in h] for field in fields]
-    hdots = [sp.Tuple(*[d[i] for d in hdots_of]) for i in range(len(h))]  # for the domain note only
-    named = len(modes) > 1 or bool(modes and modes[0].name)
-
-    def refuted(samples: int, tries: int, boxes: int) -> Result | None:
-        for m, mdots in zip(modes, hdots_of):
-            assert m.field is not None
-            for i, hi_ in enumerate(h):
-                for x0 in _exit_candidates(h, i, mdots[i], domain, samples, seed, m.active)[:tries]:
-                    exit_ = certify_exit(h, i, mdots[i], m.field, domain, x0, m.active)
-                    if exit_ is not None:
-                        under = f" under {m.name}" if named else ""
-                        return Result(claim, Verdict.REFUTED, "boundary state with outward velocity, certified by intervals",
-                                      detail=(f"at the boundary of {sp.sstr(hi_)} >= 0 the state leaves{under} at rate "
-                                              f"{exit_['outward_rate']:.4g} (within {exit_['exit_within_s']:.2g} s)"),
-                                      counterexample=exit_["state"], boxes=boxes, seconds=time.perf_counter() - start,
-                                      extra={"outward_rate": exit_["outward_rate"], "constraint": sp.sstr(hi_),
-                                             "mode": m.name})
-        return None
-
-    # A certified exit refutes at once, and is cheap to look for: try the most outward few first.
-    quick = refuted(1000, 4, 0)
-    if quick is not None:
-        return quick
-    budget.setdefault("deadline", 30.0)
-    boxes = 0
-    established: list[int] = []
-    outcomes: dict[int, Any] = {}
-    # Try the most complex constraints first: simple bounds tend to follow from them (|y| <= y_m
-    # from the braking constraints), rarely the other way round. Any order is sound.
-    order = sorted(range(len(h)), key=lambda k: -sp.count_ops(h[k]))
-    progress = True
-    while progress and len(established) < len(h):
-        progress = False
-        for i in order:
-            if i in established:
-                continue
-            # Every mode that can be active on the shell must keep h_i from decreasing there.
-            for m, mdots in zip(modes, hdots_of):
-                outcome = _shell_condition(h, i, mdots[i], established, domain, seed, region=m.region, **budget)
-                boxes += outcome.boxes
-                outcomes[i] = outcome
-                if outcome.status != "empty":
-                    break
-            else:
-                established.append(i)
-                progress = True
-    if len(established) == len(h):
-        sequence = ", ".join(f"{sp.sstr(h[i])} >= 0" for i in established)
-        A = sp.And(*[hi_ >= 0 for hi_ in h])
-        assumed, discharged = domain_scope([*h, *hdots, *(m.region for m in modes), *reads], A, domain, seed)
-        scope = ("every coordinate the proof reads is kept inside the domain or read only through thresholds "
-                 "inside it, so it holds for all time" if not assumed else
-                 "holds while " + ", ".join(a.text for a in assumed) + " (A does not keep it inside the domain)")
-        return Result(claim, Verdict.PROVED,
-                      "exterior-shell condition dh_i/dt >= 0 where -δ <= h_i < 0 (interval branch-and-bound with "
-                      "case analysis)",
-                      detail=f"δ = {SHELL_DEPTH}; constraints established in the order {sequence}; for every "
-                             f"absolutely continuous solution; {scope}",
-                      boxes=boxes, seconds=time.perf_counter() - start, assumptions=assumed, discharged=discharged,
-                      extra={"assumed_bounds": [a.key.split(":")[1] for a in assumed]})
-    # A face failed or stayed undecided: a wider search for a certified exit before "unknown".
-    thorough = refuted(4000, 20, boxes)
-    if thorough is not None:
-        return thorough
-    i = next(k for k in order if k not in established)
-    outcome = outcomes[i]
-    if outcome.status == "witness":
-        detail = (f"d/dt({sp.sstr(h[i])}) < 0 at a verified state just outside {sp.sstr(h[i])} >= 0, and no "
-                  f"exit through the boundary was certified")
-    else:
-        detail = f"the shell condition for {sp.sstr(h[i])} >= 0 is undecided (volume {outcome.undecided_fraction:.2e})"
-    return Result(claim, Verdict.UNKNOWN, "exterior-shell condition (interval branch-and-bound)", detail=detail,
-                  counterexample=outcome.witness, boxes=boxes, undecided_fraction=outcome.undecided_fraction,
-                  seconds=time.perf_counter() - start)
-
-
-# --- Lyapunov decrease ----------------------------------------------------------------------------------
-def _second_order_discharger(g: Any, symbols: tuple[sp.Symbol, ...], equilibrium: dict[sp.Symbol, Any]):  # type: ignore[no-untyped-def]
-    """Boxes around the equilibrium where g ≤ 0 follows from g(x*) = 0, ∇g(x*) = 0 (exact) and an
-    interval Hessian that is negative definite on the box (Taylor with the mean-value Hessian)."""
-    center = np.array([float(sp.N(equilibrium.get(s, 0), 20)) for s in symbols])
-
-    def discharge(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.bool_]:
-        done = prove_nonpositive(g, symbols, lo, hi)
-        holds = np.flatnonzero(np.all((lo <= center) & (center <= hi), axis=1) & ~done)
-        for k in holds[:8]:
-            box = {s: (float(lo[k, j]), float(hi[k, j])) for j, s in enumerate(symbols)}
-            try:
-                smooth = specialize(g, box)
-            except _Undecided:
-                continue
-            at = {s: equilibrium.get(s, 0) for s in symbols}
-            if sp.simplify(smooth.subs(at)) != 0:
-                continue
-            grad = [sp.diff(smooth, s) for s in symbols]
-            if any(sp.simplify(gr.subs(at)) != 0 for gr in grad):
-                continue
-            n = len(symbols)
-            Hlo, Hhi = np.zeros((n, n)), np.zeros((n, n))
-            try:
-                for i in range(n):
-                    for j in range(i, n):
-                        a, b = interval_value(sp.diff(grad[i], symbols[j]), symbols, lo[k:k + 1], hi[k:k + 1])
-                        Hlo[i, j] = Hlo[j, i] = a[0]
-                        Hhi[i, j] = Hhi[j, i] = b[0]
-            except UnsupportedExpression:
-                continue
-            done[k] = negative_definite_hull(Hlo, Hhi)
-        return done
-
-    return discharge
-
-
-def lyapunov_decrease(V: Any, f: Field, level: Any, epsilon: Any, domain: Domain,
-                      equilibrium: dict[sp.Symbol, Any], claim: str = "V decreases exponentially on {V <= c}",
-                      **budget: Any) -> Result:
-    """V̇ ≤ −ε·V on {V ≤ c} ∩ D: the sublevel set is positively invariant and V decays at rate ε."""
-    start = time.perf_counter()
-    bounds = domain.float_bounds()
-    try:
-        certificate = sector_lyapunov(V, f, level, epsilon, equilibrium, bounds)
-    except (NotApplicable, UnsupportedExpression, TypeError, ValueError, ZeroDivisionError) as err:
-        certificate = {"proved": False, "detail": str(err)}
-    if certificate["proved"]:
-        return Result(claim, Verdict.PROVED, "parameter-dependent quadratic certificate (sectors, S-procedure, exact "
-                      "LDLᵀ)", detail=certificate["detail"], seconds=time.perf_counter() - start)
-    # V̇ = ∇V·f is the derivative of V along solutions only where V is C¹: every point where it
-    # may not be (a kink, the cut of a wrap) must lie outside the sublevel set.
-    singular = singular_sets(V)
-    if singular is None or any(find_point(sp.And(V <= level, S), domain, max_boxes=50_000, deadline=10.0,
-                                          falsify_samples=0).status != "empty" for S in singular):
-        return Result(claim, Verdict.UNKNOWN, "interval branch-and-bound (not applicable)",
-                      detail=f"V is not proved C¹ on {{V <= c}} (no certificate: {certificate['detail']})",
-                      seconds=time.perf_counter() - start)
-    g = lie_derivative(V, f) + epsilon * V
-    outcome = find_point(sp.And(V <= level, g > 0), domain,
-                         discharge=_second_order_discharger(g, domain.symbols, equilibrium), **budget)
-    base = "interval branch-and-bound + second-order certificate at the equilibrium"
-    if outcome.status == "empty":
-        return Result(claim, Verdict.PROVED, base, boxes=outcome.boxes, depth=outcome.depth,
-                      seconds=time.perf_counter() - start)
-    if outcome.status == "witness":
-        return Result(claim, Verdict.REFUTED, outcome.method, counterexample=outcome.witness,
-                      detail="V̇ + εV > 0 at a verified state of the sublevel set", boxes=outcome.boxes,
-                      seconds=time.perf_counter() - start)
-    return Result(claim, Verdict.UNKNOWN, base, boxes=outcome.boxes, depth=outcome.depth,
-                  undecided_fraction=outcome.undecided_fraction, seconds=time.perf_counter() - start)

@@ -16,24 +16,23 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from numpy.typing import NDArray
-
 import numpy as np
 import pytest
 import sympy as sp
+from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 import btlang.check.contracts as contracts_module
 import btlang.check.leaf_graph as leaf_graph_module
 import btlang.check.sampled as sampled_module
 import region_checker.scope as scope_module
+import region_checker.vector_field as vector_field_module
 from btlang.check import check
 from btlang.check.context import affine_in
 from btlang.lang.loader import load_text
 from btlang.lang.spec import resolve
 from region_checker import Verdict
-from region_checker.vector_field import exp_stable
-import region_checker.vector_field as vector_field_module
+from region_checker.stability import exp_stable
 
 CASES = Path(__file__).parent / "data" / "composition"
 

@@ -11,9 +11,10 @@ from hypothesis import strategies as st
 
 from region_checker import (Domain, Verdict, covers, disjoint, equal, exp_stable, invariant, is_empty,
                             lyapunov_decrease, nonempty, subset)
-from region_checker.evaluate import exact_truth, float_function, interval_value
 from region_checker.cases import Atom, prove_nonnegative
-from region_checker.vector_field import lie_derivative, negative_definite_hull
+from region_checker.evaluate import exact_truth, float_function, interval_value
+from region_checker.stability import negative_definite_hull
+from region_checker.vector_field import lie_derivative
 
 x, y = sp.symbols("x y", real=True)
 R = sp.Rational

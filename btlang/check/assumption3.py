@@ -21,8 +21,8 @@ from btlang.regions.constraints import as_constraints
 from region_checker import (Domain, Result, Verdict, inherit, disjoint, exp_stable, invariant, is_empty, lyapunov_decrease,
                             nonempty, subset)
 from region_checker.evaluate import constant_interval, float_function, interval_value
+from region_checker.invariance import Mode
 from region_checker.search import sample_region
-from region_checker.vector_field import Mode
 
 
 class Assumption3(SampledStage):

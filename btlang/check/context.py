@@ -18,10 +18,10 @@ from btlang.lang.spec import Spec
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.sim.workers import CHUNK
 from region_checker import Domain, Result, Verdict, inherit
+from region_checker.invariance import Mode, invariant
 from region_checker.regularity import box_evaluator
 from region_checker.scope import domain_scope
 from region_checker.search import sample_region
-from region_checker.vector_field import Mode, invariant
 
 
 MAX_BITS = 6  # switching bits enumerated exactly; more would be 2^n region variants per leaf

@@ -146,7 +146,8 @@ class SampledStage(Stage):
         """Simulate the controller from sampled states of the set. An exit is reported as refuted
         only when it is certified by intervals from the last state inside; otherwise it stays
         unknown, with the simulation as evidence."""
-        from region_checker.vector_field import certify_exit, lie_derivative, project_to_boundary
+        from region_checker.invariance import certify_exit, project_to_boundary
+        from region_checker.vector_field import lie_derivative
 
         starts = self.ctx.sample(inside, self.ctx.samples, self.ctx.seed + 2)
         if len(starts) == 0:

@@ -28,8 +28,8 @@ from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, inherit
+from region_checker.invariance import Mode, invariant
 from region_checker.scope import domain_scope, widen
-from region_checker.vector_field import Mode, invariant
 
 class TreeSafety(Stage):
     """Oᶜ (or B₀) invariant under the whole tree, for any tree that names its unsafe region."""
