@@ -22,6 +22,7 @@ run — the four things the command line does, as functions that return data.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,11 +30,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from btlang.check import Report, check
+from btlang.check import Checker, Report
 from btlang.errors import BtlangError
 from btlang.lang.spec import Spec, load_spec
 from btlang.regions import CompiledTree, compile_tree
 from btlang.sim.simulate import BatchResult, Simulator
+from btlang.sim.workers import CHUNK
 
 START_SEED_OFFSET = 17  # the seed offset `btlang simulate --samples` draws its starts with
 
@@ -49,11 +51,19 @@ def regions_of(spec: Spec) -> CompiledTree:
     return compile_tree(spec)
 
 
-def verify(spec: Spec, samples: int | None = None, seed: int = 0, validated: bool = False) -> Report:
+def verify(spec: Spec, samples: int | None = None, seed: int = 0, validated: bool = False, *,
+           compiled: CompiledTree | None = None, executor: Executor | None = None, spec_path: str | Path | None = None,
+           chunk_size: int = CHUNK) -> Report:
     """Every check that applies to ``spec`` (``btlang check``): ``report.holds`` is True only when
     every guarantee is proved or tested with no undischarged assumption. ``samples`` per tested
-    claim (default: the spec's, else 200)."""
-    return check(spec, samples=samples, seed=seed, validated=validated)
+    claim (default: the spec's, else 200); ``validated`` also tries validated integration on the
+    tested reach claims.
+
+    The tested claims' simulations can run on an ``executor`` (a process pool, Dask) in pieces of
+    ``chunk_size`` starts; its workers load the spec from ``spec_path``. The verdicts do not depend
+    on the executor or the number of workers."""
+    return Checker(spec, compiled, seed=seed, samples=samples, validated=validated, executor=executor,
+                   spec_path=str(spec_path) if spec_path is not None else None, chunk_size=chunk_size).run()
 
 
 @dataclass
@@ -149,8 +159,6 @@ def simulate(spec: Spec, x0: Mapping[str, float] | Sequence[Mapping[str, float]]
 
 def _sampled_starts(spec: Spec, compiled: CompiledTree, samples: int, seed: int,
                     starts: str | None) -> NDArray[np.float64]:
-    from btlang.check import Checker
-
     g = spec.guarantees
     if starts is not None:
         if starts not in spec.regions:

@@ -136,3 +136,12 @@ def test_no_module_imports_a_layer_above_its_own() -> None:
 def test_the_layer_rule_finds_an_upward_import() -> None:
     assert _upward({"btlang.lang.spec": {"btlang.sim.simulate"}, "btlang.cli.app": {"btlang.lang.spec"}}) == \
         ["btlang.lang.spec → btlang.sim.simulate"]
+
+
+# A module is one responsibility; past this many lines it is time to split it by one.
+MAX_MODULE_LINES = 450
+
+
+def test_no_module_is_longer_than_the_limit() -> None:
+    long = {name: n for name, path in _modules().items() if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES}
+    assert not long, long

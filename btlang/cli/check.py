@@ -66,16 +66,15 @@ def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
 
 
 def cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:
-    from btlang.check import Checker
-    from btlang.lang.spec import load_spec
+    from btlang import api
 
-    spec = load_spec(args.spec)
+    spec = api.load(args.spec)
     samples = args.samples or (spec.guarantees.samples if spec.guarantees else 200)
     # The tested reach claims' simulations run on the campaign seam, in pieces of --chunk-size.
     executor = campaign_executor(args, math.ceil(samples / args.chunk_size))
     try:
-        report = Checker(spec, seed=args.seed, samples=args.samples, validated=args.validated, executor=executor,
-                         spec_path=str(Path(args.spec).resolve()), chunk_size=args.chunk_size).run()
+        report = api.verify(spec, args.samples, args.seed, args.validated, executor=executor,
+                            spec_path=Path(args.spec).resolve(), chunk_size=args.chunk_size)
     finally:
         if executor is not None:
             shutdown(executor, cancel=True)

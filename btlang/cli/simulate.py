@@ -53,12 +53,11 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
             raise BackendUnavailable("--backend numba needs numba: pip install 'btlang[fast]' (or drop --backend)")
     check_simulate_outputs(args)
 
+    from btlang import api
     from btlang.check import Checker
-    from btlang.regions import compile_tree
     from btlang.sim.simulate import Simulator
-    from btlang.lang.spec import load_spec
 
-    spec = load_spec(args.spec)
+    spec = api.load(args.spec)
     # Names the run needs, before the checks run: a typo costs nothing.
     if args.only is not None and args.only not in spec.controllers:
         raise BtlangError(f"--only: no controller named '{args.only}'; the spec has "
@@ -68,9 +67,9 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
                           + (", ".join(spec.regions) or "no regions"))
     if args.x0:
         parse_x0(args.x0, spec)
-    compiled = compile_tree(spec)
-    checker = Checker(spec, compiled, seed=args.seed, samples=args.check_samples)
-    report = checker.run()
+    compiled = api.regions_of(spec)
+    report = api.verify(spec, args.check_samples, args.seed, compiled=compiled)
+    checker = Checker(spec, compiled, seed=args.seed, samples=args.check_samples)  # the campaign's start sampler
     # Only a refuted *safety* check stops a run: the tree may then enter O. Any other failed or
     # unknown check (a convergence claim, a template that does not apply) is shown in the output.
     refuted = report.refuted_safety
