@@ -26,7 +26,7 @@ import btlang.check.contracts as contracts_module
 import btlang.check.leaf_graph as leaf_graph_module
 import btlang.check.sampled as sampled_module
 import region_checker.scope as scope_module
-import region_checker.vector_field as vector_field_module
+import region_checker.stability as stability_module
 from btlang.check import check
 from btlang.check.context import affine_in
 from btlang.lang.loader import load_text
@@ -148,7 +148,7 @@ def test_a_parameter_range_overrides_the_symbols_own_assumptions() -> None:
 
 
 def test_without_plain_symbols_the_positive_assumption_would_prove_stability(monkeypatch) -> None:
-    monkeypatch.setattr(vector_field_module, "plain_symbols", lambda exprs: {})
+    monkeypatch.setattr(stability_module, "plain_symbols", lambda exprs: {})
     x, kp = sp.Symbol("x"), sp.Symbol("kp", positive=True)
     assert exp_stable({x: -kp * x}, {x: 0}, parameters={kp: (-1, 1)}).verdict is not Verdict.REFUTED
 

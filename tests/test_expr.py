@@ -178,7 +178,7 @@ def test_no_spec_text_reaches_eval_sympify_or_parse_expr() -> None:
     offenders = []
     # The one exception: the numba backend execs the code it printed from sympy trees, after
     # _checked_source refused any name not its own (tests/test_kernels.py tries to smuggle one).
-    allowed = {("kernels.py", "exec(code, scope)")}
+    allowed = {("codegen.py", "exec(code, scope)")}
     for package in ("btlang", "region_checker", "grammars"):
         for path in (root / package).rglob("*.py"):
             for number, line in enumerate(path.read_text().splitlines(), 1):

@@ -18,7 +18,9 @@ interval branch-and-bound, exact algebra) and otherwise *tested*, with the sampl
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 
 from btlang.check.assumption3 import Assumption3
 from btlang.check.context import CheckContext
@@ -26,10 +28,15 @@ from btlang.check.contracts import Contracts
 from btlang.check.facts import ContractFacts, Roles, SafetyFacts, Stage, TemplateFacts
 from btlang.check.leaf_graph import LeafGraph
 from btlang.check.report import Check, Report
+from btlang.check.sampled_safety import SampledTreeSafety
 from btlang.check.template import TemplateMetadata, TemplateShape, Theorems
 from btlang.check.tree_safety import TreeSafety
 from btlang.check.well_formed import WellFormedness
 from btlang.lang.spec import Spec
+from region_checker import Assumption
+
+# Assumption 3's claims about sets alone (true of either loop).
+SET_CLAIMS = frozenset({"C=J>=T", "C∩G"})
 
 __all__ = ["Assumption3", "Check", "Checker", "ContractFacts", "Contracts", "LeafGraph", "Report", "Roles",
            "SafetyFacts", "Stage", "TemplateFacts", "TemplateMetadata", "TemplateShape", "Theorems", "TreeSafety",
@@ -43,30 +50,58 @@ class Checker(CheckContext):
     The stages run in this order, each given exactly the facts it builds on::
 
         WellFormedness()                                  -> None
-        TreeSafety()                                      -> SafetyFacts
+        TreeSafety() or, with a period, SampledTreeSafety() -> SafetyFacts
         Contracts()                                       -> ContractFacts
         TemplateShape()                                   -> Roles | None      (Assumption 1)
         TemplateMetadata(roles)                           -> bool              (Assumption 2)
         Assumption3(roles, contracts)                     -> TemplateFacts
         Theorems(roles, template)                         -> None
         LeafGraph(safety, contracts + template activities) -> None
+
+    Each check says which closed loop it is about (``Check.reading``); in a spec with a period,
+    the claims proved only for the continuous-time loop are marked as resting on that reading.
     """
 
     def run(self) -> Report:
         start = time.perf_counter()
         WellFormedness(self).run()
-        safety = TreeSafety(self).run()
-        contracts = Contracts(self).run()
+        if self.spec.period is None:
+            with self._reading("continuous-time"):
+                safety = TreeSafety(self).run()
+        else:
+            with self._reading("sampled"):
+                safety = SampledTreeSafety(self).run()
+        with self._reading("continuous-time"):
+            contracts = Contracts(self).run()
         roles = TemplateShape(self).run()
         template = TemplateFacts()
         # The template's later stages need its regions; without them Assumption 2 says which to name.
         if roles is not None and roles.complete and TemplateMetadata(self, roles).run():
-            template = Assumption3(self, roles, contracts).run()
+            with self._reading("continuous-time", keep=SET_CLAIMS):
+                template = Assumption3(self, roles, contracts).run()
             Theorems(self, roles, template).run()
         # Convergence, composed from the activities the stages above established.
-        LeafGraph(self, safety, contracts.activities + template.activities).run()
+        with self._reading("continuous-time"):
+            LeafGraph(self, safety, contracts.activities + template.activities).run()
         self.report.seconds = time.perf_counter() - start
         return self.report
+
+    @contextlib.contextmanager
+    def _reading(self, reading: str, keep: frozenset[str] = frozenset()) -> Iterator[None]:
+        """Label the checks a stage adds with the loop they are about. A continuous-time claim in a
+        spec that ticks at a period is not about the loop that runs: it carries that as an
+        assumption, so it never counts as a pass for the sampled loop."""
+        first = len(self.report.checks)
+        yield
+        for c in self.report.checks[first:]:
+            if c.key in keep:
+                continue
+            c.reading = reading
+            if reading == "continuous-time" and self.spec.period is not None and c.verdict.passes:
+                c.result.assumptions += (Assumption(
+                    "reading", "reading:continuous-time",
+                    f"the controllers act at every instant (this spec ticks every {self.spec.period:g} s; the claim "
+                    "is proved for the continuous-time loop only)"),)
 
 
 def check(spec: Spec, seed: int = 0, samples: int | None = None, validated: bool = False) -> Report:

@@ -29,6 +29,9 @@ class Check:
     reference: str
     result: Result
     safety: bool = False
+    # Which closed loop the claim is about: "continuous-time", "sampled" (the spec's period), or
+    # "any" (a claim about sets alone, true of both).
+    reading: str = "any"
 
     @property
     def verdict(self) -> Verdict:

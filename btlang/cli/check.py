@@ -17,6 +17,9 @@ from btlang.cli.simulate import campaign_executor, shutdown
 
 def check_text(report) -> str:  # type: ignore[no-untyped-def]
     lines = [f"btlang check: {report.spec.source.source_map.file}"]
+    if report.spec.period is not None:
+        lines.append(f"loop: sampled, the tree ticks every {report.spec.period:g} s (inputs held between ticks); "
+                     "claims marked (continuous-time) are about the loop with the controllers acting at every instant")
     if report.roles:
         lines.append("roles: " + ", ".join(f"{k} = {v}" for k, v in report.roles.items()))
     lines.append("")
@@ -26,7 +29,8 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
         mark = {"proved": "✓", "tested": "~", "refuted": "✗", "unknown": "?", "assumed": "·"}[c.verdict.value]
         if c.result.assumptions and c.verdict.passes:
             mark = "!"  # proved or tested, provided something no check discharges: not a pass
-        lines.append(f"{mark} {c.verdict.value:<8} {c.title[:width]:<{width}}  [{c.reference}]")
+        about = f" ({c.reading})" if report.spec.period is not None and c.reading != "any" else ""
+        lines.append(f"{mark} {c.verdict.value:<8} {c.title[:width]:<{width}}  [{c.reference}]{about}")
         if c.result.assumptions and c.verdict.passes:
             lines.append(f"      {c.verdict.value}, {c.result.provided}: not a pass until that is discharged")
         lines.append(f"      {c.result.evidence()}")
@@ -56,8 +60,10 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
 
 def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
     return {
-        "spec": report.spec.source.source_map.file, "holds": report.holds, "roles": report.roles,
-        "checks": [{"key": c.key, "title": c.title, "reference": c.reference, "passes": c.result.passes,
+        "spec": report.spec.source.source_map.file, "period": report.spec.period, "holds": report.holds,
+        "roles": report.roles,
+        "checks": [{"key": c.key, "title": c.title, "reference": c.reference, "reading": c.reading,
+                    "passes": c.result.passes,
                     **c.result.as_dict()}
                    for c in report.checks],
         "bounds": report.bounds, "notes": report.notes, "warnings": report.warnings,

@@ -58,6 +58,10 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.sim.simulate import Simulator
 
     spec = api.load(args.spec)
+    if args.integrator == "events" and spec.period is not None:
+        raise BtlangError(f"--integrator events integrates the continuous-time loop, and this spec ticks every "
+                          f"{spec.period:g} s: drop --integrator events (the sampled loop runs RK4 steps of at "
+                          "most --dt between ticks)")
     # Names the run needs, before the checks run: a typo costs nothing.
     if args.only is not None and args.only not in spec.controllers:
         raise BtlangError(f"--only: no controller named '{args.only}'; the spec has "
@@ -164,6 +168,9 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
                              "run the same command again to finish the rest\n")
     summary, lines = summarize(combine(results), runs, args.seed, label, args.starts, args.t_max, args.dt,
                                len(chunks))
+    if spec.period is not None:
+        lines.insert(1, f"sampled loop: the tree ticks every {spec.period:g} s and holds each input until the next tick")
+    summary = {"period": spec.period, **summary}
     if store is not None:
         lines.append(f"campaign folder: {args.campaign} (`btlang report {args.campaign}` prints this again)")
     text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
@@ -256,6 +263,12 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
              "  time per leaf: " + ", ".join(f"{n} {t[0]:.1f} s" for n, t in res.leaf_time.items() if t[0] > 0),
              f"  switches: {int(res.switches[0])} (max {int(res.max_switches_per_second[0])} in any 1 s)",
              "  final state: " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, res.final[0]))]
+    if spec.period is not None:
+        from btlang.sim.simulate import substeps
+
+        n, step = substeps(spec.period, args.dt)
+        lines.insert(1, f"  sampled loop: the tree ticks every {spec.period:g} s and holds each input until the next "
+                        f"tick ({n} RK4 step{'s' if n > 1 else ''} of {step:.4g} s per tick)")
     if args.integrator == "events":
         lines.insert(1, f"  integrator: event-located (DOP853, {trace['events']} region crossings located)")
     if trace.get("chattering"):
@@ -272,7 +285,8 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
         write_output(data, str(path), stdout, "--plot")
     if figures:
         lines.append(f"  figures written to {', '.join(str(p) for p, _ in figures)}")
-    summary = {"label": label.strip(), "x0": dict(zip(names, x0[0].tolist())), "reached_goal": bool(reached),
+    summary = {"label": label.strip(), "period": spec.period, "x0": dict(zip(names, x0[0].tolist())),
+               "reached_goal": bool(reached),
                "time_to_goal": float(res.time_to_goal[0]) if reached else None,
                "entered_unsafe": bool(res.entered_unsafe[0]), "switches": int(res.switches[0]),
                "smallest_margin_to_unsafe": float(res.min_margin[0]) if np.isfinite(res.min_margin[0]) else None,

@@ -189,6 +189,9 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
     def tree_decl(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("tree", children[0])
 
+    def period_decl(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        return ("period", children[0])
+
     def g_theorem(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("theorem", self._tok(children[0]))
 
@@ -274,7 +277,7 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
                 for name, body in value:
                     self._dup(system["dynamics"], name, "dynamics equation for")
                     system["dynamics"][name] = body
-            elif kind in ("tree", "guarantees"):
+            elif kind in ("tree", "guarantees", "period"):
                 if kind in doc:
                     raise SpecValidationError(f"a spec has one `{kind}`", self._loc(meta.start_pos))
                 doc[kind] = value

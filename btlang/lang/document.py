@@ -239,6 +239,9 @@ class Document(Model):
     regions: dict[str, ExprText] = Field(default_factory=dict)
     controllers: dict[str, Controller] = Field(default_factory=dict)
     tree: Node
+    period: ExprText | None = Field(default=None, description="the tick period h (s): the tree ticks at t = 0, h, "
+                                    "2h, … and each input is held until the next tick; without it the spec is about "
+                                    "the continuous-time loop")
     guarantees: Guarantees | None = None
 
 

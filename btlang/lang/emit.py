@@ -66,7 +66,7 @@ def document_data(doc: Document) -> dict[str, Any]:
         )
     if controllers:
         data["controllers"] = controllers
-    order = ["btlang", "system", "regions", "controllers", "tree", "guarantees"]
+    order = ["btlang", "system", "regions", "controllers", "period", "tree", "guarantees"]
     return {key: data[key] for key in order if key in data}
 
 
@@ -186,6 +186,8 @@ def to_bt(doc: Document) -> str:
             out.append(f"controller {name} = {_one_line(ctrl)}")
     tree_lines = _bt_node(doc.tree, "")
     tree_lines[0] = "tree " + tree_lines[0]
+    if doc.period is not None:
+        out += ["", f"period {_one_line(doc.period)}"]
     out += [""] + tree_lines
     if doc.guarantees is not None:
         out += [""] + _bt_guarantees(doc.guarantees)

@@ -23,7 +23,7 @@ __all__ = ["DataPath", "LoadedDocument", "MAX_SPEC_BYTES", "MAX_TREE_LEVELS", "S
            "load_document", "load_text", "parse_bt", "parse_yaml", "validate_data"]
 
 _KNOWN_KEYS = sorted(
-    {"btlang", "system", "regions", "controllers", "tree", "guarantees", "states", "inputs",
+    {"btlang", "system", "regions", "controllers", "tree", "period", "guarantees", "states", "inputs",
      "params", "definitions", "dynamics", "bounds", "angle", "cost", "mlp", "inputs", "scale", "precision",
      "outputs", "switching", "inner", "outer", "initial", "action", "controller", "success",
      "failure", "condition", "sequence", "fallback", "name", "theorem", "unsafe", "goal",

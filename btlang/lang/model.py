@@ -148,6 +148,12 @@ class Spec:
     root: TreeNode
     guarantees: ResolvedGuarantees | None
     domain: dict[str, tuple[sp.Expr, sp.Expr] | None]
+    period: float | None = None  # h (s): the sampled loop's tick period; None: the continuous-time reading
+
+    @property
+    def reading(self) -> str:
+        """Which closed loop the spec is about: "sampled (h = … s)" or "continuous-time"."""
+        return "continuous-time" if self.period is None else f"sampled (h = {self.period:g} s)"
 
     @property
     def document(self) -> d.Document:

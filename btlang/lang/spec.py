@@ -51,6 +51,7 @@ def _finite_float(e: Any) -> float | None:
     return value.real
 
 
+MAX_PERIOD = 60.0  # s: a tree ticked more slowly than once a minute is not a controller
 MAX_HORIZON = 1e5   # s: the tested checks simulate this long at dt = 0.01 s
 
 
@@ -97,8 +98,20 @@ class _Resolver(Namespace):
         root = self._node(self.doc.tree, ("tree",), counter, leaf_names)
         guarantees = self._guarantees(leaf_names)
         domain = self._domain(states)
+        period = self._period()
         return Spec(self.loaded, states, inputs, params, definitions, dynamics, regions,
-                    controllers, root, guarantees, domain)
+                    controllers, root, guarantees, domain, period)
+
+    def _period(self) -> float | None:
+        """The tick period: a constant number of seconds in (0, MAX_PERIOD]."""
+        if self.doc.period is None:
+            return None
+        value = self.constant(("period",), self.doc.period, "the period")
+        if not (value.is_real and value.is_finite and 0 < value <= MAX_PERIOD):
+            raise SpecValidationError(f"the period must be a number of seconds in (0, {MAX_PERIOD:g}], got "
+                                      f"{sp.sstr(value)}", self.smap.location(("period",)),
+                                      "write the tick period in seconds, e.g. `period 0.01` for 100 Hz")
+        return float(value)
 
     def _bounds(self, path: DataPath, bounds: tuple[str, str] | None, what: str
                 ) -> tuple[sp.Expr, sp.Expr] | None:

@@ -1,10 +1,11 @@
 """The interpreter: execute a compiled tree on its plant, for one state or a whole batch.
 
-At every BT tick (period ``dt``): update the switching-metadata bits, find the active leaf of each
-trajectory with the compiled dispatcher, evaluate each leaf's controller only on the rows where
-it is active, saturate the inputs to their bounds, and advance the plant by one RK4 step with the
-inputs held (zero-order hold, how BTs run on robots). NaN or Inf in a controller or the dynamics
-stops the run with an error naming the leaf and the state.
+At every BT tick (the spec's period h, else every step ``dt``): update the switching-metadata bits,
+find the active leaf of each trajectory with the compiled dispatcher, evaluate each leaf's
+controller only on the rows where it is active, saturate the inputs to their bounds, and advance
+the plant to the next tick by RK4 steps with the inputs held (zero-order hold, how BTs run on
+robots). NaN or Inf in a controller or the dynamics stops the run with an error naming the leaf
+and the state.
 """
 
 from __future__ import annotations
@@ -25,6 +26,17 @@ from btlang.regions import CompiledTree
 from btlang.lang.spec import ExpressionController, MlpControllerSpec, Spec
 
 Array = NDArray[np.float64]
+
+SUBSTEP_TOLERANCE = 1e-9  # a period within this relative distance of n·dt takes n steps of dt
+
+
+def substeps(period: float | None, dt: float) -> tuple[int, float]:
+    """RK4 steps per tick and their length: one step of ``dt`` per tick without a period; with a
+    period h, n = ⌈h / dt⌉ steps of h / n (no longer than ``dt``, and n·(h/n) = h exactly)."""
+    if period is None:
+        return 1, dt
+    n = max(1, int(np.ceil(period / dt * (1 - SUBSTEP_TOLERANCE))))
+    return n, period / n
 
 
 def _columns(fn: Callable[..., Any], X: Array, n: int) -> Array:
@@ -292,15 +304,21 @@ class Simulator:
     def run(self, X0: Array, t_max: float, dt: float = 0.01, only: str | None = None,
             record: bool = False, stop_in_goal: bool = False,
             progress: Callable[[float], None] | None = None) -> BatchResult:
-        """Integrate every row of X0 for ``t_max`` seconds (RK4, zero-order hold at period dt)."""
+        """Integrate every row of X0 for ``t_max`` seconds: RK4 with the inputs held between ticks.
+
+        Without a period in the spec the tree ticks at every step ``dt`` (the tick interpreter's
+        approximation of the continuous-time loop). With a period h the tree ticks at t = 0, h, 2h,
+        …: each tick's input is held for :func:`substeps` RK4 steps of h / n ≤ ``dt``, and the
+        monitors (goal, unsafe, margin) look at every step, between ticks too."""
         X = np.array(X0, dtype=float, copy=True)
         n = len(X)
         M = self.dispatcher.initial_memory(X)
+        per_tick, dt = substeps(self.spec.period, dt)
         steps = int(round(t_max / dt))
         time_to_goal = np.full(n, np.nan)
         entered = np.zeros(n, dtype=bool)
         switches = np.zeros(n, dtype=np.int64)
-        window = max(1, int(round(1.0 / dt)))
+        window = max(1, int(round(1.0 / (dt * per_tick))))  # ticks in a second
         # Switches over the last second, kept as a running count: add this tick's, drop the one
         # a window ago (summing the whole window every tick cost more than the RK4 step).
         recent = np.zeros((window, n), dtype=bool)
@@ -325,12 +343,16 @@ class Simulator:
                 done |= in_goal
             if step == steps or (stop_in_goal and done.all()):
                 break
-            M, active, U, X_next = self.step(X, M, dt, only)
+            tick = step % per_tick == 0
+            if tick:
+                M, active, U, X_next = self.step(X, M, dt, only)
+            else:  # between ticks: the leaf and its input are held
+                X_next = self._rk4(X, U, dt, active, only)
             if only is None:
-                if previous is not None:
+                if previous is not None and tick:
                     changed = active != previous
                     switches += changed
-                    slot = recent[step % window]
+                    slot = recent[(step // per_tick) % window]
                     rate -= slot
                     rate += changed
                     slot[:] = changed

@@ -1,0 +1,263 @@
+"""Safety of the sampled loop: B₀ invariant when the tree ticks every h seconds and holds inputs.
+
+The loop that runs: at t_k = k·h the bits update, a leaf i is dispatched at x_k, its input
+u_k = sat(k_i(x_k)) is computed and held, and ẋ = f(x, u_k) until t_{k+1}. B₀ = {h_j ≥ 0 (or > 0)}.
+
+**Rule (one tick's Taylor bound).** Let E be a box holding every solution over [0, h] from the
+domain box D under any held u in the input box U (the Picard test, :func:`apriori_box`). For each
+constraint h_j let F_j ≥ |ḣ_j| and M_j ≥ |ḧ_j| on E × U, where ḣ_j = ∇h_j·f(x, u) and, u being
+constant over a tick, ḧ_j = ∇(ḣ_j)·f(x, u); let δ_j = h·F_j. If for every leaf i that can be
+active at a tick, on B₀ ∩ Ω_i ∩ {h_j ≤ δ_j}:
+
+    ḣ_j(x, sat(k_i(x))) ≥ h·M_j / 2                              (the shell condition)
+
+then every solution of the sampled loop from B₀ stays in B₀ for all time. Proof, for one tick
+from x_k ∈ B₀ ∩ D and t ∈ [0, h]: the solution stays in E, so by Taylor with the Lagrange
+remainder h_j(x(t)) ≥ h_j(x_k) + t·ḣ_j(x_k, u_k) − t²M_j/2. Where h_j(x_k) ≤ δ_j the shell
+condition gives t·(ḣ_j − t·M_j/2) ≥ 0, so h_j(x(t)) ≥ h_j(x_k); elsewhere h_j(x(t)) ≥ h_j(x_k) − t·F_j
+> δ_j − h·F_j = 0. Either way h_j(x(t)) keeps B₀'s (strict or not) inequality, for every j at once,
+so x(t) ∈ B₀ over the tick and at the next one; induction over the ticks. A leaf whose input is
+not a closed form (a network) or that runs nothing (a condition) must not be active in any shell
+{h_j ≤ δ_j} ∩ B₀: the inter-sample margin, one period's worth of motion. Side conditions, each
+checked: ḣ_j smooth in x (C¹, so the remainder form holds), every input bounded (U is a box), the
+Picard test closes; and as for the continuous-time rule, tick states outside the domain box are an
+assumption of the verdict unless B₀ keeps them inside.
+
+**Refutation.** A start x₀ ∈ B₀ at which a leaf is certainly active and whose held input takes the
+state out of B₀ within one tick, certified by the validated enclosure of that tick
+(:func:`certified_exit`): the sampled loop itself, from t = 0, leaves B₀.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from btlang.check.facts import SafetyFacts, Stage
+from btlang.check.report import assumed_unknown
+from btlang.regions.constraints import as_constraints, relaxed
+from region_checker import Result, Verdict, disjoint, is_empty
+from region_checker.evaluate import exact_truth, float_function
+from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, sup_abs
+from region_checker.search import sample_region
+from region_checker.vector_field import lie_derivative
+
+REFUTE_SAMPLES = 200   # candidate tick states per layer of a failing shell, for a certified one-tick exit
+REFUTE_LAYERS = 5      # the shell {h_j ≤ δ}, then {h_j ≤ δ/10}, … {h_j ≤ δ/10⁴}
+
+
+class SampledTreeSafety(Stage):
+    """B₀ invariant under the tree ticked every ``spec.period`` seconds (the sampled loop)."""
+
+    def run(self) -> SafetyFacts:
+        ctx = self.ctx
+        g, D, h = ctx.spec.guarantees, ctx.domain, ctx.spec.period
+        if g is None or g.unsafe is None or D is None or h is None:
+            return SafetyFacts(None)
+        rep = ctx.report
+        reference = "sampled-data safety (one tick's Taylor bound; docs/checks.md)"
+        O, B0 = ctx.region(g.unsafe), ctx.start_set()
+        title = (f"{'B₀' if g.start is not None else 'Oᶜ'} invariant under the tree ticked every {h:g} s "
+                 "(inputs held between ticks)")
+        if g.start is not None:
+            apart = disjoint(B0, O, D, "B₀ ∩ O = ∅", seed=ctx.seed)
+            if apart.verdict is Verdict.PROVED:
+                apart = ctx.scoped(apart, [B0, O], relaxed(B0), kept_by="B₀ itself bounds it")
+            rep.add("B0⊂Oc", "the start set B₀ (guarantees.from) lies in Oᶜ", reference, apart, safety=True)
+        result = self._invariance(B0, h)
+        return SafetyFacts(rep.add("tree-safety", title, reference, result, safety=True))
+
+    # --- the rule ----------------------------------------------------------------------------
+    def _invariance(self, B0: Any, h: float) -> Result:
+        ctx, spec = self.ctx, self.ctx.spec
+        D = ctx.domain
+        assert D is not None
+        claim = "B₀ invariant under the sampled loop"
+        hs = as_constraints(sp.to_nnf(B0))
+        if hs is None:
+            return assumed_unknown(claim, "B₀ is not a conjunction of inequalities")
+        missing = [n for n, i in spec.inputs.items() if i.bounds is None]
+        if missing:
+            return assumed_unknown(claim, f"inputs without bounds ({', '.join(missing)}): the held input's range is "
+                                          "what bounds the motion between ticks")
+        inputs = [i.symbol for i in spec.inputs.values()]
+        u_lo = np.array([float(i.bounds[0]) for i in spec.inputs.values()])  # type: ignore[index]
+        u_hi = np.array([float(i.bounds[1]) for i in spec.inputs.values()])  # type: ignore[index]
+        dynamics = {st.symbol: spec.dynamics[n] for n, st in spec.states.items()}
+        leaves = self._leaves()
+        lo_d, hi_d = D.float_box
+        index = {s: k for k, s in enumerate(D.symbols)}
+        details, reads = [], [B0]
+        for hj in hs:
+            coords = _closure(hj, dynamics)
+            f = [dynamics[s] for s in coords]
+            E = apriori_box(coords, f, inputs, lo_d[[index[s] for s in coords]], hi_d[[index[s] for s in coords]],
+                            u_lo, u_hi, h)
+            if E is None:
+                return assumed_unknown(claim, f"no a-priori enclosure of one tick's motion for {sp.sstr(hj)} ≥ 0 "
+                                              "(the Picard test does not close: shorten the period or the domain)")
+            open_field = dict(zip(coords, f))
+            g1 = lie_derivative(hj, open_field)
+            if not smooth_in(g1):
+                return assumed_unknown(claim, f"d/dt of {sp.sstr(hj)} is not smooth in the state "
+                                              f"({sp.sstr(g1)}): the one-tick Taylor bound needs it C¹")
+            g2 = lie_derivative(g1, open_field)
+            symbols = list(coords) + inputs
+            lo = np.concatenate([E[0], u_lo])
+            hi = np.concatenate([E[1], u_hi])
+            F, M = _band_bounds(hj, g1, g2, symbols, lo, hi, h)
+            if not (np.isfinite(F) and np.isfinite(M)):
+                return assumed_unknown(claim, f"no interval bound on the motion of {sp.sstr(hj)} over a tick")
+            delta = sp.Rational(h) * sp.Rational(F)   # exact products of the floats: no rounding
+            need = sp.Rational(h) * sp.Rational(M) / 2
+            shell = sp.And(B0, hj <= delta)
+            failures = []
+            for name, region, closed_loop, surely in leaves:
+                where = sp.And(shell, region)
+                ok, why, read = self._shell(where, hj, closed_loop, need)
+                reads += read
+                if ok.verdict is not Verdict.PROVED:
+                    failures.append((name, why, where, surely, ok))
+            for name, _, where, surely, _ in failures:
+                refuted = self._refute(B0, hj, h, name, where, surely, inputs, delta)
+                if refuted is not None:
+                    return refuted
+            if failures:
+                name, why, _, _, ok = failures[0]
+                return Result(claim, Verdict.UNKNOWN, "sampled-data barrier (one tick's Taylor bound)",
+                              counterexample=ok.counterexample,
+                              detail=f"h = {h:g} s: leaf {name} {why} (shell {sp.sstr(hj)} ≤ {float(delta):.3g}); "
+                                     "no one-tick exit found either")
+            details.append(f"{sp.sstr(hj)} ≥ 0: |ḣ| ≤ {F:.3g}, |ḧ| ≤ {M:.3g} over a tick, shell {float(delta):.3g}")
+        result = Result(claim, Verdict.PROVED, "sampled-data barrier (one tick's Taylor bound, inputs held)",
+                        detail=f"h = {h:g} s; " + "; ".join(details))
+        return ctx.scoped(result, reads, relaxed(B0), kept_by="the proved invariant set keeps it inside")
+
+    def _shell(self, where: Any, hj: Any, closed_loop: dict[Any, Any] | None, need: Any) -> tuple[Result, str, list[Any]]:
+        """The shell condition for one leaf on ``where`` (B₀ ∩ its region ∩ {h_j ≤ δ_j}): its held
+        input raises h_j at rate ≥ h·M/2 there; a leaf without a closed-form input must not be there."""
+        D = self.ctx.domain
+        assert D is not None
+        if closed_loop is None:
+            return (is_empty(where, D, seed=self.ctx.seed, max_boxes=50_000, deadline=10.0),
+                    "runs no closed-form input (a network or a condition) and can be active within one period's "
+                    "motion of the boundary", [where])
+        rate = lie_derivative(hj, closed_loop)
+        return (is_empty(sp.And(where, rate < need), D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0),
+                f"has a held input not proved to raise {sp.sstr(hj)} at rate h·M/2 = {float(need):.3g} near the "
+                "boundary", [where, rate])
+
+    def _leaves(self) -> list[tuple[str, Any, dict[Any, Any] | None, Any]]:
+        """(name, where it can be active at a tick, its closed-loop field or None, where it
+        certainly is) for every leaf of the partition."""
+        out = []
+        for leaf in self.ctx.compiled.partition:
+            regions = self.ctx.operating_region(leaf)
+            possible, surely = regions if regions is not None else (sp.true, sp.false)
+            node = leaf.node
+            field = self.ctx.field_under(node.controller, with_cost=True) if node.kind == "action" else None
+            out.append((node.name, possible, field or None, surely))
+        return out
+
+    # --- refutation --------------------------------------------------------------------------
+    def _refute(self, B0: Any, hj: Any, h: float, name: str, where: Any, surely: Any,
+                inputs: list[Any], delta: Any) -> Result | None:
+        """A start of B₀ where ``name`` certainly runs and whose held input leaves B₀ within h."""
+        ctx, spec = self.ctx, self.ctx.spec
+        D = ctx.domain
+        assert D is not None
+        node = spec.node(name)
+        if node.kind != "action" or node.controller is None:
+            return None
+        # An exit starts close to the boundary: the shell, then thinner and thinner parts of it.
+        parts = [sample_region(sp.And(where, surely, hj <= sp.Rational(1, 10 ** m) * delta), D, REFUTE_SAMPLES,
+                               ctx.seed + 31 + m) for m in range(REFUTE_LAYERS)]
+        candidates = np.concatenate([c for c in parts if len(c)]) if any(len(c) for c in parts) else np.zeros((0, 1))
+        if len(candidates) == 0:
+            return None
+        states = [st.symbol for st in spec.states.values()]
+        assert list(D.symbols) == states
+        sim = ctx.simulator()
+        # The held input each candidate gets, as the interpreter computes it (to find the exit) ...
+        U = sim.plant.saturate(sim.controllers.rows(node.controller, candidates, None))
+        dyn = [spec.dynamics[n] for n in spec.states]
+        f = [float_function(states + inputs, e) for e in dyn]
+        hfun = float_function(states, hj)
+        # ... and, to prove it, the input exactly: the saturated closed form, or the network's value.
+        held = _held_inputs(spec, node.controller)
+        steps = 64
+        for x0, u in zip(candidates, U):
+            # A fine RK4 sweep of the tick proposes the exit time; the enclosure proves it.
+            x = np.array(x0, float)
+            for k in range(1, steps + 1):
+                x = _rk4(f, x, u, h / steps)
+                if not np.all(np.isfinite(x)) or float(hfun(*x)) < 0:
+                    t = k * h / steps
+                    if exact_truth(B0, states, list(x0)) is not True or exact_truth(surely, states, list(x0)) \
+                            is not True:
+                        break
+                    controls = held if held is not None else [sp.Float(float(v), 17) for v in u]
+                    if certified_exit(states, dyn, inputs, controls, x0, t, sp.Lt(hj, 0)):
+                        point = {s.name: float(v) for s, v in zip(states, x0)}
+                        return Result("B₀ invariant under the sampled loop", Verdict.REFUTED,
+                                      "a one-tick exit of the sampled loop, certified by a validated enclosure",
+                                      counterexample=point,
+                                      detail=f"from this start of B₀, leaf {name} holds u = "
+                                             f"{', '.join(f'{v:.6g}' for v in u)} and {sp.sstr(hj)} < 0 at "
+                                             f"t = {t:.4g} s, before the next tick at {h:g} s")
+                    break
+        return None
+
+
+def _band_bounds(hj: Any, g1: Any, g2: Any, symbols: list[Any], lo: np.ndarray, hi: np.ndarray,
+                 h: float) -> tuple[float, float]:
+    """F ≥ |ḣ_j| and M ≥ |ḧ_j| where the rule needs them, on E × U (the box [lo, hi]).
+
+    F bounds ḣ_j in the band {h_j ≤ δ} that a solution from {h_j > δ} must cross to reach
+    h_j = 0, with δ = h·F: first F₀ on all of E, then on the band {h_j ≤ h·F₀}, which contains the
+    band of the smaller δ. M bounds ḧ_j along a tick from the shell {h_j ≤ δ}, which stays in
+    {h_j ≤ δ + h·F₀}."""
+    F0 = sup_abs(g1, symbols, lo, hi)
+    if not np.isfinite(F0):
+        return F0, F0
+    F = min(F0, sup_abs(g1, symbols, lo, hi, where=sp.Le(hj, sp.Rational(h) * sp.Rational(F0))))
+    M = sup_abs(g2, symbols, lo, hi, where=sp.Le(hj, sp.Rational(h) * (sp.Rational(F) + sp.Rational(F0))))
+    return F, M
+
+
+def _held_inputs(spec: Any, controller: str) -> list[Any] | None:
+    """The inputs a closed-form controller holds, saturated to their bounds (None for a network)."""
+    ctrl = spec.controllers[controller]
+    if not hasattr(ctrl, "outputs"):
+        return None
+    out = []
+    for name, inp in spec.inputs.items():
+        u = ctrl.outputs[name]
+        if inp.bounds is not None:
+            u = sp.Min(sp.Max(u, inp.bounds[0]), inp.bounds[1])
+        out.append(u)
+    return out
+
+
+def _closure(hj: Any, dynamics: dict[Any, Any]) -> list[Any]:
+    """The states h_j reads and, transitively, those their dynamics read (in the spec's order)."""
+    order = list(dynamics)
+    need = {s for s in hj.free_symbols if s in dynamics}
+    while True:
+        more = {t for s in need for t in dynamics[s].free_symbols if t in dynamics} - need
+        if not more:
+            return [s for s in order if s in need]
+        need |= more
+
+
+def _rk4(f: list[Any], x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    def rhs(y: np.ndarray) -> np.ndarray:
+        return np.array([float(fi(*y, *u)) for fi in f])
+
+    k1 = rhs(x)
+    k2 = rhs(x + dt / 2 * k1)
+    k3 = rhs(x + dt / 2 * k2)
+    k4 = rhs(x + dt * k3)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)

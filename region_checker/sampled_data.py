@@ -1,0 +1,122 @@
+"""Bounds for one tick of a sampled-data loop: ẋ = f(x, u) with u held constant for a period h.
+
+Three pieces, each sound with outward-rounded intervals:
+
+* :func:`apriori_box` — a box E that holds every solution over [0, h] from a box D, whatever the
+  held input in its box U: the Picard test D + [0, h]·f(E, U) ⊆ E (Picard–Lindelöf: the solution
+  cannot leave E before h, so it stays in the image).
+* :func:`sup_abs` — an upper bound of |g| over a box, from intervals on a grid of sub-boxes.
+* :func:`certified_exit` — a one-tick exit made rigorous: the validated enclosure of the flow
+  from a point under a held input (:class:`region_checker.flow.SampledLoop`) lies, at time t ≤ h,
+  entirely where a predicate is certainly true.
+
+The inter-sample rule that uses them (btlang's sampled tree safety) is stated in docs/checks.md.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import sympy as sp
+from numpy.typing import NDArray
+
+from region_checker import interval as iv
+from region_checker.evaluate import IntervalEvaluator, UnsupportedExpression, interval_truth
+from region_checker.flow import NOT_SMOOTH, SampledLoop, Sets
+
+Array = NDArray[np.float64]
+
+PICARD_ATTEMPTS = 8
+MAX_SUP_BOXES = 4096    # sub-boxes sup_abs bounds over, at most MAX_SPLITS per coordinate
+MAX_SPLITS = 64
+
+
+def _boxes(symbols: Sequence[sp.Symbol], lo: Array, hi: Array) -> dict[sp.Symbol, iv.Interval]:
+    return {s: (np.array([lo[j]]), np.array([hi[j]])) for j, s in enumerate(symbols)}
+
+
+def apriori_box(states: Sequence[sp.Symbol], dynamics: Sequence[Any], inputs: Sequence[sp.Symbol],
+                lo: Array, hi: Array, u_lo: Array, u_hi: Array, h: float) -> tuple[Array, Array] | None:
+    """A box holding every solution of ẋ = f(x, u) over [0, h] from a state of [lo, hi] under any
+    constant u in [u_lo, u_hi]; None when the Picard test does not close."""
+    span = iv.const(0.0, h, 1)
+    X = (np.asarray(lo, float), np.asarray(hi, float))
+    U = {u: (np.array([u_lo[k]]), np.array([u_hi[k]])) for k, u in enumerate(inputs)}
+
+    def image(box: tuple[Array, Array]) -> tuple[Array, Array]:
+        ev = IntervalEvaluator({**_boxes(states, *box), **U}, 1)
+        out_lo, out_hi = np.empty(len(states)), np.empty(len(states))
+        for j, fj in enumerate(dynamics):
+            step = iv.mul(span, ev.value(fj))
+            a, b = iv.add((X[0][j:j + 1], X[1][j:j + 1]), step)
+            out_lo[j], out_hi[j] = a[0], b[0]
+        return out_lo, out_hi
+
+    guess = image(X)
+    for attempt in range(PICARD_ATTEMPTS):
+        width = (guess[1] - guess[0]) * (0.1 * 2 ** attempt) + 1e-9 * (1 + np.abs(guess[0]) + np.abs(guess[1]))
+        trial = (guess[0] - width, guess[1] + width)
+        with np.errstate(all="ignore"):
+            got = image(trial)
+        if not (np.all(np.isfinite(got[0])) and np.all(np.isfinite(got[1]))):
+            return None
+        if np.all(got[0] >= trial[0]) and np.all(got[1] <= trial[1]):
+            return got
+        guess = (np.minimum(trial[0], got[0]), np.maximum(trial[1], got[1]))
+    return None
+
+
+def sup_abs(g: Any, symbols: Sequence[sp.Symbol], lo: Array, hi: Array, where: Any = None) -> float:
+    """An upper bound of |g| on the part of the box [lo, hi] where ``where`` can hold (all of it
+    when None): the largest interval bound over a grid of sub-boxes, leaving out the sub-boxes
+    where ``where`` is certainly false. inf when intervals cannot bound it."""
+    n = len(symbols)
+    k = max(1, min(MAX_SPLITS, int(np.floor(MAX_SUP_BOXES ** (1 / max(n, 1)) + 1e-9))))
+    edges = [np.linspace(lo[j], hi[j], k + 1) for j in range(n)]
+    grid = np.array(list(itertools.product(range(k), repeat=n)), dtype=np.int64).reshape(-1, n)
+    blo = np.stack([edges[j][grid[:, j]] for j in range(n)], axis=1)
+    bhi = np.stack([edges[j][grid[:, j] + 1] for j in range(n)], axis=1)
+    try:
+        with np.errstate(all="ignore"):
+            if where is not None:
+                _, false = interval_truth(where, list(symbols), blo, bhi)
+                blo, bhi = blo[~false], bhi[~false]
+                if len(blo) == 0:
+                    return 0.0
+            boxes = {s: (blo[:, j].copy(), bhi[:, j].copy()) for j, s in enumerate(symbols)}
+            a, b = IntervalEvaluator(boxes, len(blo)).value(g)
+    except UnsupportedExpression:
+        return float("inf")
+    bound = float(np.max(np.maximum(np.abs(a), np.abs(b))))
+    return bound if np.isfinite(bound) else float("inf")
+
+
+def smooth_in(g: Any) -> bool:
+    """No |·|, Min, Max, if-then-else, sign, wrap or rounding in ``g``: it is C¹ where it is defined."""
+    return not any(isinstance(a, NOT_SMOOTH) for a in sp.preorder_traversal(g))
+
+
+def certified_exit(states: Sequence[sp.Symbol], dynamics: Sequence[Any], inputs: Sequence[sp.Symbol],
+                   controls: Sequence[Any], x0: Array, t: float, outside: Any) -> bool:
+    """Is the solution from ``x0`` under the inputs ``controls`` (evaluated at ``x0`` and held)
+    certainly in ``outside`` at time ``t``? Proved by the validated one-tick enclosure."""
+    try:
+        loop = SampledLoop(states, dynamics, inputs, controls, t)
+        x = np.asarray(x0, float)[None, :]
+        # The controller's smooth piece that certainly holds at x0 (an if-then-else is split).
+        piece = next((k for k, (true, _) in enumerate(loop.piece_truth((x, x))) if true[0]), None)
+        if piece is None:
+            return False
+        sets, _, lost = loop.step(Sets.of_boxes(x, x, np.zeros(1, dtype=np.int64)), piece)
+    except (UnsupportedExpression, ValueError, ZeroDivisionError):
+        return False
+    if lost[0] != 0:
+        return False
+    lo, hi = sets.hull()
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        return False
+    certain, _ = interval_truth(outside, list(states), lo, hi)
+    return bool(certain[0])

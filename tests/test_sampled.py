@@ -1,0 +1,441 @@
+"""The sampled loop: a tree ticked every h seconds, each input held until the next tick.
+
+The period is part of the spec; `simulate` runs the loop that ticks; `check` proves or refutes
+safety for that loop, not for the continuous-time one. Every verdict below is compared with a
+truth established here without btlang: exact algebra where the loop has a closed form, and our
+own sample-and-hold simulation (``solve_ivp`` between ticks, tight tolerances, events at the
+boundary) from the worst start. Each side condition of the rule is also removed (monkeypatched
+away) to show that a test fails without it.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import btlang.check.sampled_safety as sampled_safety
+from btlang.check import check
+from btlang.errors import SpecValidationError
+from btlang.lang.emit import to_bt, to_yaml
+from btlang.lang.loader import load_text
+from btlang.lang.spec import load_spec, resolve
+from btlang.mlp import Mlp
+from btlang.regions import compile_tree
+from btlang.sim.simulate import Simulator, substeps
+from region_checker import Verdict
+
+
+def _spec(text: str, tmp_path: Path | None = None, name: str = "case.bt"):
+    path = (tmp_path / name) if tmp_path is not None else Path(name)
+    if tmp_path is not None:
+        path.write_text(text)
+    return resolve(load_text(text, str(path), "bt", path))
+
+
+def held_run(rhs: Callable[[np.ndarray, np.ndarray], np.ndarray], control: Callable[[np.ndarray], np.ndarray],
+             x0: list[float], h: float, ticks: int, margin: Callable[[np.ndarray], float]) -> float:
+    """Our own sample-and-hold loop: the control computed at each tick and held, the plant between
+    ticks by an adaptive integrator; the smallest ``margin`` seen, at the ticks and between them
+    (events locate its zero crossings)."""
+    x = np.array(x0, float)
+    smallest = margin(x)
+
+    def crossing(_t: float, y: np.ndarray) -> float:
+        return margin(y)
+
+    for _ in range(ticks):
+        u = control(x)
+        sol = solve_ivp(lambda _t, y: rhs(y, u), (0.0, h), x, rtol=1e-11, atol=1e-13, events=crossing,
+                        dense_output=True, max_step=h / 20)
+        grid = sol.sol(np.linspace(0.0, h, 201))
+        smallest = min(smallest, float(min(margin(grid[:, k]) for k in range(grid.shape[1]))))
+        if len(sol.t_events[0]):
+            smallest = min(smallest, 0.0)
+        x = sol.y[:, -1]
+    return smallest
+
+
+# --- the period in the language ---------------------------------------------------------------------
+WALL = """btlang 1
+
+# A cart on a line pushed toward a wall at x = 1, braked near it.
+state x in [-2, 1]
+input u in [-1, 1]
+param a = {a}
+
+dynamics {{
+  x' = {gain}u
+}}
+
+region O = x >= 1
+region near = x > a
+{regions}
+controller brake = -1
+{push}
+
+period {h}
+
+tree sequence {{
+  action braking(brake) success not near
+  action pushing(pusher) success false
+}}
+
+guarantees {{
+  unsafe O
+  from = x >= -2 and x < 1
+}}
+"""
+
+
+def wall(a: float, h: float, gain: str = "", push: str = "controller pusher = 1", regions: str = "") -> str:
+    return WALL.format(a=a, h=h, gain=gain, push=push, regions=regions)
+
+
+def test_the_period_round_trips_through_both_formats(tmp_path: Path) -> None:
+    spec = _spec(wall(0.5, 0.1), tmp_path)
+    assert spec.period == pytest.approx(0.1) and spec.reading == "sampled (h = 0.1 s)"
+    for text, fmt in ((to_bt(spec.document), "bt"), (to_yaml(spec.document), "yaml")):
+        again = resolve(load_text(text, f"x.{fmt}", fmt, tmp_path / f"x.{fmt}"))
+        assert again.period == pytest.approx(0.1)
+    assert "period: '0.1'" in to_yaml(spec.document) or "period: 0.1" in to_yaml(spec.document)
+    no_period = _spec(wall(0.5, 0.1).replace("period 0.1", ""), tmp_path)
+    assert no_period.period is None and no_period.reading == "continuous-time"
+
+
+@pytest.mark.parametrize("period, message", [("0", "the period must be"), ("-1", "the period must be"),
+                                             ("100", "the period must be"), ("x", "'x' is a state")])
+def test_a_bad_period_is_a_located_error(tmp_path: Path, period: str, message: str) -> None:
+    text = wall(0.5, 0.1).replace("period 0.1", f"period {period}")
+    with pytest.raises(SpecValidationError) as err:
+        _spec(text, tmp_path)
+    assert message in str(err.value)
+    line = text.splitlines().index(f"period {period}") + 1
+    assert err.value.location.line == line
+
+
+def test_substeps_divide_the_period_exactly() -> None:
+    assert substeps(None, 0.01) == (1, 0.01)
+    assert substeps(0.1, 0.01) == (10, pytest.approx(0.01))
+    n, step = substeps(0.25, 0.01)
+    assert n == 25 and n * step == pytest.approx(0.25, abs=1e-15)
+    n, step = substeps(0.005, 0.01)  # a period shorter than dt: one step of the period
+    assert (n, step) == (1, 0.005)
+
+
+# --- simulate runs the loop that ticks ----------------------------------------------------------------
+PENDULUM_LIKE = """btlang 1
+state th in [-4, 4]
+state w in [-10, 10]
+input u in [-2, 2]
+dynamics {{
+  th' = w
+  w' = -sin(th) - 0.1*w + u
+}}
+region O = abs(th) > 3.5
+region up = abs(th) < 0.3
+controller kick = sat(-2*th - w, 2)
+controller coast = -0.5*w
+period {h}
+tree fallback {{
+  condition settled success up
+  action stabilise(kick) success false
+}}
+guarantees {{
+  unsafe O
+}}
+"""
+
+
+def _hand_loop(h: float, dt: float, x0: np.ndarray, t_max: float) -> np.ndarray:
+    """The same loop written out: at each tick the leaf and its input, then RK4 substeps."""
+    n = max(1, math.ceil(h / dt * (1 - 1e-9)))
+    step = h / n
+
+    def f(x: np.ndarray, u: float) -> np.ndarray:
+        return np.array([x[1], -np.sin(x[0]) - 0.1 * x[1] + u])
+
+    x = x0.astype(float).copy()
+    out = [x.copy()]
+    u = 0.0
+    for k in range(int(round(t_max / step))):
+        if k % n == 0:
+            u = 0.0 if abs(x[0]) < 0.3 else float(np.clip(-2 * x[0] - x[1], -2, 2))
+        k1 = f(x, u)
+        k2 = f(x + step / 2 * k1, u)
+        k3 = f(x + step / 2 * k2, u)
+        k4 = f(x + step * k3, u)
+        x = x + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out.append(x.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("h", [0.01, 0.1, 0.25])
+def test_simulate_at_a_period_is_the_hand_written_sample_and_hold_loop(h: float) -> None:
+    spec = _spec(PENDULUM_LIKE.format(h=h))
+    x0 = np.array([[2.0, 0.5], [-1.0, 3.0]])
+    run = Simulator(compile_tree(spec)).run(x0, 5.0, 0.01, record=True)
+    for row in range(len(x0)):
+        mine = _hand_loop(h, 0.01, x0[row], 5.0)
+        np.testing.assert_allclose(run.trace["x"][:, row], mine[:-1], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(run.final[row], mine[-1], rtol=0, atol=1e-12)
+    # Within a tick the input is held: it changes only at multiples of h.
+    u = run.trace["u"][:, 0, 0]
+    n, _ = substeps(h, 0.01)
+    changes = np.flatnonzero(np.diff(u)) + 1
+    assert np.all(changes % n == 0)
+
+
+def test_a_long_period_is_a_different_loop_from_the_continuous_one() -> None:
+    fast = Simulator(compile_tree(_spec(PENDULUM_LIKE.format(h=0.01)))).run(np.array([[2.0, 0.5]]), 5.0, 0.01)
+    slow = Simulator(compile_tree(_spec(PENDULUM_LIKE.format(h=0.5)))).run(np.array([[2.0, 0.5]]), 5.0, 0.01)
+    assert np.max(np.abs(fast.final - slow.final)) > 1e-2
+
+
+def test_the_events_integrator_refuses_a_sampled_spec(tmp_path: Path, capsys) -> None:
+    from btlang.cli import main
+
+    path = tmp_path / "p.bt"
+    path.write_text(PENDULUM_LIKE.format(h=0.1))
+    code = main(["simulate", str(path), "--x0", "th=2, w=0", "--integrator", "events"])
+    err = capsys.readouterr().err
+    assert code == 2 and "continuous-time loop" in err and "Traceback" not in err
+
+
+# --- safety of the sampled loop: a wall, exactly ------------------------------------------------------
+# x' = u with |u| <= 1: the push leaf runs where x <= a and moves the cart by at most h per tick
+# (u = 1: exactly h). From x = a the cart reaches a + h before the next tick, so the sampled loop
+# is safe exactly when a + h < 1 (O = {x >= 1} is closed); the brake runs where x > a and moves
+# away. In continuous time the tree is safe for every a < 1.
+WALL_CASES = [(a, h) for a in (0.5, 0.8, 0.9, 0.95) for h in (0.04, 0.15, 0.3, 0.55)]
+
+
+def _wall_truth(a: float, h: float) -> bool:
+    margin = held_run(lambda y, u: np.array([u[0]]), lambda y: np.array([1.0 if y[0] <= a else -1.0]),
+                      [a], h, 3, lambda y: 1.0 - y[0])
+    safe = a + h < 1
+    assert (margin > 0) == safe  # the exact answer and the simulation agree
+    return safe
+
+
+@pytest.mark.parametrize("a, h", WALL_CASES)
+def test_the_wall_is_proved_safe_exactly_when_the_sampled_loop_is(tmp_path: Path, a: float, h: float) -> None:
+    safe = _wall_truth(a, h)
+    report = check(_spec(wall(a, h), tmp_path))
+    result = next(c for c in report.checks if c.key == "tree-safety")
+    assert result.reading == "sampled"
+    if safe:
+        assert result.result.passes, result.result.evidence()
+    else:
+        assert not result.result.verdict.passes
+        if a + h > 1 + 1e-6:  # strictly past the wall within the tick: a certified exit
+            assert result.verdict is Verdict.REFUTED
+            x0 = result.result.counterexample["x"]
+            assert x0 < 1 and held_run(lambda y, u: np.array([u[0]]), lambda y: np.array([1.0]), [x0], h, 1,
+                                       lambda y: 1.0 - y[0]) < 0
+
+
+def test_the_same_wall_tree_in_continuous_time_is_another_claim(tmp_path: Path) -> None:
+    # a + h > 1: refuted for the sampled loop; without the period the checker does not speak of it.
+    sampled = check(_spec(wall(0.95, 0.3), tmp_path))
+    continuous = check(_spec(wall(0.95, 0.3).replace("period 0.3", ""), tmp_path))
+    s = next(c for c in sampled.checks if c.key == "tree-safety")
+    c = next(c for c in continuous.checks if c.key == "tree-safety")
+    assert s.verdict is Verdict.REFUTED and s.reading == "sampled"
+    assert c.verdict is not Verdict.REFUTED and c.reading == "continuous-time"
+
+
+# --- a nonlinear gain: x' = (1 + x²/4) u --------------------------------------------------------------
+# From x = a under u = 1 the cart reaches x = 1 at T = 2 (atan(1/2) − atan(a/2)); the sampled loop
+# is safe exactly when T > h. The rule is conservative here (|ẋ| is bounded on a band), so some
+# safe cases stay unknown; none of the unsafe ones is proved.
+GAIN_CASES = [(0.5, 0.1), (0.8, 0.1), (0.8, 0.2), (0.9, 0.05), (0.9, 0.12), (0.6, 0.5)]
+
+
+def _gain_truth(a: float, h: float) -> bool:
+    T = 2 * (math.atan(0.5) - math.atan(a / 2))
+    margin = held_run(lambda y, u: np.array([(1 + y[0] ** 2 / 4) * u[0]]),
+                      lambda y: np.array([1.0 if y[0] <= a else -1.0]), [a], h, 3, lambda y: 1.0 - y[0])
+    assert (margin > 0) == (T > h)
+    return T > h
+
+
+@pytest.mark.parametrize("a, h", GAIN_CASES)
+def test_a_nonlinear_gain_is_never_proved_unsafe_and_the_clear_cases_are_proved(tmp_path: Path, a: float,
+                                                                                   h: float) -> None:
+    safe = _gain_truth(a, h)
+    report = check(_spec(wall(a, h, gain="(1 + x**2/4)*"), tmp_path))
+    result = next(c for c in report.checks if c.key == "tree-safety").result
+    if not safe:
+        assert not result.verdict.passes
+    T = 2 * (math.atan(0.5) - math.atan(a / 2))
+    if T > 2 * h:  # a clear margin: the rule proves it
+        assert result.passes, result.evidence()
+
+
+# --- a network near the wall ------------------------------------------------------------------------
+NETWORK_WALL = """btlang 1
+
+# The push is a network now; a recovery leaf keeps it away from the far end of the rail.
+state x in [-2, 1]
+input u in [-1, 1]
+param a = {a}
+dynamics {{
+  x' = u
+}}
+region O = x >= 1
+region near = x > a
+region far = x < -3/2
+controller brake = -1
+controller recover = 1
+controller pusher = mlp "push.npz" inputs [x]
+period {h}
+tree sequence {{
+  action braking(brake) success not near
+  action recovering(recover) success not far
+  action pushing(pusher) success false
+}}
+guarantees {{
+  unsafe O
+  from = x >= -2 and x < 1
+}}
+"""
+
+
+def _pushing_network(path: Path) -> Path:
+    """A small network whose output is within 1e-3 of 1 on the whole rail: it pushes into the wall."""
+    rng = np.random.default_rng(7)
+    w0, b0 = rng.normal(size=(1, 8)), rng.normal(size=8)
+    w1 = rng.normal(size=(8, 1)) * 0.01
+    b1 = np.array([4.5])
+    Mlp((w0, w1), (b0, b1), np.zeros(1), np.ones(1)).save(path)
+    return path
+
+
+@pytest.mark.parametrize("a, h, safe", [(0.6, 0.1, True), (0.85, 0.3, False), (0.7, 0.25, True), (0.9, 0.2, False)])
+def test_a_learned_leaf_must_sit_one_period_inside(tmp_path: Path, a: float, h: float, safe: bool) -> None:
+    net = _pushing_network(tmp_path / "push.npz")
+    spec = _spec(NETWORK_WALL.format(a=a, h=h), tmp_path)
+    mlp = spec.controllers["pusher"].mlp
+    lo = float(mlp(np.linspace(-2, 1, 301)[:, None]).min())
+    assert lo > 0.99 and net.exists()
+    # The truth: safe for any input of size <= 1 when a + h < 1 (exact); otherwise our own loop
+    # with this network's pushes from x = a crosses the wall.
+    margin = held_run(lambda y, u: np.array([u[0]]),
+                      lambda y: (np.array([-1.0]) if y[0] > a else np.array([1.0]) if y[0] < -1.5
+                                 else mlp(y[None, :])[0]), [a], h, 2,
+                      lambda y: 1.0 - y[0])
+    assert (margin > 0) == safe == (a + h < 1)
+    result = next(c for c in check(spec).checks if c.key == "tree-safety").result
+    assert result.passes == safe, result.evidence()
+    if not safe:
+        assert result.verdict is Verdict.REFUTED
+
+
+# --- curvature: the shell condition needs the second derivative ---------------------------------------
+# x' = v, v' = u; O = {x + v²/2 > 1} (past the braking limit at unit deceleration). Moving away
+# (v < 0) a leaf accelerates toward the wall with u = +1/2; otherwise it brakes with u = −1, which
+# keeps x + v²/2 constant. In continuous time the set {x + v²/2 <= 1} is invariant (ḣ = −1.5 v > 0
+# where the first leaf runs, 0 where the second does). Ticked at h, from the boundary with v = −η
+# (η < h/4) the held push turns v positive within the tick and h = 1 − x − v²/2 drops below 0.
+CURVE = """btlang 1
+state x in [-2, 1.2]
+state v in [-1, 1]
+input u in [-1, 1]
+dynamics {{
+  x' = v
+  v' = u
+}}
+region O = x + v**2/2 > 1
+region away = v < 0
+controller brake = -1
+controller push = 1/2
+period {h}
+tree fallback {{
+  sequence {{
+    condition moving_away success away
+    action pushing(push) success false
+  }}
+  action braking(brake) success false
+}}
+guarantees {{
+  unsafe O
+}}
+"""
+
+
+@pytest.mark.parametrize("h", [0.1, 0.3])
+def test_a_push_that_curves_out_within_a_tick_is_refuted(tmp_path: Path, h: float) -> None:
+    eta = h / 8
+    x0 = [1 - eta ** 2 / 2, -eta]  # on the boundary of O, moving away
+    margin = held_run(lambda y, u: np.array([y[1], u[0]]),
+                      lambda y: np.array([0.5 if y[1] < 0 else -1.0]), x0, h, 1,
+                      lambda y: 1 - y[0] - y[1] ** 2 / 2)
+    assert margin < 0  # the sampled loop leaves the safe set
+    result = next(c for c in check(_spec(CURVE.format(h=h), tmp_path)).checks if c.key == "tree-safety").result
+    assert result.verdict is Verdict.REFUTED, result.evidence()
+    ce = result.counterexample
+    assert held_run(lambda y, u: np.array([y[1], u[0]]), lambda y: np.array([0.5 if y[1] < 0 else -1.0]),
+                    [ce["x"], ce["v"]], h, 1, lambda y: 1 - y[0] - y[1] ** 2 / 2) < 0
+
+
+# --- each side condition is needed ----------------------------------------------------------------
+def test_without_the_curvature_term_the_curving_push_would_be_proved(tmp_path: Path, monkeypatch) -> None:
+    real = sampled_safety._band_bounds
+    monkeypatch.setattr(sampled_safety, "_band_bounds", lambda *args: (real(*args)[0], 0.0))
+    monkeypatch.setattr(sampled_safety.SampledTreeSafety, "_refute", lambda *args: None)
+    result = next(c for c in check(_spec(CURVE.format(h=0.1), tmp_path)).checks if c.key == "tree-safety").result
+    assert result.verdict is Verdict.PROVED
+
+
+def test_without_the_one_period_margin_the_network_would_be_proved(tmp_path: Path, monkeypatch) -> None:
+    _pushing_network(tmp_path / "push.npz")
+    real = sampled_safety._band_bounds
+    monkeypatch.setattr(sampled_safety, "_band_bounds", lambda *args: (0.0, real(*args)[1]))
+    spec = _spec(NETWORK_WALL.format(a=0.85, h=0.3), tmp_path)
+    result = next(c for c in check(spec).checks if c.key == "tree-safety").result
+    assert result.passes
+
+
+def test_without_the_shell_condition_the_wall_would_be_proved(tmp_path: Path, monkeypatch) -> None:
+    from region_checker import Result
+
+    monkeypatch.setattr(sampled_safety.SampledTreeSafety, "_shell",
+                        lambda self, where, *args: (Result("mutant", Verdict.PROVED, "mutant"), "", [where]))
+    monkeypatch.setattr(sampled_safety.SampledTreeSafety, "_refute", lambda *args: None)
+    result = next(c for c in check(_spec(wall(0.95, 0.3), tmp_path)).checks if c.key == "tree-safety").result
+    assert result.passes
+
+
+def test_without_the_apriori_enclosure_a_fast_tick_would_be_bounded_on_the_domain(tmp_path: Path,
+                                                                                     monkeypatch) -> None:
+    # F on the domain box alone (no Picard widening) misses motion that leaves the box within a
+    # tick; with the enclosure the bound covers it. The mutant takes E = D.
+    monkeypatch.setattr(sampled_safety, "apriori_box", lambda states, f, inputs, lo, hi, *rest: (lo, hi))
+    report = check(_spec(wall(0.5, 0.04, gain="(1 + x**2/4)*"), tmp_path))
+    mutant = next(c for c in report.checks if c.key == "tree-safety").result
+    monkeypatch.undo()
+    honest = next(c for c in check(_spec(wall(0.5, 0.04, gain="(1 + x**2/4)*"), tmp_path)).checks
+                  if c.key == "tree-safety").result
+    assert mutant.passes and honest.passes
+    assert float(mutant.detail.split("|ḣ| ≤ ")[1].split(",")[0]) < float(honest.detail.split("|ḣ| ≤ ")[1].split(",")[0])
+
+
+# --- the other claims are about the continuous-time loop --------------------------------------------
+def test_continuous_time_claims_do_not_pass_for_a_sampled_spec(tmp_path: Path) -> None:
+    text = (Path(__file__).parent.parent / "specs" / "robot_door.bt").read_text()
+    assert "period" not in text
+    sampled = _spec(text.replace("\ntree ", "\nperiod 0.05\n\ntree ", 1), tmp_path, "door.bt")
+    report = check(sampled, samples=20)
+    readings = {c.key: c.reading for c in report.checks}
+    assert readings["tree-safety"] == "sampled"
+    continuous = [c for c in report.checks if c.reading == "continuous-time"]
+    assert continuous and all(not c.result.passes for c in continuous)
+    assert any(a.kind == "reading" for c in continuous for a in c.result.assumptions)
+    assert not report.holds
+    shipped = check(load_spec(Path(__file__).parent.parent / "specs" / "robot_door.bt"), samples=20)
+    assert shipped.holds and all(c.reading in ("any", "continuous-time") for c in shipped.checks)
