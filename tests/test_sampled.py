@@ -439,3 +439,27 @@ def test_continuous_time_claims_do_not_pass_for_a_sampled_spec(tmp_path: Path) -
     assert not report.holds
     shipped = check(load_spec(Path(__file__).parent.parent / "specs" / "robot_door.bt"), samples=20)
     assert shipped.holds and all(c.reading in ("any", "continuous-time") for c in shipped.checks)
+
+
+def test_the_btcpp_export_records_the_period(tmp_path: Path) -> None:
+    from xml.etree import ElementTree
+
+    from btlang.interop.btcpp_xml import to_btcpp_xml
+
+    xml = to_btcpp_xml(_spec(wall(0.5, 0.05), tmp_path))
+    assert "<!-- btlang period: 0.05 s (tick the tree every 0.05 s" in xml
+    ElementTree.fromstring(xml)  # still one well-formed document
+    assert "btlang period" not in to_btcpp_xml(_spec(wall(0.5, 0.05).replace("period 0.05", ""), tmp_path))
+
+
+def test_the_sweep_reads_a_shipped_spec_at_a_period() -> None:
+    import importlib.util
+
+    path = Path(__file__).parent.parent / "benchmarks" / "sampled_sweep.py"
+    module_spec = importlib.util.spec_from_file_location("sampled_sweep", path)
+    sweep = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(sweep)
+    door = Path(__file__).parent.parent / "specs" / "robot_door.bt"
+    assert sweep.with_period(door, 0.05).period == pytest.approx(0.05)
+    verdict, _, evidence = sweep.sampled_safety(door, 0.05)
+    assert verdict == "proved", evidence

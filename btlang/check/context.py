@@ -14,7 +14,7 @@ import sympy as sp
 from numpy.typing import NDArray
 
 from btlang.check.report import Report
-from btlang.lang.spec import Spec
+from btlang.lang.spec import ExpressionController, Spec
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.sim.workers import CHUNK
 from region_checker import Domain, Result, Verdict, inherit
@@ -114,7 +114,7 @@ class CheckContext:
         ctrl = spec.controllers[controller] if controller else None
         subs = {}
         for name, inp in spec.inputs.items():
-            if ctrl is None or not hasattr(ctrl, "outputs"):
+            if ctrl is None or not isinstance(ctrl, ExpressionController):
                 return {}
             u = ctrl.outputs[name]  # type: ignore[union-attr]
             if inp.bounds is not None:
@@ -136,7 +136,7 @@ class CheckContext:
         """
         spec = self.spec
         ctrl = spec.controllers[controller] if controller else None
-        if ctrl is None or not hasattr(ctrl, "outputs"):
+        if ctrl is None or not isinstance(ctrl, ExpressionController):
             return None
         inputs = list(spec.inputs.values())
         ranges = []

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from btlang.check.facts import Stage
 from btlang.check.report import assumed_unknown, timed
+from btlang.lang.spec import ExpressionController
 from region_checker import Result, Verdict
 from region_checker.evaluate import float_function
 
@@ -317,7 +318,7 @@ class SampledStage(Stage):
         assert self.ctx.domain is not None
         spec = self.ctx.spec
         ctrl = spec.controllers.get(controller) if controller else None
-        if ctrl is None or not hasattr(ctrl, "outputs"):
+        if ctrl is None or not isinstance(ctrl, ExpressionController):
             return _with(tested, "validated integration: not tried (the controller is not an expression)")
         controls = []
         for name, inp in spec.inputs.items():

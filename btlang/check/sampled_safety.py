@@ -37,6 +37,7 @@ import sympy as sp
 
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
+from btlang.lang.spec import ExpressionController
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
 from region_checker.evaluate import exact_truth, float_function
@@ -230,7 +231,7 @@ def _band_bounds(hj: Any, g1: Any, g2: Any, symbols: list[Any], lo: np.ndarray, 
 def _held_inputs(spec: Any, controller: str) -> list[Any] | None:
     """The inputs a closed-form controller holds, saturated to their bounds (None for a network)."""
     ctrl = spec.controllers[controller]
-    if not hasattr(ctrl, "outputs"):
+    if not isinstance(ctrl, ExpressionController):
         return None
     out = []
     for name, inp in spec.inputs.items():

@@ -108,6 +108,22 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
             out[key] = value
         return out
 
+    def onnx_outputs(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        outputs: dict[str, Any] = {}
+        for name, value in children:
+            self._dup(outputs, name, "output")
+            outputs[name] = value
+        return ("outputs", outputs)
+
+    def ctrl_onnx(self, meta: Any, children: list[Any]) -> dict[str, Any]:
+        path, *opts = children
+        out: dict[str, Any] = {"onnx": _Located(str(path)[1:-1], self._loc(path.start_pos + 1))}
+        for key, value in opts:
+            if key in out:
+                raise SpecValidationError(f"`{key}` given twice", self._loc(meta.start_pos))
+            out[key] = value
+        return out
+
     def output_eq(self, meta: Any, children: list[Any]) -> tuple[_Located, Any]:
         return (self._tok(children[0]), children[1])
 

@@ -70,6 +70,17 @@ class MlpController(Model):
         "moves u by ~1e-4 (benchmarks/bench_mlp.py); the inputs are normalized in float64 first")
 
 
+class OnnxController(Model):
+    """A network in an ONNX file next to the spec: its input features and how its outputs
+    f0, f1, … become the plant's inputs."""
+
+    onnx: str = Field(description="ONNX file, relative to the spec")
+    inputs: tuple[ExprText, ...] = Field(description="the network's input features, as expressions")
+    outputs: dict[str, ExprText] | None = Field(
+        default=None, description="each plant input as an expression of the network's outputs f0, f1, … "
+        "(default: the inputs in order, f0, f1, …)")
+
+
 class OutputsController(Model):
     """A controller for a system with several inputs: one expression per input."""
 
@@ -80,9 +91,11 @@ def _controller_tag(value: Any) -> str:
     if isinstance(value, str | int | float) and not isinstance(value, bool):
         return "expression"
     if isinstance(value, dict):
-        return "mlp" if "mlp" in value else "outputs"
+        return "mlp" if "mlp" in value else "onnx" if "onnx" in value else "outputs"
     if isinstance(value, MlpController):
         return "mlp"
+    if isinstance(value, OnnxController):
+        return "onnx"
     if isinstance(value, OutputsController):
         return "outputs"
     return "expression"
@@ -92,6 +105,7 @@ Controller = Annotated[
     Union[
         Annotated[ExprText, Tag("expression")],
         Annotated[MlpController, Tag("mlp")],
+        Annotated[OnnxController, Tag("onnx")],
         Annotated[OutputsController, Tag("outputs")],
     ],
     Discriminator(_controller_tag),

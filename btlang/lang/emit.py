@@ -12,7 +12,7 @@ from typing import Any
 import yaml
 
 from btlang.lang.document import (
-    Action, Condition, Document, Fallback, Guarantees, MlpController, OutputsController, Sequence,
+    Action, Condition, Document, Fallback, Guarantees, MlpController, OnnxController, OutputsController, Sequence,
     Switching, TreeNode,
 )
 
@@ -179,6 +179,11 @@ def to_bt(doc: Document) -> str:
             scale = "" if ctrl.scale == "1" else f" scale {_one_line(ctrl.scale)}"
             precision = "" if ctrl.precision == "float64" else f" precision {ctrl.precision}"
             out.append(f'controller {name} = mlp "{ctrl.mlp}" inputs [{", ".join(ctrl.inputs)}]{scale}{precision}')
+        elif isinstance(ctrl, OnnxController):
+            outs = ""
+            if ctrl.outputs is not None:
+                outs = " outputs { " + " ".join(f"{k} = {_one_line(v)}" for k, v in ctrl.outputs.items()) + " }"
+            out.append(f'controller {name} = onnx "{ctrl.onnx}" inputs [{", ".join(ctrl.inputs)}]{outs}')
         elif isinstance(ctrl, OutputsController):
             body = " ".join(f"{k} = {_one_line(v)}" for k, v in ctrl.outputs.items())
             out.append(f"controller {name} = {{ {body} }}")

@@ -28,11 +28,11 @@ _KNOWN_KEYS = sorted(
      "outputs", "switching", "inner", "outer", "initial", "action", "controller", "success",
      "failure", "condition", "sequence", "fallback", "name", "theorem", "unsafe", "goal",
      "high_cost", "roles", "safety", "data_driven", "model_based", "b5", "domain", "fts", "from",
-     "certificate", "decrease"}
+     "certificate", "decrease", "onnx"}
 )
 
 
-_UNION_TAGS = {"expression", "mlp", "outputs", "predicate", "switching",
+_UNION_TAGS = {"expression", "mlp", "onnx", "outputs", "predicate", "switching",
                "sequence", "fallback", "action", "condition"}
 
 

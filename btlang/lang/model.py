@@ -18,6 +18,7 @@ import sympy as sp
 from btlang.lang import document as d
 from btlang.lang.loader import DataPath, LoadedDocument
 from btlang.mlp import Mlp
+from btlang.network import Network
 
 @dataclass(frozen=True)
 class StateVar:
@@ -73,7 +74,21 @@ class MlpControllerSpec:
     mlp: Mlp | None  # None only when resolved for training (the weights do not exist yet)
 
 
-ControllerSpec = ExpressionController | MlpControllerSpec
+@dataclass(frozen=True)
+class OnnxControllerSpec:
+    """A network read from an ONNX file: features → network → outputs f0, f1, … → each plant
+    input by its expression (of the outputs, states and params)."""
+
+    name: str
+    path: Path
+    inputs: tuple[sp.Expr, ...]
+    input_names: tuple[str, ...]
+    output_map: dict[str, sp.Expr]          # plant input → expression of ``results`` and the state
+    results: tuple[sp.Symbol, ...]          # f0, f1, …: the network's outputs
+    network: Network | None                 # None only when resolved without loading networks
+
+
+ControllerSpec = ExpressionController | MlpControllerSpec | OnnxControllerSpec
 
 
 @dataclass(frozen=True)

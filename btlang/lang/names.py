@@ -201,13 +201,24 @@ class Namespace:
         return self.smap.location(self.paths[name], key=True)
 
     # --- expressions -------------------------------------------------------------------------
-    def _build(self, path: DataPath, text: str, allowed: set[NameKind], context: str) -> Typed:
+    def _build(self, path: DataPath, text: str, allowed: set[NameKind], context: str,
+               local: dict[str, sp.Symbol] | None = None) -> Typed:
         base = self.smap.expression_base(path)
         original = self.smap.original_text(path, text)
-        return build_expression(original, base, self._resolver(allowed, context))
+        resolver = self._resolver(allowed, context)
+        if local:
+            outer = resolver
 
-    def expression(self, path: DataPath, text: str, allowed: set[NameKind], context: str) -> sp.Expr:
-        typed = self._build(path, text, allowed, context)
+            def resolver(name: str, loc: Location) -> Typed:
+                return Typed(local[name], False) if name in local else outer(name, loc)
+
+        return build_expression(original, base, resolver)
+
+    def expression(self, path: DataPath, text: str, allowed: set[NameKind], context: str,
+                   local: dict[str, sp.Symbol] | None = None) -> sp.Expr:
+        """The expression at ``path``; ``local`` names symbols only this expression may use
+        (a network controller's outputs f0, f1, …)."""
+        typed = self._build(path, text, allowed, context, local)
         if typed.is_predicate:
             raise SpecValidationError(
                 f"{context} must be an expression, but this is a predicate",

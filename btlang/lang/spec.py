@@ -9,7 +9,6 @@ the module a caller loads specs from.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Any, Literal
 
@@ -18,17 +17,13 @@ import sympy as sp
 from btlang.errors import SpecValidationError, did_you_mean
 from btlang.lang import document as d
 from btlang.lang.loader import MAX_TREE_LEVELS, DataPath, LoadedDocument, load_document
-from btlang.lang.model import (ControllerSpec, ExpressionController, FtsSpec, InputVar, MlpControllerSpec, Region,
-                               ResolvedGuarantees, Spec, StateVar, SwitchingRegion, TreeNode)
-from btlang.lang.names import CONTROLLER_NAMES, Namespace, require_identifier
-from btlang.mlp import MlpFormatError, load_mlp
+from btlang.lang.model import (ControllerSpec, ExpressionController, FtsSpec, InputVar, MlpControllerSpec,
+                               OnnxControllerSpec, Region, ResolvedGuarantees, Spec, StateVar, SwitchingRegion, TreeNode)
+from btlang.lang.controllers import Controllers
+from btlang.lang.names import require_identifier
 
 __all__ = ["ControllerSpec", "ExpressionController", "FtsSpec", "InputVar", "MAX_TREE_NODES", "MlpControllerSpec",
-           "Region", "ResolvedGuarantees", "Spec", "StateVar", "SwitchingRegion", "TreeNode", "load_spec", "resolve"]
-
-# Weights paths print into .bt and YAML and reach the file system: plain path characters only
-# (a quote or newline made `fmt --to bt` print an unparsable file, a NUL byte was a traceback).
-MLP_PATH = re.compile(r"[A-Za-z0-9._/-][A-Za-z0-9._/ -]{0,254}")
+           "OnnxControllerSpec", "Region", "ResolvedGuarantees", "Spec", "StateVar", "SwitchingRegion", "TreeNode", "load_spec", "resolve"]
 
 # The region compiler is linear in the tree (shared subexpressions, btlang/regions/compiler.py): about
 # 0.4–0.5 ms per node, 1 000 nodes in 0.4 s. Past this many nodes a user gets this limit, not a
@@ -55,7 +50,7 @@ MAX_PERIOD = 60.0  # s: a tree ticked more slowly than once a minute is not a co
 MAX_HORIZON = 1e5   # s: the tested checks simulate this long at dt = 0.01 s
 
 
-class _Resolver(Namespace):
+class _Resolver(Controllers):
     """Resolves one document's sections in its namespace."""
 
     # --- sections ----------------------------------------------------------------------------
@@ -131,70 +126,6 @@ class _Resolver(Namespace):
             )
         return lo, hi
 
-    def _controller(self, name: str, ctrl: Any) -> ControllerSpec:
-        inputs = list(self.doc.system.inputs)
-        path: DataPath = ("controllers", name)
-        if isinstance(ctrl, str):
-            if len(inputs) != 1:
-                raise SpecValidationError(
-                    f"controller '{name}' gives one expression but the system has "
-                    f"{len(inputs)} inputs", self.smap.location(path),
-                    "write `outputs: {input: expression, ...}`",
-                )
-            return ExpressionController(name, {inputs[0]: self._named(name, self._loc(name)).value})
-        if isinstance(ctrl, d.OutputsController):
-            outputs = {}
-            for inp, text in ctrl.outputs.items():
-                if inp not in self.doc.system.inputs:
-                    raise SpecValidationError(
-                        f"'{inp}' is not an input", self.smap.location(path + ("outputs", inp),
-                                                                        key=True),
-                        did_you_mean(inp, inputs),
-                    )
-                outputs[inp] = self.expression(path + ("outputs", inp), text, CONTROLLER_NAMES,
-                                               "a controller")
-            missing = [i for i in inputs if i not in outputs]
-            if missing:
-                raise SpecValidationError(f"controller '{name}' gives no value for {missing[0]}",
-                                          self.smap.location(path))
-            return ExpressionController(name, outputs)
-        assert isinstance(ctrl, d.MlpController)
-        if len(inputs) != 1:
-            raise SpecValidationError(f"an mlp controller drives one input; the system has "
-                                      f"{len(inputs)}", self.smap.location(path))
-        if MLP_PATH.fullmatch(ctrl.mlp) is None:
-            raise SpecValidationError(f"{repr(ctrl.mlp)[:60]} is not a weights path btlang reads",
-                                      self.smap.location(path + ("mlp",)),
-                                      "use letters, digits and . _ - / (at most 255 characters), e.g. "
-                                      "pendulum/mlp.npz")
-        base = self.loaded.path.parent if self.loaded.path is not None else Path.cwd()
-        try:
-            weights_path = (base / ctrl.mlp).resolve()
-        except (OSError, RuntimeError) as err:   # a symlink loop on the way
-            raise SpecValidationError(f"the weights path '{ctrl.mlp}' cannot be resolved ({err})",
-                                      self.smap.location(path + ("mlp",))) from None
-        features = []
-        for i, feature in enumerate(ctrl.inputs):
-            features.append(self.expression(path + ("inputs", i), feature,
-                                            {"state", "param", "definition"}, "an mlp input"))
-        scale = self.constant(path + ("scale",), ctrl.scale, "an mlp scale")
-        if not self.load_weights:
-            return MlpControllerSpec(name, weights_path, tuple(features), tuple(ctrl.inputs), inputs[0],
-                                     scale, None)
-        try:
-            mlp = load_mlp(weights_path, display=ctrl.mlp)
-        except MlpFormatError as err:
-            raise SpecValidationError(str(err), self.smap.location(path + ("mlp",)),
-                                      "the path is relative to the spec file; regenerate the "
-                                      "weights with `btlang train`") from None
-        if len(features) != mlp.n_inputs or mlp.n_outputs != 1:
-            raise SpecValidationError(
-                f"the network in '{ctrl.mlp}' maps {mlp.n_inputs} inputs to {mlp.n_outputs} "
-                f"outputs, but the spec lists {len(features)} inputs for one output",
-                self.smap.location(path + ("inputs",)),
-            )
-        return MlpControllerSpec(name, weights_path, tuple(features), tuple(ctrl.inputs),
-                                 inputs[0], scale, mlp.with_scale(float(scale)).with_precision(ctrl.precision))
 
     def _region(self, path: DataPath, value: Any, leaf: str) -> Region | SwitchingRegion:
         if isinstance(value, d.Switching):

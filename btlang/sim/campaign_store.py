@@ -38,11 +38,11 @@ IDENTITY = ("format", "spec_sha256", "files_sha256", "seed", "samples", "chunk_s
 
 def spec_digests(spec: Any, spec_path: str) -> tuple[str, dict[str, str]]:
     """SHA-256 of the spec file and of each weights file its controllers load."""
-    from btlang.lang.spec import MlpControllerSpec
+    from btlang.lang.spec import MlpControllerSpec, OnnxControllerSpec
 
     files = {}
     for name, ctrl in spec.controllers.items():
-        if isinstance(ctrl, MlpControllerSpec):
+        if isinstance(ctrl, MlpControllerSpec | OnnxControllerSpec):
             files[name] = hashlib.sha256(Path(ctrl.path).read_bytes()).hexdigest()
     return hashlib.sha256(Path(spec_path).read_bytes()).hexdigest(), files
 

@@ -18,12 +18,13 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
+from btlang.errors import SimulationError
+from btlang.kernels import BACKENDS, RowKernel, Rk4Kernel, StepKernel
+from btlang.lang.spec import ExpressionController, Spec
+from btlang.regions import CompiledTree
 from btlang.regions.constraints import as_constraints
 from btlang.regions.dispatch import Dispatcher, vectorize_predicate
-from btlang.errors import SimulationError
-from btlang.kernels import BACKENDS, FusedMlp, RowKernel, Rk4Kernel, StepKernel
-from btlang.regions import CompiledTree
-from btlang.lang.spec import ExpressionController, MlpControllerSpec, Spec
+from btlang.sim.controllers import ControllerBank, columns
 
 Array = NDArray[np.float64]
 
@@ -37,11 +38,6 @@ def substeps(period: float | None, dt: float) -> tuple[int, float]:
         return 1, dt
     n = max(1, int(np.ceil(period / dt * (1 - SUBSTEP_TOLERANCE))))
     return n, period / n
-
-
-def _columns(fn: Callable[..., Any], X: Array, n: int) -> Array:
-    out = fn(*X.T)
-    return np.column_stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in out])
 
 
 class Plant:
@@ -61,7 +57,7 @@ class Plant:
         self.u_lo, self.u_hi = np.array(lo), np.array(hi)
 
     def __call__(self, X: Array, U: Array) -> Array:
-        return _columns(self._f, np.hstack([X, U]), len(X))
+        return columns(self._f, np.hstack([X, U]), len(X))
 
     def rk4(self, X: Array, U: Array, dt: float) -> Array:
         """One RK4 step with U held, on contiguous per-state columns (a strided column of an
@@ -80,67 +76,6 @@ class Plant:
 
     def saturate(self, U: Array) -> Array:
         return np.clip(U, self.u_lo, self.u_hi)
-
-
-def _expression_controller(fn: Callable[..., Any]) -> Callable[[Array], Array]:
-    return lambda X: _columns(fn, X, len(X))
-
-
-def _mlp_controller(features: Callable[..., Any], mlp: Any) -> Callable[[Array], Array]:
-    return lambda X: mlp(_columns(features, X, len(X)))
-
-
-class ControllerBank:
-    """Each controller as a vectorized function of the state.
-
-    With ``backend="numba"`` an expression controller (and an MLP's input features) is one
-    compiled loop over the rows where its leaf is active (:mod:`btlang.kernels`); the MLP's
-    matmuls stay BLAS, and a float32 network's softplus becomes one compiled pass per layer."""
-
-    def __init__(self, spec: Spec, backend: str = "numpy"):
-        self.spec = spec
-        symbols = spec.state_symbols
-        inputs = list(spec.inputs)
-        self._fns: dict[str, Callable[[Array], Array]] = {}
-        self._rows: dict[str, RowsFunction] = {}
-        for name, ctrl in spec.controllers.items():
-            if isinstance(ctrl, ExpressionController):
-                outputs = [ctrl.outputs[i] for i in inputs]
-                fn = sp.lambdify(symbols, outputs, modules="numpy", cse=True)
-                self._fns[name] = _expression_controller(fn)
-                if backend == "numba":
-                    self._rows[name] = _kernel_rows(RowKernel(symbols, outputs, name=f"controller_{len(self._rows)}"))
-            else:
-                assert isinstance(ctrl, MlpControllerSpec) and ctrl.mlp is not None
-                feats = sp.lambdify(symbols, list(ctrl.inputs), modules="numpy", cse=True)
-                mlp = ctrl.mlp
-                self._fns[name] = _mlp_controller(feats, mlp)
-                if backend == "numba":
-                    features = _kernel_rows(RowKernel(symbols, list(ctrl.inputs), name=f"features_{len(self._rows)}"))
-                    # A float32 network's hidden layers: a matmul and one compiled softplus pass each.
-                    self._rows[name] = _mlp_rows(features, FusedMlp(mlp) if mlp.precision == "float32" else mlp)
-
-    def __call__(self, name: str, X: Array) -> Array:
-        return self._fns[name](X)
-
-    def rows(self, name: str, X: Array, rows: NDArray[np.int64] | None) -> Array:
-        """The controller's outputs at ``X[rows]`` (all of X when None), without copying the
-        rows out first on the numba backend."""
-        fn = self._rows.get(name)
-        if fn is None:
-            return self._fns[name](X if rows is None else X[rows])
-        return fn(X, rows)
-
-
-RowsFunction = Callable[[Array, NDArray[np.int64] | None], Array]
-
-
-def _kernel_rows(kernel: RowKernel) -> RowsFunction:
-    return lambda X, rows: kernel(X, rows=rows)
-
-
-def _mlp_rows(features: RowsFunction, mlp: Any) -> RowsFunction:
-    return lambda X, rows: mlp(features(X, rows))
 
 
 @dataclass
@@ -240,7 +175,7 @@ class Simulator:
             return self._margin_kernel(X)[:, 0]
         if self._margin is None:
             return np.full(len(X), np.nan)
-        return np.min(_columns(self._margin, X, len(X)), axis=1)
+        return np.min(columns(self._margin, X, len(X)), axis=1)
 
     def in_goal(self, X: Array) -> NDArray[np.bool_]:
         """Rows of X in the goal region (all False when the tree names none)."""
