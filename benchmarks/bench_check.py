@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import describe  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
@@ -62,20 +64,6 @@ _IMPORTED: set[str] = set()
 
 
 
-def _machine() -> str:
-    import numpy as np
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{cpu}, {os.cpu_count()} logical CPUs; Python {platform.python_version()}, numpy {np.__version__}; "
-            f"{platform.system()} {platform.release()}")
-
 
 def side_by_side(baseline: Path, python: str, repeat: int) -> None:
     rows = []
@@ -96,7 +84,7 @@ def side_by_side(baseline: Path, python: str, repeat: int) -> None:
              "Written by `python benchmarks/bench_check.py --baseline DIR`: each spec checked by the",
              f"baseline checkout and by this one, alternately in fresh processes, the better of {repeat} runs each",
              "(Checker.run only, without imports and parsing).", "",
-             f"Machine: {_machine()}.", "",
+             f"Machine: {describe()}.", "",
              "| spec | baseline (s) | this (s) | ratio | baseline verdicts | these verdicts |",
              "|---|---:|---:|---:|---|---|"]
     lines += [f"| {name} | {b:.2f} | {n:.2f} | {r:.2f} | {vb} | {vn} |" for name, b, n, r, vb, vn in rows]

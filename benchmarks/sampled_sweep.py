@@ -12,18 +12,18 @@ or unknown, and the largest period of the sweep at which it is proved.
 from __future__ import annotations
 
 import argparse
-import platform
 import re
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from btlang.check import Checker  # noqa: E402
+from machine import describe  # noqa: E402
 from btlang.check.sampled_safety import SampledTreeSafety  # noqa: E402
 from btlang.lang.loader import load_text  # noqa: E402
 from btlang.lang.spec import Spec, resolve  # noqa: E402
@@ -79,8 +79,7 @@ def main() -> int:
             elif path.name not in reasons:
                 reasons[path.name] = f"h = {h:g} s: {evidence}"
         rows.append((path.name, cells, largest))
-    machine = (f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-               f"numpy {np.__version__}; {platform.system()} {platform.release()}")
+    machine = describe()
     lines = ["# Sampled-loop safety of the shipped specs", "",
              "Written by `python benchmarks/sampled_sweep.py`: each shipped spec read as ticking every h seconds "
              "(inputs held between ticks), and its tree-safety check for that loop (docs/checks.md, \"Safety of "

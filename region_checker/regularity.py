@@ -141,6 +141,11 @@ def periodic_in(e: Any, t: sp.Symbol) -> bool:
     integer n), else when sympy simplifies e(t + 2π) − e(t) to 0 (an identity)."""
     if t not in e.free_symbols:
         return True
+    if isinstance(e, sp.logic.boolalg.Boolean) and not isinstance(e, sp.Symbol):
+        # A predicate: periodic when each relation's difference is (a relation θ < c is not).
+        if isinstance(e, sp.core.relational.Relational):
+            return periodic_in(e.lhs - e.rhs, t)
+        return all(periodic_in(a, t) for a in e.args)
 
     def structural(x: Any) -> bool:
         if isinstance(x, sp.sin | sp.cos):

@@ -463,3 +463,81 @@ def test_the_sweep_reads_a_shipped_spec_at_a_period() -> None:
     assert sweep.with_period(door, 0.05).period == pytest.approx(0.05)
     verdict, _, evidence = sweep.sampled_safety(door, 0.05)
     assert verdict == "proved", evidence
+
+
+# --- angles: one point of the circle ----------------------------------------------------------------
+ANGLE_WALL = """btlang 1
+state th angle
+input u in [-1, 1]
+dynamics {
+  th' = u
+}
+region O = th < -3
+controller push = 1
+period 0.1
+tree sequence {
+  action pushing(push) success false
+}
+guarantees {
+  unsafe O
+}
+"""
+
+ANGLE_DRIFT = """btlang 1
+state x in [-2, 1]
+state th angle
+input w in [0, 1]
+dynamics {
+  x' = th**2/16 - 1 + 2*w
+  th' = 1
+}
+region O = x >= 1
+region low = x < -1
+controller lift = 1
+controller coast = 0
+period 0.1
+tree fallback {
+  sequence {
+    condition islow success low
+    action lifting(lift) success false
+  }
+  action coasting(coast) success false
+}
+guarantees {
+  unsafe O
+  from = x >= -2 and x < 1
+}
+"""
+
+
+def test_a_constraint_that_jumps_where_the_angle_wraps_is_not_proved(tmp_path: Path) -> None:
+    # From th = 3.1 under u = 1 the angle reaches π at t = π − 3.1 ≈ 0.042 s < h and wraps to −π < −3.
+    assert math.pi - 3.1 < 0.1 and -math.pi < -3
+    report = check(_spec(ANGLE_WALL, tmp_path))
+    checks = {c.key: c for c in report.checks}
+    assert not checks["tree-safety"].result.passes and "2π-periodic" in checks["tree-safety"].result.evidence()
+    assert not checks["angles-periodic"].result.passes and not report.holds
+
+
+def test_dynamics_that_are_not_periodic_in_an_angle_are_not_proved(tmp_path: Path) -> None:
+    # The simulator does not wrap: th = t, and once th > 4, x' > 0 under either leaf. Our own
+    # sample-and-hold loop from (0, 0) leaves B₀ (x reaches 1) before t = 8 s.
+    margin = held_run(lambda y, u: np.array([y[1] ** 2 / 16 - 1 + 2 * u[0], 1.0]),
+                      lambda y: np.array([1.0 if y[0] < -1 else 0.0]), [0.0, 0.0], 0.1, 80, lambda y: 1 - y[0])
+    assert margin < 0
+    report = check(_spec(ANGLE_DRIFT, tmp_path))
+    checks = {c.key: c for c in report.checks}
+    assert not checks["tree-safety"].result.passes
+    assert not checks["angles-periodic"].result.passes and "dynamics of x" in checks["angles-periodic"].result.evidence()
+
+
+def test_periodic_expressions_of_an_angle_pass_the_angle_check(tmp_path: Path) -> None:
+    text = ANGLE_DRIFT.replace("th**2/16", "sin(th)**2/2").replace("x >= -2 and x < 1", "x >= -2 and x < 1")
+    checks = {c.key: c for c in check(_spec(text, tmp_path)).checks}
+    assert checks["angles-periodic"].result.passes
+
+
+def test_without_the_periodicity_check_the_angle_wall_would_be_proved(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(sampled_safety, "_not_periodic", lambda exprs, D: None)
+    result = next(c for c in check(_spec(ANGLE_WALL, tmp_path)).checks if c.key == "tree-safety").result
+    assert result.passes

@@ -41,6 +41,7 @@ from btlang.lang.spec import ExpressionController
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
 from region_checker.evaluate import exact_truth, float_function
+from region_checker.regularity import periodic_in
 from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, sup_abs
 from region_checker.search import sample_region
 from region_checker.vector_field import lie_derivative
@@ -99,6 +100,9 @@ class SampledTreeSafety(Stage):
             if E is None:
                 return assumed_unknown(claim, f"no a-priori enclosure of one tick's motion for {sp.sstr(hj)} ≥ 0 "
                                               "(the Picard test does not close: shorten the period or the domain)")
+            wrapped = _not_periodic([hj, *f], D)
+            if wrapped is not None:
+                return assumed_unknown(claim, wrapped)
             open_field = dict(zip(coords, f))
             g1 = lie_derivative(hj, open_field)
             if not smooth_in(g1):
@@ -119,6 +123,9 @@ class SampledTreeSafety(Stage):
                 where = sp.And(shell, region)
                 ok, why, read = self._shell(where, hj, closed_loop, need)
                 reads += read
+                wrapped = _not_periodic(read, D)
+                if wrapped is not None:
+                    return assumed_unknown(claim, f"leaf {name}: {wrapped}")
                 if ok.verdict is not Verdict.PROVED:
                     failures.append((name, why, where, surely, ok))
             for name, _, where, surely, _ in failures:
@@ -226,6 +233,19 @@ def _band_bounds(hj: Any, g1: Any, g2: Any, symbols: list[Any], lo: np.ndarray, 
     F = min(F0, sup_abs(g1, symbols, lo, hi, where=sp.Le(hj, sp.Rational(h) * sp.Rational(F0))))
     M = sup_abs(g2, symbols, lo, hi, where=sp.Le(hj, sp.Rational(h) * (sp.Rational(F) + sp.Rational(F0))))
     return F, M
+
+
+def _not_periodic(exprs: list[Any], D: Any) -> str | None:
+    """Why an expression the rule reads is not about the circle: an angle coordinate (which the
+    domain wraps at ±π) read by an expression not proved 2π-periodic in it."""
+    for j, s in enumerate(D.symbols):
+        if not (D.periodic and D.periodic[j]):
+            continue
+        for e in exprs:
+            if s in getattr(e, "free_symbols", set()) and not periodic_in(e, s):
+                return (f"{sp.sstr(e)[:80]} is not proved 2π-periodic in the angle {s.name}: the one-tick bound takes "
+                        f"{s.name} in [−π, π], where it wraps")
+    return None
 
 
 def _held_inputs(spec: Any, controller: str) -> list[Any] | None:

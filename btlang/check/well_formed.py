@@ -3,6 +3,8 @@ every named region non-empty, and the operating regions a partition of the state
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import sympy as sp
 
@@ -10,6 +12,7 @@ from btlang.check.facts import Stage
 from btlang.check.report import assumed_unknown, timed
 from btlang.lang.spec import Region, SwitchingRegion
 from region_checker import Result, Verdict, disjoint, nonempty
+from region_checker.regularity import periodic_in
 
 
 class WellFormedness(Stage):
@@ -39,6 +42,25 @@ class WellFormedness(Stage):
                     nonempty(pred, self.ctx.domain, f"{name} ≠ ∅", seed=self.ctx.seed))
         rep.add("partition", "operating regions partition the state space", "Thm. (operating regions)",
                 self._partition())
+        angles = [st for st in spec.states.values() if st.angle]
+        if angles:
+            rep.add("angles-periodic", "angle states are read only through 2π-periodic expressions", "—",
+                    self._angles_periodic(angles))
+
+    def _angles_periodic(self, angles: list[Any]) -> Result:
+        """An angle is one point of the circle: every expression of the spec that reads it must be
+        2π-periodic in it. Then the checks, which take an angle in [−π, π], and the simulator,
+        which does not wrap it, are about the same loop."""
+        spec = self.ctx.spec
+        claim = "angles read periodically"
+        for text, e in _angle_readers(spec):
+            for st in angles:
+                if st.symbol in getattr(e, "free_symbols", set()) and not periodic_in(e, st.symbol):
+                    return assumed_unknown(claim, f"{text} ({sp.sstr(e)[:80]}) is not proved 2π-periodic in the angle "
+                                                  f"{st.name}: write it through sin, cos or wrap({st.name}), or drop "
+                                                  "`angle`")
+        return Result(claim, Verdict.PROVED, "structural: the angles appear only inside sin, cos and wrap "
+                      "(or an identity e(θ + 2π) = e(θ))", detail=", ".join(st.name for st in angles))
 
     @timed
     def _partition(self) -> Result:
@@ -61,3 +83,20 @@ class WellFormedness(Stage):
         assignment = {str(a): bool(cols[a][bad]) for a in atoms}
         return Result("Ω partition", Verdict.REFUTED, "exact truth table", counterexample=assignment,
                       detail="an assignment of the atoms in no or several operating regions")
+
+
+def _angle_readers(spec: Any) -> list[tuple[str, Any]]:
+    """Every expression of the resolved spec that the checks or the simulator evaluate."""
+    out: list[tuple[str, Any]] = [(f"the dynamics of {n}", e) for n, e in spec.dynamics.items()]
+    out += [(f"region {n}", e) for n, e in spec.regions.items()]
+    for leaf in spec.leaves:
+        success = leaf.success
+        parts = [success.inner, success.outer] if isinstance(success, SwitchingRegion) else [success]
+        out += [(f"the success region of {leaf.name}", part.predicate) for part in parts if part is not None]
+        if leaf.failure is not None:
+            out.append((f"the failure region of {leaf.name}", leaf.failure.predicate))
+    for name, ctrl in spec.controllers.items():
+        out += [(f"controller {name}", e) for e in getattr(ctrl, "outputs", {}).values()]
+        out += [(f"an input of controller {name}", e) for e in getattr(ctrl, "inputs", ())]
+        out += [(f"an output of controller {name}", e) for e in getattr(ctrl, "output_map", {}).values()]
+    return out
