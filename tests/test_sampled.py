@@ -541,3 +541,95 @@ def test_without_the_periodicity_check_the_angle_wall_would_be_proved(tmp_path: 
     monkeypatch.setattr(sampled_safety, "_not_periodic", lambda exprs, D: None)
     result = next(c for c in check(_spec(ANGLE_WALL, tmp_path)).checks if c.key == "tree-safety").result
     assert result.passes
+
+
+# --- the one-tick bounds, against the flow they bound ---------------------------------------------------
+def _tick_bounds(field: str, h: float, u_bounds=(-1.0, 1.0)):
+    """The bounds of the rule for h = 1 − x under ẋ = field(x, u), from the rule's own pieces."""
+    import sympy as sp
+
+    from btlang.check.sampled_safety import _TickBounds, _band_bounds
+    from region_checker.sampled_data import apriori_box
+    from region_checker.vector_field import lie_derivative
+
+    x, u = sp.symbols("x u", real=True)
+    f = sp.sympify(field, locals={"x": x, "u": u})  # test-side text, not spec text
+    hj = 1 - x
+    E = apriori_box([x], [f], [u], np.array([-1.0]), np.array([1.0]), np.array([u_bounds[0]]),
+                    np.array([u_bounds[1]]), h)
+    assert E is not None
+    g1 = lie_derivative(hj, {x: f})
+    g2 = lie_derivative(g1, {x: f})
+    lo, hi = np.array([E[0][0], u_bounds[0]]), np.array([E[1][0], u_bounds[1]])
+    F, M = _band_bounds(hj, g1, g2, [x, u], lo, hi, h)
+    bounds = _TickBounds(hj, g1, g2, {x: f}, [x, u], lo, hi, h, [u], np.array([u_bounds[0]]),
+                         np.array([u_bounds[1]]), M)
+    return x, u, f, hj, bounds
+
+
+@pytest.mark.parametrize("field, law, h", [("x**2 + u", "-x**2 + 1/50 - x/10", 0.2),
+                                           ("x**2 + u", "-x**2 + 1/2", 0.2),        # pushes on: Euler undershoots
+                                           ("x**3/3 + u", "-x**3/3 + (1 - x)/2", 0.15),
+                                           ("sin(3*x) + u", "-sin(3*x) + (1 - x)", 0.4)])
+def test_every_one_tick_bound_keeps_the_constraint_along_the_real_flow(field: str, law: str, h: float) -> None:
+    """Wherever one of the rule's predicates holds at a tick state, the exact flow under the held
+    input keeps 1 − x > 0 over the whole tick (an adaptive integration, 200 checkpoints)."""
+    import sympy as sp
+
+    x, u, f, hj, bounds = _tick_bounds(field, h)
+    k = sp.sympify(law, locals={"x": x})
+    held = sp.Min(sp.Max(k, -1), 1)
+    rate = lie_derivative_of(hj, f.xreplace({u: held}), x)
+    predicates = {"margin": bounds.margin(), "exact": bounds.exact(rate), "third": bounds.third_order(rate, [held])}
+    rhs = sp.lambdify((x, u), f)
+    u_of = sp.lambdify(x, held)
+    # Dense tick states, and for the margin (which holds for any held input) the input box's ends.
+    starts = np.concatenate([np.linspace(-1, 1, 801), 1 - np.geomspace(1e-6, 0.3, 200)])
+    checked = 0
+    for name, p in predicates.items():
+        assert p is not None, name
+        truth = sp.lambdify(x, p)
+        for x0, uk in ((x0, uk) for x0 in starts for uk in ((-1.0, 1.0) if name == "margin" else (None,))):
+            uk = float(u_of(x0)) if uk is None else uk
+            if not bool(truth(x0)):
+                continue
+            sol = solve_ivp(lambda _t, y: [float(rhs(y[0], uk))], (0, h), [x0], rtol=1e-11, atol=1e-13,
+                            dense_output=True)
+            xs = sol.sol(np.linspace(0, h, 201))[0]
+            assert np.all(1 - xs > 0), (name, x0, uk, float(np.min(1 - xs)))
+            checked += 1
+    assert checked > 100
+
+
+def lie_derivative_of(hj, f, x):
+    return hj.diff(x) * f
+
+
+def test_the_third_order_bound_looks_inside_the_tick_not_only_at_its_end() -> None:
+    """x' = v, v' = u: h = 1 − x is exactly h₀ − v·t − u·t²/2 under a held u (no third-order
+    term), so a state moving toward the wall while braking hard dips below 0 inside the tick and
+    comes back by its end. The bound must see the dip (its vertex), for every such tick state."""
+    import sympy as sp
+
+    from btlang.check.sampled_safety import _TickBounds
+
+    x, v, u = sp.symbols("x v u", real=True)
+    field = {x: v, v: u}
+    hj = 1 - x
+    g1 = -v
+    g2 = -u
+    lo, hi = np.array([-2.0, -2.0, -1.0]), np.array([1.5, 2.0, 1.0])
+    h = 0.5
+    bounds = _TickBounds(hj, g1, g2, field, [x, v, u], lo, hi, h, [u], np.array([-1.0]), np.array([1.0]), 1.0)
+    held = [sp.Integer(-1)]                         # full braking at every tick
+    third = bounds.third_order(-v, held)
+    truth = sp.lambdify((x, v), third)
+    dips = 0
+    for x0 in np.linspace(0.5, 1.0, 101):
+        for v0 in np.linspace(0.0, 1.0, 101):
+            t = np.linspace(0, h, 501)
+            path = 1 - (x0 + v0 * t - t ** 2 / 2)
+            if bool(truth(x0, v0)):
+                assert np.all(path[1:] > 0), (x0, v0, float(path.min()))
+            dips += bool(path.min() < 0 < path[-1])
+    assert dips > 50  # states whose tick dips out and back in exist, and none is accepted

@@ -92,7 +92,9 @@ class LeafGraph(Stage):
 
     def run(self) -> None:
         g = self.ctx.spec.guarantees
-        if g is None or self.ctx.domain is None or (g.unsafe is None and g.goal is None):
+        # Convergence is claimed by naming a goal; a spec that names only the unsafe region
+        # claims safety alone.
+        if g is None or self.ctx.domain is None or g.goal is None:
             return
         title = "the tree reaches its goal from B₀ within τ₀ (leaf graph of the contracts)"
         reference = "sequential composition (docs/checks.md)"

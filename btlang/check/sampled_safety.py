@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from btlang.check.context import affine_in
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
 from btlang.lang.spec import ExpressionController
@@ -118,10 +119,11 @@ class SampledTreeSafety(Stage):
             delta = sp.Rational(h) * sp.Rational(F)   # exact products of the floats: no rounding
             need = sp.Rational(h) * sp.Rational(M) / 2
             shell = sp.And(B0, hj <= delta)
+            bounds = _TickBounds(hj, g1, g2, open_field, symbols, lo, hi, h, inputs, u_lo, u_hi, M)
             failures = []
-            for name, region, closed_loop, surely in leaves:
+            for name, region, closed_loop, surely, held in leaves:
                 where = sp.And(shell, region)
-                ok, why, read = self._shell(where, hj, closed_loop, need)
+                ok, why, read = self._shell(where, hj, closed_loop, need, bounds, held)
                 reads += read
                 wrapped = _not_periodic(read, D)
                 if wrapped is not None:
@@ -143,30 +145,46 @@ class SampledTreeSafety(Stage):
                         detail=f"h = {h:g} s; " + "; ".join(details))
         return ctx.scoped(result, reads, relaxed(B0), kept_by="the proved invariant set keeps it inside")
 
-    def _shell(self, where: Any, hj: Any, closed_loop: dict[Any, Any] | None, need: Any) -> tuple[Result, str, list[Any]]:
-        """The shell condition for one leaf on ``where`` (B₀ ∩ its region ∩ {h_j ≤ δ_j}): its held
-        input raises h_j at rate ≥ h·M/2 there; a leaf without a closed-form input must not be there."""
+    def _shell(self, where: Any, hj: Any, closed_loop: dict[Any, Any] | None, need: Any, bounds: _TickBounds,
+               held: list[Any] | None) -> tuple[Result, str, list[Any]]:
+        """The tick condition for one leaf on ``where`` (B₀ ∩ its region ∩ {h_j ≤ δ_j}): at each of
+        its states one of the one-tick bounds keeps h_j's inequality (docs/checks.md). A leaf without
+        a closed-form input has only the input-box margin; without that, it must not be there."""
         D = self.ctx.domain
         assert D is not None
-        if closed_loop is None:
+        fine: list[Any] = []
+        margin = bounds.margin()
+        if margin is not None:
+            fine.append(margin)
+        read = [where, *fine]
+        if closed_loop is not None and held is not None:
+            rate = lie_derivative(hj, closed_loop)
+            fine += [rate >= need, bounds.exact(rate)]
+            third = bounds.third_order(rate, held)
+            if third is not None:
+                fine.append(third)
+            read += [rate]
+        if not fine:
             return (is_empty(where, D, seed=self.ctx.seed, max_boxes=50_000, deadline=10.0),
                     "runs no closed-form input (a network or a condition) and can be active within one period's "
-                    "motion of the boundary", [where])
-        rate = lie_derivative(hj, closed_loop)
-        return (is_empty(sp.And(where, rate < need), D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0),
-                f"has a held input not proved to raise {sp.sstr(hj)} at rate h·M/2 = {float(need):.3g} near the "
-                "boundary", [where, rate])
+                    "motion of the boundary", read)
+        bad = sp.And(where, *[sp.Not(c) for c in fine])
+        why = (f"has a held input not proved to keep {sp.sstr(hj)} ≥ 0 over a tick" if closed_loop is not None
+               else "runs no closed-form input and is not proved one period's motion inside")
+        return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0), why, read
 
-    def _leaves(self) -> list[tuple[str, Any, dict[Any, Any] | None, Any]]:
-        """(name, where it can be active at a tick, its closed-loop field or None, where it
-        certainly is) for every leaf of the partition."""
+    def _leaves(self) -> list[tuple[str, Any, dict[Any, Any] | None, Any, list[Any] | None]]:
+        """(name, where it can be active at a tick, its closed-loop field, where it certainly is,
+        the inputs it holds) for every leaf of the partition; the field and the inputs are None for
+        a leaf without a closed-form input."""
         out = []
         for leaf in self.ctx.compiled.partition:
             regions = self.ctx.operating_region(leaf)
             possible, surely = regions if regions is not None else (sp.true, sp.false)
             node = leaf.node
             field = self.ctx.field_under(node.controller, with_cost=True) if node.kind == "action" else None
-            out.append((node.name, possible, field or None, surely))
+            held = _held_inputs(self.ctx.spec, node.controller) if node.kind == "action" and node.controller else None
+            out.append((node.name, possible, field or None, surely, held if field else None))
         return out
 
     # --- refutation --------------------------------------------------------------------------
@@ -233,6 +251,61 @@ def _band_bounds(hj: Any, g1: Any, g2: Any, symbols: list[Any], lo: np.ndarray, 
     F = min(F0, sup_abs(g1, symbols, lo, hi, where=sp.Le(hj, sp.Rational(h) * sp.Rational(F0))))
     M = sup_abs(g2, symbols, lo, hi, where=sp.Le(hj, sp.Rational(h) * (sp.Rational(F) + sp.Rational(F0))))
     return F, M
+
+
+class _TickBounds:
+    """The one-tick lower bounds on h_j(x(t)), t in [0, h], from a tick state x under a held input,
+    each a predicate of x that keeps h_j's inequality over the tick where it holds:
+
+    * the **input-box margin**, for any leaf (inputs affine in the dynamics): with A(x) the least
+      value of ḣ_j(x, u) over the input box (exact: the box's corner that each coefficient points
+      away from), h_j(x) + h·A(x) − h²·M/2 > 0. The Taylor bound h_j(x) + t·A − t²·M/2 is concave
+      in t, so on [0, h] it is above its values at t = 0 (h_j(x) itself) and t = h;
+    * the **exact first order**, for a closed-form leaf: the same with A = ḣ_j(x, u(x));
+    * the **third order**, for a closed-form leaf whose ḧ_j is C¹ in the state: with a = ḣ_j and
+      b = ḧ_j at the tick under its input, N ≥ |d³h_j/dt³| on the tick's box and
+      c = b/2 − N·h/6, the quadratic h_j(x) + a·t + c·t² is a lower bound (t³ ≤ h·t² on [0, h]),
+      positive on (0, h] when it is at t = h and, if its vertex lies inside, at the vertex."""
+
+    def __init__(self, hj: Any, g1: Any, g2: Any, open_field: dict[Any, Any], symbols: list[Any],
+                 lo: np.ndarray, hi: np.ndarray, h: float, inputs: list[Any], u_lo: np.ndarray,
+                 u_hi: np.ndarray, M: float):
+        self.hj, self.g1, self.g2, self.field = hj, g1, g2, open_field
+        self.symbols, self.lo, self.hi = symbols, lo, hi
+        self.h, self.M = sp.Rational(h), sp.Rational(M)
+        self.inputs, self.u_lo, self.u_hi = inputs, u_lo, u_hi
+        self._N: float | None = None
+
+    def margin(self) -> Any | None:
+        """The input-box margin, or None when an input enters the dynamics non-affinely."""
+        if not affine_in(self.g1, self.inputs):
+            return None
+        A = self.g1.xreplace({u: 0 for u in self.inputs})
+        for u, lo, hi in zip(self.inputs, self.u_lo, self.u_hi):
+            c = sp.diff(self.g1, u)
+            a, b = sp.Rational(lo), sp.Rational(hi)
+            A += (a + b) / 2 * c - (b - a) / 2 * sp.Abs(c)
+        return self.hj + self.h * A - self.h ** 2 * self.M / 2 > 0
+
+    def exact(self, rate: Any) -> Any:
+        """The exact first order, with the leaf's own rate ḣ_j(x, u(x))."""
+        return self.hj + self.h * rate - self.h ** 2 * self.M / 2 > 0
+
+    def third_order(self, rate: Any, held: list[Any]) -> Any | None:
+        """The third-order bound for a leaf holding the inputs ``held`` (None when ḧ_j is not C¹
+        or its derivative has no finite bound)."""
+        if not smooth_in(self.g2):
+            return None
+        if self._N is None:
+            self._N = sup_abs(lie_derivative(self.g2, self.field), self.symbols, self.lo, self.hi)
+        if not np.isfinite(self._N):
+            return None
+        b = self.g2.xreplace(dict(zip(self.inputs, held)))
+        a, h = rate, self.h
+        c = b / 2 - sp.Rational(self._N) * h / 6
+        at_end = self.hj + a * h + c * h ** 2 > 0
+        vertex_inside = sp.And(a < 0, c > 0, a + 2 * c * h > 0)
+        return sp.And(at_end, sp.Or(sp.Not(vertex_inside), 4 * c * self.hj - a ** 2 > 0))
 
 
 def _not_periodic(exprs: list[Any], D: Any) -> str | None:
