@@ -25,7 +25,6 @@ from typing import Any
 
 import numpy as np
 
-from btlang.errors import BtlangError
 from btlang.network import Activation, Affine, Layer, Network
 
 MAX_ONNX_BYTES = 64 * 2**20
@@ -33,8 +32,9 @@ ACTIVATION_OPS = {"Relu": "relu", "Tanh": "tanh", "Sigmoid": "sigmoid", "Softplu
 SHAPE_OPS = {"Flatten", "Reshape", "Identity", "Squeeze", "Unsqueeze"}
 
 
-class NetworkFormatError(BtlangError):
-    """An ONNX file btlang cannot run as a chain of affine layers and activations."""
+class NetworkFormatError(ValueError):
+    """An ONNX file btlang cannot run as a chain of affine layers and activations (located by
+    the spec that names it)."""
 
 
 def _onnx() -> Any:

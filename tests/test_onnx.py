@@ -213,3 +213,15 @@ def test_a_wrong_onnx_controller_is_a_located_error(tmp_path: Path, change, mess
     with pytest.raises(SpecValidationError, match=re.escape(message)) as err:
         resolve(load_text(text, str(path), "bt", path))
     assert err.value.location.line >= 1
+
+
+def test_a_spec_naming_a_graph_btlang_cannot_run_gets_a_located_error(tmp_path: Path) -> None:
+    _dense(tmp_path, [helper.make_node("Exp", ["h"], ["y"])], [], "y", name="bad.onnx")
+    text = ("btlang 1\nstate x in [-1, 1]\nstate y in [-1, 1]\ninput u in [-1, 1]\ninput w in [-1, 1]\n"
+            "input z in [-1, 1]\ndynamics {\n  x' = u\n  y' = w + z\n}\n"
+            'controller c = onnx "bad.onnx" inputs [x, y]\ntree sequence {\n  action go(c) success false\n}\n')
+    path = tmp_path / "spec.bt"
+    with pytest.raises(SpecValidationError) as err:
+        resolve(load_text(text, str(path), "bt", path))
+    assert "node 1 (Exp) is not an op btlang imports" in str(err.value)
+    assert err.value.location.line == 11 and "docs/networks.md" in str(err.value.hint)

@@ -112,8 +112,11 @@ class Controllers(Namespace):
             try:
                 network = load_onnx(file, display=ctrl.onnx)
             except NetworkFormatError as err:
+                missing = "does not exist" in str(err)
                 raise SpecValidationError(str(err), self.smap.location(path + ("onnx",)),
-                                          "the path is relative to the spec file") from None
+                                          "the path is relative to the spec file" if missing else
+                                          "btlang runs a chain of affine layers and activations; docs/networks.md "
+                                          "lists the ONNX ops it reads") from None
             if network.n_inputs != len(features):
                 raise SpecValidationError(f"the network in '{ctrl.onnx}' takes {network.n_inputs} inputs, but the spec "
                                           f"lists {len(features)}", self.smap.location(path + ("inputs",)))
