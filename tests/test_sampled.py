@@ -633,3 +633,82 @@ def test_the_third_order_bound_looks_inside_the_tick_not_only_at_its_end() -> No
                 assert np.all(path[1:] > 0), (x0, v0, float(path.min()))
             dips += bool(path.min() < 0 < path[-1])
     assert dips > 50  # states whose tick dips out and back in exist, and none is accepted
+
+
+# --- found by a fresh adversary: the exact period, and coordinates only the bounds read ------------------
+KNIFE = """btlang 1
+state x in [-2, 1]
+input u in [-1, 1]
+param a = -17/10
+dynamics {
+  x' = u
+}
+region O = x <= -2
+region near = x < a
+controller brake = 1
+controller pusher = -1
+period 0.3
+tree sequence {
+  action braking(brake) success not near
+  action pushing(pusher) success false
+}
+guarantees {
+  unsafe O
+  from = x > -2 and x <= 1
+}
+"""
+
+DRIFT = """btlang 1
+state x in [-1, 30]
+state th angle
+state z in [0, 1/10]
+input u in [-11, 11]
+dynamics {
+  x' = u - 10*sin(th)
+  th' = z
+  z' = 1
+}
+region O = x < 0 or x > 20
+region low = x < 10
+controller up = 10*sin(th) + 1/2
+controller down = 10*sin(th) - 1/2
+period 0.1
+tree fallback {
+  sequence {
+    condition islow success low
+    action lifting(up) success false
+  }
+  action lowering(down) success false
+}
+guarantees {
+  unsafe O
+  from = x >= 0 and x <= 20
+}
+"""
+
+
+def test_the_period_is_the_exact_number_the_spec_writes(tmp_path: Path) -> None:
+    # 0.3 is 3/10; float(0.3) is below it. From x = -17/10 (in B₀) pushing at u = -1 for 3/10 s
+    # ends at x = -2, in O: exact algebra, no integration.
+    from fractions import Fraction
+
+    assert Fraction(-17, 10) - Fraction(3, 10) == -2 and Fraction(0.3) < Fraction(3, 10)
+    spec = _spec(KNIFE, tmp_path)
+    import sympy as sp
+
+    assert spec.period_exact == sp.Rational(3, 10)
+    result = next(c for c in check(spec).checks if c.key == "tree-safety").result
+    assert not result.passes
+
+
+def test_a_coordinate_the_bounds_read_is_an_assumption_unless_b0_keeps_it(tmp_path: Path) -> None:
+    # z' = 1 leaves z's domain [0, 1/10], and the curvature bound of the rule was taken with z in it.
+    # From (x, th, z) = (0.4, -π/2, 60) in B₀, our own loop (lifting: u = 10 sin th + 1/2 = -9.5
+    # held) crosses x = 0 within the first tick.
+    margin = held_run(lambda y, u: np.array([u[0] - 10 * np.sin(y[1]), y[2], 1.0]),
+                      lambda y: np.array([np.clip(10 * np.sin(y[1]) + (0.5 if y[0] < 10 else -0.5), -11, 11)]),
+                      [0.4, -math.pi / 2, 60.0], 0.1, 1, lambda y: y[0])
+    assert margin < 0
+    result = next(c for c in check(_spec(DRIFT, tmp_path)).checks if c.key == "tree-safety").result
+    assert not result.passes
+    assert any("z stays in" in a.text for a in result.assumptions)

@@ -69,7 +69,16 @@ class SampledTreeSafety(Stage):
             if apart.verdict is Verdict.PROVED:
                 apart = ctx.scoped(apart, [B0, O], relaxed(B0), kept_by="B₀ itself bounds it")
             rep.add("B0⊂Oc", "the start set B₀ (guarantees.from) lies in Oᶜ", reference, apart, safety=True)
-        result = self._invariance(B0, h)
+        # The proofs cover every tick length up to the smallest float at or above the exact period
+        # (0.3 is 3/10, and float(0.3) < 3/10); a refutation's exit lies within the largest float
+        # at or below it.
+        exact = ctx.spec.period_exact if ctx.spec.period_exact is not None else sp.Rational(h)
+        h_up = float(exact)
+        if sp.Rational(h_up) < exact:
+            h_up = float(np.nextafter(h_up, np.inf))
+        h_down = h_up if sp.Rational(h_up) <= exact else float(np.nextafter(h_up, -np.inf))
+        self._exit_within = h_down
+        result = self._invariance(B0, h_up)
         return SafetyFacts(rep.add("tree-safety", title, reference, result, safety=True))
 
     # --- the rule ----------------------------------------------------------------------------
@@ -104,6 +113,9 @@ class SampledTreeSafety(Stage):
             wrapped = _not_periodic([hj, *f], D)
             if wrapped is not None:
                 return assumed_unknown(claim, wrapped)
+            # Everything the tick's bounds are taken over is read: each coordinate of the closure
+            # (its domain bounds shape the enclosure E, hence F and M) and its dynamics.
+            reads += [*coords, *f]
             open_field = dict(zip(coords, f))
             g1 = lie_derivative(hj, open_field)
             if not smooth_in(g1):
@@ -218,9 +230,9 @@ class SampledTreeSafety(Stage):
             # A fine RK4 sweep of the tick proposes the exit time; the enclosure proves it.
             x = np.array(x0, float)
             for k in range(1, steps + 1):
-                x = _rk4(f, x, u, h / steps)
+                x = _rk4(f, x, u, self._exit_within / steps)
                 if not np.all(np.isfinite(x)) or float(hfun(*x)) < 0:
-                    t = k * h / steps
+                    t = k * self._exit_within / steps
                     if exact_truth(B0, states, list(x0)) is not True or exact_truth(surely, states, list(x0)) \
                             is not True:
                         break

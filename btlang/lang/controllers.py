@@ -112,9 +112,9 @@ class Controllers(Namespace):
             try:
                 network = load_onnx(file, display=ctrl.onnx)
             except NetworkFormatError as err:
-                missing = "does not exist" in str(err)
+                absent = "does not exist" in str(err)
                 raise SpecValidationError(str(err), self.smap.location(path + ("onnx",)),
-                                          "the path is relative to the spec file" if missing else
+                                          "the path is relative to the spec file" if absent else
                                           "btlang runs a chain of affine layers and activations; docs/networks.md "
                                           "lists the ONNX ops it reads") from None
             if network.n_inputs != len(features):

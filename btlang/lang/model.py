@@ -164,6 +164,7 @@ class Spec:
     guarantees: ResolvedGuarantees | None
     domain: dict[str, tuple[sp.Expr, sp.Expr] | None]
     period: float | None = None  # h (s): the sampled loop's tick period; None: the continuous-time reading
+    period_exact: Any = None     # the same as the spec wrote it, an exact number (3/10, not float(0.3))
 
     @property
     def reading(self) -> str:

@@ -95,10 +95,10 @@ class _Resolver(Controllers):
         domain = self._domain(states)
         period = self._period()
         return Spec(self.loaded, states, inputs, params, definitions, dynamics, regions,
-                    controllers, root, guarantees, domain, period)
+                    controllers, root, guarantees, domain, None if period is None else float(period), period)
 
-    def _period(self) -> float | None:
-        """The tick period: a constant number of seconds in (0, MAX_PERIOD]."""
+    def _period(self) -> sp.Expr | None:
+        """The tick period, exactly: a constant number of seconds in (0, MAX_PERIOD]."""
         if self.doc.period is None:
             return None
         value = self.constant(("period",), self.doc.period, "the period")
@@ -106,7 +106,7 @@ class _Resolver(Controllers):
             raise SpecValidationError(f"the period must be a number of seconds in (0, {MAX_PERIOD:g}], got "
                                       f"{sp.sstr(value)}", self.smap.location(("period",)),
                                       "write the tick period in seconds, e.g. `period 0.01` for 100 Hz")
-        return float(value)
+        return value
 
     def _bounds(self, path: DataPath, bounds: tuple[str, str] | None, what: str
                 ) -> tuple[sp.Expr, sp.Expr] | None:
