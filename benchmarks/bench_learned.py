@@ -3,10 +3,10 @@
     python benchmarks/bench_learned.py [WEIGHTS ...]
 
 For the repaired pendulum tree (specs/pendulum.yaml), with the shipped weights or each WEIGHTS
-file given, from the README's start sets (200 states in B1, seed 1; 200 in S1', seed 2), prints:
+file given, from the start sets of docs/learning.md (200 states in B1, seed 1; 200 in S1', seed 2), prints:
 
 - reached G / entered O for the tree and the learned controller alone, and the tree's mean time
-  to G (the quantities of the README's table, the same sampling as `btlang simulate --samples
+  to G (the quantities of docs/learning.md's table, the same sampling as `btlang simulate --samples
   200 --compare`);
 - the tree's time to G split by the leaf acting before G (safety, learned, model-based): the
   safety leaf's share does not depend on the learned leaf at all;

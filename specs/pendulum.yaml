@@ -1,5 +1,5 @@
-# The repaired pendulum example: the paper's tree and regions, with the errata of DESIGN.md §2.1
-# fixed along the lines of PROTOTYPE.md. What changed, and why:
+# The repaired pendulum example: the paper's tree and regions, with its errata (docs/pendulum.md)
+# fixed. What changed, and why:
 #  - O is the complement of the braking-feasible set K (erratum 5): a (y, v) box is not invariant
 #    for a double integrator with bounded acceleration; K = {|y| <= y_m, |s| <= y_m} with the
 #    braking point s = y + v|v|/(2 u_m) is.
@@ -8,7 +8,7 @@
 #  - S1' is a small box around downright rest instead of a single point (erratum 4).
 #  - S1'' is the paper's, intersected with K; C = {J >= T} ∩ K (erratum 7).
 #  - The model-based law is energy swing-up + LQR catch (Srinivasan's reconstruction fails from
-#    wider starts, PROTOTYPE.md §3); G is the LQR Lyapunov ellipsoid.
+#    wider starts); G is the LQR Lyapunov ellipsoid.
 btlang: 1
 system:
   states:

@@ -1,5 +1,5 @@
 # The paper's Section V example (Sprague & Ögren), written as literally as the paper allows.
-# Errata 1–3 of DESIGN.md §2.1 are read as corrected: O is the outside of the (y, v) box, the
+# Errata 1–3 of the paper (docs/pendulum.md) are read as corrected: O is the outside of the (y, v) box, the
 # velocity bound is sqrt(u_m*y_m), and the data-driven / model-based labels are the right way round.
 # Everything else is the paper's, including what `btlang check` is expected to refute
 # (S1' is a single rest state, the PD safety law leaves the pendulum undamped, the (y, v) box is
@@ -17,19 +17,19 @@ system:
   params:
     u_m: 2                          # input bound (paper: u in [-u_m, u_m])
     alpha: 1                        # running cost L = alpha + (1 - alpha) u^2; 1 makes J the time
-    T: 30                           # cost threshold of C; not given in the paper (chosen, DESIGN §2.1.6)
+    T: 30                           # cost threshold of C; not given in the paper (chosen)
     y_m: pi**2*(pi + u_m)           # Srinivasan's cart bound from downright rest
     v_m: pi*u_m                     # Srinivasan's velocity bound
     v_o: sqrt(u_m*y_m)              # braking bound (erratum 1: sqrt(u_m y_m), not sqrt(u y_m))
     k_y: 1                          # safety PD gains: not given in the paper; (1, 2) makes the
     k_v: 2                          #   cart a critically damped double integrator
-    mb_kx: 0.05                     # Srinivasan gains of the reconstruction in DESIGN.md §2
+    mb_kx: 0.05                     # Srinivasan et al.'s swing-up gains
     mb_kv: 0.3
     mb_kth: 10
     mb_kom: 8
   definitions:
     th_up: wrap(theta)              # angle from upright in (-pi, pi]
-    # Lyapunov function of the LQR about upright (PROTOTYPE.md §4); G is its unit sublevel set.
+    # Lyapunov function of the LQR about upright; G is its unit sublevel set.
     # The paper leaves G's size open ("where upright is locally exponentially stable").
     V: >-
       4.0729*y**2 + 23.4787*v**2 + 36.8822*th_up**2 + 35.8184*omega**2
@@ -52,7 +52,7 @@ regions:
 controllers:
   # Implementation 3: PD on the cart inside S1'', full thrust towards the centre outside.
   u_S: if S1_out then -k_y*y - k_v*v else -u_m*sign(y)
-  # Srinivasan et al. (2002), reconstruction of DESIGN.md §2.
+  # Srinivasan et al. (2002): energy swing-up with the gains above.
   u_MB: sat((sin(theta) + mb_kth*th_up + mb_kom*omega + mb_kth*atan(mb_kx*y + mb_kv*v))/cos(theta), u_m)
   # Implementation 4: MLP 3 x 50 softplus, output u_m*tanh, trained from optimal trajectories
   # (`btlang train specs/pendulum_paper.yaml`). The angle enters as sin and cos: a raw angle is

@@ -231,7 +231,7 @@ def test_regenerated_walks_give_the_shipped_data() -> None:
 @pytest.mark.slow
 def test_the_shipped_training_command_reproduces_the_shipped_weights(tmp_path: Path) -> None:
     """The provenance's command, from scratch (no saved dataset), into a scratch file: the same data,
-    the same kept round and closed-loop figures, and the goals the README says are met.
+    the same kept round and closed-loop figures, and the goals docs/learning.md says are met.
     About 30 min on 2 cores."""
     shipped = json.loads((SPECS / "pendulum" / "mlp.provenance.json").read_text())
     out = tmp_path / "mlp.npz"
