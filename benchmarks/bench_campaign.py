@@ -1,7 +1,7 @@
 """A Monte Carlo campaign of the pendulum tree on 1 and 2 local workers and on a 2-worker Dask
 LocalCluster, measured side by side in one run: state-steps per second and parallel efficiency.
 
-Run: python benchmarks/bench_campaign.py [STARTS] [T_MAX]   (the issue's size: 100000 150; default
+Run: python benchmarks/bench_campaign.py [STARTS] [T_MAX]   (a full campaign: 100000 150; default
 20000 20). The summaries must be identical across the three; the script checks it.
 """
 
