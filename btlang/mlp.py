@@ -7,6 +7,7 @@ File format (all float arrays): ``W0, b0, W1, b1, ..., Wk, bk`` with ``Wi`` of s
 
 from __future__ import annotations
 
+import io
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -104,12 +105,21 @@ class Mlp:
         return Mlp(tuple(w.astype(dtype) for w in self.weights), tuple(b.astype(dtype) for b in self.biases),
                    self.input_mean, self.input_std, self.scale, precision)
 
-    def save(self, path: str | Path) -> None:
+    def to_bytes(self) -> bytes:
+        """The weights file's content (an .npz archive)."""
         arrays: dict[str, NDArray[np.floating]] = {}
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
             arrays[f"W{i}"], arrays[f"b{i}"] = w, b
         arrays["input_mean"], arrays["input_std"] = self.input_mean, self.input_std
-        np.savez(path, **arrays)  # type: ignore[arg-type]
+        buffer = io.BytesIO()
+        np.savez(buffer, **arrays)  # type: ignore[arg-type]
+        return buffer.getvalue()
+
+    def save(self, path: str | Path) -> None:
+        """Write the weights file atomically; never through a symlink (btlang.output)."""
+        from btlang.output import write_file
+
+        write_file(path, self.to_bytes(), "weights file")
 
 
 MAX_WEIGHTS_BYTES = 256 * 2**20   # uncompressed: a small file that inflates to gigabytes is refused

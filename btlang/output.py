@@ -23,6 +23,12 @@ def check_output_path(out: str, what: str = "-o") -> Path:
     return target
 
 
+def write_file(path: str | Path, data: str | bytes, what: str = "output") -> None:
+    """Write a side file (weights, provenance, a dataset) the way every output is written:
+    atomically, never through a symlink, never onto a FIFO or a folder."""
+    write_output(data, str(path), None, what)  # type: ignore[arg-type]
+
+
 def write_output(text: str | bytes, out: str | None, stdout: TextIO, what: str = "-o") -> None:
     """Write to ``out`` atomically (temp file + rename), or to stdout: nothing half-written. The
     file gets the mode a plain open() would give it (0666 minus the umask), or keeps the mode of

@@ -363,3 +363,44 @@ def test_fmt_converts_a_spec_whose_weights_are_not_there_yet(tmp_path: Path) -> 
     assert 'mlp "later/w.npz"' in out.getvalue()
     # ... while commands that run the network still say the file is missing, located.
     assert main(["regions", str(spec)], io.StringIO(), err) == 2 and "later/w.npz" in err.getvalue()
+
+
+# --- side files are written like outputs: never through a symlink -----------------------------------
+def test_weights_and_datasets_are_never_written_through_a_symlink(tmp_path) -> None:
+    import numpy as np
+
+    from btlang.errors import BtlangError
+    from btlang.learn.train import save_dataset
+    from btlang.mlp import Mlp
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    mlp = Mlp((np.ones((1, 2)), np.ones((2, 1))), (np.zeros(2), np.zeros(1)), np.zeros(1), np.ones(1))
+    for name, write in (("w.npz", lambda p: mlp.save(p)),
+                        ("data.npz", lambda p: save_dataset(p, {"states": np.zeros((2, 4))}))):
+        link = tmp_path / name
+        link.symlink_to(victim)
+        with pytest.raises(BtlangError, match="not a regular file"):
+            write(link)
+        assert victim.read_text() == "keep me" and link.is_symlink()
+    mlp.save(tmp_path / "fresh.npz")  # a new name is written, atomically
+    assert (tmp_path / "fresh.npz").is_file() and not list(tmp_path.glob(".btlang-*"))
+
+
+def test_train_refuses_a_symlinked_side_file_before_any_work(tmp_path, capsys) -> None:
+    import shutil
+
+    from btlang.cli import main
+
+    folder = tmp_path / "spec"
+    shutil.copytree(Path(__file__).parent.parent / "specs" / "pendulum", folder / "pendulum")
+    shutil.copy(Path(__file__).parent.parent / "specs" / "pendulum.yaml", folder / "pendulum.yaml")
+    victim = tmp_path / "victim.json"
+    victim.write_text("keep me")
+    provenance = folder / "pendulum" / "mlp.provenance.json"
+    provenance.unlink(missing_ok=True)
+    provenance.symlink_to(victim)
+    code = main(["train", str(folder / "pendulum.yaml"), "--quick"])
+    err = capsys.readouterr().err
+    assert code == 2 and "provenance file" in err and "not a regular file" in err and "Traceback" not in err
+    assert victim.read_text() == "keep me"

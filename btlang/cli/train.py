@@ -89,6 +89,11 @@ def cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
             raise SpecValidationError(f"the mlp path of controller '{name}' ({ctrl.path}) points outside the spec's "
                                       f"folder {folder}; name the output with --out to write there")
     check_output_path(str(out), "--out")
+    # Every file train writes is checked before the work starts: the weights, their provenance
+    # and the dataset (each is written atomically, never through a symlink).
+    check_output_path(str(Path(out).with_suffix(".provenance.json")), "the provenance file")
+    if args.data and not Path(args.data).is_file():  # a dataset that exists is read, not written
+        check_output_path(args.data, "--data")
     command = "btlang train " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["train"] else "btlang train"
 
     def progress(message: str) -> None:

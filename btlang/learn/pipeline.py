@@ -20,10 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from btlang.mlp import Mlp
 from btlang.learn.optimal import Problem
 from btlang.learn.train import (PAPER, WALKS, Array, TrainResult, dataset_digest, generate_dataset, load_dataset, mirror,
                           save_dataset, to_mlp, train)
+from btlang.mlp import Mlp
+from btlang.output import write_file
 
 
 def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path, trajectories: int,
@@ -72,9 +73,7 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
                                                   workers, executor, progress)
     mlp = to_mlp(result, scale)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp.npz")
-    mlp.save(tmp)
-    tmp.replace(out)
+    mlp.save(out)
     provenance = {
         "command": command, "seed": seed, "workers": workers,
         "trajectories": data["trajectories"], "solves": data["solves"],
@@ -109,7 +108,7 @@ def run_pipeline(*, features: Callable[[Array], Array], scale: float, out: Path,
             "note": "train_mse/test_mse are behavioral cloning's (round 0, the paper's protocol); "
                     "heldout_trajectories and closed_loop are the kept round's"}
         provenance["closed_loop"] = kept["closed_loop"]
-    out.with_suffix(".provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
+    write_file(out.with_suffix(".provenance.json"), json.dumps(provenance, indent=2) + "\n", "provenance file")
     return provenance
 
 

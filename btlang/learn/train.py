@@ -14,6 +14,7 @@ The pipeline (``btlang train SPEC``, composed in :mod:`btlang.learn.pipeline`):
 
 from __future__ import annotations
 
+import io
 import math
 import multiprocessing as mp
 import queue as queue_module
@@ -27,8 +28,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from btlang.mlp import Mlp
 from btlang.learn.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
+from btlang.mlp import Mlp
+from btlang.output import write_file
 
 Array = NDArray[np.float64]
 
@@ -311,9 +313,9 @@ def mirror(states: Array, controls: Array) -> tuple[Array, Array]:
 
 def save_dataset(path: Path, data: dict[str, Any]) -> None:
     arrays = {k: np.asarray(v) for k, v in data.items()}
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
-    tmp.replace(path)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
+    write_file(path, buffer.getvalue(), "dataset")
 
 
 def load_dataset(path: Path) -> dict[str, Any]:
