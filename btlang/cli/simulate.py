@@ -204,9 +204,12 @@ def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
     store = CampaignDir(root, CampaignDir.read_manifest(root))
     m = store.manifest
     chunks = store.chunks
-    results = [r for r in (store.load(c) for c in chunks) if r is not None]
+    loaded = {c.index: store.load(c) for c in chunks}
+    results = [r for r in loaded.values() if r is not None]
+    damaged = [store.chunk_file(i).name for i, r in loaded.items() if r is None and store.chunk_file(i).exists()]
     if not results:
-        raise BtlangError(f"{args.campaign}: none of its {len(chunks)} chunks has finished yet")
+        raise BtlangError(f"{args.campaign}: none of its {len(chunks)} chunks has finished yet"
+                          + (f" ({len(damaged)} chunk files are damaged)" if damaged else ""))
     complete = len(results) == len(chunks)
     partial = "" if complete else f"PARTIAL ({len(results)} of {len(chunks)} chunks finished): "
     runs = {name: only for name, only in m["runs"]}
@@ -216,6 +219,10 @@ def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
     summary["complete"] = complete
     summary["spec"], summary["spec_sha256"] = m["spec"], m["spec_sha256"]
     lines.append(f"spec {m['spec']} (sha256 {m['spec_sha256'][:12]}…), btlang {m['versions']['btlang']}")
+    if damaged:
+        lines.append(f"damaged, not counted: {', '.join(damaged[:5])}{' …' if len(damaged) > 5 else ''} (the campaign's "
+                     "command recomputes them)")
+        summary["damaged_chunks"] = damaged
     if not complete:
         lines.append("run the campaign's command again to finish it (finished chunks are kept)")
     figures = campaign_figures(Path(args.plot), merged, runs, summary, m) if args.plot else []

@@ -18,22 +18,57 @@ import io
 import json
 import platform
 import sys
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from btlang.version import __version__
-from btlang.sim.campaign import Chunk
 from btlang.errors import BtlangError
 from btlang.output import write_output  # temp file + rename: a chunk file is whole or absent
+from btlang.sim.campaign import Chunk
+from btlang.version import __version__
 
 MANIFEST = "manifest.json"
 FORMAT = 1
 # What makes two campaigns the same: their chunks then hold the same numbers.
 IDENTITY = ("format", "spec_sha256", "files_sha256", "seed", "samples", "chunk_size", "starts", "t_max", "dt",
             "runs")
+
+
+# What one chunk holds, per run: every array has one value per start.
+RUN_FIELDS = {"time_to_goal": "f", "in_goal_at_end": "b", "entered_unsafe": "b", "min_margin": "f",
+              "final_cost": "f", "switches": "iu", "max_switches_per_second": "iu"}
+
+
+def chunk_bytes_limit(size: int, runs: int) -> int:
+    """The most a valid chunk file can inflate to: its starts (at most 64 states) and every run's
+    per-start arrays, 8 bytes a value, with room for the archive's headers."""
+    return 8 * size * (64 + runs * len(RUN_FIELDS)) + 2**20
+
+
+def _validated(data: Any, chunk: Chunk, names: list[str]) -> dict[str, Any] | None:
+    """The chunk's result if ``data`` is exactly what a chunk of ``chunk.size`` starts and the runs
+    ``names`` holds; else None."""
+    expected = {"index", "starts", "run_names"} | {f"run{j}.{k}" for j in range(len(names)) for k in RUN_FIELDS}
+    if set(data.files) != expected:
+        return None
+    index, starts, run_names = data["index"], data["starts"], data["run_names"]
+    if index.shape != () or int(index) != chunk.index or [str(n) for n in run_names] != names:
+        return None
+    if starts.dtype.kind != "f" or starts.ndim != 2 or starts.shape[0] != chunk.size or not np.isfinite(starts).all():
+        return None
+    runs: dict[str, dict[str, Any]] = {}
+    for j, name in enumerate(names):
+        fields = {}
+        for key, kinds in RUN_FIELDS.items():
+            value = data[f"run{j}.{key}"]
+            if value.dtype.kind not in kinds or value.shape != (chunk.size,):
+                return None
+            fields[key] = value
+        runs[name] = fields
+    return {"index": chunk.index, "starts": starts, "runs": runs}
 
 
 def spec_digests(spec: Any, spec_path: str) -> tuple[str, dict[str, str]]:
@@ -99,11 +134,28 @@ class CampaignDir:
             raise BtlangError(f"{root}: no readable campaign manifest ({MANIFEST}): {err}") from None
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT or "chunks" not in manifest:
             raise BtlangError(f"{root / MANIFEST}: not a btlang campaign manifest (format {FORMAT})")
+        runs = manifest.get("runs")
+        if not (isinstance(runs, list) and runs and all(isinstance(r, list) and len(r) == 2 and isinstance(r[0], str)
+                                                        and (r[1] is None or isinstance(r[1], str)) for r in runs)):
+            raise BtlangError(f"{root / MANIFEST}: damaged: its runs are not a list of [name, controller or null]")
         return manifest
 
     @property
     def chunks(self) -> list[Chunk]:
-        return [Chunk(int(c["index"]), int(c["size"]), int(c["seed"])) for c in self.manifest["chunks"]]
+        """The manifest's chunks, checked to be 0, 1, … once each, of positive sizes adding up to
+        the campaign's sample count (a hand-edited manifest must not count a chunk twice)."""
+        raw = self.manifest.get("chunks")
+        try:
+            chunks = [Chunk(int(c["index"]), int(c["size"]), int(c["seed"])) for c in raw]  # type: ignore[union-attr]
+            samples = int(self.manifest["samples"])
+        except (TypeError, KeyError, ValueError):
+            raise BtlangError(f"{self.path / MANIFEST}: damaged: its chunks are not a list of index, size and "
+                              "seed") from None
+        if [c.index for c in chunks] != list(range(len(chunks))) or any(c.size <= 0 for c in chunks) \
+                or sum(c.size for c in chunks) != samples:
+            raise BtlangError(f"{self.path / MANIFEST}: damaged: its chunks are not 0…{len(chunks) - 1} once each "
+                              f"with sizes adding up to its {samples} samples")
+        return chunks
 
     def chunk_file(self, index: int) -> Path:
         return self.path / f"chunk-{index:05d}.npz"
@@ -120,20 +172,20 @@ class CampaignDir:
         write_output(buffer.getvalue(), str(self.chunk_file(result["index"])), sys.stdout, "--campaign")
 
     def load(self, chunk: Chunk) -> dict[str, Any] | None:
-        """The chunk's result, or None when its file is absent or does not hold this chunk."""
+        """The chunk's result, or None when its file is absent or is not exactly this chunk's data
+        (then the chunk runs again, or `report` names it): validated against the schema — the
+        keys, dtypes and shapes a chunk of this size and these runs has, finite starts — with the
+        zip directory's sizes checked before anything is read."""
         path = self.chunk_file(chunk.index)
         if not path.is_file() or path.is_symlink():
             return None
+        names = [str(name) for name, _ in self.manifest["runs"]]
         try:
+            with zipfile.ZipFile(path) as archive:
+                inflated = sum(info.file_size for info in archive.infolist())
+            if inflated > chunk_bytes_limit(chunk.size, len(names)):
+                return None
             with np.load(path, allow_pickle=False) as data:
-                if int(data["index"]) != chunk.index or len(data["starts"]) != chunk.size:
-                    return None
-                names = [str(n) for n in data["run_names"]]
-                runs: dict[str, dict[str, Any]] = {name: {} for name in names}
-                for key in data.files:
-                    if key.startswith("run") and "." in key:
-                        j, field = key[3:].split(".", 1)
-                        runs[names[int(j)]][field] = data[key]
-                return {"index": chunk.index, "starts": data["starts"], "runs": runs}
-        except (OSError, ValueError, KeyError, IndexError, EOFError):
+                return _validated(data, chunk, names)
+        except (OSError, ValueError, KeyError, IndexError, EOFError, TypeError, zipfile.BadZipFile):
             return None  # a damaged file: the chunk runs again

@@ -1,0 +1,108 @@
+"""Campaign folders are validated data: a damaged, faked or inflated chunk is never summed, a
+hand-edited manifest never counts a chunk twice, and nothing ends in a traceback."""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from btlang.cli import main
+
+from conftest import SPECS
+
+RUN = ["simulate", str(SPECS / "robot_door.bt"), "--samples", "300", "--chunk-size", "100", "--t-max", "4",
+       "--seed", "2", "--workers", "1", "--quiet", "--format", "json"]
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("campaign") / "c"
+    out = io.StringIO()
+    assert main([*RUN, "--campaign", str(folder)], out, io.StringIO()) == 0
+    return folder
+
+
+def _copy(campaign: Path, tmp_path: Path) -> Path:
+    import shutil
+
+    target = tmp_path / "c"
+    shutil.copytree(campaign, target)
+    return target
+
+
+def _report(folder: Path) -> tuple[int, dict | None, str]:
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["report", str(folder), "--format", "json"], out, err)
+    assert "Traceback" not in err.getvalue()
+    return code, json.loads(out.getvalue()) if out.getvalue() else None, err.getvalue()
+
+
+def _rewrite(path: Path, change) -> None:
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    change(arrays)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    path.write_bytes(buffer.getvalue())
+
+
+@pytest.mark.parametrize("change", [
+    lambda a: a.__setitem__("run0.time_to_goal", a["run0.time_to_goal"][:50]),         # wrong length
+    lambda a: a.__setitem__("run0.entered_unsafe", a["run0.entered_unsafe"].astype(float)),  # wrong dtype
+    lambda a: a.pop("run0.switches"),                                                   # missing key
+    lambda a: a.__setitem__("extra", np.zeros(3)),                                      # unknown key
+    lambda a: a.__setitem__("index", np.int64(2)),                                      # another chunk's index
+    lambda a: a.__setitem__("starts", np.full_like(a["starts"], np.nan)),               # not finite
+], ids=["length", "dtype", "missing", "extra", "index", "nan"])
+def test_a_damaged_chunk_is_named_and_not_counted(campaign: Path, tmp_path: Path, change) -> None:
+    folder = _copy(campaign, tmp_path)
+    _rewrite(folder / "chunk-00001.npz", change)
+    code, summary, _ = _report(folder)
+    assert code == 1 and summary is not None and not summary["complete"]
+    assert summary["damaged_chunks"] == ["chunk-00001.npz"] and summary["starts"] == 200
+
+
+def test_a_truncated_or_inflated_chunk_is_damaged_not_a_traceback(campaign: Path, tmp_path: Path) -> None:
+    folder = _copy(campaign, tmp_path)
+    chunk = folder / "chunk-00000.npz"
+    chunk.write_bytes(chunk.read_bytes()[:200])
+    bomb = folder / "chunk-00002.npz"
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as z:  # 1.5 kB that inflates to 200 MB
+        z.writestr("starts.npy", b"\0" * 200_000_000)
+    code, summary, _ = _report(folder)
+    assert code == 1 and sorted(summary["damaged_chunks"]) == ["chunk-00000.npz", "chunk-00002.npz"]
+    assert summary["starts"] == 100
+
+
+def test_a_manifest_that_counts_a_chunk_twice_is_refused(campaign: Path, tmp_path: Path) -> None:
+    folder = _copy(campaign, tmp_path)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["chunks"].append(dict(manifest["chunks"][0]))
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    code, summary, err = _report(folder)
+    assert code == 2 and summary is None and "damaged: its chunks are not 0…3 once each" in err
+
+
+def test_fuzzed_chunk_files_are_never_summed_and_never_a_traceback(campaign: Path, tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    original = (campaign / "chunk-00001.npz").read_bytes()
+    for k in range(12):
+        folder = _copy(campaign, tmp_path / str(k))
+        data = bytearray(original)
+        if k % 3 == 0:
+            data = data[: int(rng.integers(1, len(data)))]
+        else:
+            for i in rng.integers(0, len(data), int(rng.integers(1, 20))):
+                data[int(i)] = int(rng.integers(0, 256))
+        (folder / "chunk-00001.npz").write_bytes(bytes(data))
+        code, summary, _ = _report(folder)
+        assert code in (0, 1)
+        counted = 300 if code == 0 else summary["starts"]
+        assert counted in (200, 300)
+        if counted == 300:  # the bytes changed where nothing is read: the chunk is whole
+            assert summary["complete"]
