@@ -106,3 +106,51 @@ def test_fuzzed_chunk_files_are_never_summed_and_never_a_traceback(campaign: Pat
         assert counted in (200, 300)
         if counted == 300:  # the bytes changed where nothing is read: the chunk is whole
             assert summary["complete"]
+
+
+# --- summaries in bounded memory ------------------------------------------------------------------------
+def test_the_quantile_interval_covers_the_true_quantile_at_its_level() -> None:
+    from btlang.sim.campaign import quantile_intervals
+
+    rng = np.random.default_rng(1)
+    hits = {"p50": 0, "p90": 0}
+    for _ in range(400):
+        sample = rng.exponential(1.0, 200)
+        out = quantile_intervals(sample, (0.5, 0.9))
+        for key, true in (("p50", np.log(2)), ("p90", np.log(10))):
+            hits[key] += out[key]["low"] <= true <= out[key]["high"]
+    assert all(0.93 <= h / 400 <= 0.995 for h in hits.values()), hits
+
+
+def test_the_multinomial_paired_bootstrap_is_the_resampling_bootstrap() -> None:
+    from btlang.sim.campaign import paired_difference
+
+    rng = np.random.default_rng(3)
+    a, b = rng.random(500) < 0.7, rng.random(500) < 0.6
+    diff = a.astype(float) - b.astype(float)
+    classic = diff[rng.integers(0, 500, (4000, 500))].mean(axis=1)
+    ours = paired_difference(a, b, seed=5, resamples=4000)
+    assert ours["value"] == pytest.approx(diff.mean())
+    assert ours["low"] == pytest.approx(np.quantile(classic, 0.025), abs=0.01)
+    assert ours["high"] == pytest.approx(np.quantile(classic, 0.975), abs=0.01)
+
+
+def test_ten_million_starts_summarize_in_bounded_memory() -> None:
+    import tracemalloc
+
+    from btlang.sim.campaign import summarize
+
+    n = 10_000_000
+    rng = np.random.default_rng(0)
+    run = {"time_to_goal": np.where(rng.random(n) < 0.9, rng.exponential(5.0, n), np.nan),
+           "in_goal_at_end": rng.random(n) < 0.9, "entered_unsafe": np.zeros(n, dtype=bool),
+           "min_margin": rng.random(n), "final_cost": np.full(n, np.nan),
+           "switches": np.zeros(n, dtype=np.int64), "max_switches_per_second": np.zeros(n, dtype=np.int64)}
+    other = dict(run, in_goal_at_end=rng.random(n) < 0.8)
+    tracemalloc.start()
+    summary, _ = summarize({"tree": run, "model_based alone": other}, {"tree": None, "model_based alone": "u"}, 1,
+                           "", None, 60.0, 0.01, 1000)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert summary["starts"] == n
+    assert peak < 0.75 * 2**30  # a resampling bootstrap (1000 × 10⁷ indices) would need ~80 GB

@@ -178,26 +178,41 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     return lo, hi
 
 
-def bootstrap_quantiles(values: Array, quantiles: tuple[float, ...], seed: int, resamples: int = 1000,
-                        level: float = 0.95) -> dict[str, dict[str, float]]:
-    """Each quantile of ``values`` with a percentile-bootstrap interval (seeded)."""
-    if len(values) == 0:
+def quantile_intervals(values: Array, quantiles: tuple[float, ...],
+                       level: float = 0.95) -> dict[str, dict[str, float]]:
+    """Each quantile of ``values`` with a distribution-free interval from the order statistics:
+    [x_(l), x_(u)] with l, u the binomial(n, q) quantiles at (1 − level)/2 and (1 + level)/2 — the
+    number of samples below the true q-quantile is binomial(n, q). One sort, no resampling: memory
+    O(n), so 10⁷ starts summarize in a fraction of a gigabyte."""
+    from scipy.stats import binom
+
+    n = len(values)
+    if n == 0:
         return {}
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, len(values), (resamples, len(values)))
-    boot = np.quantile(values[idx], quantiles, axis=1)
+    ordered = np.sort(values)
     a = (1 - level) / 2
-    return {f"p{round(q * 100)}": {"value": float(np.quantile(values, q)), "low": float(np.quantile(b, a)),
-                                   "high": float(np.quantile(b, 1 - a))}
-            for q, b in zip(quantiles, boot)}
+    out = {}
+    for q in quantiles:
+        lo = int(np.clip(binom.ppf(a, n, q) - 1, 0, n - 1))
+        hi = int(np.clip(binom.ppf(1 - a, n, q), 0, n - 1))
+        out[f"p{round(q * 100)}"] = {"value": float(np.quantile(ordered, q)), "low": float(ordered[lo]),
+                                     "high": float(ordered[hi])}
+    return out
 
 
 def paired_difference(a: NDArray[np.bool_], b: NDArray[np.bool_], seed: int, resamples: int = 2000,
                       level: float = 0.95) -> dict[str, float]:
-    """Rate(a) − rate(b) over the same starts, with a paired percentile-bootstrap interval."""
-    diff = a.astype(float) - b.astype(float)
+    """Rate(a) − rate(b) over the same starts, with a paired percentile-bootstrap interval.
+
+    Each start's difference is −1, 0 or 1, so a bootstrap resample is fully described by how many
+    of each it draws: a multinomial draw of the three counts, the same distribution as resampling
+    the starts, in memory O(resamples) instead of O(resamples × starts)."""
+    diff = a.astype(np.int8) - b.astype(np.int8)
+    n = len(diff)
+    counts = np.array([np.count_nonzero(diff == -1), np.count_nonzero(diff == 0), np.count_nonzero(diff == 1)])
     rng = np.random.default_rng(seed)
-    boot = diff[rng.integers(0, len(diff), (resamples, len(diff)))].mean(axis=1)
+    draws = rng.multinomial(n, counts / n, size=resamples)
+    boot = (draws[:, 2] - draws[:, 0]) / n
     alpha = (1 - level) / 2
     return {"value": float(diff.mean()), "low": float(np.quantile(boot, alpha)),
             "high": float(np.quantile(boot, 1 - alpha))}
@@ -239,7 +254,7 @@ def summarize(merged: dict[str, dict[str, Array]], runs: dict[str, str | None], 
             "max_switches_per_second": int(res["max_switches_per_second"].max()) if only is None else None}
         row["intervals_95"] = {key: clopper_pearson(row[key], n)
                                for key in ("reached_goal", "in_goal_at_end", "entered_unsafe")}
-        row["time_to_goal_quantiles"] = bootstrap_quantiles(tg, (0.5, 0.9), seed)
+        row["time_to_goal_quantiles"] = quantile_intervals(tg, (0.5, 0.9))
         if only is not None:
             row["paired_difference_reached_goal_tree_minus_this"] = paired_difference(
                 ~np.isnan(merged["tree"]["time_to_goal"]), reached, seed)
@@ -257,6 +272,6 @@ def summarize(merged: dict[str, dict[str, Array]], runs: dict[str, str | None], 
                          f"entered O {ci['entered_unsafe'][0]:.3f}–{ci['entered_unsafe'][1]:.3f}"
                          + (f"; tree − this, reached G: {paired['value']:+.3f} [{paired['low']:+.3f}, "
                             f"{paired['high']:+.3f}]" if paired is not None else ""))
-    lines.append("95 % intervals (rates: Clopper–Pearson; differences: paired bootstrap):")
+    lines.append("95 % intervals (rates: Clopper–Pearson; quantiles: order statistics; differences: paired bootstrap):")
     lines += intervals
     return {"label": label.strip(), "starts": n, "chunks": chunks, "runs": summary}, lines
