@@ -154,3 +154,59 @@ def test_ten_million_starts_summarize_in_bounded_memory() -> None:
     tracemalloc.stop()
     assert summary["starts"] == n
     assert peak < 0.75 * 2**30  # a resampling bootstrap (1000 × 10⁷ indices) would need ~80 GB
+
+
+# --- the scheduler: its address checked first, its handshake bounded in time ---------------------------
+@pytest.mark.parametrize("address", ["http://localhost:8786", "nonsense", "tcp://[::1", "tcp://host:99999",
+                                     "tcp://a b:1"])
+def test_a_scheduler_address_that_is_not_one_is_a_clear_error(address: str) -> None:
+    pytest.importorskip("dask.distributed")
+    err = io.StringIO()
+    code = main([*RUN, "--scheduler", address], io.StringIO(), err)
+    assert code == 2 and "write tcp://HOST:PORT" in err.getvalue() and "Traceback" not in err.getvalue()
+
+
+@pytest.mark.parametrize("banner", [None, b"HTTP/1.1 200 OK\r\n" + b"\xff" * 64])
+def test_a_listener_that_is_not_a_scheduler_gives_up_in_time(monkeypatch, banner) -> None:
+    import socket
+    import threading
+    import time
+
+    pytest.importorskip("dask.distributed")
+    import btlang.sim.campaign as campaign_module
+
+    monkeypatch.setattr(campaign_module, "SCHEDULER_TIMEOUT_S", 2.0)
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    port = server.getsockname()[1]
+    held = []
+
+    def accept() -> None:
+        try:
+            while True:
+                conn, _ = server.accept()
+                held.append(conn)
+                if banner is not None:
+                    conn.sendall(banner)
+        except OSError:
+            pass
+
+    threading.Thread(target=accept, daemon=True).start()
+    start = time.monotonic()
+    err = io.StringIO()
+    code = main([*RUN, "--scheduler", f"tcp://127.0.0.1:{port}"], io.StringIO(), err)
+    elapsed = time.monotonic() - start
+    server.close()
+    for conn in held:
+        conn.close()
+    assert code == 2 and "cannot reach a Dask scheduler" in err.getvalue() and "Traceback" not in err.getvalue()
+    assert elapsed < 30
+
+
+@pytest.mark.parametrize("args", [["--t-max", "1e6", "--dt", "1e-6"],
+                                  ["--samples", "10000000", "--t-max", "150", "--dt", "0.001"]])
+def test_a_run_too_long_to_finish_is_refused_before_it_starts(args) -> None:
+    err = io.StringIO()
+    code = main(["simulate", str(SPECS / "cart_wall.bt"), *args], io.StringIO(), err)
+    assert code == 2 and "more than btlang runs" in err.getvalue() and "steps" in err.getvalue()

@@ -61,6 +61,10 @@ MIN_DT, MAX_DT = 1e-6, 1.0
 
 
 MAX_SAMPLES = 10_000_000
+# A run's steps and a campaign's state-steps (starts × steps): past these a command would run for
+# days without a word; the limit says so before it starts.
+MAX_STEPS = 100_000_000
+MAX_STATE_STEPS = 200_000_000_000
 
 
 MAX_SEED = 2**32 - 1   # numpy seeds are non-negative; campaigns derive chunk seeds from it

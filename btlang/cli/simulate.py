@@ -13,7 +13,8 @@ from typing import Any, TextIO
 from btlang.errors import BtlangError
 from btlang.output import check_output_path, write_output
 from btlang.sim.figures import campaign_figures, phase_path, trajectory_figures, write_trace
-from btlang.cli.arguments import EXIT_FAILED, EXIT_OK, PLOT_SUFFIXES, TRACE_SUFFIXES, parse_x0
+from btlang.cli.arguments import (EXIT_FAILED, EXIT_OK, MAX_STATE_STEPS, MAX_STEPS, PLOT_SUFFIXES, TRACE_SUFFIXES,
+                                  parse_x0)
 
 
 def check_simulate_outputs(args: argparse.Namespace) -> None:
@@ -52,6 +53,12 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
         if not numba_available():
             raise BackendUnavailable("--backend numba needs numba: pip install 'btlang[fast]' (or drop --backend)")
     check_simulate_outputs(args)
+    steps = args.t_max / args.dt
+    if steps > MAX_STEPS or (args.samples or 1) * steps > MAX_STATE_STEPS:
+        raise BtlangError(f"--t-max {args.t_max:g} at --dt {args.dt:g} is {steps:.3g} steps per run"
+                          + (f", {args.samples * steps:.3g} state-steps for {args.samples} starts" if args.samples else "")
+                          + f": more than btlang runs ({MAX_STEPS:.0e} steps per run, {MAX_STATE_STEPS:.0e} "
+                          "state-steps); shorten --t-max, lengthen --dt or use fewer --samples")
 
     from btlang import api
     from btlang.check import Checker

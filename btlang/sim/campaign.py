@@ -11,6 +11,7 @@ of earlier releases.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass
@@ -151,11 +152,8 @@ class DaskExecutor(Executor):
             cluster = LocalCluster(n_workers=int(count), threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None)
             return cls(Client(cluster), cluster)
-        try:
-            return cls(Client(scheduler, timeout=30))
-        except (OSError, TimeoutError) as err:
-            raise BtlangError(f"--scheduler {scheduler}: cannot reach the scheduler ({err}); write "
-                              "tcp://HOST:PORT of a running `dask scheduler`, or local:N") from None
+        _check_address(scheduler)
+        return cls(_connect(Client, scheduler))
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
         return self._inner.submit(fn, *args, **kwargs)
@@ -165,6 +163,48 @@ class DaskExecutor(Executor):
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()
+
+
+SCHEDULER_TIMEOUT_S = 30.0
+_ADDRESS = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]{1,253}):(?P<port>[0-9]{1,5})")
+
+
+def _check_address(scheduler: str) -> None:
+    """tcp://HOST:PORT with a host name, an IPv4 address or a bracketed IPv6 one and a port in
+    1..65535, before anything connects."""
+    from btlang.errors import BtlangError
+
+    match = _ADDRESS.fullmatch(scheduler)
+    if match is None or not 1 <= int(match["port"]) <= 65535:
+        raise BtlangError(f"--scheduler {scheduler[:80]}: write tcp://HOST:PORT of a running `dask scheduler` "
+                          "(e.g. tcp://10.0.0.5:8786, tcp://[::1]:8786), or local:N")
+
+
+def _connect(client: Any, scheduler: str) -> Any:
+    """A Dask client of ``scheduler``, or a clear error within SCHEDULER_TIMEOUT_S: the handshake
+    runs in a thread that is given up on, so a listener that accepts and never answers (or answers
+    with something that is not Dask) cannot hang the command."""
+    import threading
+
+    from btlang.errors import BtlangError
+
+    outcome: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            outcome["client"] = client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except BaseException as err:  # noqa: BLE001 - reported below, whatever the comm raised
+            outcome["error"] = err
+
+    thread = threading.Thread(target=attempt, name="btlang-dask-connect", daemon=True)
+    thread.start()
+    thread.join(SCHEDULER_TIMEOUT_S + 5)
+    if "client" in outcome:
+        return outcome["client"]
+    why = (f"no answer within {SCHEDULER_TIMEOUT_S:g} s" if thread.is_alive()
+           else f"{type(outcome['error']).__name__}: {str(outcome['error'])[:120]}")
+    raise BtlangError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({why}); write tcp://HOST:PORT "
+                      "of a running `dask scheduler`, or local:N")
 
 
 # --- statistics users can quote -------------------------------------------------------------------------
