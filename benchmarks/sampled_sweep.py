@@ -36,7 +36,7 @@ PERIODS = (0.001, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 
 def with_period(path: Path, h: float) -> Spec:
     """The spec at ``path`` read as ticking every ``h`` seconds."""
-    text = path.read_text()
+    text = re.sub(r"(?m)^period:? .*\n", "", path.read_text())  # a stated period gives way to the sweep's
     if path.suffix == ".bt":
         text, n = re.subn(r"(?m)^tree ", f"period {h!r}\n\ntree ", text, count=1)
         fmt = "bt"
