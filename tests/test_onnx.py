@@ -49,16 +49,32 @@ def test_each_published_network_runs_as_the_onnx_runtimes_run_it(path: Path) -> 
     model = onnx.load(str(path))
     name, shape = _data_input(model)
     rng = np.random.default_rng(11)
-    X = rng.normal(size=(200, net.n_inputs)) * rng.choice([0.1, 1.0, 10.0], size=(200, 1))
+    n = 10_000
+    X = rng.normal(size=(n, net.n_inputs)) * rng.choice([0.1, 1.0, 10.0], size=(n, 1))
     ours = net(X)
-    runtimes = [ReferenceEvaluator(model)]
-    if path.stem != "acc_controller_5_20":  # onnxruntime refuses its rank-4 Gemm; the reference runs it
-        runtimes.append(ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]))
-    for runtime in runtimes:
-        ref = np.array([runtime.run(None, {name: x.reshape(shape).astype(np.float32)})[0].reshape(-1) for x in X])
-        assert ref.shape == ours.shape
-        # float32 weights and arithmetic in the runtimes, float64 here: agreement to float32 rounding.
-        np.testing.assert_allclose(ours, ref, rtol=2e-5, atol=2e-5 * (1 + np.abs(ref).max()))
+    if path.stem == "acc_controller_5_20":
+        # onnxruntime refuses its rank-4 Gemm; the ONNX reference evaluator runs it (slowly: fewer rows).
+        runtime, rows = ReferenceEvaluator(model), X[:2000]
+        ref = np.array([runtime.run(None, {name: x.reshape(shape).astype(np.float32)})[0].reshape(-1) for x in rows])
+    else:
+        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        batched = shape[0] == 1 and any(d.dim_param for d in next(
+            i for i in model.graph.input if i.name == name).type.tensor_type.shape.dim)
+        rows = X
+        if batched:
+            ref = session.run(None, {name: X.astype(np.float32)})[0].reshape(n, -1)
+        else:
+            ref = np.array([session.run(None, {name: x.reshape(shape).astype(np.float32)})[0].reshape(-1) for x in X])
+        # and the reference evaluator on a few, too
+        reference = ReferenceEvaluator(model)
+        check = np.array([reference.run(None, {name: x.reshape(shape).astype(np.float32)})[0].reshape(-1)
+                          for x in X[:200]])
+        np.testing.assert_allclose(ours[:200], check, rtol=2e-5, atol=2e-5 * (1 + np.abs(check).max()))
+    assert ref.shape == ours[: len(rows)].shape
+    # float32 weights and arithmetic in the runtimes, float64 here: agreement to float32 rounding,
+    # within 1e-5 of the output's scale.
+    scale = 1 + np.abs(ref).max()
+    assert np.max(np.abs(ours[: len(rows)] - ref)) <= 1e-5 * scale
 
 
 def _save(tmp_path: Path, nodes, inputs, outputs, initializers, name: str = "net.onnx", opset: int = 13) -> Path:
@@ -90,6 +106,9 @@ def _dense(tmp_path: Path, extra_nodes, extra_inits, out: str, name: str = "net.
     ("sliding conv", r"node 0 \(Conv\).*covers the whole image"),
     ("data on the right", r"node 1 \(MatMul\) multiplies by a constant on the left"),
     ("not the output", r"the chain ends at"),
+    ("softmax", r"node 1 \(Softmax\) is not an op btlang imports"),
+    ("lstm", r"node 1 \(LSTM\)"),
+    ("nan weights", r"non-finite weights"),
 ])
 def test_a_graph_that_is_not_an_affine_chain_is_refused_whole(tmp_path: Path, case: str, expected: str) -> None:
     if case == "unsupported op":
@@ -105,11 +124,28 @@ def test_a_graph_that_is_not_an_affine_chain_is_refused_whole(tmp_path: Path, ca
                      [_tensor("x", [1, 1, 1, 4])], [_tensor("y", [1, 3, 1, 3])], [_const("K", np.ones((3, 1, 1, 2)))])
     elif case == "data on the right":
         path = _dense(tmp_path, [helper.make_node("MatMul", ["M", "h"], ["y"])], [_const("M", np.ones((3, 3)))], "y")
+    elif case == "softmax":
+        path = _dense(tmp_path, [helper.make_node("Softmax", ["h"], ["y"])], [], "y")
+    elif case == "lstm":
+        path = _dense(tmp_path, [helper.make_node("LSTM", ["h", "Wl", "Rl"], ["y"], hidden_size=1)],
+                      [_const("Wl", np.ones((1, 4, 3))), _const("Rl", np.ones((1, 4, 1)))], "y")
+    elif case == "nan weights":
+        path = _save(tmp_path, [helper.make_node("Gemm", ["x", "W", "b"], ["y"], transB=1)], [_tensor("x", [1, 2])],
+                     [_tensor("y", [1, 3])], [_const("W", np.full((3, 2), np.nan)), _const("b", np.zeros(3))])
     else:
         path = _save(tmp_path, [helper.make_node("Relu", ["x"], ["a"]), helper.make_node("Tanh", ["a"], ["b"])],
                      [_tensor("x", [1, 2])], [_tensor("a", [1, 2])], [])
     with pytest.raises(NetworkFormatError, match=expected):
         load_onnx(path)
+
+
+def test_a_truncated_or_empty_file_is_refused(tmp_path: Path) -> None:
+    whole = (ARCH / "single_pendulum_controller.onnx").read_bytes()
+    for k, data in enumerate((whole[: len(whole) // 3], b"", b"\x00" * 4096)):
+        path = tmp_path / f"cut{k}.onnx"
+        path.write_bytes(data)
+        with pytest.raises(NetworkFormatError, match="is not a readable ONNX model|has 0 inputs"):
+            load_onnx(path)
 
 
 def test_every_accepted_spelling_of_a_dense_layer_gives_the_same_network(tmp_path: Path) -> None:
