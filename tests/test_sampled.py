@@ -562,8 +562,8 @@ def _tick_bounds(field: str, h: float, u_bounds=(-1.0, 1.0)):
     g2 = lie_derivative(g1, {x: f})
     lo, hi = np.array([E[0][0], u_bounds[0]]), np.array([E[1][0], u_bounds[1]])
     F, M = _band_bounds(hj, g1, g2, [x, u], lo, hi, h)
-    bounds = _TickBounds(hj, g1, g2, {x: f}, [x, u], lo, hi, h, [u], np.array([u_bounds[0]]),
-                         np.array([u_bounds[1]]), M)
+    bounds = _TickBounds(hj, g1, g2, {x: f}, [x, u], lo, hi, h, [u],
+                         [(sp.Rational(u_bounds[0]), sp.Rational(u_bounds[1]))], M)
     return x, u, f, hj, bounds
 
 
@@ -620,7 +620,7 @@ def test_the_third_order_bound_looks_inside_the_tick_not_only_at_its_end() -> No
     g2 = -u
     lo, hi = np.array([-2.0, -2.0, -1.0]), np.array([1.5, 2.0, 1.0])
     h = 0.5
-    bounds = _TickBounds(hj, g1, g2, field, [x, v, u], lo, hi, h, [u], np.array([-1.0]), np.array([1.0]), 1.0)
+    bounds = _TickBounds(hj, g1, g2, field, [x, v, u], lo, hi, h, [u], [(sp.Integer(-1), sp.Integer(1))], 1.0)
     held = [sp.Integer(-1)]                         # full braking at every tick
     third = bounds.third_order(-v, held)
     truth = sp.lambdify((x, v), third)
@@ -712,3 +712,36 @@ def test_a_coordinate_the_bounds_read_is_an_assumption_unless_b0_keeps_it(tmp_pa
     result = next(c for c in check(_spec(DRIFT, tmp_path)).checks if c.key == "tree-safety").result
     assert not result.passes
     assert any("z stays in" in a.text for a in result.assumptions)
+
+
+# --- found by a fresh adversary: the input box is the exact one -----------------------------------------
+THIRD_BOUND = """btlang 1
+state x in [-2, 2]
+input u in [-1, 1/3]
+dynamics {
+  x' = u
+}
+region O = x >= 1
+region near = x > 11/12
+controller brake = -1/10
+controller pusher = 1
+period 1/4
+tree sequence {
+  action braking(brake) success not near
+  action pushing(pusher) success false
+}
+guarantees {
+  unsafe O
+  from = x >= -2 and x < 1
+}
+"""
+
+
+def test_the_input_box_is_the_exact_one_not_its_floats(tmp_path: Path) -> None:
+    # From x = 11/12 (in B₀, not near) the push saturates to 1/3 exactly and reaches
+    # 11/12 + (1/3)(1/4) = 1, in O, at the next tick: exact algebra. float(1/3) < 1/3 must not hide it.
+    from fractions import Fraction
+
+    assert Fraction(11, 12) + Fraction(1, 3) * Fraction(1, 4) == 1 and Fraction(1 / 3) < Fraction(1, 3)
+    result = next(c for c in check(_spec(THIRD_BOUND, tmp_path)).checks if c.key == "tree-safety").result
+    assert not result.passes

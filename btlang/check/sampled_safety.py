@@ -41,7 +41,7 @@ from btlang.check.report import assumed_unknown
 from btlang.lang.spec import ExpressionController
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
-from region_checker.evaluate import exact_truth, float_function
+from region_checker.evaluate import constant_interval, exact_truth, float_function
 from region_checker.regularity import periodic_in
 from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, sup_abs
 from region_checker.search import sample_region
@@ -95,8 +95,11 @@ class SampledTreeSafety(Stage):
             return assumed_unknown(claim, f"inputs without bounds ({', '.join(missing)}): the held input's range is "
                                           "what bounds the motion between ticks")
         inputs = [i.symbol for i in spec.inputs.values()]
-        u_lo = np.array([float(i.bounds[0]) for i in spec.inputs.values()])  # type: ignore[index]
-        u_hi = np.array([float(i.bounds[1]) for i in spec.inputs.values()])  # type: ignore[index]
+        # The input box rounded outward for the interval bounds (E, F, M, N), and exact for the
+        # margin's predicate: the held input is saturated to the exact bounds (1/3, not float(1/3)).
+        u_lo = np.array([constant_interval(i.bounds[0])[0] for i in spec.inputs.values()])  # type: ignore[index]
+        u_hi = np.array([constant_interval(i.bounds[1])[1] for i in spec.inputs.values()])  # type: ignore[index]
+        u_exact = [i.bounds for i in spec.inputs.values()]
         dynamics = {st.symbol: spec.dynamics[n] for n, st in spec.states.items()}
         leaves = self._leaves()
         lo_d, hi_d = D.float_box
@@ -131,7 +134,7 @@ class SampledTreeSafety(Stage):
             delta = sp.Rational(h) * sp.Rational(F)   # exact products of the floats: no rounding
             need = sp.Rational(h) * sp.Rational(M) / 2
             shell = sp.And(B0, hj <= delta)
-            bounds = _TickBounds(hj, g1, g2, open_field, symbols, lo, hi, h, inputs, u_lo, u_hi, M)
+            bounds = _TickBounds(hj, g1, g2, open_field, symbols, lo, hi, h, inputs, u_exact, M)
             failures = []
             for name, region, closed_loop, surely, held in leaves:
                 where = sp.And(shell, region)
@@ -280,12 +283,11 @@ class _TickBounds:
       positive on (0, h] when it is at t = h and, if its vertex lies inside, at the vertex."""
 
     def __init__(self, hj: Any, g1: Any, g2: Any, open_field: dict[Any, Any], symbols: list[Any],
-                 lo: np.ndarray, hi: np.ndarray, h: float, inputs: list[Any], u_lo: np.ndarray,
-                 u_hi: np.ndarray, M: float):
+                 lo: np.ndarray, hi: np.ndarray, h: float, inputs: list[Any], u_box: list[Any], M: float):
         self.hj, self.g1, self.g2, self.field = hj, g1, g2, open_field
         self.symbols, self.lo, self.hi = symbols, lo, hi
         self.h, self.M = sp.Rational(h), sp.Rational(M)
-        self.inputs, self.u_lo, self.u_hi = inputs, u_lo, u_hi
+        self.inputs, self.u_box = inputs, u_box  # the exact input bounds
         self._N: float | None = None
 
     def margin(self) -> Any | None:
@@ -293,9 +295,8 @@ class _TickBounds:
         if not affine_in(self.g1, self.inputs):
             return None
         A = self.g1.xreplace({u: 0 for u in self.inputs})
-        for u, lo, hi in zip(self.inputs, self.u_lo, self.u_hi):
+        for u, (a, b) in zip(self.inputs, self.u_box):
             c = sp.diff(self.g1, u)
-            a, b = sp.Rational(lo), sp.Rational(hi)
             A += (a + b) / 2 * c - (b - a) / 2 * sp.Abs(c)
         return self.hj + self.h * A - self.h ** 2 * self.M / 2 > 0
 
