@@ -222,14 +222,16 @@ class SampledTreeSafety(Stage):
         assert list(D.symbols) == states
         sim = ctx.simulator()
         # The held input each candidate gets, as the interpreter computes it (to find the exit) ...
-        U = sim.plant.saturate(sim.controllers.rows(node.controller, candidates, None))
+        raw = sim.controllers.rows(node.controller, candidates, None)
+        U = sim.plant.saturate(raw)
         dyn = [spec.dynamics[n] for n in spec.states]
         f = [float_function(states + inputs, e) for e in dyn]
         hfun = float_function(states, hj)
         # ... and, to prove it, the input exactly: the saturated closed form, or the network's value.
         held = _held_inputs(spec, node.controller)
         steps = 64
-        for x0, u in zip(candidates, U):
+        bounds = [i.bounds for i in spec.inputs.values() if i.bounds is not None]  # all bounded (checked above)
+        for x0, u, r in zip(candidates, U, raw):
             # A fine RK4 sweep of the tick proposes the exit time; the enclosure proves it.
             x = np.array(x0, float)
             for k in range(1, steps + 1):
@@ -239,7 +241,10 @@ class SampledTreeSafety(Stage):
                     if exact_truth(B0, states, list(x0)) is not True or exact_truth(surely, states, list(x0)) \
                             is not True:
                         break
-                    controls = held if held is not None else [sp.Float(float(v), 17) for v in u]
+                    # A network's input: its float64 output, or the exact bound it saturates to.
+                    controls = held if held is not None else [
+                        b[0] if v <= float(b[0]) else b[1] if v >= float(b[1]) else sp.Float(float(v), 17)
+                        for v, b in zip(r, bounds)]
                     if certified_exit(states, dyn, inputs, controls, x0, t, sp.Lt(hj, 0)):
                         point = {s.name: float(v) for s, v in zip(states, x0)}
                         return Result("B₀ invariant under the sampled loop", Verdict.REFUTED,
