@@ -68,18 +68,29 @@ _IMPORTED: set[str] = set()
 def side_by_side(baseline: Path, python: str, repeat: int) -> None:
     rows = []
     for path in _specs():
-        base_times, new_times, verdicts = [], [], ("", "")
+        base_times: list[float] = []
+        new_times: list[float] = []
+        verdicts = ("", "")
+        old = baseline / "specs" / path.name
         for _ in range(repeat):  # alternate, so that a change in the machine's speed hits both
-            t, base_counts = _timed(python, baseline, baseline / "specs" / path.name)
-            base_times.append(t)
+            if old.is_file():
+                try:
+                    t, base_counts = _timed(python, baseline, old)
+                    base_times.append(t)
+                except subprocess.CalledProcessError:  # a spec the baseline cannot read
+                    base_counts = "(baseline cannot check it)"
+            else:
+                base_counts = "(not in the baseline)"
             t, new_counts = _timed(sys.executable, ROOT, path)
             new_times.append(t)
             verdicts = (base_counts, new_counts)
-        b, n = min(base_times), min(new_times)
-        rows.append((path.name, b, n, n / b, *verdicts))
-        print(f"{path.name:<24} baseline {b:6.2f} s  this {n:6.2f} s  ratio {n / b:5.2f}  "
-              f"({verdicts[0]} | {verdicts[1]})", flush=True)
-    worst = max(r[3] for r in rows)
+        b = min(base_times) if base_times else None
+        n = min(new_times)
+        rows.append((path.name, b, n, n / b if b else None, *verdicts))
+        shown = f"{b:6.2f} s" if b is not None else "     —  "
+        print(f"{path.name:<24} baseline {shown}  this {n:6.2f} s  "
+              + (f"ratio {n / b:5.2f}  " if b else "") + f"({verdicts[0]} | {verdicts[1]})", flush=True)
+    worst = max(r[3] for r in rows if r[3] is not None)
     lines = ["# `btlang check` time per shipped spec, side by side", "",
              "Written by `python benchmarks/bench_check.py --baseline DIR`: each spec checked by the",
              f"baseline checkout and by this one, alternately in fresh processes, the better of {repeat} runs each",
@@ -87,7 +98,8 @@ def side_by_side(baseline: Path, python: str, repeat: int) -> None:
              f"Machine: {describe()}.", "",
              "| spec | baseline (s) | this (s) | ratio | baseline verdicts | these verdicts |",
              "|---|---:|---:|---:|---|---|"]
-    lines += [f"| {name} | {b:.2f} | {n:.2f} | {r:.2f} | {vb} | {vn} |" for name, b, n, r, vb, vn in rows]
+    lines += [f"| {name} | {'—' if b is None else f'{b:.2f}'} | {n:.2f} | {'—' if r is None else f'{r:.2f}'} | {vb} | {vn} |"
+              for name, b, n, r, vb, vn in rows]
     lines += ["", f"Largest ratio: {worst:.2f}."]
     print("imported: " + "; ".join(sorted(_IMPORTED)))
     REPORT.parent.mkdir(parents=True, exist_ok=True)
