@@ -146,3 +146,14 @@ MAX_MODULE_LINES = 450
 def test_no_module_is_longer_than_the_limit() -> None:
     long = {name: n for name, path in _modules().items() if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES}
     assert not long, long
+
+
+def test_every_package_folder_is_installed() -> None:
+    """A subpackage missing from pyproject's package list works from the checkout and is absent
+    from a real install."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    folders = {".".join(p.parent.relative_to(ROOT).parts) for package in PACKAGES
+               for p in (ROOT / package).rglob("__init__.py")}
+    assert folders <= listed, sorted(folders - listed)
