@@ -210,3 +210,67 @@ def test_a_run_too_long_to_finish_is_refused_before_it_starts(args) -> None:
     err = io.StringIO()
     code = main(["simulate", str(SPECS / "cart_wall.bt"), *args], io.StringIO(), err)
     assert code == 2 and "more than btlang runs" in err.getvalue() and "steps" in err.getvalue()
+
+
+# --- one run per folder; a stop stops the pool --------------------------------------------------------
+def test_a_folder_another_live_run_holds_is_refused_and_a_stale_lock_taken_over(campaign: Path, tmp_path: Path) -> None:
+    import os
+    import subprocess
+
+    folder = _copy(campaign, tmp_path)
+    (folder / ".lock").write_text(f"{os.getpid()}\n")  # a live process: this one
+    err = io.StringIO()
+    assert main([*RUN, "--campaign", str(folder)], io.StringIO(), err) == 2
+    assert "another run (process" in err.getvalue()
+    gone = subprocess.Popen(["true"])
+    gone.wait()
+    (folder / ".lock").write_text(f"{gone.pid}\n")  # its process has exited: a stale lock
+    assert main([*RUN, "--campaign", str(folder)], io.StringIO(), io.StringIO()) == 0
+    assert not (folder / ".lock").exists()
+
+
+def test_a_chunk_that_cannot_be_saved_stops_the_pool_at_once(tmp_path: Path, monkeypatch) -> None:
+    import btlang.cli.simulate as simulate_cli
+    from btlang.errors import BtlangError
+    from btlang.sim.campaign_store import CampaignDir
+
+    calls = []
+    real = simulate_cli.shutdown
+    monkeypatch.setattr(simulate_cli, "shutdown", lambda executor, cancel: (calls.append(cancel), real(executor, cancel)))
+
+    def full_disk(self, result):
+        raise BtlangError("--campaign: cannot write there (No space left on device)")
+
+    monkeypatch.setattr(CampaignDir, "save", full_disk)
+    err = io.StringIO()
+    args = [a if a != "1" or i != RUN.index("--workers") + 1 else "2" for i, a in enumerate(RUN)]
+    code = main([*args, "--campaign", str(tmp_path / "c")], io.StringIO(), err)
+    assert code == 2 and "No space left" in err.getvalue()
+    assert calls == [True]  # the pool is stopped with its pending chunks cancelled
+    assert not (tmp_path / "c" / ".lock").exists()
+
+
+def test_sigterm_stops_a_campaign_like_ctrl_c(tmp_path: Path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "c"
+    run = ["simulate", str(SPECS / "robot_door.bt"), "--samples", "1200", "--chunk-size", "100", "--t-max", "8",
+           "--seed", "8", "--workers", "2", "--format", "json", "--campaign", str(folder)]
+    proc = subprocess.Popen([sys.executable, "-m", "btlang", *run], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    deadline = time.monotonic() + 120
+    while not list(folder.glob("chunk-*.npz")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "terminated" in err and "Traceback" not in err
+    saved = sorted(folder.glob("chunk-*.npz"))
+    assert 1 <= len(saved) < 12 and not list(folder.glob(".btlang-*")) and not (folder / ".lock").exists()
+    out = io.StringIO()
+    assert main([*run[:-2], "--campaign", str(folder)], out, io.StringIO()) == 0  # resumes
+    assert json.loads(out.getvalue())["starts"] == 1200

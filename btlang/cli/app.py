@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import argparse
 import gc
+import signal
 import sys
 from collections.abc import Sequence
 from typing import TextIO
 
 from btlang.version import __version__
 from btlang.errors import BtlangError
-from btlang.cli.arguments import EXIT_INTERRUPTED, EXIT_INVALID, MAX_DT, MAX_SAMPLES, MAX_SEED, MAX_T, MIN_DT, Parser, count_in, finite_in
+from btlang.cli.arguments import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_TERMINATED, MAX_DT, MAX_SAMPLES, MAX_SEED, MAX_T, MIN_DT, Parser, count_in, finite_in
 from btlang.cli.certify import cmd_certify
 from btlang.cli.check import cmd_check
 from btlang.cli.convert import cmd_export, cmd_fmt, cmd_import, cmd_schema
@@ -212,9 +213,20 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
     except OSError as exc:  # an output path that cannot be written, say
         err.write(f"btlang: error: {exc.strerror or exc}: {exc.filename or ''}\n")
         return EXIT_INVALID
+    except Terminated:  # SIGTERM: as Ctrl-C, with the exit code a terminated process has
+        err.write("btlang: terminated\n")
+        return EXIT_TERMINATED
     except KeyboardInterrupt:  # Ctrl-C: what was written stays whole (atomic writes), nothing else
         err.write("btlang: interrupted\n")
         return EXIT_INTERRUPTED
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as Ctrl-C is: workers stopped, saved chunks whole, nothing half-written."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated()
 
 
 def run() -> int:
@@ -232,6 +244,7 @@ def run() -> int:
     0.50 s (one run). Not done in :func:`main`, which tests and library users call many times in
     one process, where frozen garbage would stay."""
     gc.set_threshold(*GC_THRESHOLDS)
+    signal.signal(signal.SIGTERM, _terminate)
     code = main()
     gc.freeze()
     return code

@@ -158,17 +158,21 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
 
     long = args.samples * args.t_max / args.dt > 5e6 and not quiet
     executor = campaign_executor(args, len(chunks) - len(finished))
-    interrupted = False
+    interrupted = stopped = False
     try:
         results = execute(executor, spec_path, args.starts, chunks, args.t_max, args.dt, tuple(runs.items()),
                           progress, run_progress if long and len(chunks) == 1 else None, finished,
                           store.save if store is not None else None, backend=args.backend)
-    except KeyboardInterrupt:
-        interrupted = True
+    except BaseException as err:
+        # Ctrl-C, SIGTERM, or a chunk that cannot be saved: stop the pool now, not after the rest
+        # of the campaign has been computed for nothing.
+        stopped, interrupted = True, isinstance(err, KeyboardInterrupt)
         raise
     finally:
         if executor is not None:
-            shutdown(executor, cancel=interrupted)
+            shutdown(executor, cancel=stopped)
+        if store is not None:
+            store.release()
         if interrupted and store is not None:
             saved = sum(store.chunk_file(c.index).is_file() for c in chunks)
             args.stderr.write(f"\nbtlang: interrupted; {saved} of {len(chunks)} chunks are saved in {args.campaign}: "
@@ -186,8 +190,13 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
 
 
 def shutdown(executor: Any, cancel: bool) -> None:
-    """Stop the pool; on an interrupt, drop the chunks not started (Dask's executor has no
-    cancel_futures)."""
+    """Stop the pool; on an interrupt or an error, drop the chunks not started and stop the local
+    workers' running ones (Dask's executor has no cancel_futures)."""
+    if cancel:
+        # ProcessPoolExecutor waits for running tasks even with cancel_futures; its worker
+        # processes are stopped here instead (the chunks they held were not saved: they rerun).
+        for process in list(getattr(executor, "_processes", {}).values()):
+            process.terminate()
     try:
         executor.shutdown(wait=True, cancel_futures=cancel)
     except TypeError:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import os
 import platform
 import sys
 import zipfile
@@ -31,6 +32,7 @@ from btlang.sim.campaign import Chunk
 from btlang.version import __version__
 
 MANIFEST = "manifest.json"
+LOCK = ".lock"
 FORMAT = 1
 # What makes two campaigns the same: their chunks then hold the same numbers.
 IDENTITY = ("format", "spec_sha256", "files_sha256", "seed", "samples", "chunk_size", "starts", "t_max", "dt",
@@ -71,6 +73,16 @@ def _validated(data: Any, chunk: Chunk, names: list[str]) -> dict[str, Any] | No
     return {"index": chunk.index, "starts": starts, "runs": runs}
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def spec_digests(spec: Any, spec_path: str) -> tuple[str, dict[str, str]]:
     """SHA-256 of the spec file and of each weights file its controllers load."""
     from btlang.lang.spec import MlpControllerSpec, OnnxControllerSpec
@@ -102,29 +114,67 @@ class CampaignDir:
 
     @classmethod
     def open(cls, path: str | Path, manifest: dict[str, Any]) -> "CampaignDir":
-        """DIR for this campaign: created (its parent must exist), or reused when its manifest
-        names the same campaign; a folder holding anything else is refused."""
+        """DIR for this campaign, held by this run until :meth:`release`: created (its parent must
+        exist), or reused when its manifest names the same campaign; a folder holding anything
+        else is refused, and so is one another live run holds."""
         root = Path(path)
         if root.is_symlink() or (root.exists() and not root.is_dir()):
             raise BtlangError(f"--campaign {path}: not a folder (give a new path or a campaign folder)")
-        existing = root / MANIFEST
-        if root.exists():
+        if not root.exists():
+            if not root.parent.is_dir():
+                raise BtlangError(f"--campaign {path}: the folder {root.parent} does not exist")
+            try:
+                root.mkdir()
+            except FileExistsError:
+                pass  # another run made it a moment ago: its lock decides below
+        store = cls(root, manifest)
+        store.lock()
+        try:
+            existing = root / MANIFEST
             if existing.exists():
                 old = cls.read_manifest(root)
                 differ = [k for k in IDENTITY if old.get(k) != manifest.get(k)]
                 if differ:
                     raise BtlangError(f"--campaign {path} holds a different campaign ({', '.join(differ)} "
                                       "differ): give another folder, or the same command that started it")
-                return cls(root, old)
-            if any(root.iterdir()):
+                store.manifest = old
+                return store
+            if any(p.name != LOCK for p in root.iterdir()):
                 raise BtlangError(f"--campaign {path}: the folder is not empty and holds no campaign "
                                   f"({MANIFEST}): give a new or empty folder")
-        else:
-            if not root.parent.is_dir():
-                raise BtlangError(f"--campaign {path}: the folder {root.parent} does not exist")
-            root.mkdir()
-        write_output(json.dumps(manifest, indent=2) + "\n", str(existing), sys.stdout, "--campaign")
-        return cls(root, manifest)
+            write_output(json.dumps(manifest, indent=2) + "\n", str(existing), sys.stdout, "--campaign")
+            return store
+        except BaseException:
+            store.release()
+            raise
+
+    def lock(self) -> None:
+        """Hold the folder for this run: a lock file created exclusively, naming the process. A
+        lock whose process is gone is stale and taken over; a live one refuses the run."""
+        lock = self.path / LOCK
+        for _ in range(2):
+            try:
+                fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
+            except FileExistsError:
+                try:
+                    pid = int(lock.read_text().strip() or "0")
+                except (OSError, ValueError):
+                    pid = 0
+                if pid > 0 and _alive(pid):
+                    raise BtlangError(f"--campaign {self.path}: another run (process {pid}) is using this folder; "
+                                      "wait for it, or stop it") from None
+                lock.unlink(missing_ok=True)  # stale: its run is gone
+                continue
+            with os.fdopen(fd, "w") as fh:
+                fh.write(f"{os.getpid()}\n")
+            self._locked = True
+            return
+        raise BtlangError(f"--campaign {self.path}: cannot take the folder's lock ({lock})")
+
+    def release(self) -> None:
+        if getattr(self, "_locked", False):
+            (self.path / LOCK).unlink(missing_ok=True)
+            self._locked = False
 
     @staticmethod
     def read_manifest(root: Path) -> dict[str, Any]:
