@@ -123,6 +123,28 @@ class Mlp:
 
 
 MAX_WEIGHTS_BYTES = 256 * 2**20   # uncompressed: a small file that inflates to gigabytes is refused
+# Numbers in all arrays: the forward pass holds activations of BLOCK_ROWS × the widest layer in
+# float64, so 10⁸ float16 weights (under the byte cap) would ask for tens of GiB.
+MAX_PARAMETERS = 20_000_000
+
+
+def _claimed_elements(archive: zipfile.ZipFile, info: zipfile.ZipInfo, shown: str) -> int:
+    """The element count a member's .npy header claims, checked against the bytes it holds
+    before numpy allocates anything (a 4 kB file may claim 10¹³ elements)."""
+    with archive.open(info) as fh:
+        try:
+            version = np.lib.format.read_magic(fh)
+            read = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+            if version not in read:
+                raise ValueError(version)
+            shape, _, dtype = read[version](fh)  # bounded: numpy refuses headers over 10 000 bytes
+        except (ValueError, OSError, EOFError):
+            raise MlpFormatError(f"weights file '{shown}': {info.filename} is not an .npy array") from None
+    count = int(np.prod(shape, dtype=object)) if shape else 1
+    if count * max(dtype.itemsize, 1) > info.file_size:
+        raise MlpFormatError(f"weights file '{shown}': {info.filename} claims {count:,} numbers but holds "
+                             f"{info.file_size:,} bytes")
+    return count
 
 
 def load_mlp(path: str | Path, display: str | None = None) -> Mlp:
@@ -137,17 +159,25 @@ def load_mlp(path: str | Path, display: str | None = None) -> Mlp:
     except (OSError, RuntimeError) as err:   # a symlink loop, a name too long, ...
         raise MlpFormatError(f"weights file '{p_shown}' cannot be opened ({err})") from None
     if not exists:
+        if p.exists():  # /dev/zero, a FIFO, a folder: never opened (a FIFO would block)
+            raise MlpFormatError(f"weights file '{p_shown}' is not a regular file")
         raise MlpFormatError(f"weights file '{display or p}' does not exist (looked for {p})")
     try:
         if not zipfile.is_zipfile(p):
             raise MlpFormatError(f"weights file '{p_shown}' is not an .npz archive (save it with numpy.savez)")
         with zipfile.ZipFile(p) as archive:
             inflated = sum(info.file_size for info in archive.infolist())
-        if inflated > MAX_WEIGHTS_BYTES:
-            raise MlpFormatError(f"weights file '{p_shown}' inflates to {inflated / 2**20:.0f} MiB, more than the "
-                                 f"{MAX_WEIGHTS_BYTES // 2**20} MiB btlang reads")
+            if inflated > MAX_WEIGHTS_BYTES:
+                raise MlpFormatError(f"weights file '{p_shown}' inflates to {inflated / 2**20:.0f} MiB, more than "
+                                     f"the {MAX_WEIGHTS_BYTES // 2**20} MiB btlang reads")
+            elements = sum(_claimed_elements(archive, info, p_shown) for info in archive.infolist())
+        if elements > MAX_PARAMETERS:
+            raise MlpFormatError(f"weights file '{p_shown}' holds {elements:,} numbers, more than the "
+                                 f"{MAX_PARAMETERS:,} btlang runs")
         with np.load(p, allow_pickle=False) as data:
             arrays = {k: np.asarray(data[k]) for k in data.files}
+    except MlpFormatError:
+        raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, RuntimeError) as err:
         raise MlpFormatError(f"weights file '{p_shown}' is not a readable .npz file ({err})") from None
     layers = 0

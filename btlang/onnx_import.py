@@ -86,6 +86,8 @@ def load_onnx(path: str | Path, display: str | None = None) -> Network:
     except (OSError, RuntimeError) as err:
         raise NetworkFormatError(f"network file '{shown}' cannot be opened ({err})") from None
     if size is None:
+        if p.exists():  # /dev/zero, a FIFO, a folder: never opened (a FIFO would block)
+            raise NetworkFormatError(f"network file '{shown}' is not a regular file")
         raise NetworkFormatError(f"network file '{shown}' does not exist (looked for {p})")
     if size > MAX_ONNX_BYTES:
         raise NetworkFormatError(f"network file '{shown}' is {size / 2**20:.0f} MiB, more than the "

@@ -274,3 +274,8 @@ def test_sigterm_stops_a_campaign_like_ctrl_c(tmp_path: Path) -> None:
     out = io.StringIO()
     assert main([*run[:-2], "--campaign", str(folder)], out, io.StringIO()) == 0  # resumes
     assert json.loads(out.getvalue())["starts"] == 1200
+
+
+def test_an_empty_campaign_name_is_an_error_not_ignored() -> None:
+    err = io.StringIO()
+    assert main([*RUN, "--campaign", ""], io.StringIO(), err) == 2 and "--campaign: give a folder" in err.getvalue()

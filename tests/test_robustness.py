@@ -404,3 +404,39 @@ def test_train_refuses_a_symlinked_side_file_before_any_work(tmp_path, capsys) -
     err = capsys.readouterr().err
     assert code == 2 and "provenance file" in err and "not a regular file" in err and "Traceback" not in err
     assert victim.read_text() == "keep me"
+
+
+def test_a_weights_file_that_claims_more_than_it_holds_is_refused_before_numpy_allocates(tmp_path) -> None:
+    import io
+    import zipfile
+
+    import numpy as np
+
+    from btlang.mlp import MlpFormatError, load_mlp
+
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": (10**7, 10**6)})
+    with zipfile.ZipFile(tmp_path / "huge.npz", "w") as z:
+        z.writestr("W0.npy", header.getvalue() + b"\0" * 100)
+    with pytest.raises(MlpFormatError, match=r"W0.npy claims 10,000,000,000,000 numbers but holds"):
+        load_mlp(tmp_path / "huge.npz")
+    many = tmp_path / "many.npz"  # 3·10⁷ float16 weights: under the byte cap, over the parameter cap
+    np.savez(many, W0=np.zeros((1, 30_000_000), dtype=np.float16), b0=np.zeros(30_000_000, dtype=np.float16))
+    with pytest.raises(MlpFormatError, match="more than the 20,000,000 btlang runs"):
+        load_mlp(many)
+
+
+@pytest.mark.parametrize("path", ["/dev/zero", "fifo"])
+def test_a_weights_or_network_path_that_is_not_a_file_says_so_and_never_blocks(tmp_path, path) -> None:
+    import os
+
+    from btlang.mlp import MlpFormatError, load_mlp
+    from btlang.onnx_import import NetworkFormatError, load_onnx
+
+    if path == "fifo":
+        path = str(tmp_path / "fifo")
+        os.mkfifo(path)
+    with pytest.raises(MlpFormatError, match="is not a regular file"):
+        load_mlp(path)
+    with pytest.raises(NetworkFormatError, match="is not a regular file"):
+        load_onnx(path)

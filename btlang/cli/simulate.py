@@ -53,6 +53,8 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
         if not numba_available():
             raise BackendUnavailable("--backend numba needs numba: pip install 'btlang[fast]' (or drop --backend)")
     check_simulate_outputs(args)
+    if args.campaign is not None and not args.campaign.strip():
+        raise BtlangError("--campaign: give a folder, e.g. --campaign runs/pendulum")
     steps = args.t_max / args.dt
     if steps > MAX_STEPS or (args.samples or 1) * steps > MAX_STATE_STEPS:
         raise BtlangError(f"--t-max {args.t_max:g} at --dt {args.dt:g} is {steps:.3g} steps per run"
