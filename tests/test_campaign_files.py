@@ -279,3 +279,13 @@ def test_sigterm_stops_a_campaign_like_ctrl_c(tmp_path: Path) -> None:
 def test_an_empty_campaign_name_is_an_error_not_ignored() -> None:
     err = io.StringIO()
     assert main([*RUN, "--campaign", ""], io.StringIO(), err) == 2 and "--campaign: give a folder" in err.getvalue()
+
+
+def test_a_manifest_label_reaches_the_terminal_only_printable(campaign: Path, tmp_path: Path) -> None:
+    folder = _copy(campaign, tmp_path)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["label"] = "\x1b[2J\x1b]0;owned\x07 "
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    out = io.StringIO()
+    assert main(["report", str(folder)], out, io.StringIO()) == 0
+    assert "\x1b" not in out.getvalue() and "\\x1b[2J" in out.getvalue()

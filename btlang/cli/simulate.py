@@ -232,7 +232,12 @@ def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
     partial = "" if complete else f"PARTIAL ({len(results)} of {len(chunks)} chunks finished): "
     runs = {name: only for name, only in m["runs"]}
     merged = combine(results)
-    summary, lines = summarize(merged, runs, m["seed"], m.get("label", ""), m["starts"], m["t_max"], m["dt"],
+    # The manifest is a file anyone can edit: its label and names reach the terminal only printable.
+    label = _printable(str(m.get("label", "")))
+    runs = {_printable(str(name)): only for name, only in runs.items()}
+    merged = {_printable(str(name)): arrays for name, arrays in merged.items()}
+    starts = None if m["starts"] is None else _printable(str(m["starts"]))
+    summary, lines = summarize(merged, runs, m["seed"], label, starts, m["t_max"], m["dt"],
                                len(chunks), partial)
     summary["complete"] = complete
     summary["spec"], summary["spec_sha256"] = m["spec"], m["spec_sha256"]
@@ -322,3 +327,8 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
     text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK
+
+
+def _printable(text: str, limit: int = 200) -> str:
+    """``text`` with control characters (escape sequences, newlines) shown escaped, and cut short."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text[:limit])
