@@ -23,6 +23,21 @@ def check_output_path(out: str, what: str = "-o") -> Path:
     return target
 
 
+def check_not_the_input(out: str | None, source: str | Path, what: str = "-o") -> None:
+    """Refuse, before any work, an output that is the file the command reads: converting writes
+    the model, not the text, so the source's comments would be lost."""
+    if out is None:
+        return
+    target, original = Path(out), Path(source)
+    try:
+        same = target.exists() and original.exists() and target.samefile(original)
+    except OSError:
+        same = False
+    if same:
+        raise BtlangError(f"{what} {out} is the spec this command reads: write to another file (its comments "
+                          "would be lost)")
+
+
 def write_file(path: str | Path, data: str | bytes, what: str = "output") -> None:
     """Write a side file (weights, provenance, a dataset) the way every output is written:
     atomically, never through a symlink, never onto a FIFO or a folder."""

@@ -440,3 +440,20 @@ def test_a_weights_or_network_path_that_is_not_a_file_says_so_and_never_blocks(t
         load_mlp(path)
     with pytest.raises(NetworkFormatError, match="is not a regular file"):
         load_onnx(path)
+
+
+def test_fmt_and_certify_never_write_onto_the_spec_they_read(tmp_path, capsys) -> None:
+    import shutil
+
+    from btlang.cli import main
+
+    spec = tmp_path / "cart.bt"
+    shutil.copy(Path(__file__).parent.parent / "specs" / "cart_wall.bt", spec)
+    before = spec.read_text()
+    assert main(["fmt", str(spec), "--to", "bt", "-o", str(spec)]) == 2
+    assert "is the spec this command reads" in capsys.readouterr().err and spec.read_text() == before
+    assert main(["certify", str(spec), "--leaf", "pushing", "-o", str(spec)]) == 2
+    assert "is the spec this command reads" in capsys.readouterr().err and spec.read_text() == before
+    assert main(["certify", str(spec), "--leaf", "pushing", "-o", str(tmp_path / "copy.yaml")]) == 2
+    assert "name the copy with the same suffix (.bt)" in capsys.readouterr().err
+    assert not (tmp_path / "copy.yaml").exists()

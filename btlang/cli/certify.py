@@ -8,7 +8,8 @@ import argparse
 from pathlib import Path
 from typing import Any, TextIO
 
-from btlang.output import write_output
+from btlang.errors import BtlangError
+from btlang.output import check_not_the_input, check_output_path, write_output
 from btlang.cli.arguments import EXIT_FAILED, EXIT_OK, state_text
 
 
@@ -18,6 +19,14 @@ def cmd_certify(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.lang.loader import detect_format
     from btlang.lang.spec import load_spec
 
+    # The output is checked before the search: not the input itself, a regular file, and in the
+    # format its name says.
+    check_not_the_input(args.out, args.spec)
+    if args.out is not None:
+        check_output_path(args.out)
+        if detect_format(Path(args.out)) != detect_format(Path(args.spec)):
+            raise BtlangError(f"-o {args.out}: the spec is {detect_format(Path(args.spec))}; name the copy with the same "
+                              f"suffix ({Path(args.spec).suffix})")
     spec = load_spec(args.spec)
     found = certify(spec, args.leaf, seed=args.seed, start=args.start, exits=args.exits)
     for a in found.attempts:

@@ -8,7 +8,7 @@ import argparse
 import json
 from typing import TextIO
 
-from btlang.output import check_output_path, write_output
+from btlang.output import check_not_the_input, check_output_path, write_output
 from btlang.cli.arguments import EXIT_OK
 
 
@@ -17,6 +17,9 @@ def cmd_fmt(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang.lang.spec import resolve
     from btlang.lang.loader import load_document
 
+    check_not_the_input(args.out, args.spec)
+    if args.out is not None:
+        check_output_path(args.out)
     loaded = load_document(args.spec)
     # A spec that does not resolve is not reformatted; its weights need not exist to be converted.
     resolve(loaded, load_weights=False)
