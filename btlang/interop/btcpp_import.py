@@ -5,8 +5,10 @@ sidecar YAML file (``--regions``), or are left as ``TODO`` for the user, which `
 then reports at their line. Only what btlang's semantics has is translated: ReactiveSequence and
 ReactiveFallback (memoryless), leaves, and SubTree references (inlined). Every node with memory
 or timing — Sequence, Fallback (they remember the running child), SequenceWithMemory, Parallel,
-RecoveryNode, PipelineSequence, RoundRobin, RateController, decorators — is refused with a located
-error that says why; it is never mistranslated.
+RecoveryNode, PipelineSequence, RoundRobin, RateController, decorators, blackboard and clock nodes
+(Script, SetBlackboard, Sleep, Nav2's history conditions), pre/post-conditions (``_skipIf``, …)
+and SubTree port remapping — is refused with a located error that says why; it is never
+mistranslated. Text from the XML reaches the written spec's comments only printable.
 
 Parsing is expat with no DTD (so no entity expansion), a size limit and a nesting limit.
 """
@@ -44,6 +46,23 @@ WHY = {
     "IfThenElse": "its branch choice has memory while a branch runs",
     "WhileDoElse": "its branch choice has memory while a branch runs",
 }
+# Nodes with a blackboard, a clock or a history: what they do is not a function of the state.
+WHY.update({
+    "Sleep": "it waits a time: a clock btlang's semantics does not have",
+    "Script": "it writes the blackboard: memory btlang does not have",
+    "ScriptCondition": "it reads the blackboard's scripted variables, not the state",
+    "SetBlackboard": "it writes the blackboard: memory btlang does not have",
+    "UnsetBlackboard": "it writes the blackboard: memory btlang does not have",
+    "WasEntryUpdated": "it remembers whether a blackboard entry changed since the last tick",
+    "SubTreePlus": "a v3 SubTree with port remapping: remapping has no meaning in btlang (leaves read the state)",
+    "GoalUpdated": "it remembers the previous goal (Nav2): a history, not a function of the state",
+    "GlobalUpdatedGoal": "it remembers the previous goal (Nav2): a history, not a function of the state",
+    "TimeExpired": "it measures time since it started (Nav2): a clock btlang's semantics does not have",
+    "DistanceTraveled": "it measures distance since it started (Nav2): a history, not a function of the state",
+    "IsStuck": "it judges progress over a window of past states (Nav2): a history",
+})
+# BT.CPP v4's pre- and post-conditions: scripts over the blackboard run before or after a node.
+PRE_POST = ("_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure", "_onHalted", "_post")
 DECORATOR_WHY = ("a decorator changes its child's status or timing; a btlang leaf's status is fixed by its "
                  "regions (write the condition into the leaf's regions instead)")
 DECORATORS = {"Inverter", "RetryUntilSuccessful", "KeepRunningUntilFailure", "Repeat", "Timeout", "Delay",
@@ -121,10 +140,11 @@ class _Importer:
     def __init__(self, root: Element, file: str, text: str, sidecar: dict[str, Any]):
         self.file, self.lines = file, text.splitlines()
         self.sidecar = sidecar
-        self.leaf_specs: dict[str, Any] = sidecar.get("leaves", {}) or {}
+        self.leaf_specs: dict[str, Any] = sidecar.get("leaves") or {}  # checked by _leaf_specs
         self.trees: dict[str, Element] = {}
         self.kinds: dict[str, str] = {}
         self.names: set[str] = set()
+        self.next_suffix: dict[str, int] = {}
         self.todo: list[str] = []
         self.count = 0
         if root.tag != "root":
@@ -154,13 +174,20 @@ class _Importer:
 
     def _name(self, e: Element, base: str) -> str:
         name = _identifier(e.attrs.get("name") or base)
-        unique, k = name, 2
-        while unique in self.names:
+        unique, k = name, self.next_suffix.get(name, 2)
+        while unique in self.names:  # linear in the duplicates: each name remembers its next suffix
             unique, k = f"{name}_{k}", k + 1
+        self.next_suffix[name] = k
         self.names.add(unique)
         return unique
 
     def convert(self, e: Element, path: tuple[str, ...] = ()) -> dict[str, Any]:
+        conditions = [a for a in e.attrs if a in PRE_POST]
+        if conditions:
+            raise self._error(e, f"<{e.tag}> has the pre/post-condition {conditions[0]}=\"{_printable(e.attrs[conditions[0]])}\", "
+                                 "which BT.CPP runs as a script over its blackboard: btlang has no blackboard, so it "
+                                 "would import a tree that does something else", "remove it, or write the condition "
+                                 "into the leaves' regions (a condition leaf before it)")
         self.count += 1
         if self.count > MAX_NODES:
             raise self._error(e, f"more than {MAX_NODES} nodes")
@@ -178,6 +205,11 @@ class _Importer:
                 raise self._error(e, f"SubTree ID=\"{tree_id}\" names no BehaviorTree in the file")
             if tree_id in path:
                 raise self._error(e, f"SubTree {tree_id} includes itself: " + " → ".join(path + (tree_id,)))
+            remapped = [a for a in e.attrs if a not in ("ID", "name", "_autoremap")]
+            if remapped:
+                raise self._error(e, f"SubTree {tree_id} remaps the port {remapped[0]}: remapping wires blackboard "
+                                     "entries, which btlang's leaves do not read (they read the state)",
+                                  "drop the remapping, or import the subtree's file on its own")
             body = self.trees[tree_id].children
             if len(body) != 1:
                 raise self._error(self.trees[tree_id], f"BehaviorTree {tree_id} must have exactly one child")
@@ -215,25 +247,43 @@ class _Importer:
         return out
 
 
+def _read_limited(p: Path) -> str:
+    """The text of a regular file of at most MAX_XML_BYTES, checked before reading it whole (a 50 MB
+    file, /dev/zero or a FIFO never gets read)."""
+    where = Location(str(p), None, None, None)
+    try:
+        if not p.is_file():
+            raise SpecSyntaxError(f"{p}: {'not a regular file' if p.exists() else 'no such file'}", where)
+        if p.stat().st_size > MAX_XML_BYTES:
+            raise SpecSyntaxError(f"the file is larger than {MAX_XML_BYTES // 1000} kB", Location(str(p), 1, 1, ""))
+        with p.open("rb") as fh:
+            data = fh.read(MAX_XML_BYTES + 1)
+        return data.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise SpecSyntaxError(f"cannot read {p} ({err})", where) from None
+
+
 def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None) -> Imported:
     """Read a BT.CPP v4 file (and the sidecar with the system, regions and controllers)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise SpecSyntaxError(f"cannot read {p} ({err})", Location(str(p), None, None, None)) from None
+    text = _read_limited(p)
     sidecar: dict[str, Any] = {}
     if sidecar_path is not None:
         from btlang.lang.loader import parse_yaml
 
         sp_ = Path(sidecar_path)
         try:
-            loaded, _ = parse_yaml(sp_.read_text(encoding="utf-8"), str(sp_))
+            loaded, _ = parse_yaml(_read_limited(sp_), str(sp_))
         except (OSError, UnicodeDecodeError) as err:
             raise SpecSyntaxError(f"cannot read {sp_} ({err})", Location(str(sp_), None, None, None)) from None
         if not isinstance(loaded, dict):
             raise SpecValidationError("the sidecar must be a mapping (system, regions, controllers, leaves, "
                                       "guarantees)", Location(str(sp_), 1, 1, ""))
+        for key in ("system", "regions", "controllers", "guarantees"):
+            if loaded.get(key) is not None and not isinstance(loaded[key], dict):
+                raise SpecValidationError(f"the sidecar's {key} must be a mapping, as in a spec",
+                                          Location(str(sp_), None, None, None))
+        _leaf_specs(loaded.get("leaves"), str(sp_))
         sidecar = loaded
     importer = _Importer(parse_xml(text, str(p)), str(p), text, sidecar)
     body = importer.main.children
@@ -266,10 +316,37 @@ def _controllers_used(node: dict[str, Any]) -> list[str]:
     return out
 
 
+def _printable(text: str, limit: int = 120) -> str:
+    """Text from the XML for a one-line comment or message: control characters (a newline would end
+    the comment and start YAML of the file author's choice) shown escaped, and cut short."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text)[:limit])
+
+
+def _leaf_specs(leaves: Any, file: str) -> dict[str, dict[str, Any]]:
+    """The sidecar's ``leaves``: a mapping from leaf names to mappings of success, failure and
+    controller (each a string)."""
+    if leaves is None:
+        return {}
+    where = Location(file, None, None, None)
+    if not isinstance(leaves, dict):
+        raise SpecValidationError("the sidecar's leaves must be a mapping of leaf names to {success, failure, "
+                                  "controller}", where)
+    for name, spec in leaves.items():
+        if not isinstance(spec, dict):
+            raise SpecValidationError(f"the sidecar's leaf {_printable(name)} must be a mapping, e.g. "
+                                      "{success: 'x > 0', controller: go}", where)
+        for key, value in spec.items():
+            region = key in ("success", "failure") and isinstance(value, str | int | float | dict)
+            if not (region or (key == "controller" and isinstance(value, str))):
+                raise SpecValidationError(f"the sidecar's leaf {_printable(name)}: {_printable(key)} must be success or "
+                                          "failure (a region, as in a spec) or controller (a name)", where)
+    return leaves
+
+
 def to_yaml(imported: Imported, source: str) -> str:
-    header = [f"# imported by btlang from {source}"]
+    header = [f"# imported by btlang from {_printable(source, 400)}"]
     if imported.todo:
         header.append("# TODO: give these leaves their regions and controllers (btlang check reports each TODO):")
-        header += [f"#   {t}" for t in imported.todo]
+        header += [f"#   {_printable(t, 400)}" for t in imported.todo]
     body = yaml.safe_dump(imported.data, sort_keys=False, allow_unicode=True, width=100)
     return "\n".join(header) + "\n" + body

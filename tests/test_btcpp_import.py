@@ -1,0 +1,96 @@
+"""BT.CPP import never changes a tree's meaning: what btlang cannot express is refused, located."""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from btlang.errors import SpecSyntaxError, SpecValidationError
+from btlang.interop.btcpp_import import import_btcpp, to_yaml
+
+
+def _xml(tmp_path: Path, body: str, name: str = "t.xml") -> Path:
+    path = tmp_path / name
+    path.write_text(f'<root BTCPP_format="4">\n  <BehaviorTree ID="Main">\n{body}\n  </BehaviorTree>\n</root>\n')
+    return path
+
+
+@pytest.mark.parametrize("attr", ["_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure",
+                                  "_onHalted", "_post"])
+def test_a_pre_or_post_condition_is_refused_where_it_is_written(tmp_path: Path, attr: str) -> None:
+    # BT.CPP's own gtest_skipping tree: <AlwaysSuccess _skipIf="flag"/> returns SKIPPED there.
+    path = _xml(tmp_path, f'    <ReactiveSequence>\n      <AlwaysSuccess {attr}="flag"/>\n      <Go/>\n    </ReactiveSequence>')
+    with pytest.raises(SpecValidationError, match=f"pre/post-condition {attr}") as err:
+        import_btcpp(path)
+    assert err.value.location.line == 4
+
+
+@pytest.mark.parametrize("tag", ["Sleep msec=\"100\"", "Script code=\"A:=5\"", "SetBlackboard value=\"1\" output_key=\"k\"",
+                                 "UnsetBlackboard key=\"k\"", "WasEntryUpdated entry=\"k\"", "GoalUpdated",
+                                 "TimeExpired seconds=\"1\"", "DistanceTraveled distance=\"1\"", "IsStuck"])
+def test_nodes_with_a_blackboard_a_clock_or_a_history_are_refused(tmp_path: Path, tag: str) -> None:
+    path = _xml(tmp_path, f"    <ReactiveSequence>\n      <{tag}/>\n      <Go/>\n    </ReactiveSequence>")
+    with pytest.raises(SpecValidationError, match="is not translated"):
+        import_btcpp(path)
+
+
+def test_subtree_port_remapping_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "t.xml"
+    path.write_text('<root BTCPP_format="4" main_tree_to_execute="Main">\n'
+                    '  <BehaviorTree ID="Main">\n    <SubTree ID="Inner" goal="{target}"/>\n  </BehaviorTree>\n'
+                    '  <BehaviorTree ID="Inner">\n    <Go/>\n  </BehaviorTree>\n</root>\n')
+    with pytest.raises(SpecValidationError, match="remaps the port goal"):
+        import_btcpp(path)
+
+
+def test_text_from_the_xml_cannot_break_out_of_a_comment(tmp_path: Path) -> None:
+    # BT.CPP's own script_parser_test tree has a newline in a port value; a crafted one could add keys.
+    path = _xml(tmp_path, '    <Go target="a&#10;guarantees: {unsafe: PWNED}"/>')
+    text = to_yaml(import_btcpp(path), f"{path}\ninjected: true")
+    data = yaml.safe_load(text)
+    assert set(data) == {"btlang", "system", "controllers", "tree"}
+    assert "\\n" in text
+
+
+def test_a_large_or_special_file_is_refused_before_it_is_read(tmp_path: Path) -> None:
+    import os
+
+    big = tmp_path / "big.xml"
+    with big.open("wb") as fh:
+        fh.truncate(50_000_000)  # 50 MB of nothing: refused from its size, never read
+    with pytest.raises(SpecSyntaxError, match="larger than"):
+        import_btcpp(big)
+    fifo = tmp_path / "fifo.xml"
+    os.mkfifo(fifo)
+    with pytest.raises(SpecSyntaxError, match="not a regular file"):
+        import_btcpp(fifo)
+    with pytest.raises(SpecSyntaxError, match="not a regular file"):
+        import_btcpp("/dev/zero")
+
+
+def test_many_leaves_of_one_name_import_in_linear_time(tmp_path: Path) -> None:
+    path = _xml(tmp_path, "    <ReactiveSequence>\n" + "      <Go/>\n" * 19_999 + "    </ReactiveSequence>")
+    start = time.perf_counter()
+    imported = import_btcpp(path)
+    assert time.perf_counter() - start < 10
+    names = [c["action"] for c in imported.data["tree"]["sequence"]]
+    assert len(set(names)) == 19_999 and names[:3] == ["Go", "Go_2", "Go_3"]
+
+
+@pytest.mark.parametrize("sidecar, message", [
+    ("leaves: {Go: 'x > 0'}", "leaf Go must be a mapping"),
+    ("leaves: [Go]", "leaves must be a mapping"),
+    ("leaves: {Go: {controller: [1]}}", "controller (a name)"),
+    ("controllers: [1]", "controllers must be a mapping"),
+])
+def test_a_sidecar_of_the_wrong_shape_is_a_clear_error(tmp_path: Path, sidecar: str, message: str) -> None:
+    path = _xml(tmp_path, "    <Go/>")
+    side = tmp_path / "side.yaml"
+    side.write_text(sidecar + "\n")
+    with pytest.raises(SpecValidationError, match=re.escape(message)) as err:
+        import_btcpp(path, side)
+    assert err.value.location.file == str(side)
