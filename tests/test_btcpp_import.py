@@ -49,7 +49,7 @@ def test_subtree_port_remapping_is_refused(tmp_path: Path) -> None:
 
 def test_text_from_the_xml_cannot_break_out_of_a_comment(tmp_path: Path) -> None:
     # BT.CPP's own script_parser_test tree has a newline in a port value; a crafted one could add keys.
-    path = _xml(tmp_path, '    <Go target="a&#10;guarantees: {unsafe: PWNED}"/>')
+    path = _xml(tmp_path, '    <Go target="a&#xA;guarantees: {unsafe: PWNED}"/>')
     text = to_yaml(import_btcpp(path), f"{path}\ninjected: true")
     data = yaml.safe_load(text)
     assert set(data) == {"btlang", "system", "controllers", "tree"}

@@ -139,7 +139,7 @@ def test_negative_definite_hull_is_exact() -> None:
     assert not negative_definite_hull(np.zeros((2, 2)), np.zeros((2, 2)))
 
 
-# --- the pendulum claims (PROTOTYPE.md design) ----------------------------------------------------
+# --- the pendulum claims ----------------------------------------------------------------------------
 yy, v, th, om, J = sp.symbols("y v theta omega J", real=True)
 U_M = 2
 Y_M = sp.pi**2 * (sp.pi + U_M)
@@ -182,7 +182,7 @@ def test_pendulum_track_box_is_not_invariant() -> None:
 
 
 def _filtered_safety_law():
-    # PROTOTYPE.md §1–2: damping towards downright rest, then the braking filter.
+    # The repaired safety law: damping towards downright rest, then the braking filter.
     E = om**2 / 2 + sp.cos(th) - 1
     s = yy + v * sp.Abs(v) / (2 * U_M)
     u_nom = -R(1, 10) * yy - R(6, 10) * v + R(1, 4) * sp.sin(th) + (1 + (E + 2)) * om * sp.cos(th)
