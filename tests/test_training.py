@@ -73,7 +73,7 @@ def test_bad_weights_files_give_clear_errors(tmp_path: Path) -> None:
         load_mlp(tmp_path / "none.npz")
     garbage = tmp_path / "garbage.npz"
     garbage.write_bytes(b"not a zip file at all")
-    with pytest.raises(MlpFormatError, match="not a readable"):
+    with pytest.raises(MlpFormatError, match="is not an .npz archive"):
         load_mlp(garbage)
     shaped = tmp_path / "shaped.npz"
     np.savez(shaped, W0=np.zeros((4, 3)), b0=np.zeros(3), W1=np.zeros((2, 1)), b1=np.zeros(1))
