@@ -119,3 +119,46 @@ def test_huge_spec_is_refused(tmp_path: Path) -> None:
     big.write_text("btlang: 1\nregions:\n  G: \"" + "x" * 10_000_000 + "\"\n")
     code, _, err = run("regions", str(big))
     assert code == 2 and "limit" in err
+
+
+# --- defaults that could mislead ------------------------------------------------------------------------
+ZERO_IN_O = """btlang 1
+state x in [-2, 2]
+input u in [-1, 1]
+dynamics {
+  x' = u
+}
+region O = x < 1
+controller c = 1
+tree sequence {
+  action go(c) success false
+}
+guarantees {
+  unsafe O
+}
+"""
+
+
+def test_the_default_start_is_never_a_state_of_the_unsafe_region(tmp_path) -> None:
+    import io
+
+    spec = tmp_path / "s.bt"
+    spec.write_text(ZERO_IN_O)
+    out = io.StringIO()
+    assert main(["simulate", str(spec), "--t-max", "1"], out, io.StringIO()) in (0, 1)
+    assert "start: a state of the start set B₀" in out.getvalue() and "entered O: no" in out.getvalue()
+
+
+def test_an_x0_outside_the_declared_bounds_abbreviations_and_a_compare_with_nothing_to_compare_are_errors(tmp_path) -> None:
+    import io
+
+    spec = tmp_path / "s.bt"
+    spec.write_text(ZERO_IN_O)
+    err = io.StringIO()
+    assert main(["simulate", str(spec), "--x0", "x=5"], io.StringIO(), err) == 2
+    assert "outside the bounds the spec declares" in err.getvalue()
+    assert main(["simulate", str(SPECS / "robot_door.bt"), "--samp", "20"], io.StringIO(), io.StringIO()) == 2
+    err = io.StringIO()
+    assert main(["simulate", str(SPECS / "robot_door.bt"), "--samples", "20", "--compare", "--t-max", "2"],
+                io.StringIO(), err) == 2
+    assert "has neither role" in err.getvalue()

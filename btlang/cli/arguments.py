@@ -20,7 +20,12 @@ EXIT_TERMINATED = 143  # and for SIGTERM
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse that reports usage errors with exit code 2 and our prefix."""
+    """argparse that reports usage errors with exit code 2 and our prefix, and takes options only
+    as written (no abbreviations: `--samp 200` is an error, not `--samples 200`)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.print_usage(sys.stderr)
@@ -97,6 +102,11 @@ def parse_x0(text: str, spec) -> "list[float]":  # type: ignore[no-untyped-def]
         if not getattr(value, "is_number", False) or not value.is_real or not value.is_finite:
             raise SpecValidationError(f"--x0: '{part}': the value of {name} must be a finite real number",
                                       Location("--x0"))
+        bounds = spec.states[name].bounds
+        if bounds is not None and not (bounds[0] <= value <= bounds[1]):
+            raise SpecValidationError(f"{name} = {float(value):.6g} is outside the bounds the spec declares for "
+                                      f"it, [{float(bounds[0]):.6g}, {float(bounds[1]):.6g}]", Location("--x0"),
+                                      "start inside them, or widen the state's bounds")
         values[name] = float(value)
     return [values[n] for n in spec.states]
 

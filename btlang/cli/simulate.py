@@ -136,6 +136,9 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
         for role in ("data_driven", "model_based"):
             if role in roles:
                 runs[f"{role} alone"] = spec.node(roles[role]).controller
+        if len(runs) == 1:
+            raise BtlangError("--compare runs the data-driven and model-based leaves alone next to the tree, and this "
+                              "tree has neither role: name them in guarantees.roles, or drop --compare")
     chunks = plan(args.samples, args.seed, args.chunk_size)
     spec_path = str(Path(args.spec).resolve())
     store = None
@@ -263,9 +266,20 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
 
     names = list(spec.states)
     x0 = np.array([parse_x0(args.x0, spec)]) if args.x0 else None
+    start_note = ""
     if x0 is None:
         g = spec.guarantees
         x0 = np.array([[float(g.safety_equilibrium.get(n, 0)) if g and g.safety_equilibrium else 0.0 for n in names]])
+        if g is not None and g.unsafe is not None and _in_region(spec, spec.regions[g.unsafe], x0[0]):
+            # The default start must not be a state the tree is not claimed to handle: one of B₀.
+            from btlang.check import Checker
+
+            where = g.start if g.start is not None else ~spec.regions[g.unsafe]
+            drawn = Checker(spec, samples=40).sample(where, 1, args.seed)
+            if len(drawn) == 0:
+                raise BtlangError("give --x0: the default start is in O and no state of the start set was found")
+            x0 = drawn[:1]
+            start_note = "  start: a state of the start set B₀ (the default start lies in O; give --x0 to choose)"
     if args.only is not None and args.only not in spec.controllers:
         raise BtlangError(f"--only: no controller named '{args.only}'")
     if args.integrator == "events":
@@ -293,6 +307,8 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
              "  time per leaf: " + ", ".join(f"{n} {t[0]:.1f} s" for n, t in res.leaf_time.items() if t[0] > 0),
              f"  switches: {int(res.switches[0])} (max {int(res.max_switches_per_second[0])} in any 1 s)",
              "  final state: " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, res.final[0]))]
+    if start_note:
+        lines.insert(1, start_note)
     if spec.period is not None:
         from btlang.sim.simulate import substeps
 
@@ -332,3 +348,13 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
 def _printable(text: str, limit: int = 200) -> str:
     """``text`` with control characters (escape sequences, newlines) shown escaped, and cut short."""
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text[:limit])
+
+
+def _in_region(spec: Any, predicate: Any, x: Any) -> bool:
+    """Is the state ``x`` in the region ``predicate`` (evaluated as the simulator does)?"""
+    import numpy as np
+
+    from btlang.regions.dispatch import vectorize_predicate
+
+    value = vectorize_predicate(spec.state_symbols, predicate)(*np.asarray(x, dtype=float))
+    return bool(np.asarray(value))
