@@ -21,7 +21,7 @@ run — the four things the command line does, as functions that return data.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,7 +53,7 @@ def regions_of(spec: Spec) -> CompiledTree:
 
 def verify(spec: Spec, samples: int | None = None, seed: int = 0, validated: bool = False, *,
            compiled: CompiledTree | None = None, executor: Executor | None = None, spec_path: str | Path | None = None,
-           chunk_size: int = CHUNK) -> Report:
+           chunk_size: int = CHUNK, progress: Callable[[str], None] | None = None) -> Report:
     """Every check that applies to ``spec`` (``btlang check``): ``report.holds`` is True only when
     every guarantee is proved or tested with no undischarged assumption. ``samples`` per tested
     claim (default: the spec's, else 200); ``validated`` also tries validated integration on the
@@ -62,8 +62,10 @@ def verify(spec: Spec, samples: int | None = None, seed: int = 0, validated: boo
     The tested claims' simulations can run on an ``executor`` (a process pool, Dask) in pieces of
     ``chunk_size`` starts; its workers load the spec from ``spec_path``. The verdicts do not depend
     on the executor or the number of workers."""
-    return Checker(spec, compiled, seed=seed, samples=samples, validated=validated, executor=executor,
-                   spec_path=str(spec_path) if spec_path is not None else None, chunk_size=chunk_size).run()
+    checker = Checker(spec, compiled, seed=seed, samples=samples, validated=validated, executor=executor,
+                      spec_path=str(spec_path) if spec_path is not None else None, chunk_size=chunk_size)
+    checker.progress = progress  # told each stage's name as it starts (the command line's status line)
+    return checker.run()
 
 
 @dataclass

@@ -162,3 +162,18 @@ def test_an_x0_outside_the_declared_bounds_abbreviations_and_a_compare_with_noth
     assert main(["simulate", str(SPECS / "robot_door.bt"), "--samples", "20", "--compare", "--t-max", "2"],
                 io.StringIO(), err) == 2
     assert "has neither role" in err.getvalue()
+
+
+def test_check_shows_its_stage_on_a_terminal_and_writes_no_frames_into_a_log() -> None:
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    tty, log = Terminal(), io.StringIO()
+    assert main(["check", str(SPECS / "robot_door.bt")], io.StringIO(), tty) == 0
+    shown = tty.getvalue()
+    assert "[check] well-formedness" in shown and "[check] the leaf graph" in shown and shown.endswith("\r\x1b[2K")
+    assert main(["check", str(SPECS / "robot_door.bt")], io.StringIO(), log) == 0
+    assert log.getvalue() == ""

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 from btlang.check.assumption3 import Assumption3
 from btlang.check.context import CheckContext
@@ -62,25 +62,36 @@ class Checker(CheckContext):
     the claims proved only for the continuous-time loop are marked as resting on that reading.
     """
 
+    progress: Callable[[str], None] | None = None  # told the name of each stage as it starts
+
+    def _stage(self, name: str) -> None:
+        if self.progress is not None:
+            self.progress(name)
+
     def run(self) -> Report:
         start = time.perf_counter()
+        self._stage("well-formedness")
         WellFormedness(self).run()
+        self._stage("tree safety" if self.spec.period is None else "sampled-loop safety")
         if self.spec.period is None:
             with self._reading("continuous-time"):
                 safety = TreeSafety(self).run()
         else:
             with self._reading("sampled"):
                 safety = SampledTreeSafety(self).run()
+        self._stage("leaf contracts")
         with self._reading("continuous-time"):
             contracts = Contracts(self).run()
         roles = TemplateShape(self).run()
         template = TemplateFacts()
         # The template's later stages need its regions; without them Assumption 2 says which to name.
         if roles is not None and roles.complete and TemplateMetadata(self, roles).run():
+            self._stage("the paper's Assumption 3")
             with self._reading("continuous-time", keep=SET_CLAIMS):
                 template = Assumption3(self, roles, contracts).run()
             Theorems(self, roles, template).run()
         # Convergence, composed from the activities the stages above established.
+        self._stage("the leaf graph")
         with self._reading("continuous-time"):
             LeafGraph(self, safety, contracts.activities + template.activities).run()
         self.report.seconds = time.perf_counter() - start

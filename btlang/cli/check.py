@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
@@ -71,6 +73,23 @@ def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
     }
 
 
+def stage_progress(stream: TextIO) -> Callable[[str | None], None] | None:
+    """On a terminal, one status line naming the stage `check` is in and the seconds so far,
+    rewritten in place and cleared at the end (None: not a terminal, so a log gets no frames)."""
+    if not getattr(stream, "isatty", lambda: False)():
+        return None
+    start = time.perf_counter()
+
+    def show(stage: str | None) -> None:
+        if stage is None:
+            stream.write("\r\x1b[2K")
+        else:
+            stream.write(f"\r\x1b[2K[check] {stage} … ({time.perf_counter() - start:.0f} s)")
+        stream.flush()
+
+    return show
+
+
 def cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:
     from btlang import api
 
@@ -78,12 +97,15 @@ def cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:
     samples = args.samples or (spec.guarantees.samples if spec.guarantees else 200)
     # The tested reach claims' simulations run on the campaign seam, in pieces of --chunk-size.
     executor = campaign_executor(args, math.ceil(samples / args.chunk_size))
+    progress = stage_progress(args.stderr) if args.format == "text" else None
     try:
         report = api.verify(spec, args.samples, args.seed, args.validated, executor=executor,
-                            spec_path=Path(args.spec).resolve(), chunk_size=args.chunk_size)
+                            spec_path=Path(args.spec).resolve(), chunk_size=args.chunk_size, progress=progress)
     finally:
         if executor is not None:
             shutdown(executor, cancel=True)
+        if progress is not None:
+            progress(None)
     text = json.dumps(check_json(report), indent=2, ensure_ascii=False) + "\n" if args.format == "json" \
         else check_text(report)
     write_output(text, args.out, stdout)
