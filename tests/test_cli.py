@@ -177,3 +177,17 @@ def test_check_shows_its_stage_on_a_terminal_and_writes_no_frames_into_a_log() -
     assert "[check] well-formedness" in shown and "[check] the leaf graph" in shown and shown.endswith("\r\x1b[2K")
     assert main(["check", str(SPECS / "robot_door.bt")], io.StringIO(), log) == 0
     assert log.getvalue() == ""
+
+
+def test_bt_text_in_a_yaml_file_and_a_bare_x0_get_messages_that_say_what_to_do(tmp_path) -> None:
+    import io
+    import shutil
+
+    wrong = tmp_path / "cart.yaml"
+    shutil.copy(SPECS / "cart_wall.bt", wrong)
+    err = io.StringIO()
+    assert main(["check", str(wrong)], io.StringIO(), err) == 2
+    assert "this is a .bt spec" in err.getvalue()
+    err = io.StringIO()
+    assert main(["simulate", str(SPECS / "cart_wall.bt"), "--x0", "T"], io.StringIO(), err) == 2
+    assert "is not name=value" in err.getvalue() and "--x0 'x=0.5, v=0'" in err.getvalue()

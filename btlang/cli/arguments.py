@@ -90,8 +90,11 @@ def parse_x0(text: str, spec) -> "list[float]":  # type: ignore[no-untyped-def]
 
     values = {name: 0.0 for name in spec.states}
     for part in filter(None, (p.strip() for p in text.split(","))):
-        name, _, expr = part.partition("=")
+        name, equals, expr = part.partition("=")
         name = name.strip()
+        if not equals:
+            raise SpecValidationError(f"--x0: '{part}' is not name=value", Location("--x0"),
+                                      "write the start as name=value pairs, e.g. --x0 'x=0.5, v=0' (other states 0)")
         if name not in spec.states:
             raise SpecValidationError(f"--x0: '{name}' is not a state", Location("--x0"))
 

@@ -79,7 +79,11 @@ def _yaml_error(err: yaml.YAMLError, file: str, lines: list[str]) -> SpecSyntaxE
     if mark is None:
         return SpecSyntaxError(f"YAML: {problem}", Location(file, None, None, None))
     line, col = mark.line + 1, mark.column + 1
-    return SpecSyntaxError(f"YAML: {problem}", Location(file, line, col, source_line(lines, line)))
+    hint = None
+    first = next((ln.strip() for ln in lines if ln.strip() and not ln.lstrip().startswith("#")), "")
+    if re.match(r"btlang\s+\d+$", first):
+        hint = "this is a .bt spec (it starts with `btlang 1`): name the file *.bt, or write YAML (`btlang: 1`)"
+    return SpecSyntaxError(f"YAML: {problem}", Location(file, line, col, source_line(lines, line)), hint)
 
 
 def _yaml_to_data(node: yaml.Node, path: DataPath, smap: SourceMap) -> Any:
