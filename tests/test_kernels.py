@@ -230,7 +230,7 @@ def _cli(*argv: str) -> tuple[int, str, str]:
 
 def test_simulate_with_the_numba_backend_prints_the_same_table() -> None:
     argv = ["simulate", str(SPECS / "learned_leaf.yaml"), "--samples", "40", "--t-max", "20", "--seed", "4",
-            "--check-samples", "10", "--quiet", "--workers", "1", "--compare"]
+            "--check-samples", "10", "--quiet", "--workers", "1"]
     code_a, out_a, _ = _cli(*argv)
     code_b, out_b, err_b = _cli(*argv, "--backend", "numba")
     assert code_a == code_b == 0, err_b
