@@ -105,7 +105,8 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 
 # The layers a spec goes through, lowest first; a module may import its own layer and those below.
 # The checker and the simulator are one layer: tested claims simulate, campaigns sample start sets.
-LAYERS = (("btlang.version", "btlang.errors", "btlang.mlp", "btlang.network", "btlang.onnx_import", "btlang.output",
+LAYERS = (("btlang.version", "btlang.errors", "btlang.mlp", "btlang.network", "btlang.onnx_import", "btlang.onnx_export",
+           "btlang.output",
            "btlang.kernels"), ("btlang.lang",), ("btlang.regions",),
           ("btlang.check", "btlang.sim"), ("btlang.learn", "btlang.interop"), ("btlang.api", "btlang.cli"),
           ("btlang", "btlang.__main__"))

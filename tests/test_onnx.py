@@ -261,3 +261,48 @@ def test_a_spec_naming_a_graph_btlang_cannot_run_gets_a_located_error(tmp_path: 
         resolve(load_text(text, str(path), "bt", path))
     assert "node 1 (Exp) is not an op btlang imports" in str(err.value)
     assert err.value.location.line == 11 and "docs/networks.md" in str(err.value.hint)
+
+
+# --- and back out: btlang's networks as ONNX ---------------------------------------------------------------
+def test_the_shipped_mlp_written_as_onnx_runs_the_same_in_btlang_and_onnxruntime(tmp_path: Path) -> None:
+    from btlang.mlp import load_mlp
+    from btlang.onnx_export import network_of_mlp, onnx_bytes
+
+    root = Path(__file__).resolve().parent.parent / "specs"
+    mlp = load_mlp(root / "pendulum" / "mlp.npz").with_scale(2.0)
+    path = tmp_path / "pendulum.onnx"
+    path.write_bytes(onnx_bytes(network_of_mlp(mlp)))
+    rng = np.random.default_rng(8)
+    X = rng.normal(size=(2000, mlp.n_inputs)) * 2
+    expected = mlp(X)
+    np.testing.assert_allclose(network_of_mlp(mlp)(X), expected, rtol=1e-12, atol=1e-12)
+    back = load_onnx(path)(X)            # float32 weights in the file
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    runtime = session.run(None, {"x": X.astype(np.float32)})[0]
+    assert np.max(np.abs(back - expected)) <= 1e-5 * 2 and np.max(np.abs(runtime - expected)) <= 1e-5 * 2
+
+
+def test_train_writes_onnx_checked_before_the_work(tmp_path: Path, capsys) -> None:
+    from btlang.cli import main
+
+    spec = Path(__file__).resolve().parent.parent / "specs" / "pendulum.yaml"
+    (tmp_path / "link.onnx").symlink_to(tmp_path / "elsewhere")
+    assert main(["train", str(spec), "--quick", "--out", str(tmp_path / "w.npz"), "--onnx",
+                 str(tmp_path / "link.onnx")]) == 2
+    assert "--onnx" in capsys.readouterr().err and not (tmp_path / "w.npz").exists()
+
+
+def test_train_quick_writes_an_onnx_file_that_is_the_trained_network(tmp_path: Path) -> None:
+    import io
+
+    from btlang.cli import main
+    from btlang.mlp import load_mlp
+
+    spec = Path(__file__).resolve().parent.parent / "specs" / "pendulum.yaml"
+    out = io.StringIO()
+    assert main(["train", str(spec), "--quick", "--out", str(tmp_path / "w.npz"), "--onnx", str(tmp_path / "w.onnx"),
+                 "--closed-loop", "2", "--quiet"], out, io.StringIO()) == 0
+    assert "the network as ONNX" in out.getvalue()
+    mlp = load_mlp(tmp_path / "w.npz").with_scale(2.0)
+    X = np.random.default_rng(1).normal(size=(500, mlp.n_inputs))
+    assert np.max(np.abs(load_onnx(tmp_path / "w.onnx")(X) - mlp(X))) <= 2e-5

@@ -160,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "it and the seed, not on the workers; more walks keep a cluster busy)")
     train.add_argument("--scheduler", help="run the walks on Dask: tcp://HOST:PORT, or local:N for a local cluster")
     train.add_argument("--out", help="weights file (default: the path the spec names)")
+    train.add_argument("--onnx", metavar="FILE", help="also write the trained network as ONNX (the onnx extra)")
     train.add_argument("--data", help="dataset .npz: reused if it exists, written otherwise")
     train.add_argument("--lr-decay", action="store_true",
                        help="cosine decay of the learning rate to 1e-5 (default: constant 1e-3, the paper's)")

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from btlang.errors import BtlangError
-from btlang.output import check_output_path, write_output
+from btlang.output import check_not_the_input, check_output_path, write_output
 from btlang.cli.arguments import EXIT_OK
 from btlang.cli.simulate import campaign_executor
 
@@ -89,6 +89,9 @@ def cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
             raise SpecValidationError(f"the mlp path of controller '{name}' ({ctrl.path}) points outside the spec's "
                                       f"folder {folder}; name the output with --out to write there")
     check_output_path(str(out), "--out")
+    if args.onnx:
+        check_not_the_input(args.onnx, args.spec, "--onnx")
+        check_output_path(args.onnx, "--onnx")
     # Every file train writes is checked before the work starts: the weights, their provenance
     # and the dataset (each is written atomically, never through a symlink).
     check_output_path(str(Path(out).with_suffix(".provenance.json")), "the provenance file")
@@ -159,6 +162,13 @@ def cmd_train(args: argparse.Namespace, stdout: TextIO) -> int:
                 stdout.write(f"  closed loop from {rows['starts']} starts {set_name}: " + "; ".join(
                     f"{run} reached G {r['reached_goal']}, entered O {r['entered_unsafe']}"
                     for run, r in rows.items() if run != "starts") + "\n")
+    if args.onnx:
+        from btlang.mlp import load_mlp
+        from btlang.onnx_export import network_of_mlp, onnx_bytes
+        from btlang.output import write_file
+
+        write_file(args.onnx, onnx_bytes(network_of_mlp(load_mlp(out).with_scale(scale))), "--onnx")
+        stdout.write(f"wrote {args.onnx} (the network as ONNX)\n")
     stdout.write(f"wrote {out} and {out.with_suffix('.provenance.json').name}: {provenance['trajectories']} "
                  f"trajectories, {provenance['pairs']} pairs, train MSE {provenance['train_mse']:.4e}, "
                  f"pair-split test MSE {provenance['test_mse']:.4e} (paper: 2.1445e-03 / 2.2745e-03)"
