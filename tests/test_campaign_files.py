@@ -135,12 +135,12 @@ def test_the_multinomial_paired_bootstrap_is_the_resampling_bootstrap() -> None:
     assert ours["high"] == pytest.approx(np.quantile(classic, 0.975), abs=0.01)
 
 
-def test_ten_million_starts_summarize_in_bounded_memory() -> None:
+@pytest.mark.parametrize("n", [1_000_000, pytest.param(10_000_000, marks=pytest.mark.slow)])
+def test_a_large_campaign_summarizes_in_bounded_memory(n: int) -> None:
     import tracemalloc
 
     from btlang.sim.campaign import summarize
 
-    n = 10_000_000
     rng = np.random.default_rng(0)
     run = {"time_to_goal": np.where(rng.random(n) < 0.9, rng.exponential(5.0, n), np.nan),
            "in_goal_at_end": rng.random(n) < 0.9, "entered_unsafe": np.zeros(n, dtype=bool),
@@ -153,7 +153,9 @@ def test_ten_million_starts_summarize_in_bounded_memory() -> None:
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert summary["starts"] == n
-    assert peak < 0.75 * 2**30  # a resampling bootstrap (1000 × 10⁷ indices) would need ~80 GB
+    # A few passes over the arrays (0.4 GB at 10⁷ starts); a resampling bootstrap (1000 × n
+    # indices) would need 8 GB at 10⁶ and 80 GB at 10⁷.
+    assert peak < 0.75 * 2**30 * n / 10_000_000
 
 
 # --- the scheduler: its address checked first, its handshake bounded in time ---------------------------
