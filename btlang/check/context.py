@@ -109,17 +109,26 @@ class CheckContext:
             self._fields[key] = self._field_under(controller, with_cost)
         return dict(self._fields[key])
 
-    def _field_under(self, controller: str | None, with_cost: bool) -> dict[sp.Symbol, Any]:
-        spec = self.spec
-        ctrl = spec.controllers[controller] if controller else None
-        subs = {}
-        for name, inp in spec.inputs.items():
-            if ctrl is None or not isinstance(ctrl, ExpressionController):
-                return {}
-            u = ctrl.outputs[name]  # type: ignore[union-attr]
+    def held_inputs(self, controller: str | None) -> list[Any] | None:
+        """The inputs a closed-form controller gives, saturated to their bounds, in the spec's
+        input order (None for a network or no controller)."""
+        ctrl = self.spec.controllers.get(controller) if controller else None
+        if not isinstance(ctrl, ExpressionController):
+            return None
+        out = []
+        for name, inp in self.spec.inputs.items():
+            u = ctrl.outputs[name]
             if inp.bounds is not None:
                 u = sp.Min(sp.Max(u, inp.bounds[0]), inp.bounds[1])
-            subs[inp.symbol] = u
+            out.append(u)
+        return out
+
+    def _field_under(self, controller: str | None, with_cost: bool) -> dict[sp.Symbol, Any]:
+        spec = self.spec
+        held = self.held_inputs(controller)
+        if held is None:
+            return {}
+        subs = {inp.symbol: u for inp, u in zip(spec.inputs.values(), held)}
         return {st.symbol: spec.dynamics[n].xreplace(subs) for n, st in spec.states.items()
                 if with_cost or not st.cost}
 

@@ -13,7 +13,6 @@ from numpy.typing import NDArray
 
 from btlang.check.facts import Stage
 from btlang.check.report import assumed_unknown, timed
-from btlang.lang.spec import ExpressionController
 from region_checker import Result, Verdict
 from region_checker.evaluate import float_function
 
@@ -317,15 +316,9 @@ class SampledStage(Stage):
 
         assert self.ctx.domain is not None
         spec = self.ctx.spec
-        ctrl = spec.controllers.get(controller) if controller else None
-        if ctrl is None or not isinstance(ctrl, ExpressionController):
+        controls = self.ctx.held_inputs(controller)
+        if controls is None:
             return _with(tested, "validated integration: not tried (the controller is not an expression)")
-        controls = []
-        for name, inp in spec.inputs.items():
-            u = ctrl.outputs[name]
-            if inp.bounds is not None:
-                u = sp.Min(sp.Max(u, inp.bounds[0]), inp.bounds[1])
-            controls.append(u)
         try:
             loop = SampledLoop(self.ctx.domain.symbols, [spec.dynamics[n] for n in spec.states],
                                [i.symbol for i in spec.inputs.values()], controls, 0.01)

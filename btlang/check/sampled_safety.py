@@ -30,6 +30,7 @@ state out of B₀ within one tick, certified by the validated enclosure of that 
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -38,7 +39,6 @@ import sympy as sp
 from btlang.check.context import affine_in
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
-from btlang.lang.spec import ExpressionController
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
 from region_checker.evaluate import constant_interval, exact_truth, float_function
@@ -198,7 +198,7 @@ class SampledTreeSafety(Stage):
             possible, surely = regions if regions is not None else (sp.true, sp.false)
             node = leaf.node
             field = self.ctx.field_under(node.controller, with_cost=True) if node.kind == "action" else None
-            held = _held_inputs(self.ctx.spec, node.controller) if node.kind == "action" and node.controller else None
+            held = self.ctx.held_inputs(node.controller) if node.kind == "action" and node.controller else None
             out.append((node.name, possible, field or None, surely, held if field else None))
         return out
 
@@ -228,7 +228,7 @@ class SampledTreeSafety(Stage):
         f = [float_function(states + inputs, e) for e in dyn]
         hfun = float_function(states, hj)
         # ... and, to prove it, the input exactly: the saturated closed form, or the network's value.
-        held = _held_inputs(spec, node.controller)
+        held = ctx.held_inputs(node.controller)
         steps = 64
         bounds = [i.bounds for i in spec.inputs.values() if i.bounds is not None]  # all bounded (checked above)
         for x0, u, r in zip(candidates, U, raw):
@@ -295,8 +295,16 @@ class _TickBounds:
         self.inputs, self.u_box = inputs, u_box  # the exact input bounds
         self._N: float | None = None
 
+    @functools.cached_property
+    def _margin(self) -> Any | None:
+        return self._build_margin()
+
     def margin(self) -> Any | None:
-        """The input-box margin, or None when an input enters the dynamics non-affinely."""
+        """The input-box margin, or None when an input enters the dynamics non-affinely (built
+        once per constraint: every leaf asks for it)."""
+        return self._margin
+
+    def _build_margin(self) -> Any | None:
         if not affine_in(self.g1, self.inputs):
             return None
         A = self.g1.xreplace({u: 0 for u in self.inputs})
@@ -337,20 +345,6 @@ def _not_periodic(exprs: list[Any], D: Any) -> str | None:
                 return (f"{sp.sstr(e)[:80]} is not proved 2π-periodic in the angle {s.name}: the one-tick bound takes "
                         f"{s.name} in [−π, π], where it wraps")
     return None
-
-
-def _held_inputs(spec: Any, controller: str) -> list[Any] | None:
-    """The inputs a closed-form controller holds, saturated to their bounds (None for a network)."""
-    ctrl = spec.controllers[controller]
-    if not isinstance(ctrl, ExpressionController):
-        return None
-    out = []
-    for name, inp in spec.inputs.items():
-        u = ctrl.outputs[name]
-        if inp.bounds is not None:
-            u = sp.Min(sp.Max(u, inp.bounds[0]), inp.bounds[1])
-        out.append(u)
-    return out
 
 
 def _closure(hj: Any, dynamics: dict[Any, Any]) -> list[Any]:

@@ -99,40 +99,37 @@ class _BtToData(Transformer):  # type: ignore[type-arg]
     def mlp_precision(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("precision", self._tok(children[0]))
 
-    def ctrl_mlp(self, meta: Any, children: list[Any]) -> dict[str, Any]:
+    def _file_controller(self, key: str, meta: Any, children: list[Any]) -> dict[str, Any]:
+        """``mlp "w.npz" ...`` or ``onnx "n.onnx" ...``: the file (located) and its options, once each."""
         path, *opts = children
-        out: dict[str, Any] = {"mlp": _Located(str(path)[1:-1], self._loc(path.start_pos + 1))}
-        for key, value in opts:
-            if key in out:
-                raise SpecValidationError(f"`{key}` given twice", self._loc(meta.start_pos))
-            out[key] = value
+        out: dict[str, Any] = {key: _Located(str(path)[1:-1], self._loc(path.start_pos + 1))}
+        for option, value in opts:
+            if option in out:
+                raise SpecValidationError(f"`{option}` given twice", self._loc(meta.start_pos))
+            out[option] = value
         return out
 
-    def onnx_outputs(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+    def ctrl_mlp(self, meta: Any, children: list[Any]) -> dict[str, Any]:
+        return self._file_controller("mlp", meta, children)
+
+    def ctrl_onnx(self, meta: Any, children: list[Any]) -> dict[str, Any]:
+        return self._file_controller("onnx", meta, children)
+
+    def _outputs(self, children: list[Any]) -> dict[str, Any]:
         outputs: dict[str, Any] = {}
         for name, value in children:
             self._dup(outputs, name, "output")
             outputs[name] = value
-        return ("outputs", outputs)
+        return outputs
 
-    def ctrl_onnx(self, meta: Any, children: list[Any]) -> dict[str, Any]:
-        path, *opts = children
-        out: dict[str, Any] = {"onnx": _Located(str(path)[1:-1], self._loc(path.start_pos + 1))}
-        for key, value in opts:
-            if key in out:
-                raise SpecValidationError(f"`{key}` given twice", self._loc(meta.start_pos))
-            out[key] = value
-        return out
+    def onnx_outputs(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
+        return ("outputs", self._outputs(children))
 
     def output_eq(self, meta: Any, children: list[Any]) -> tuple[_Located, Any]:
         return (self._tok(children[0]), children[1])
 
     def ctrl_outputs(self, meta: Any, children: list[Any]) -> dict[str, Any]:
-        outputs: dict[str, Any] = {}
-        for name, value in children:
-            self._dup(outputs, name, "output")
-            outputs[name] = value
-        return {"outputs": outputs}
+        return {"outputs": self._outputs(children)}
 
     def controller_decl(self, meta: Any, children: list[Any]) -> tuple[str, Any]:
         return ("controller", (self._tok(children[0]), children[1]))
