@@ -92,7 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="execute the tree on the plant (single run or Monte Carlo)")
     sim.add_argument("spec")
-    sim.add_argument("--x0", help="start state, e.g. 'theta=pi' (other states 0; default: the safety equilibrium)")
+    sim.add_argument("--x0", help="start state, e.g. 'theta=pi' (other states 0; default: the safety equilibrium, "
+                                  "or a state of the start set when that lies in O)")
     sim.add_argument("--t-max", type=finite_in(0.0, MAX_T), default=150.0, help=f"simulated time (s, at most {MAX_T:g})")
     sim.add_argument("--dt", type=finite_in(MIN_DT, MAX_DT, strict_lo=False), default=0.01,
                      help=f"BT tick period and RK4 step (zero-order hold; {MIN_DT:g} to {MAX_DT:g} s)")
