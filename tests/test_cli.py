@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -191,3 +192,20 @@ def test_bt_text_in_a_yaml_file_and_a_bare_x0_get_messages_that_say_what_to_do(t
     err = io.StringIO()
     assert main(["simulate", str(SPECS / "cart_wall.bt"), "--x0", "T"], io.StringIO(), err) == 2
     assert "is not name=value" in err.getvalue() and "--x0 'x=0.5, v=0'" in err.getvalue()
+
+
+def test_every_option_has_help_and_the_exit_codes_are_in_the_help() -> None:
+    import argparse
+
+    from btlang.cli.app import build_parser
+    from btlang.cli.arguments import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, EXIT_TERMINATED
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    silent = [(name, action.dest) for name, sub in commands.choices.items() for action in sub._actions
+              if not action.help]
+    assert silent == []
+    text = parser.format_help()
+    for code in (EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED, EXIT_TERMINATED):
+        assert re.search(rf"^  {code} +\S", text, re.M), code
+    assert "--version" in text

@@ -222,7 +222,8 @@ class SampledTreeSafety(Stage):
         assert list(D.symbols) == states
         sim = ctx.simulator()
         # The held input each candidate gets, as the interpreter computes it (to find the exit) ...
-        raw = sim.controllers.rows(node.controller, candidates, None)
+        with np.errstate(invalid="ignore"):  # a law undefined somewhere gives NaN there, skipped below
+            raw = sim.controllers.rows(node.controller, candidates, None)
         U = sim.plant.saturate(raw)
         dyn = [spec.dynamics[n] for n in spec.states]
         f = [float_function(states + inputs, e) for e in dyn]
@@ -232,6 +233,8 @@ class SampledTreeSafety(Stage):
         steps = 64
         bounds = [i.bounds for i in spec.inputs.values() if i.bounds is not None]  # all bounded (checked above)
         for x0, u, r in zip(candidates, U, raw):
+            if not np.all(np.isfinite(u)):  # no held input, so no sampled trajectory from x0
+                continue
             # A fine RK4 sweep of the tick proposes the exit time; the enclosure proves it.
             x = np.array(x0, float)
             for k in range(1, steps + 1):

@@ -13,7 +13,9 @@ from typing import TextIO
 
 from btlang.version import __version__
 from btlang.errors import BtlangError
-from btlang.cli.arguments import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_TERMINATED, MAX_DT, MAX_SAMPLES, MAX_SEED, MAX_T, MIN_DT, Parser, count_in, finite_in
+from btlang.lang.names import MAX_CONSTANT_BITS
+from btlang.cli.arguments import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, EXIT_TERMINATED, MAX_DT, MAX_SAMPLES,
+                                  MAX_SEED, MAX_T, MIN_DT, PLOT_SUFFIXES, Parser, count_in, finite_in)
 from btlang.cli.certify import cmd_certify
 from btlang.cli.check import cmd_check
 from btlang.cli.convert import cmd_export, cmd_fmt, cmd_import, cmd_schema
@@ -22,28 +24,46 @@ from btlang.cli.simulate import cmd_report, cmd_simulate
 from btlang.cli.train import cmd_train
 
 
+PRINTED_DIGITS_LIMIT = 4 * MAX_CONSTANT_BITS * 30103 // 100_000  # four of the largest constants a spec may declare
+SPEC_HELP = "the spec: a .yaml or .bt file"
+OUT_HELP = "write the output here instead of standard output (a new or regular file, never through a symlink)"
+FORMAT_HELP = "text for people (default) or json for programs"
+SEED_HELP = "seed of every random draw, so a run can be repeated exactly (default 0)"
+PLOT_FORMATS = ", ".join(PLOT_SUFFIXES)
+EXIT_CODES = f"""exit codes:
+  {EXIT_OK}    done; for check: every guarantee holds (proved or tested, nothing resting on an assumption)
+  {EXIT_FAILED}    check: a guarantee is refuted, unknown or rests on an undischarged assumption;
+       simulate: a safety check is refuted and --force is not given (nothing runs); otherwise 0
+       whatever the runs show (the output reports them);
+       report: the campaign is unfinished; certify: no certificate was proved
+  {EXIT_INVALID}    invalid input: a spec, option or file with a located message, nothing written
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C); finished campaign chunks are kept
+  {EXIT_TERMINATED}  terminated (SIGTERM), as for Ctrl-C"""
+
 # The cycle collector's thresholds for the program (see run()): collections about 70x rarer.
 GC_THRESHOLDS = (50_000, 20, 20)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = Parser(prog="btlang", description="Continuous-time behavior trees with guarantees.")
+    p = Parser(prog="btlang", description="Continuous-time behavior trees with guarantees.", epilog=EXIT_CODES,
+               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"btlang {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     fmt = sub.add_parser("fmt", help="convert a spec between YAML and .bt")
-    fmt.add_argument("spec")
-    fmt.add_argument("--to", choices=["bt", "yaml"], required=True)
-    fmt.add_argument("-o", "--out", help="write here instead of standard output")
+    fmt.add_argument("spec", help=SPEC_HELP)
+    fmt.add_argument("--to", choices=["bt", "yaml"], required=True, help="the format to write")
+    fmt.add_argument("-o", "--out", help=OUT_HELP + " (never the spec itself)")
     fmt.set_defaults(run=cmd_fmt)
 
     schema = sub.add_parser("schema", help="print the JSON Schema of the YAML format")
-    schema.add_argument("-o", "--out")
+    schema.add_argument("-o", "--out", help=OUT_HELP)
     schema.set_defaults(run=cmd_schema)
 
     regions = sub.add_parser("regions", help="influence regions, pathways and operating regions")
-    regions.add_argument("spec")
-    regions.add_argument("--format", choices=["text", "latex", "json"], default="text")
+    regions.add_argument("spec", help=SPEC_HELP)
+    regions.add_argument("--format", choices=["text", "latex", "json"], default="text",
+                         help="text (default), latex, or json for programs")
     level = regions.add_mutually_exclusive_group()
     level.add_argument("--abstract", dest="level", action="store_const", const="abstract",
                        help="in terms of named regions and leaf atoms (default)")
@@ -52,33 +72,33 @@ def build_parser() -> argparse.ArgumentParser:
     level.add_argument("--metadata", dest="level", action="store_const", const="metadata",
                        help="in terms of each leaf's R_i, S_i, F_i, before simplification")
     regions.set_defaults(level="abstract")
-    regions.add_argument("-o", "--out")
+    regions.add_argument("-o", "--out", help=OUT_HELP)
     regions.set_defaults(run=cmd_regions)
 
     export = sub.add_parser("export", help="the tree for another runtime (BehaviorTree.CPP v4 XML, for Groot2 too)")
-    export.add_argument("spec")
-    export.add_argument("--to", choices=["btcpp"], required=True)
-    export.add_argument("-o", "--out")
+    export.add_argument("spec", help=SPEC_HELP)
+    export.add_argument("--to", choices=["btcpp"], required=True, help="the runtime: btcpp (BehaviorTree.CPP v4 XML)")
+    export.add_argument("-o", "--out", help=OUT_HELP)
     export.set_defaults(run=cmd_export)
 
     imp = sub.add_parser("import", help="a BehaviorTree.CPP v4 XML file as a btlang spec skeleton")
-    imp.add_argument("xml")
+    imp.add_argument("xml", help="the BehaviorTree.CPP v4 XML file")
     imp.add_argument("--regions", help="sidecar YAML: system, regions, controllers, guarantees and, under "
                                        "leaves:, each leaf's success/failure/controller")
-    imp.add_argument("-o", "--out")
+    imp.add_argument("-o", "--out", help=OUT_HELP)
     imp.set_defaults(run=cmd_import)
 
     graph = sub.add_parser("graph", help="the tree as Graphviz DOT or Mermaid")
-    graph.add_argument("spec")
-    graph.add_argument("--format", choices=["dot", "mermaid"], default="dot")
-    graph.add_argument("-o", "--out")
+    graph.add_argument("spec", help=SPEC_HELP)
+    graph.add_argument("--format", choices=["dot", "mermaid"], default="dot", help="Graphviz dot (default) or Mermaid")
+    graph.add_argument("-o", "--out", help=OUT_HELP)
     graph.set_defaults(run=cmd_graph)
     chk = sub.add_parser("check", help="establish the paper's assumptions and theorems for a spec")
-    chk.add_argument("spec")
-    chk.add_argument("--format", choices=["text", "json"], default="text")
+    chk.add_argument("spec", help=SPEC_HELP)
+    chk.add_argument("--format", choices=["text", "json"], default="text", help=FORMAT_HELP)
     chk.add_argument("--samples", type=count_in(1, MAX_SAMPLES),
                      help="samples/simulations for tested checks (default: the spec's)")
-    chk.add_argument("--seed", type=count_in(0, MAX_SEED), default=0)
+    chk.add_argument("--seed", type=count_in(0, MAX_SEED), default=0, help=SEED_HELP)
     chk.add_argument("--validated", action="store_true",
                      help="also try to prove the tested reach claims by validated integration (slower)")
     chk.add_argument("--workers", type=count_in(1, 1024),
@@ -87,11 +107,11 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--scheduler", help="run the tested checks' simulations on Dask: tcp://HOST:PORT, or local:N")
     chk.add_argument("--chunk-size", type=count_in(1, MAX_SAMPLES), default=10_000,
                      help="starts per piece of a tested check (default 10 000)")
-    chk.add_argument("-o", "--out")
+    chk.add_argument("-o", "--out", help=OUT_HELP)
     chk.set_defaults(run=cmd_check)
 
     sim = sub.add_parser("simulate", help="execute the tree on the plant (single run or Monte Carlo)")
-    sim.add_argument("spec")
+    sim.add_argument("spec", help=SPEC_HELP)
     sim.add_argument("--x0", help="start state, e.g. 'theta=pi' (other states 0; default: the safety equilibrium, "
                                   "or a state of the start set when that lies in O)")
     sim.add_argument("--t-max", type=finite_in(0.0, MAX_T), default=150.0, help=f"simulated time (s, at most {MAX_T:g})")
@@ -108,13 +128,13 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--starts", help="Monte Carlo: a region to draw starts from (default: outside O)")
     sim.add_argument("--compare", action="store_true", help="also run each controller alone from the same starts")
     sim.add_argument("--only", help="single run: drive the plant with this controller alone (no tree)")
-    sim.add_argument("--seed", type=count_in(0, MAX_SEED), default=0)
+    sim.add_argument("--seed", type=count_in(0, MAX_SEED), default=0, help=SEED_HELP)
     sim.add_argument("--check-samples", type=count_in(1, MAX_SAMPLES), default=40,
                      help="samples for the checks run first")
     sim.add_argument("--force", action="store_true", help="simulate even if a check is refuted")
     sim.add_argument("--trace", help="write the trace (.csv, .npz or .json)")
-    sim.add_argument("--plot", help="write a figure (.png; needs the plot extra)")
-    sim.add_argument("--format", choices=["text", "json"], default="text")
+    sim.add_argument("--plot", help=f"write a figure ({PLOT_FORMATS}; needs the plot extra)")
+    sim.add_argument("--format", choices=["text", "json"], default="text", help=FORMAT_HELP)
     sim.add_argument("--quiet", action="store_true", help="no progress output")
     sim.add_argument("--workers", type=count_in(1, 1024),
                      help="Monte Carlo: local worker processes (default: one per core, when there are several "
@@ -126,41 +146,41 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--chunk-size", type=count_in(1, MAX_SAMPLES), default=10_000,
                      help="Monte Carlo: starts per chunk (default 10 000; it fixes the chunks' seeds, so a "
                           "different size draws different starts)")
-    sim.add_argument("-o", "--out")
+    sim.add_argument("-o", "--out", help=OUT_HELP)
     sim.set_defaults(run=cmd_simulate)
 
     rep = sub.add_parser("report", help="summarize a campaign folder (simulate --campaign DIR) from its files")
-    rep.add_argument("campaign", metavar="DIR")
-    rep.add_argument("--format", choices=["text", "json"], default="text")
-    rep.add_argument("--plot", help="write the campaign's figures (.png; needs the plot extra)")
-    rep.add_argument("-o", "--out")
+    rep.add_argument("campaign", metavar="DIR", help="the folder simulate --campaign DIR wrote")
+    rep.add_argument("--format", choices=["text", "json"], default="text", help=FORMAT_HELP)
+    rep.add_argument("--plot", help=f"write the campaign's figures ({PLOT_FORMATS}; needs the plot extra)")
+    rep.add_argument("-o", "--out", help=OUT_HELP)
     rep.set_defaults(run=cmd_report)
 
     cert = sub.add_parser("certify", help="synthesize a ranking certificate for a leaf, verified as check does")
-    cert.add_argument("spec")
+    cert.add_argument("spec", help=SPEC_HELP)
     cert.add_argument("--leaf", required=True, help="the action to certify")
     cert.add_argument("--from", dest="start", help="a region name: the start set B (default: the leaf's fts B, "
                       "else the tree's start set)")
     cert.add_argument("--exits", action="store_true",
                       help="certify the weaker contract: reaches its success region or leaves B (B need not be "
                            "invariant; what a preempted leaf's turn needs)")
-    cert.add_argument("--seed", type=count_in(0, MAX_SEED), default=0)
+    cert.add_argument("--seed", type=count_in(0, MAX_SEED), default=0, help=SEED_HELP)
     cert.add_argument("-o", "--out", help="write a copy of the spec with the contract")
     cert.set_defaults(run=cmd_certify)
 
     train = sub.add_parser("train", help="train a spec's mlp controller from optimal trajectories")
-    train.add_argument("spec")
+    train.add_argument("spec", help=SPEC_HELP)
     train.add_argument("--controller", help="which mlp controller (default: the first)")
     train.add_argument("--quick", action="store_true", help="a few trajectories and iterations (smoke run)")
     train.add_argument("--trajectories", type=int, help="optimal trajectories to generate (default 348)")
     train.add_argument("--iterations", type=int, help="Adam iterations (default 354918, the paper's)")
-    train.add_argument("--seed", type=count_in(0, MAX_SEED), default=0)
+    train.add_argument("--seed", type=count_in(0, MAX_SEED), default=0, help=SEED_HELP)
     train.add_argument("--workers", type=count_in(1, 1024), default=2, help="local processes for the walks")
     train.add_argument("--walks", type=count_in(1, 10_000), default=2,
                        help="seeded random walks the trajectories are split over (default 2; the data depend on "
                             "it and the seed, not on the workers; more walks keep a cluster busy)")
     train.add_argument("--scheduler", help="run the walks on Dask: tcp://HOST:PORT, or local:N for a local cluster")
-    train.add_argument("--out", help="weights file (default: the path the spec names)")
+    train.add_argument("-o", "--out", help="weights file (default: the path the spec names)")
     train.add_argument("--onnx", metavar="FILE", help="also write the trained network as ONNX (the onnx extra)")
     train.add_argument("--data", help="dataset .npz: reused if it exists, written otherwise")
     train.add_argument("--lr-decay", action="store_true",
@@ -188,7 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--split", choices=["trajectories", "pairs"], default="trajectories",
                        help="trajectories (default): hold out 10 %% of the trajectories whole, then the paper's "
                             "90/10 of the remaining pairs, and report both; pairs: the paper's split alone")
-    train.add_argument("--quiet", action="store_true")
+    train.add_argument("--quiet", action="store_true", help="no progress output")
     train.set_defaults(run=cmd_train)
     return p
 
@@ -203,7 +223,12 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
     except SystemExit as exc:
         return int(exc.code) if isinstance(exc.code, int) else EXIT_INVALID
     args.stderr = err
+    digits = sys.get_int_max_str_digits()
     try:
+        # Exact constants are bounded where they are declared (MAX_CONSTANT_BITS per named value);
+        # printing one, or a quotient simplification builds from a few, may pass Python's default
+        # 4 300-digit guard against unbounded conversions.
+        sys.set_int_max_str_digits(max(digits, PRINTED_DIGITS_LIMIT))
         code: int = args.run(args, out)
         return code
     except BtlangError as exc:
@@ -221,6 +246,8 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
     except KeyboardInterrupt:  # Ctrl-C: what was written stays whole (atomic writes), nothing else
         err.write("btlang: interrupted\n")
         return EXIT_INTERRUPTED
+    finally:
+        sys.set_int_max_str_digits(digits)
 
 
 class Terminated(KeyboardInterrupt):
@@ -241,10 +268,9 @@ def run() -> int:
       the interpreter's shutdown would still walk it all with the collector. ``atexit``
       handlers, flushing and the exit code are unchanged.
 
-    ``benchmarks/bench_regions.py`` prints ``btlang regions`` on a 1 000-node tree both ways:
-    1.22 s against 1.86 s, of which collection 0.08 against 0.23 s and shutdown 0.04 against
-    0.50 s (one run). Not done in :func:`main`, which tests and library users call many times in
-    one process, where frozen garbage would stay."""
+    ``benchmarks/bench_regions.py`` times ``btlang regions`` on a 1 000-node tree both ways
+    (collection and shutdown separately). Not done in :func:`main`, which tests and library users
+    call many times in one process, where frozen garbage would stay."""
     gc.set_threshold(*GC_THRESHOLDS)
     signal.signal(signal.SIGTERM, _terminate)
     code = main()

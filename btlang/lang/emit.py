@@ -15,6 +15,7 @@ from btlang.lang.document import (
     Action, Condition, Document, Fallback, Guarantees, MlpController, OnnxController, OutputsController, Sequence,
     Switching, TreeNode,
 )
+from btlang.lang.source import YAML_RECURSION_LIMIT, recursion_limit
 
 
 # --- YAML -------------------------------------------------------------------------------------
@@ -71,8 +72,9 @@ def document_data(doc: Document) -> dict[str, Any]:
 
 
 def to_yaml(doc: Document) -> str:
-    return yaml.dump(document_data(doc), Dumper=_Dumper, sort_keys=False, allow_unicode=True,
-                     width=100, default_flow_style=None)
+    with recursion_limit(YAML_RECURSION_LIMIT):  # as deep a tree as the readers accept
+        return yaml.dump(document_data(doc), Dumper=_Dumper, sort_keys=False, allow_unicode=True,
+                         width=100, default_flow_style=None)
 
 
 # --- .bt --------------------------------------------------------------------------------------

@@ -250,6 +250,17 @@ class ExpressionBuilder:
             )
         return Typed(value, False)
 
+    def require_real(self, value: sp.Expr, node: Tree) -> None:
+        """Refuse a root or logarithm that sympy can show is never real for real states
+        (``sqrt(-x**2 - 1)``): no controller or field can use it, and sympy's Min and Max would
+        fail on it later, far from the text."""
+        if value.free_symbols and value.is_extended_real is False:  # constants: checked() says it
+            raise SpecValidationError(
+                "expression is never real for real states (a root or logarithm of a negative "
+                "quantity)", self.at(node),
+                "keep sqrt and log arguments non-negative on the states' range",
+            )
+
     # --- handlers, one per grammar alias -------------------------------------------------------
     def _expression(self, node: Tree) -> Typed:
         return self.build(node.children[0])
@@ -305,7 +316,17 @@ class ExpressionBuilder:
                 f"{name}() takes {wanted} arguments, got {count}", self.at(token)
             )
         args = [self.number(a) for a in arg_nodes]
-        return self.checked(make(args), node)
+        try:
+            value = make(args)
+        except ValueError:
+            # sympy's Min/Max refuse an argument they can tell is not real
+            raise SpecValidationError(
+                f"an argument of {name}() is never real", self.at(node),
+                "keep sqrt and log arguments non-negative on the states' range",
+            ) from None
+        if name in ("sqrt", "log"):
+            self.require_real(value, node)
+        return self.checked(value, node)
 
     def _neg(self, node: Tree) -> Typed:
         return self.checked(-self.number(node.children[0]), node)
@@ -352,7 +373,10 @@ class ExpressionBuilder:
                 raise SpecValidationError("constant power is too large", self.at(node))
         if base == 0 and exponent.is_Number and exponent < 0:
             raise SpecValidationError("division by zero (0 to a negative power)", self.at(node))
-        return self.checked(sp.Pow(base, exponent), node)
+        value = sp.Pow(base, exponent)
+        if not (exponent.is_integer or base.is_constant()):
+            self.require_real(value, node)
+        return self.checked(value, node)
 
     def _compare(self, node: Tree) -> Typed:
         children = node.children

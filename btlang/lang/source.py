@@ -7,6 +7,9 @@ counterexample — points at the line and column it comes from.
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,6 +19,23 @@ from btlang.lang.document import Document
 MAX_SPEC_BYTES = 1_000_000
 
 DataPath = tuple[str | int, ...]
+
+# PyYAML composes and emits nested collections by recursion, a few frames per level: Python's
+# default limit stops at ~250 levels, below a tree of the deepest allowed nesting (a tree level is
+# a mapping and a sequence). Pure-Python frames use no C stack in CPython 3.11+, so a higher limit
+# while PyYAML works is safe; past it the error is located.
+YAML_RECURSION_LIMIT = 8000
+
+
+@contextmanager
+def recursion_limit(limit: int) -> Iterator[None]:
+    """Python's recursion limit raised to at least ``limit`` for the block."""
+    old = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(old, limit))
+    try:
+        yield
+    finally:
+        sys.setrecursionlimit(old)
 
 
 @dataclass

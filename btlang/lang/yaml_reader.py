@@ -7,15 +7,12 @@ only where YAML 1.2's core schema says so; nesting past the tree limit is a loca
 from __future__ import annotations
 
 import re
-import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
 import yaml
 
 from btlang.errors import Location, SpecSyntaxError, SpecValidationError
-from btlang.lang.source import DataPath, SourceMap, checked_lines, source_line
+from btlang.lang.source import YAML_RECURSION_LIMIT, DataPath, SourceMap, checked_lines, recursion_limit, source_line
 
 class _NoAliasLoader(yaml.SafeLoader):
     """Safe YAML without anchors/aliases: no "billion laughs", and every node has one position."""
@@ -131,22 +128,7 @@ def _node_location(node: yaml.Node, smap: SourceMap) -> Location:
 _CONSTRUCTOR = yaml.SafeLoader("")
 
 
-# PyYAML composes nested collections by recursion, a few frames per level: Python's default limit
-# stops at ~250 levels, below a tree of MAX_TREE_LEVELS (a tree level is a mapping and a sequence).
-# Pure-Python frames use no C stack in CPython 3.11+, so a higher limit while composing is safe;
-# past it the error is located.
-YAML_RECURSION_LIMIT = 8000
 MAX_TREE_LEVELS = 200   # control nodes inside control nodes (as deep as expressions may nest)
-
-
-@contextmanager
-def _recursion_limit(limit: int) -> Iterator[None]:
-    old = sys.getrecursionlimit()
-    sys.setrecursionlimit(max(old, limit))
-    try:
-        yield
-    finally:
-        sys.setrecursionlimit(old)
 
 
 def parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
@@ -155,7 +137,7 @@ def parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
     try:
         loader = _NoAliasLoader(text)
         try:
-            with _recursion_limit(YAML_RECURSION_LIMIT):
+            with recursion_limit(YAML_RECURSION_LIMIT):
                 root = loader.get_single_node()
         except RecursionError:  # PyYAML composes nested collections recursively
             mark = loader.get_mark()
@@ -171,7 +153,7 @@ def parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
         raise SpecValidationError("the spec is empty", Location(file, 1, 1, source_line(lines, 1)),
                                   "start with `btlang: 1`")
     try:
-        with _recursion_limit(YAML_RECURSION_LIMIT):
+        with recursion_limit(YAML_RECURSION_LIMIT):
             data = _yaml_to_data(root, (), smap)
     except yaml.YAMLError as err:
         raise _yaml_error(err, file, lines) from None

@@ -19,6 +19,7 @@ import math
 import multiprocessing as mp
 import queue as queue_module
 import time
+import zipfile
 from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from btlang.errors import BtlangError
 from btlang.learn.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
 from btlang.mlp import Mlp
 from btlang.output import write_file
@@ -318,9 +320,68 @@ def save_dataset(path: Path, data: dict[str, Any]) -> None:
     write_file(path, buffer.getvalue(), "dataset")
 
 
+MAX_DATASET_BYTES = 2**30   # a dataset's arrays, inflated: 10⁷ pairs with their costates
+
+# What a dataset written by `train --data` holds: (key, kind, shape) with N the pairs and T the
+# trajectories; kind "f" is a float array, "i" an integer one, "U" a string.
+_DATASET_SCHEMA: tuple[tuple[str, str, tuple[str | int, ...]], ...] = (
+    ("states", "f", ("N", 4)), ("controls", "f", ("N",)), ("costates", "f", ("N", 4)),
+    ("time_to_go", "f", ("N",)), ("trajectory_index", "i", ("N",)), ("starts", "f", ("T", 4)),
+    ("trajectories", "i", ()), ("solves", "i", ()), ("max_residual", "f", ()),
+    ("max_hamiltonian_spread", "f", ()), ("seconds", "f", ()),
+)
+
+
+class DatasetFormatError(BtlangError):
+    """A `--data` file that is not a dataset `train` wrote: refused before any of it is used."""
+
+
 def load_dataset(path: Path) -> dict[str, Any]:
-    with np.load(path, allow_pickle=False) as d:
-        data: dict[str, Any] = {k: d[k] for k in d.files}
+    """A dataset written by :func:`save_dataset`, validated: a regular file, its inflated size
+    read from the zip directory before anything is read, no pickled objects, every key of the
+    schema with its kind and a shape consistent with the others, finite numbers, trajectory
+    indices within the trajectories. Every problem is a :class:`DatasetFormatError`."""
+    shown = str(path)
+    if not path.is_file():
+        raise DatasetFormatError(f"--data {shown}: not a regular file")
+    try:
+        if not zipfile.is_zipfile(path):
+            raise DatasetFormatError(f"--data {shown}: not an .npz dataset (train --data FILE writes one)")
+        with zipfile.ZipFile(path) as archive:
+            inflated = sum(info.file_size for info in archive.infolist())
+        if inflated > MAX_DATASET_BYTES:
+            raise DatasetFormatError(f"--data {shown}: inflates to {inflated / 2**20:,.0f} MiB, more than the "
+                                     f"{MAX_DATASET_BYTES // 2**20:,} MiB btlang reads")
+        with np.load(path, allow_pickle=False) as d:
+            data: dict[str, Any] = {k: np.asarray(d[k]) for k in d.files}
+    except DatasetFormatError:
+        raise
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, RuntimeError) as err:
+        reason = "it holds Python objects, which btlang never unpickles" if "pickle" in str(err) else str(err)
+        raise DatasetFormatError(f"--data {shown}: not a readable dataset ({reason})") from None
+    sizes: dict[str, int] = {}
+    for key, kind, shape in _DATASET_SCHEMA:
+        if key not in data:
+            raise DatasetFormatError(f"--data {shown}: no array '{key}'; the file holds "
+                                     f"{', '.join(sorted(data)) or 'nothing'} (train --data FILE writes a dataset)")
+        a = data[key]
+        wanted = "floats" if kind == "f" else "integers"
+        if a.dtype.kind not in (("f", "i", "u") if kind == "f" else ("i", "u")):
+            raise DatasetFormatError(f"--data {shown}: '{key}' holds {a.dtype} values, expected {wanted}")
+        if a.ndim != len(shape) or any(isinstance(s, int) and n != s for n, s in zip(a.shape, shape)):
+            raise DatasetFormatError(f"--data {shown}: '{key}' has shape {a.shape}, expected "
+                                     f"({', '.join(map(str, shape))})")
+        for n, s in zip(a.shape, shape):
+            if isinstance(s, str) and sizes.setdefault(s, n) != n:
+                raise DatasetFormatError(f"--data {shown}: '{key}' has {n} rows where the other arrays have "
+                                         f"{sizes[s]}")
+        if not np.all(np.isfinite(a)):
+            raise DatasetFormatError(f"--data {shown}: '{key}' holds non-finite values")
+    if sizes.get("N", 0) == 0:
+        raise DatasetFormatError(f"--data {shown}: the dataset holds no state-control pairs")
+    index = data["trajectory_index"]
+    if int(data["trajectories"]) != sizes["T"] or index.min() < 0 or index.max() >= sizes["T"]:
+        raise DatasetFormatError(f"--data {shown}: trajectory_index does not number the {sizes['T']} trajectories")
     for key in ("trajectories", "solves"):
         data[key] = int(data[key])
     for key in ("max_residual", "max_hamiltonian_spread", "seconds"):
