@@ -13,10 +13,31 @@ from btlang.errors import SpecSyntaxError, SpecValidationError
 from btlang.interop.btcpp_import import import_btcpp, to_yaml
 
 
-def _xml(tmp_path: Path, body: str, name: str = "t.xml") -> Path:
+def _xml(tmp_path: Path, body: str, name: str = "t.xml", model: str = '<Action ID="Go"/>') -> Path:
     path = tmp_path / name
-    path.write_text(f'<root BTCPP_format="4">\n  <BehaviorTree ID="Main">\n{body}\n  </BehaviorTree>\n</root>\n')
+    path.write_text(f'<root BTCPP_format="4">\n  <BehaviorTree ID="Main">\n{body}\n  </BehaviorTree>\n'
+                    f'  <TreeNodesModel>{model}</TreeNodesModel>\n</root>\n')
     return path
+
+
+def test_a_leaf_whose_kind_the_file_does_not_say_is_refused_unless_the_sidecar_says_it(tmp_path: Path) -> None:
+    path = _xml(tmp_path, "    <ReactiveSequence>\n      <IsDocked/>\n      <Go/>\n    </ReactiveSequence>")
+    with pytest.raises(SpecValidationError, match="<IsDocked> has no <TreeNodesModel> entry") as err:
+        import_btcpp(path)
+    assert (err.value.location.line, err.value.location.column) == (4, 7)
+    assert 'add <Condition ID="IsDocked"/>' in err.value.format()
+    for leaf, kind in (("{kind: condition}", "condition"), ("{controller: dock}", "action"),
+                       ("{kind: action, success: 'x > 0'}", "action")):
+        side = tmp_path / "side.yaml"
+        side.write_text(f"leaves:\n  IsDocked: {leaf}\n")
+        first = import_btcpp(path, side).data["tree"]["sequence"][0]
+        assert first[kind] == "IsDocked" and ("controller" in first) == (kind == "action")
+    side.write_text("leaves:\n  Go: {kind: condition}\n  IsDocked: {kind: condition}\n")
+    with pytest.raises(SpecValidationError, match="<Go> is an action in the TreeNodesModel but the sidecar makes it"):
+        import_btcpp(path, side)
+    side.write_text("leaves:\n  IsDocked: {kind: condition, controller: dock}\n")
+    with pytest.raises(SpecValidationError, match="is a condition with a controller"):
+        import_btcpp(path, side)
 
 
 @pytest.mark.parametrize("attr", ["_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure",

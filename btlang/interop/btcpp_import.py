@@ -234,7 +234,19 @@ class _Importer:
     def _leaf(self, e: Element, node_id: str, kind_hint: str | None) -> dict[str, Any]:
         name = self._name(e, node_id)
         given = self.leaf_specs.get(name) or self.leaf_specs.get(node_id) or {}
-        kind = "condition" if kind_hint == "condition" else "action"
+        declared = given.get("kind") or ("action" if "controller" in given else None)
+        if kind_hint is None and declared is None:
+            # BT.CPP learns a leaf's kind from its registered C++ class; the file alone does not
+            # say it, and a condition read as an action would run a controller and return RUNNING.
+            raise self._error(e, f"<{node_id}> has no <TreeNodesModel> entry, so whether it is a Condition or an "
+                                 "Action is not in the file", f"add <Condition ID=\"{node_id}\"/> or <Action "
+                                 f"ID=\"{node_id}\"/> to the TreeNodesModel, or give it `kind: condition` (or a "
+                                 "controller) under leaves: in the sidecar")
+        if kind_hint is not None and declared is not None and declared != kind_hint:
+            raise self._error(e, f"<{node_id}> is a{'n' if kind_hint == 'action' else ''} {kind_hint} in the "
+                                 f"TreeNodesModel but the sidecar makes it a{'n' if declared == 'action' else ''} "
+                                 f"{declared}", "make the two agree")
+        kind = kind_hint or declared
         out: dict[str, Any] = {kind: name}
         ports = {k: v for k, v in e.attrs.items() if k not in ("name", "ID")}
         if kind == "action":
@@ -337,9 +349,14 @@ def _leaf_specs(leaves: Any, file: str) -> dict[str, dict[str, Any]]:
                                       "{success: 'x > 0', controller: go}", where)
         for key, value in spec.items():
             region = key in ("success", "failure") and isinstance(value, str | int | float | dict)
-            if not (region or (key == "controller" and isinstance(value, str))):
+            kind = key == "kind" and value in ("action", "condition")
+            if not (region or kind or (key == "controller" and isinstance(value, str))):
                 raise SpecValidationError(f"the sidecar's leaf {_printable(name)}: {_printable(key)} must be success or "
-                                          "failure (a region, as in a spec) or controller (a name)", where)
+                                          "failure (a region, as in a spec), controller (a name) or kind (action "
+                                          "or condition)", where)
+        if spec.get("kind") == "condition" and "controller" in spec:
+            raise SpecValidationError(f"the sidecar's leaf {_printable(name)} is a condition with a controller: "
+                                      "conditions do not act", where)
     return leaves
 
 

@@ -11,4 +11,8 @@
       <SubTree ID="A"/>
     </ReactiveSequence>
   </BehaviorTree>
+  <TreeNodesModel>
+    <Condition ID="Stop"/>
+    <Action ID="Go"/>
+  </TreeNodesModel>
 </root>
