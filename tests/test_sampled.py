@@ -538,7 +538,7 @@ def test_periodic_expressions_of_an_angle_pass_the_angle_check(tmp_path: Path) -
 
 
 def test_without_the_periodicity_check_the_angle_wall_would_be_proved(tmp_path: Path, monkeypatch) -> None:
-    monkeypatch.setattr(sampled_safety, "_not_periodic", lambda exprs, D: None)
+    monkeypatch.setattr(sampled_safety, "not_periodic", lambda exprs, D: None)
     result = next(c for c in check(_spec(ANGLE_WALL, tmp_path)).checks if c.key == "tree-safety").result
     assert result.passes
 

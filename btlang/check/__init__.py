@@ -105,7 +105,7 @@ class Checker(CheckContext):
         first = len(self.report.checks)
         yield
         for c in self.report.checks[first:]:
-            if c.key in keep:
+            if c.key in keep or c.reading != "any":  # kept, or labelled by the stage that proved it
                 continue
             c.reading = reading
             if reading == "continuous-time" and self.spec.period is not None and c.verdict.passes:

@@ -32,6 +32,8 @@ from btlang.check.context import CheckContext
 from btlang.check.facts import ContractFacts
 from btlang.check.report import assumed_unknown
 from btlang.check.sampled import SampledStage
+from btlang.check.sampled_contracts import tick_decrease, ticks_to_success
+from btlang.check.sampled_safety import SampledTreeSafety, leaf_at_tick, period_bounds
 from btlang.lang.spec import FtsSpec, SwitchingRegion, TreeNode
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, inherit, invariant, is_empty, subset
@@ -47,6 +49,7 @@ class Contracts(SampledStage):
     def __init__(self, ctx: CheckContext) -> None:
         super().__init__(ctx)
         self._invariance: dict[str, Result] = {}  # each fts contract's B-invariance proof, by leaf
+        self._sampled: set[str] = set()  # the leaves whose contract is proved for the sampled loop
 
     def run(self) -> ContractFacts:
         fts: dict[str, Result] = {}
@@ -56,12 +59,18 @@ class Contracts(SampledStage):
         for leaf in self.ctx.spec.leaves:
             if leaf.kind == "action" and leaf.fts is not None:
                 result = self.prove(leaf, leaf.fts)
-                tau = result.extra.get("tau")
+                tau, ticks = result.extra.get("tau"), result.extra.get("ticks")
+                sampled = leaf.name in self._sampled
                 reach = "reaches its success region or leaves B" if leaf.fts.exits else "reaches its success region"
-                title = (f"{leaf.name} {reach} from B within τ = {tau:.4g} s" if tau is not None
+                if sampled:
+                    reach = reach.replace("leaves B", "is outside B") + " at a tick"
+                title = (f"{leaf.name} {reach} from B within {ticks} ticks (τ = {tau:.4g} s)" if ticks is not None
+                         else f"{leaf.name} {reach} from B within τ = {tau:.4g} s" if tau is not None
                          else f"{leaf.name} {reach} from B in finite time")
-                how = "ranking certificate" if leaf.fts.certificate is not None else "no certificate: simulated"
-                self.ctx.report.add(f"fts:{leaf.name}", title, f"FTS contract ({how})", result)
+                how = ("ranking certificate, counted in ticks" if sampled else "ranking certificate"
+                       if leaf.fts.certificate is not None else "no certificate: simulated")
+                self.ctx.report.add(f"fts:{leaf.name}", title, f"FTS contract ({how}; docs/checks.md)", result,
+                                    reading="sampled" if sampled else "any")
                 fts[leaf.name] = result
                 if tau is not None:
                     self.ctx.report.bounds[f"tau_{leaf.name}"] = tau
@@ -127,7 +136,8 @@ class Contracts(SampledStage):
         else:
             n, r = next((n, r) for n, r in parts if r.verdict is not Verdict.PROVED)
             result = Result(claim, Verdict.UNKNOWN, f"{n}: {r.method}", detail=r.detail or r.evidence())
-        self.ctx.report.add(key, title, reference, result, safety=True)
+        self.ctx.report.add(key, title, reference, result, safety=True,
+                            reading="sampled" if leaf.name in self._sampled else "any")
 
     @staticmethod
     def _target(leaf: TreeNode) -> Any:
@@ -147,6 +157,9 @@ class Contracts(SampledStage):
             reads = [relaxed(B), self._target(leaf), leaf.failure.predicate if leaf.failure is not None else sp.false]
             if V is not None:
                 reads += [V, lie_derivative(V, f)]
+            if leaf.name in self._sampled and V is not None:  # the drift bound reads the open-loop field
+                dynamics = {st.symbol: self.ctx.spec.dynamics[n] for n, st in self.ctx.spec.states.items()}
+                reads += [lie_derivative(V, dynamics), *dynamics.values()]
             # An exits contract ends when the state leaves B: B bounds it for as long as the claim runs.
             result = self.ctx.scoped(result, reads, relaxed(B), kept_by="B keeps it inside while the contract runs"
                                  if c.exits else "the proved invariant set keeps it inside")
@@ -166,6 +179,12 @@ class Contracts(SampledStage):
         S = self._target(leaf)
         F = leaf.failure.predicate if leaf.failure is not None else sp.false
         steps: list[tuple[str, Result]] = []
+        # In a spec with a period, a decrease certificate is proved for the loop that runs.
+        sampled = self.ctx.spec.period is not None and c.certificate is not None and c.decrease is not None
+        if sampled:
+            self._sampled.add(leaf.name)
+        else:
+            self._sampled.discard(leaf.name)
         # The invariance proof covers B's closure {b ≥ 0} (strict inequalities relaxed), and a
         # solution from B may reach its boundary: every other claim is proved on that closure too.
         h = as_constraints(sp.to_nnf(B))
@@ -176,6 +195,11 @@ class Contracts(SampledStage):
             pass  # reach S or leave B: nothing to prove about staying in B
         elif h is None:
             steps.append(("B invariant", assumed_unknown("B invariant", "B is not a conjunction of inequalities")))
+        elif sampled:
+            steps.append(("B invariant", SampledTreeSafety(self.ctx).invariance(
+                B, [leaf_at_tick(self.ctx, leaf)], "B invariant under the leaf ticked every "
+                f"{self.ctx.spec.period:g} s", "B")))
+            self._invariance[leaf.name] = steps[-1][1]  # the safe promise rests on it too
         else:
             steps.append(("B invariant", invariant(h, f, D, "B invariant under the leaf", seed=self.ctx.seed,
                                                    max_boxes=200_000)))
@@ -209,6 +233,8 @@ class Contracts(SampledStage):
                 assert eps is not None
                 steps.append(("V̇ ≤ −ε on B ∖ S", is_empty(sp.And(outside, Vdot > -eps), D, "V̇ ≤ −ε on B ∖ S",
                                                             seed=self.ctx.seed, max_boxes=200_000)))
+                if sampled:
+                    steps.append(("δ per tick", tick_decrease(self.ctx, V, eps, B, period_bounds(self.ctx.spec)[0])))
         refuted = _first_refuted(claim, steps)
         if refuted is not None:
             return refuted
@@ -233,12 +259,29 @@ class Contracts(SampledStage):
                           + ("" if c.exits else "B invariant, ") + "V̇ ≤ −λV on B ∖ S, 0 < c ≤ V on B ∖ S",
                           extra={"tau": log_tau},
                           detail=f"τ ≤ ln(sup_B V / c)/λ = ln({high:.4g}/{low:.4g})/λ = {log_tau:.4g} s{caveat}")
+        if sampled:
+            return self._in_ticks(claim, B, V, steps[-1][1], c.exits, caveat)
         tau = self._time_bound(B, V, eps)
         if tau is None:
             return assumed_unknown(claim, "V is not bounded on B by intervals")
         return Result(claim, Verdict.PROVED, "ranking certificate: B ∩ F = ∅, " + ("" if c.exits else "B invariant, ")
                       + "V̇ ≤ −ε on B ∖ S, V bounded on B", detail=f"τ ≤ (sup_B V − inf_B V)/ε = {tau:.4g} s{caveat}",
                       extra={"tau": tau})
+
+    def _in_ticks(self, claim: str, B: Any, V: Any, drift: Result, exits: bool, caveat: str) -> Result:
+        """The sampled contract's bound: N = ⌊(sup_B V − inf_B V)/δ⌋ + 1 ticks."""
+        spread = self._spread(B, V)
+        if spread is None:
+            return assumed_unknown(claim, "V is not bounded on B by intervals")
+        ticks = ticks_to_success(spread, drift.extra["delta"])
+        h = self.ctx.spec.period_exact if self.ctx.spec.period_exact is not None else sp.Rational(self.ctx.spec.period)
+        tau = float(ticks * h)
+        tau = tau if sp.Rational(tau) >= ticks * h else float(np.nextafter(tau, np.inf))
+        return Result(claim, Verdict.PROVED, "ranking certificate counted in ticks: B ∩ F = ∅, "
+                      + ("" if exits else "B invariant under the sampled leaf, ")
+                      + "V̇ ≤ −ε on B ∖ S at the ticks, one tick's drift, V bounded on B",
+                      detail=f"N = ⌊(sup_B V − inf_B V)/δ⌋ + 1 = {ticks} ticks, τ ≤ {tau:.4g} s; {drift.detail}{caveat}",
+                      extra={"tau": tau, "ticks": ticks})
 
     def _log_time_bound(self, B: Any, outside: Any, V: Any, lam: Any, S: Any = None) -> tuple[float, float, float] | None:
         """ln(b / c)/λ, rounded up, with b ≥ sup_B V (intervals on a box cover of B) and c > 0 proved
@@ -324,19 +367,28 @@ class Contracts(SampledStage):
 
     def _time_bound(self, B: Any, V: Any, eps: Any) -> float | None:
         """(sup_B V − inf_B V)/ε, rounded up, from intervals on a box cover of B ∩ D."""
+        spread = self._spread(B, V)
+        try:
+            eps_lo = constant_interval(eps)[0]
+        except UnsupportedExpression:
+            return None
+        if spread is None or eps_lo <= 0:
+            return None
+        return float(np.nextafter(spread / eps_lo, np.inf))
+
+    def _spread(self, B: Any, V: Any) -> float | None:
+        """sup_B V − inf_B V, rounded up, from intervals on a box cover of B ∩ D (None when
+        intervals do not bound V)."""
         assert self.ctx.domain is not None
         lo, hi = cover(B, self.ctx.domain)
         if len(lo) == 0:
             return 0.0
         try:
             vlo, vhi = interval_value(V, self.ctx.domain.symbols, lo, hi)
-            eps_lo = constant_interval(eps)[0]
         except UnsupportedExpression:
             return None
         spread = float(np.max(vhi)) - float(np.min(vlo))
-        if not np.isfinite(spread) or eps_lo <= 0:
-            return None
-        return float(np.nextafter(np.nextafter(spread, np.inf) / eps_lo, np.inf))
+        return float(np.nextafter(spread, np.inf)) if np.isfinite(spread) else None
 
 
 def _first_refuted(claim: str, steps: list[tuple[str, Result]]) -> Result | None:

@@ -56,8 +56,11 @@ class Report:
     def exit_code(self) -> int:
         return 0 if self.holds else 1
 
-    def add(self, key: str, title: str, reference: str, result: Result, safety: bool = False) -> Result:
-        self.checks.append(Check(key, title, reference, result, safety))
+    def add(self, key: str, title: str, reference: str, result: Result, safety: bool = False,
+            reading: str = "any") -> Result:
+        """Record a check; ``reading`` is the loop it is about when the stage knows it (else the
+        checker labels it with its stage's reading)."""
+        self.checks.append(Check(key, title, reference, result, safety, reading))
         return result
 
     @property

@@ -69,27 +69,24 @@ class SampledTreeSafety(Stage):
             if apart.verdict is Verdict.PROVED:
                 apart = ctx.scoped(apart, [B0, O], relaxed(B0), kept_by="B₀ itself bounds it")
             rep.add("B0⊂Oc", "the start set B₀ (guarantees.from) lies in Oᶜ", reference, apart, safety=True)
-        # The proofs cover every tick length up to the smallest float at or above the exact period
-        # (0.3 is 3/10, and float(0.3) < 3/10); a refutation's exit lies within the largest float
-        # at or below it.
-        exact = ctx.spec.period_exact if ctx.spec.period_exact is not None else sp.Rational(h)
-        h_up = float(exact)
-        if sp.Rational(h_up) < exact:
-            h_up = float(np.nextafter(h_up, np.inf))
-        h_down = h_up if sp.Rational(h_up) <= exact else float(np.nextafter(h_up, -np.inf))
-        self._exit_within = h_down
-        result = self._invariance(B0, h_up)
+        result = self._invariance(B0)
         return SafetyFacts(rep.add("tree-safety", title, reference, result, safety=True))
 
     # --- the rule ----------------------------------------------------------------------------
-    def _invariance(self, B0: Any, h: float) -> Result:
+    def _invariance(self, B0: Any) -> Result:
+        return self.invariance(B0, self._leaves(), "B₀ invariant under the sampled loop", "B₀")
+
+    def invariance(self, B0: Any, leaves: list[LeafAtTick], claim: str, set_name: str) -> Result:
+        """``B0`` invariant under the sampled loop in which each of ``leaves`` can be dispatched at a
+        tick where it is listed as active (the tree's partition, or one leaf alone for a contract);
+        ``set_name`` is how messages name the set."""
         ctx, spec = self.ctx, self.ctx.spec
-        D = ctx.domain
-        assert D is not None
-        claim = "B₀ invariant under the sampled loop"
+        D, h = ctx.domain, ctx.spec.period
+        assert D is not None and h is not None
+        h, self._exit_within = period_bounds(spec)
         hs = as_constraints(sp.to_nnf(B0))
         if hs is None:
-            return assumed_unknown(claim, "B₀ is not a conjunction of inequalities")
+            return assumed_unknown(claim, f"{set_name} is not a conjunction of inequalities")
         missing = [n for n, i in spec.inputs.items() if i.bounds is None]
         if missing:
             return assumed_unknown(claim, f"inputs without bounds ({', '.join(missing)}): the held input's range is "
@@ -101,7 +98,6 @@ class SampledTreeSafety(Stage):
         u_hi = np.array([constant_interval(i.bounds[1])[1] for i in spec.inputs.values()])  # type: ignore[index]
         u_exact = [i.bounds for i in spec.inputs.values()]
         dynamics = {st.symbol: spec.dynamics[n] for n, st in spec.states.items()}
-        leaves = self._leaves()
         lo_d, hi_d = D.float_box
         index = {s: k for k, s in enumerate(D.symbols)}
         details, reads = [], [B0]
@@ -113,7 +109,7 @@ class SampledTreeSafety(Stage):
             if E is None:
                 return assumed_unknown(claim, f"no a-priori enclosure of one tick's motion for {sp.sstr(hj)} ≥ 0 "
                                               "(the Picard test does not close: shorten the period or the domain)")
-            wrapped = _not_periodic([hj, *f], D)
+            wrapped = not_periodic([hj, *f], D)
             if wrapped is not None:
                 return assumed_unknown(claim, wrapped)
             # Everything the tick's bounds are taken over is read: each coordinate of the closure
@@ -140,13 +136,13 @@ class SampledTreeSafety(Stage):
                 where = sp.And(shell, region)
                 ok, why, read = self._shell(where, hj, closed_loop, need, bounds, held)
                 reads += read
-                wrapped = _not_periodic(read, D)
+                wrapped = not_periodic(read, D)
                 if wrapped is not None:
                     return assumed_unknown(claim, f"leaf {name}: {wrapped}")
                 if ok.verdict is not Verdict.PROVED:
                     failures.append((name, why, where, surely, ok))
             for name, _, where, surely, _ in failures:
-                refuted = self._refute(B0, hj, h, name, where, surely, inputs, delta)
+                refuted = self._refute(B0, hj, h, name, where, surely, inputs, delta, claim, set_name)
                 if refuted is not None:
                     return refuted
             if failures:
@@ -188,24 +184,19 @@ class SampledTreeSafety(Stage):
                else "runs no closed-form input and is not proved one period's motion inside")
         return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0), why, read
 
-    def _leaves(self) -> list[tuple[str, Any, dict[Any, Any] | None, Any, list[Any] | None]]:
-        """(name, where it can be active at a tick, its closed-loop field, where it certainly is,
-        the inputs it holds) for every leaf of the partition; the field and the inputs are None for
-        a leaf without a closed-form input."""
+    def _leaves(self) -> list[LeafAtTick]:
+        """Every leaf of the partition, where it can be and where it certainly is active at a tick."""
         out = []
         for leaf in self.ctx.compiled.partition:
             regions = self.ctx.operating_region(leaf)
             possible, surely = regions if regions is not None else (sp.true, sp.false)
-            node = leaf.node
-            field = self.ctx.field_under(node.controller, with_cost=True) if node.kind == "action" else None
-            held = self.ctx.held_inputs(node.controller) if node.kind == "action" and node.controller else None
-            out.append((node.name, possible, field or None, surely, held if field else None))
+            out.append(leaf_at_tick(self.ctx, leaf.node, possible, surely))
         return out
 
     # --- refutation --------------------------------------------------------------------------
     def _refute(self, B0: Any, hj: Any, h: float, name: str, where: Any, surely: Any,
-                inputs: list[Any], delta: Any) -> Result | None:
-        """A start of B₀ where ``name`` certainly runs and whose held input leaves B₀ within h."""
+                inputs: list[Any], delta: Any, claim: str, set_name: str) -> Result | None:
+        """A start of the set where ``name`` certainly runs and whose held input leaves it within h."""
         ctx, spec = self.ctx, self.ctx.spec
         D = ctx.domain
         assert D is not None
@@ -250,14 +241,39 @@ class SampledTreeSafety(Stage):
                         for v, b in zip(r, bounds)]
                     if certified_exit(states, dyn, inputs, controls, x0, t, sp.Lt(hj, 0)):
                         point = {s.name: float(v) for s, v in zip(states, x0)}
-                        return Result("B₀ invariant under the sampled loop", Verdict.REFUTED,
+                        return Result(claim, Verdict.REFUTED,
                                       "a one-tick exit of the sampled loop, certified by a validated enclosure",
                                       counterexample=point,
-                                      detail=f"from this start of B₀, leaf {name} holds u = "
+                                      detail=f"from this start of {set_name}, leaf {name} holds u = "
                                              f"{', '.join(f'{v:.6g}' for v in u)} and {sp.sstr(hj)} < 0 at "
                                              f"t = {t:.4g} s, before the next tick at {h:g} s")
                     break
         return None
+
+
+def period_bounds(spec: Any) -> tuple[float, float]:
+    """(h_up, h_down) for the spec's exact period h: the proofs cover every tick length up to
+    h_up, the smallest float at or above h (0.3 is 3/10, and float(0.3) < 3/10); a refutation's
+    exit lies within h_down, the largest float at or below it."""
+    exact = spec.period_exact if spec.period_exact is not None else sp.Rational(spec.period)
+    h_up = float(exact)
+    if sp.Rational(h_up) < exact:
+        h_up = float(np.nextafter(h_up, np.inf))
+    h_down = h_up if sp.Rational(h_up) <= exact else float(np.nextafter(h_up, -np.inf))
+    return h_up, h_down
+
+
+# A leaf as the sampled rule sees it: (name, where it can be active at a tick, its closed-loop field
+# or None, where it certainly is active, the inputs it holds or None); the field and the inputs are
+# None for a leaf without a closed-form input (a network) or without an input (a condition).
+LeafAtTick = tuple[str, Any, "dict[Any, Any] | None", Any, "list[Any] | None"]
+
+
+def leaf_at_tick(ctx: Any, node: Any, possible: Any = sp.true, surely: Any = sp.true) -> LeafAtTick:
+    """``node`` as the sampled rule sees it; by default alone (active at every tick)."""
+    field = ctx.field_under(node.controller, with_cost=True) if node.kind == "action" else None
+    held = ctx.held_inputs(node.controller) if node.kind == "action" and node.controller else None
+    return (node.name, possible, field or None, surely, held if field else None)
 
 
 def _band_bounds(hj: Any, g1: Any, g2: Any, symbols: list[Any], lo: np.ndarray, hi: np.ndarray,
@@ -337,7 +353,7 @@ class _TickBounds:
         return sp.And(at_end, sp.Or(sp.Not(vertex_inside), 4 * c * self.hj - a ** 2 > 0))
 
 
-def _not_periodic(exprs: list[Any], D: Any) -> str | None:
+def not_periodic(exprs: list[Any], D: Any) -> str | None:
     """Why an expression the rule reads is not about the circle: an angle coordinate (which the
     domain wraps at ±π) read by an expression not proved 2π-periodic in it."""
     for j, s in enumerate(D.symbols):

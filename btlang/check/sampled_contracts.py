@@ -1,0 +1,111 @@
+"""A leaf contract for the sampled loop: a ranking certificate's decrease, counted in ticks.
+
+In a spec with a period h, an action's contract ``fts(from = B, certificate = V, decrease = ε)``
+is about the loop that runs: the leaf alone, its input u_k = sat(k(x_k)) computed at t_k = k·h and
+held until t_{k+1}. It promises that from every x₀ ∈ B the solution stays in B for all time, and
+that some tick state x_k with k ≤ N lies in the leaf's success region S (where the tree sees the
+success): τ = N·h. An ``exits`` contract promises that within N ticks a tick state is in S or
+outside B.
+
+**Rule.** With cl(B) the closure of B:
+
+1. B ∩ F = ∅, proved on cl(B) — a tick state in B never fails;
+2. B invariant under the sampled leaf: the one-tick Taylor barrier of the sampled tree-safety rule,
+   with the leaf alone active at every tick (dropped for ``exits``);
+3. V is C¹ on cl(B) ∖ S and V̇(x) = ∇V(x)·f(x, u(x)) ≤ −ε there: at a tick the held input *is* the
+   law, so this is g(x_k, u_k) ≤ −ε for g(y, u) = ∇V(y)·f(y, u);
+4. **the drift over a tick** (:func:`tick_decrease`): E is a box holding every solution over
+   [0, h] from B's box hull under any held input of the input box U (the Picard test);
+   L_j ≥ sup |∂g/∂y_j| and F_j ≥ sup |f_j| on E × U, K = Σ_j L_j·F_j, and
+   δ = h·(ε − K·h/2) > 0;
+5. inf V ≥ a and sup V ≤ b on B (intervals on a box cover).
+
+Proof, for a tick from x_k ∈ cl(B) ∖ S: the solution stays in E, so |x_j(s) − x_{k,j}| ≤ s·F_j; g(·, u_k)
+is C¹ on the convex box E, and by the mean value theorem g(x(s), u_k) ≤ g(x_k, u_k) + K·s ≤ −ε + K·s.
+Hence V(x_{k+1}) − V(x_k) = ∫₀ʰ g(x(s), u_k) ds ≤ −ε·h + K·h²/2 = −δ. By (2) every tick state is in B;
+if x₀ … x_n are all outside S, then a ≤ V(x_n) ≤ b − n·δ, so n ≤ (b − a)/δ, and some x_k with
+k ≤ N = ⌊(b − a)/δ⌋ + 1 lies in S. For ``exits`` the same holds up to the first tick state
+outside B. The bounds are taken over the tick length rounded up to a float (E, K), and δ with the
+exact period h (δ grows with h where it is positive). Side conditions, each checked: every input
+bounded, g C¹ in the state (no |·|, min, max), 2π-periodic in every angle it reads, the Picard test
+closes, ε > K·h/2; tick states outside the domain box are an assumption unless B keeps them inside.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from btlang.check.context import CheckContext
+from btlang.check.report import assumed_unknown
+from btlang.check.sampled_safety import not_periodic
+from region_checker import Result, Verdict
+from region_checker.evaluate import constant_interval
+from region_checker.sampled_data import apriori_box, smooth_in, sup_abs
+from region_checker.search import cover
+from region_checker.vector_field import lie_derivative
+
+CLAIM = "V decreases by δ > 0 over every tick from B ∖ S"
+
+
+def tick_decrease(ctx: CheckContext, V: Any, eps: Any, closed_B: Any, h_up: float) -> Result:
+    """Claim 4 of the rule: PROVED with ``extra["delta"]`` (an exact rational δ) and the drift
+    bound ``extra["K"]``, or unknown saying which side condition fails."""
+    spec, D = ctx.spec, ctx.domain
+    assert D is not None and spec.period is not None
+    missing = [n for n, i in spec.inputs.items() if i.bounds is None]
+    if missing:
+        return assumed_unknown(CLAIM, f"inputs without bounds ({', '.join(missing)}): the held input's range is "
+                                      "what bounds the drift over a tick")
+    states = list(D.symbols)
+    inputs = [i.symbol for i in spec.inputs.values()]
+    dynamics = [spec.dynamics[n] for n in spec.states]
+    assert [st.symbol for st in spec.states.values()] == states
+    g = lie_derivative(V, dict(zip(states, dynamics)))
+    if not smooth_in(g):
+        return assumed_unknown(CLAIM, f"∇V·f is not smooth in the state ({sp.sstr(g)[:80]}): the drift bound "
+                                      "needs it C¹")
+    wrapped = not_periodic([g, *dynamics], D)
+    if wrapped is not None:
+        return assumed_unknown(CLAIM, wrapped)
+    lo, hi = cover(closed_B, D)
+    if len(lo) == 0:
+        return Result(CLAIM, Verdict.PROVED, "B is empty", extra={"delta": sp.oo, "K": 0.0})
+    u_lo = np.array([constant_interval(i.bounds[0])[0] for i in spec.inputs.values()])  # type: ignore[index]
+    u_hi = np.array([constant_interval(i.bounds[1])[1] for i in spec.inputs.values()])  # type: ignore[index]
+    E = apriori_box(states, dynamics, inputs, lo.min(axis=0), hi.max(axis=0), u_lo, u_hi, h_up)
+    if E is None:
+        return assumed_unknown(CLAIM, "no a-priori enclosure of one tick's motion from B (the Picard test does not "
+                                      "close: shorten the period)")
+    symbols = states + inputs
+    box_lo, box_hi = np.concatenate([E[0], u_lo]), np.concatenate([E[1], u_hi])
+    K = sp.Integer(0)
+    for s, fj in zip(states, dynamics):
+        F = sup_abs(fj, symbols, box_lo, box_hi)
+        if F == 0:
+            continue  # a coordinate that does not move adds no drift
+        L = sup_abs(sp.diff(g, s), symbols, box_lo, box_hi) if s in g.free_symbols else 0.0
+        if not (math.isfinite(F) and math.isfinite(L)):
+            return assumed_unknown(CLAIM, f"no interval bound on the drift of ∇V·f along {s.name} over a tick")
+        K += sp.Rational(L) * sp.Rational(F)   # exact products of the floats: no rounding
+    eps_lo = sp.Rational(constant_interval(eps)[0])
+    h_exact = spec.period_exact if spec.period_exact is not None else sp.Rational(spec.period)
+    delta = h_exact * (eps_lo - K * sp.Rational(h_up) / 2)
+    detail = (f"h = {spec.period:g} s: drift K = Σ sup|∂(∇V·f)/∂x_j|·sup|f_j| ≤ {float(K):.4g} on the tick's box, "
+              f"δ = h(ε − K·h/2) = {float(delta):.4g}")
+    if delta <= 0:
+        return Result(CLAIM, Verdict.UNKNOWN, "one tick's drift bound", extra={"K": float(K)},
+                      detail=f"{detail} ≤ 0: the decrease ε = {float(eps_lo):.4g} does not outlast the drift; a "
+                             f"shorter period (below {float(2 * eps_lo / K):.4g} s) or a larger ε is needed")
+    return Result(CLAIM, Verdict.PROVED, "one tick's drift bound (mean value over the Picard box)",
+                  extra={"delta": delta, "K": float(K)}, detail=detail)
+
+
+def ticks_to_success(spread: float, delta: Any) -> int:
+    """N = ⌊(b − a)/δ⌋ + 1 ticks, exact (``spread`` ≥ b − a is a float rounded up)."""
+    if delta == sp.oo:
+        return 0
+    return int(sp.floor(sp.Rational(spread) / delta)) + 1
