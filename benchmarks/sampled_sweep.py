@@ -6,7 +6,9 @@ Each shipped spec is read as if it stated ``period h`` (the text with that line 
 in place so its networks load; no file is written) for every h of PERIODS, and only its
 tree-safety check is run: the sampled-loop rule of docs/checks.md. The table says, per spec and
 period, whether safety of the sampled loop is proved, refuted (with a certified one-tick exit)
-or unknown, and the largest period of the sweep at which it is proved.
+or unknown, and the largest period of the sweep at which it is proved. A second table gives,
+at a few periods, each leaf contract with a decrease certificate counted in ticks (docs/checks.md,
+"Leaf contracts counted in ticks"): its tick bound N and τ = N·h, or why it is not proved.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from btlang.check import Checker  # noqa: E402
 from machine import describe  # noqa: E402
+from btlang.check.contracts import Contracts  # noqa: E402
 from btlang.check.sampled_safety import SampledTreeSafety  # noqa: E402
 from btlang.lang.loader import load_text  # noqa: E402
 from btlang.lang.spec import Spec, resolve  # noqa: E402
@@ -32,6 +35,7 @@ from btlang.output import write_output  # noqa: E402
 SPECS = ROOT / "specs"
 REPORT = ROOT / "docs" / "benchmarks" / "sampled.md"
 PERIODS = (0.001, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+CONTRACT_PERIODS = (0.01, 0.05, 0.1)
 
 
 def with_period(path: Path, h: float) -> Spec:
@@ -58,6 +62,25 @@ def sampled_safety(path: Path, h: float) -> tuple[str, float, str]:
     verdict = "proved" if result.passes else (f"{result.verdict.value} provided" if result.verdict.passes
                                               else result.verdict.value)
     return verdict, seconds, result.evidence()
+
+
+def sampled_contracts(path: Path, h: float) -> list[tuple[str, str]]:
+    """(leaf, what its contract's check says) for every fts contract of the spec at period ``h``."""
+    checker = Checker(with_period(path, h), samples=20)
+    Contracts(checker).run()
+    out = []
+    for c in checker.report.checks:
+        if not c.key.startswith("fts:"):
+            continue
+        r = c.result
+        if c.reading != "sampled":
+            cell = "continuous-time only (rate or no certificate)"
+        elif r.passes:
+            cell = f"N = {r.extra['ticks']} (τ = {r.extra['tau']:.4g} s)"
+        else:
+            cell = f"{r.verdict.value}: {(r.detail or r.method)[:90]}"
+        out.append((c.key[4:], cell))
+    return out
 
 
 def main() -> int:
@@ -90,6 +113,17 @@ def main() -> int:
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {'—' if largest is None else f'{largest:g} s'} |")
     lines += ["", "Where it is not proved, the first reason (the smallest period where it is not):", ""]
     lines += [f"- **{name}**, {why}" for name, why in reasons.items()]
+    lines += ["", "## Leaf contracts counted in ticks", "",
+              "Each contract `fts(from = B, certificate = V, decrease = ε)` of a shipped spec, for the leaf alone "
+              "ticked every h: N, the proved bound on the ticks until a tick state is in the success region, and "
+              "τ = N·h.", "",
+              "| spec | leaf | " + " | ".join(f"h = {h:g} s" for h in CONTRACT_PERIODS) + " |",
+              "|---|---|" + "---|" * len(CONTRACT_PERIODS)]
+    for path in paths:
+        columns = [sampled_contracts(path, h) for h in CONTRACT_PERIODS]
+        print(f"{path.name}: contracts done", flush=True)
+        for k, (leaf, _) in enumerate(columns[0] if columns else []):
+            lines.append(f"| {path.name} | {leaf} | " + " | ".join(col[k][1] for col in columns) + " |")
     write_output("\n".join(lines) + "\n", args.out, sys.stdout)
     return 0
 

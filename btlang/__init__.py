@@ -21,12 +21,12 @@ from typing import Any
 
 from btlang.version import __version__
 
-__all__ = ["Run", "__version__", "load", "regions_of", "simulate", "verify"]
+__all__ = ["Run", "__version__", "load", "regions_of", "simulate", "verify", "verify_safety"]
 
 
 def __getattr__(name: str) -> Any:
     # PEP 562: the API (and sympy, numpy, lark behind it) only when a program asks for it.
-    if name in ("Run", "load", "regions_of", "simulate", "verify"):
+    if name in ("Run", "load", "regions_of", "simulate", "verify", "verify_safety"):
         from btlang import api
 
         return getattr(api, name)

@@ -68,6 +68,13 @@ def verify(spec: Spec, samples: int | None = None, seed: int = 0, validated: boo
     return checker.run()
 
 
+def verify_safety(spec: Spec, samples: int | None = None, seed: int = 0, *,
+                  compiled: CompiledTree | None = None) -> Report:
+    """The checks ``btlang simulate`` runs first (:meth:`Checker.run_safety`): well-formedness,
+    the tree's safety and the template's roles; ``report.holds`` then says only that these hold."""
+    return Checker(spec, compiled, seed=seed, samples=samples).run_safety()
+
+
 @dataclass
 class Run:
     """Trajectories of a tree (or of one controller alone), one column per start.
@@ -176,4 +183,4 @@ def _sampled_starts(spec: Spec, compiled: CompiledTree, samples: int, seed: int,
     return X0
 
 
-__all__ = ["Run", "load", "regions_of", "simulate", "verify"]
+__all__ = ["Run", "load", "regions_of", "simulate", "verify", "verify_safety"]

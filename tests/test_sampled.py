@@ -427,15 +427,18 @@ def test_without_the_apriori_enclosure_a_fast_tick_would_be_bounded_on_the_domai
 
 # --- the other claims are about the continuous-time loop --------------------------------------------
 def test_continuous_time_claims_do_not_pass_for_a_sampled_spec(tmp_path: Path) -> None:
-    text = (Path(__file__).parent.parent / "specs" / "robot_door.bt").read_text()
+    # The dock's contract has a rate (not counted in ticks), so its proof is continuous-time.
+    text = (Path(__file__).parent.parent / "specs" / "robot_dock.bt").read_text()
     assert "period" not in text
-    sampled = _spec(text.replace("\ntree ", "\nperiod 0.05\n\ntree ", 1), tmp_path, "door.bt")
+    sampled = _spec(text.replace("\ntree ", "\nperiod 0.05\n\ntree ", 1), tmp_path, "dock.bt")
     report = check(sampled, samples=20)
     readings = {c.key: c.reading for c in report.checks}
-    assert readings["tree-safety"] == "sampled"
+    assert readings["tree-safety"] == "sampled" and readings["fts:to_door"] == "sampled"
+    assert readings["fts:dock"] == "continuous-time"
     continuous = [c for c in report.checks if c.reading == "continuous-time"]
     assert continuous and all(not c.result.passes for c in continuous)
-    assert any(a.kind == "reading" for c in continuous for a in c.result.assumptions)
+    dock = next(c for c in continuous if c.key == "fts:dock")
+    assert dock.verdict is Verdict.PROVED and [a.kind for a in dock.result.assumptions] == ["reading"]
     assert not report.holds
     shipped = check(load_spec(Path(__file__).parent.parent / "specs" / "robot_door.bt"), samples=20)
     assert shipped.holds and all(c.reading in ("any", "continuous-time") for c in shipped.checks)

@@ -139,6 +139,25 @@ def test_refuted_checks_block_simulation_unless_forced() -> None:
     assert code == 0 and out.startswith("GUARANTEES DO NOT HOLD")
 
 
+def test_simulate_runs_only_the_safety_checks_and_labels_unproved_safety(tmp_path: Path,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    from btlang.check.contracts import Contracts
+    from btlang.check.leaf_graph import LeafGraph
+
+    def not_run(self):  # type: ignore[no-untyped-def]
+        raise AssertionError("simulate ran a check it does not need")
+
+    monkeypatch.setattr(Contracts, "run", not_run)
+    monkeypatch.setattr(LeafGraph, "run", not_run)
+    code, out, err = run("simulate", str(SPECS / "robot_door.bt"), "--t-max", "2")
+    assert code == 0 and out.startswith("simulation of"), err
+    # The cart braked at the wall, ticked every 0.2 s: its sampled safety is unknown (neither proved
+    # nor refuted, docs/benchmarks/sampled.md), so the run goes ahead, labelled.
+    (tmp_path / "s.bt").write_text((SPECS / "cart_wall.bt").read_text().replace("period 0.1", "period 0.2"))
+    code, out, err = run("simulate", str(tmp_path / "s.bt"), "--t-max", "1", "--x0", "x=0")
+    assert code == 0 and out.startswith("SAFETY NOT PROVED: simulation of"), (out, err)
+
+
 def test_nan_in_a_controller_stops_with_a_clear_error() -> None:
     spec = spec_from_data({"btlang": 1, "system": system({"x": {"bounds": [-2, 2]}}),
                            "controllers": {"c": "log(x - 1)"},

@@ -70,15 +70,7 @@ class Checker(CheckContext):
 
     def run(self) -> Report:
         start = time.perf_counter()
-        self._stage("well-formedness")
-        WellFormedness(self).run()
-        self._stage("tree safety" if self.spec.period is None else "sampled-loop safety")
-        if self.spec.period is None:
-            with self._reading("continuous-time"):
-                safety = TreeSafety(self).run()
-        else:
-            with self._reading("sampled"):
-                safety = SampledTreeSafety(self).run()
+        safety = self._safety()
         self._stage("leaf contracts")
         with self._reading("continuous-time"):
             contracts = Contracts(self).run()
@@ -96,6 +88,26 @@ class Checker(CheckContext):
             LeafGraph(self, safety, contracts.activities + template.activities).run()
         self.report.seconds = time.perf_counter() - start
         return self.report
+
+    def run_safety(self) -> Report:
+        """Only what a simulation needs before it runs: well-formedness, the tree's safety for the
+        spec's loop, and the template's roles (Assumption 1). The contracts and convergence, which
+        are about the runs and not needed to make them, are left to :meth:`run`."""
+        start = time.perf_counter()
+        self._safety()
+        TemplateShape(self).run()
+        self.report.seconds = time.perf_counter() - start
+        return self.report
+
+    def _safety(self) -> SafetyFacts:
+        self._stage("well-formedness")
+        WellFormedness(self).run()
+        self._stage("tree safety" if self.spec.period is None else "sampled-loop safety")
+        if self.spec.period is None:
+            with self._reading("continuous-time"):
+                return TreeSafety(self).run()
+        with self._reading("sampled"):
+            return SampledTreeSafety(self).run()
 
     @contextlib.contextmanager
     def _reading(self, reading: str, keep: frozenset[str] = frozenset()) -> Iterator[None]:

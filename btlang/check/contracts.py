@@ -234,7 +234,8 @@ class Contracts(SampledStage):
                 steps.append(("V̇ ≤ −ε on B ∖ S", is_empty(sp.And(outside, Vdot > -eps), D, "V̇ ≤ −ε on B ∖ S",
                                                             seed=self.ctx.seed, max_boxes=200_000)))
                 if sampled:
-                    steps.append(("δ per tick", tick_decrease(self.ctx, V, eps, B, period_bounds(self.ctx.spec)[0])))
+                    steps.append(("δ per tick", tick_decrease(self.ctx, V, eps, B, outside,
+                                                                period_bounds(self.ctx.spec)[0])))
         refuted = _first_refuted(claim, steps)
         if refuted is not None:
             return refuted

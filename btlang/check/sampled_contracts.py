@@ -15,7 +15,8 @@ outside B.
 3. V is C¹ on cl(B) ∖ S and V̇(x) = ∇V(x)·f(x, u(x)) ≤ −ε there: at a tick the held input *is* the
    law, so this is g(x_k, u_k) ≤ −ε for g(y, u) = ∇V(y)·f(y, u);
 4. **the drift over a tick** (:func:`tick_decrease`): E is a box holding every solution over
-   [0, h] from B's box hull under any held input of the input box U (the Picard test);
+   [0, h] from B's box hull under any held input of the input box U (the Picard test), or, per box
+   of an adaptive cover of cl(B) ∖ S (the tick states that count), from that box;
    L_j ≥ sup |∂g/∂y_j| and F_j ≥ sup |f_j| on E × U, K = Σ_j L_j·F_j, and
    δ = h·(ε − K·h/2) > 0;
 5. inf V ≥ a and sup V ≤ b on B (intervals on a box cover).
@@ -43,17 +44,22 @@ from btlang.check.context import CheckContext
 from btlang.check.report import assumed_unknown
 from btlang.check.sampled_safety import not_periodic
 from region_checker import Result, Verdict
-from region_checker.evaluate import constant_interval
+from region_checker.evaluate import constant_interval, interval_truth
 from region_checker.sampled_data import apriori_box, smooth_in, sup_abs
-from region_checker.search import cover
+from region_checker.search import cover, halve_boxes
 from region_checker.vector_field import lie_derivative
 
 CLAIM = "V decreases by δ > 0 over every tick from B ∖ S"
 
 
-def tick_decrease(ctx: CheckContext, V: Any, eps: Any, closed_B: Any, h_up: float) -> Result:
+REFINED_BOXES = 256  # drift bounds tried on boxes of cl(B) ∖ S, each box with its own one-tick enclosure
+
+
+def tick_decrease(ctx: CheckContext, V: Any, eps: Any, closed_B: Any, outside: Any, h_up: float) -> Result:
     """Claim 4 of the rule: PROVED with ``extra["delta"]`` (an exact rational δ) and the drift
-    bound ``extra["K"]``, or unknown saying which side condition fails."""
+    bound ``extra["K"]``, or unknown saying which side condition fails. The drift is bounded from
+    B's box hull first; when that gives no δ > 0, from each box of a cover of the tick states
+    that count, cl(B) ∖ S (``outside``), each with its own one-tick enclosure, and δ is the least."""
     spec, D = ctx.spec, ctx.domain
     assert D is not None and spec.period is not None
     missing = [n for n, i in spec.inputs.items() if i.bounds is None]
@@ -61,7 +67,6 @@ def tick_decrease(ctx: CheckContext, V: Any, eps: Any, closed_B: Any, h_up: floa
         return assumed_unknown(CLAIM, f"inputs without bounds ({', '.join(missing)}): the held input's range is "
                                       "what bounds the drift over a tick")
     states = list(D.symbols)
-    inputs = [i.symbol for i in spec.inputs.values()]
     dynamics = [spec.dynamics[n] for n in spec.states]
     assert [st.symbol for st in spec.states.values()] == states
     g = lie_derivative(V, dict(zip(states, dynamics)))
@@ -74,34 +79,86 @@ def tick_decrease(ctx: CheckContext, V: Any, eps: Any, closed_B: Any, h_up: floa
     lo, hi = cover(closed_B, D)
     if len(lo) == 0:
         return Result(CLAIM, Verdict.PROVED, "B is empty", extra={"delta": sp.oo, "K": 0.0})
-    u_lo = np.array([constant_interval(i.bounds[0])[0] for i in spec.inputs.values()])  # type: ignore[index]
-    u_hi = np.array([constant_interval(i.bounds[1])[1] for i in spec.inputs.values()])  # type: ignore[index]
-    E = apriori_box(states, dynamics, inputs, lo.min(axis=0), hi.max(axis=0), u_lo, u_hi, h_up)
-    if E is None:
-        return assumed_unknown(CLAIM, "no a-priori enclosure of one tick's motion from B (the Picard test does not "
-                                      "close: shorten the period)")
-    symbols = states + inputs
-    box_lo, box_hi = np.concatenate([E[0], u_lo]), np.concatenate([E[1], u_hi])
-    K = sp.Integer(0)
-    for s, fj in zip(states, dynamics):
-        F = sup_abs(fj, symbols, box_lo, box_hi)
-        if F == 0:
-            continue  # a coordinate that does not move adds no drift
-        L = sup_abs(sp.diff(g, s), symbols, box_lo, box_hi) if s in g.free_symbols else 0.0
-        if not (math.isfinite(F) and math.isfinite(L)):
-            return assumed_unknown(CLAIM, f"no interval bound on the drift of ∇V·f along {s.name} over a tick")
-        K += sp.Rational(L) * sp.Rational(F)   # exact products of the floats: no rounding
     eps_lo = sp.Rational(constant_interval(eps)[0])
     h_exact = spec.period_exact if spec.period_exact is not None else sp.Rational(spec.period)
+    drift = _Drift(ctx, g, states, dynamics, h_up)
+    K, why = drift(lo.min(axis=0), hi.max(axis=0))
+    where = "on the tick's box"
+    if K is None or h_exact * (eps_lo - K * sp.Rational(h_up) / 2) <= 0:
+        refined, reason = _refined(drift, outside, D, lambda k: h_exact * (eps_lo - k * sp.Rational(h_up) / 2) > 0)
+        if refined is not None:
+            K, why, where = refined, None, "on the worst box of an adaptive cover of cl(B) ∖ S"
+        elif K is None:
+            why = reason
+    if K is None:
+        return assumed_unknown(CLAIM, str(why))
     delta = h_exact * (eps_lo - K * sp.Rational(h_up) / 2)
-    detail = (f"h = {spec.period:g} s: drift K = Σ sup|∂(∇V·f)/∂x_j|·sup|f_j| ≤ {float(K):.4g} on the tick's box, "
+    detail = (f"h = {spec.period:g} s: drift K = Σ sup|∂(∇V·f)/∂x_j|·sup|f_j| ≤ {float(K):.4g} {where}, "
               f"δ = h(ε − K·h/2) = {float(delta):.4g}")
     if delta <= 0:
+        hint = f"a period below {float(2 * eps_lo / K):.4g} s, " if K > 0 else ""
         return Result(CLAIM, Verdict.UNKNOWN, "one tick's drift bound", extra={"K": float(K)},
-                      detail=f"{detail} ≤ 0: the decrease ε = {float(eps_lo):.4g} does not outlast the drift; a "
-                             f"shorter period (below {float(2 * eps_lo / K):.4g} s) or a larger ε is needed")
+                      detail=f"{detail} ≤ 0: the decrease ε = {float(eps_lo):.4g} does not outlast the drift; "
+                             f"{hint}a larger ε or a tighter B is needed")
     return Result(CLAIM, Verdict.PROVED, "one tick's drift bound (mean value over the Picard box)",
                   extra={"delta": delta, "K": float(K)}, detail=detail)
+
+
+def _refined(drift: _Drift, outside: Any, D: Any, positive: Any) -> tuple[Any, str]:
+    """The largest drift over an adaptive cover of the tick states ``outside``: a box whose drift
+    leaves δ ≤ 0 (or has no bound: V's centre, say) is halved along its widest coordinate, and a
+    half where ``outside`` is certainly false is dropped. (None, why) past REFINED_BOXES boxes."""
+    lo, hi = cover(outside, D, max_boxes=16)
+    dlo, dhi = D.float_box
+    widths = np.where(dhi > dlo, dhi - dlo, 1.0)
+    pending = list(zip(lo, hi))
+    worst, reason = sp.Integer(0), ""
+    for _ in range(REFINED_BOXES):
+        if not pending:
+            return worst, ""
+        blo, bhi = pending.pop()
+        K, why = drift(blo, bhi)
+        if K is not None and positive(K):
+            worst = max(worst, K)
+            continue
+        reason = why or "the drift leaves no δ > 0 on some part of cl(B) ∖ S"
+        halves = halve_boxes(blo[None, :], bhi[None, :], np.array([int(np.argmax((bhi - blo) / widths))]))
+        _, false = interval_truth(outside, list(D.symbols), *halves)
+        pending += [(halves[0][k], halves[1][k]) for k in range(2) if not false[k]]
+    if not pending:
+        return worst, ""
+    return None, f"{reason} (after {REFINED_BOXES} boxes)"
+
+
+class _Drift:
+    """K = Σ_j sup|∂g/∂y_j|·sup|f_j| over the one-tick enclosure of a box of tick states, exact
+    (a rational built from the outward-rounded float bounds), or None with the reason."""
+
+    def __init__(self, ctx: CheckContext, g: Any, states: list[Any], dynamics: list[Any], h_up: float):
+        spec = ctx.spec
+        self.g, self.states, self.dynamics, self.h = g, states, dynamics, h_up
+        self.inputs = [i.symbol for i in spec.inputs.values()]
+        self.u_lo = np.array([constant_interval(i.bounds[0])[0] for i in spec.inputs.values()])  # type: ignore[index]
+        self.u_hi = np.array([constant_interval(i.bounds[1])[1] for i in spec.inputs.values()])  # type: ignore[index]
+        self.gradient = {s: sp.diff(g, s) for s in states if s in g.free_symbols}
+
+    def __call__(self, lo: np.ndarray, hi: np.ndarray) -> tuple[Any, str | None]:
+        E = apriori_box(self.states, self.dynamics, self.inputs, lo, hi, self.u_lo, self.u_hi, self.h)
+        if E is None:
+            return None, ("no a-priori enclosure of one tick's motion from B (the Picard test does not close: "
+                          "shorten the period)")
+        symbols = self.states + self.inputs
+        box_lo, box_hi = np.concatenate([E[0], self.u_lo]), np.concatenate([E[1], self.u_hi])
+        K = sp.Integer(0)
+        for s, fj in zip(self.states, self.dynamics):
+            F = sup_abs(fj, symbols, box_lo, box_hi)
+            if F == 0:
+                continue  # a coordinate that does not move adds no drift
+            L = sup_abs(self.gradient[s], symbols, box_lo, box_hi) if s in self.gradient else 0.0
+            if not (math.isfinite(F) and math.isfinite(L)):
+                return None, f"no interval bound on the drift of ∇V·f along {s.name} over a tick"
+            K += sp.Rational(L) * sp.Rational(F)   # exact products of the floats: no rounding
+        return K, None
 
 
 def ticks_to_success(spread: float, delta: Any) -> int:

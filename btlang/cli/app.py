@@ -110,7 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("-o", "--out", help=OUT_HELP)
     chk.set_defaults(run=cmd_check)
 
-    sim = sub.add_parser("simulate", help="execute the tree on the plant (single run or Monte Carlo)")
+    sim = sub.add_parser("simulate", help="execute the tree on the plant (single run or Monte Carlo)",
+                         description="Execute the tree on the plant. The tree's safety is checked first: a refuted "
+                                     "safety check stops the run unless --force, and safety that is not proved labels "
+                                     "the output. Convergence and the other guarantees are btlang check's.")
     sim.add_argument("spec", help=SPEC_HELP)
     sim.add_argument("--x0", help="start state, e.g. 'theta=pi' (other states 0; default: the safety equilibrium, "
                                   "or a state of the start set when that lies in O)")
@@ -130,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--only", help="single run: drive the plant with this controller alone (no tree)")
     sim.add_argument("--seed", type=count_in(0, MAX_SEED), default=0, help=SEED_HELP)
     sim.add_argument("--check-samples", type=count_in(1, MAX_SAMPLES), default=40,
-                     help="samples for the checks run first")
+                     help="samples for the safety checks run first (convergence is btlang check's)")
     sim.add_argument("--force", action="store_true", help="simulate even if a check is refuted")
     sim.add_argument("--trace", help="write the trace (.csv, .npz or .json)")
     sim.add_argument("--plot", help=f"write a figure ({PLOT_FORMATS}; needs the plot extra)")

@@ -81,10 +81,11 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     if args.x0:
         parse_x0(args.x0, spec)
     compiled = api.regions_of(spec)
-    report = api.verify(spec, args.check_samples, args.seed, compiled=compiled)
+    # Only the checks a run needs: a refuted safety check stops it. Convergence is btlang check's.
+    report = api.verify_safety(spec, args.check_samples, args.seed, compiled=compiled)
     checker = Checker(spec, compiled, seed=args.seed, samples=args.check_samples)  # the campaign's start sampler
-    # Only a refuted *safety* check stops a run: the tree may then enter O. Any other failed or
-    # unknown check (a convergence claim, a template that does not apply) is shown in the output.
+    # Only a refuted *safety* check stops a run: the tree may then enter O. Safety that is not
+    # proved (unknown, or resting on an assumption) labels the output.
     refuted = report.refuted_safety
     label = ""
     if refuted:
@@ -94,7 +95,7 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
             return EXIT_FAILED
         label = "GUARANTEES DO NOT HOLD: "
     elif not report.holds:
-        label = "NOT ALL GUARANTEES HOLD: "
+        label = "SAFETY NOT PROVED: "
     if args.samples:  # each chunk's process builds its own simulator
         return monte_carlo(args, stdout, spec, checker, report, label)
     return single_run(args, stdout, spec, Simulator(compiled, backend=args.backend), label)
