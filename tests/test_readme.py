@@ -64,3 +64,17 @@ def test_the_example_checks_as_the_readme_says(tmp_path: Path) -> None:
 def test_every_page_the_readme_links_exists() -> None:
     for link in re.findall(r"\]\(((?:docs|specs)/[^)#]+)\)", README):
         assert (ROOT / link).exists(), link
+
+
+def test_the_check_output_the_readme_shows_is_what_check_prints() -> None:
+    import io
+
+    from btlang.cli import main
+
+    shown = next(b for b in _blocks("") if "✓ proved" in b)
+    out = io.StringIO()
+    assert main(["check", str(ROOT / "specs" / "cart_wall.bt")], out, io.StringIO()) == 0
+    printed = out.getvalue().splitlines()
+    for line in shown.splitlines():
+        if line.strip() != "...":
+            assert line in printed, line

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import textwrap
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -17,29 +18,42 @@ from btlang.cli.arguments import format_counterexample
 from btlang.cli.simulate import campaign_executor, shutdown
 
 
+TEXT_WIDTH = 100   # columns of the text report; nothing is cut, long lines are wrapped
+
+
+def _wrapped(text: str, first: str, rest: str) -> list[str]:
+    """``text`` wrapped to TEXT_WIDTH columns at spaces, never inside a word (a word longer than
+    a line stays whole)."""
+    return textwrap.wrap(text, TEXT_WIDTH, initial_indent=first, subsequent_indent=rest,
+                         break_long_words=False, break_on_hyphens=False) or [first.rstrip()]
+
+
 def check_text(report) -> str:  # type: ignore[no-untyped-def]
     lines = [f"btlang check: {report.spec.source.source_map.file}"]
     if report.spec.period is not None:
-        lines.append(f"loop: sampled, the tree ticks every {report.spec.period:g} s (inputs held between ticks); "
-                     "claims marked (continuous-time) are about the loop with the controllers acting at every instant")
+        lines += _wrapped(f"loop: sampled, the tree ticks every {report.spec.period:g} s (inputs held between ticks); "
+                          "claims marked (continuous-time) are about the loop with the controllers acting at every "
+                          "instant", "", "  ")
     if report.roles:
         lines.append("roles: " + ", ".join(f"{k} = {v}" for k, v in report.roles.items()))
     lines.append("")
-    width = max(len(c.title) for c in report.checks) if report.checks else 10
-    width = min(width, 70)
     for c in report.checks:
         mark = {"proved": "✓", "tested": "~", "refuted": "✗", "unknown": "?", "assumed": "·"}[c.verdict.value]
         if c.result.assumptions and c.verdict.passes:
             mark = "!"  # proved or tested, provided something no check discharges: not a pass
         about = f" ({c.reading})" if report.spec.period is not None and c.reading != "any" else ""
-        lines.append(f"{mark} {c.verdict.value:<8} {c.title[:width]:<{width}}  [{c.reference}]{about}")
+        # The title whole (wrapped under itself), then the reference, then the evidence.
+        lines += _wrapped(f"{c.title}{about}", f"{mark} {c.verdict.value:<8} ", " " * 11)
+        if c.reference != "—":
+            lines += _wrapped(f"[{c.reference}]", " " * 6, " " * 7)
         if c.result.assumptions and c.verdict.passes:
-            lines.append(f"      {c.verdict.value}, {c.result.provided}: not a pass until that is discharged")
-        lines.append(f"      {c.result.evidence()}")
+            lines += _wrapped(f"{c.verdict.value}, {c.result.provided}: not a pass until that is discharged",
+                              " " * 6, " " * 6)
+        lines += _wrapped(c.result.evidence(), " " * 6, " " * 6)
         ce = c.result.counterexample or (c.result.witness if c.verdict.value == "proved" else None)
         if ce:
             label = {"refuted": "counterexample", "proved": "witness"}.get(c.verdict.value, "evidence state")
-            lines.append(f"      {label}: {format_counterexample(ce)}")
+            lines += _wrapped(f"{label}: {format_counterexample(ce)}", " " * 6, " " * 8)
     counts: dict[str, int] = {}
     for c in report.checks:
         kind = f"{c.verdict.value} provided" if c.result.assumptions and c.verdict.passes else c.verdict.value
@@ -50,9 +64,9 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
     if report.bounds:
         lines.append("bounds: " + ", ".join(f"{k} = {v:.1f} s" for k, v in report.bounds.items()))
     for note in report.notes:
-        lines.append(f"note: {note}")
+        lines += _wrapped(f"note: {note}", "", "  ")
     for w in report.warnings:
-        lines.append(f"warning: {w}")
+        lines += _wrapped(f"warning: {w}", "", "  ")
     if report.holds:
         lines.append("guarantees hold: every check proved or tested (tested means sampled, not proved)")
     else:
