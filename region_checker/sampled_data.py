@@ -6,6 +6,7 @@ Three pieces, each sound with outward-rounded intervals:
   held input in its box U: the Picard test D + [0, h]·f(E, U) ⊆ E (Picard–Lindelöf: the solution
   cannot leave E before h, so it stays in the image).
 * :func:`sup_abs` — an upper bound of |g| over a box, from intervals on a grid of sub-boxes.
+* :func:`smooth_on_box` — the functions a tick's bounds differentiate, proved analytic on the box.
 * :func:`certified_exit` — a one-tick exit made rigorous: the validated enclosure of the flow
   from a point under a held input (:class:`region_checker.flow.SampledLoop`) lies, at time t ≤ h,
   entirely where a predicate is certainly true.
@@ -92,6 +93,25 @@ def sup_abs(g: Any, symbols: Sequence[sp.Symbol], lo: Array, hi: Array, where: A
         return float("inf")
     bound = float(np.max(np.maximum(np.abs(a), np.abs(b))))
     return bound if np.isfinite(bound) else float("inf")
+
+
+def smooth_on_box(exprs: Sequence[Any], symbols: Sequence[sp.Symbol], lo: Array, hi: Array) -> str | None:
+    """None when every expression is proved analytic on the box [lo, hi] (intervals decide every
+    root, power, pole, branch cut and kink on it: :func:`region_checker.regularity.irregularity`),
+    else why not. What a Taylor or mean-value bound over a tick needs of the functions themselves:
+    their derivatives alone can hide a jump (d/dx wrap(x) = 1, d/dx atan(tan x) = 1)."""
+    from region_checker.regularity import irregularity
+
+    ev = IntervalEvaluator(_boxes(symbols, np.asarray(lo, float), np.asarray(hi, float)), 1)
+    with np.errstate(all="ignore"):
+        for e in exprs:
+            try:
+                reason = irregularity(e, ev)
+            except UnsupportedExpression as err:
+                reason = f"{sp.sstr(e)[:60]}: {err}"
+            if reason is not None:
+                return reason
+    return None
 
 
 def smooth_in(g: Any) -> bool:

@@ -77,13 +77,14 @@ def test_proved_certificate_times_hold_for_simulated_starts(n: int) -> None:
     _certified_times_hold(n)
 
 
-def test_a_polynomial_certificate_with_a_rate_it_does_not_have_is_refuted_at_a_verified_state() -> None:
+def test_a_polynomial_certificate_with_a_rate_it_does_not_have_fails_at_a_verified_state() -> None:
     text = DI.read_text()
     line = next(ln for ln in text.splitlines() if ln.lstrip().startswith("fts: {from: not O"))
     wrong = _spec_with(text.replace(line, re.sub(r"rate: [0-9/]+", "rate: 5", line)))
     checker = Checker(wrong, samples=20)
     result = Contracts(checker).prove(wrong.node("safety"), wrong.node("safety").fts)  # the proof `check` runs
-    assert result.verdict is Verdict.REFUTED and "V̇ ≤ −λV" in result.method
+    assert result.verdict is Verdict.UNKNOWN and "V̇ ≤ −λV" in result.method  # the proof fails, not the leaf
+    assert "the certificate's premise" in result.detail
     c = wrong.node("safety").fts
     f = checker.field_under("u_S", with_cost=True)
     violation = sp.And(c.start.predicate, sp.Not(wrong.node("safety").success.inner.predicate),
@@ -92,7 +93,7 @@ def test_a_polynomial_certificate_with_a_rate_it_does_not_have_is_refuted_at_a_v
     assert exact_truth(violation, wrong.state_symbols, point) is True
 
 
-def test_an_exits_contract_with_a_rate_it_does_not_have_is_refuted_at_a_verified_state() -> None:
+def test_an_exits_contract_with_a_rate_it_does_not_have_fails_at_a_verified_state() -> None:
     # Dropping the invariance claim must not weaken the decrease proof: rate 5 is false on S1'' ∖ G.
     text = DI.read_text()
     line = next(ln for ln in text.splitlines() if ln.lstrip().startswith("fts: {from: S1_out"))
@@ -101,7 +102,8 @@ def test_an_exits_contract_with_a_rate_it_does_not_have_is_refuted_at_a_verified
     assert node.fts.exits
     checker = Checker(wrong, samples=20)
     result = Contracts(checker).prove(node, node.fts)
-    assert result.verdict is Verdict.REFUTED and "V̇ ≤ −λV" in result.method
+    assert result.verdict is Verdict.UNKNOWN and "V̇ ≤ −λV" in result.method  # the proof fails, not the leaf
+    assert "the certificate's premise" in result.detail
     f = checker.field_under("u_MB", with_cost=True)
     violation = sp.And(node.fts.start.predicate, sp.Not(node.success.predicate),
                        lie_derivative(node.fts.certificate, f) + node.fts.rate * node.fts.certificate > 0)

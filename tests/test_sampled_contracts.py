@@ -204,3 +204,36 @@ def test_a_box_the_spiral_leaves_is_never_proved_and_the_invariance_step_is_why(
                         lambda self, *a, **k: Result("B invariant", Verdict.PROVED, "removed"))
     fts, _ = _fts(_spec(_spiral(box, "0.02")))
     assert fts.result.passes  # the rule without its invariance step proves a false contract
+
+
+# --- jumps that the derivatives do not show ------------------------------------------------------------
+JUMPS = Path(__file__).parent / "data" / "sampled" / "hidden_jumps"
+
+
+def _checks(path: Path) -> dict:  # type: ignore[type-arg]
+    spec = resolve(load_text(path.read_text(), str(path), "bt", path))
+    return {c.key: c for c in check(spec, samples=20).checks}
+
+
+@pytest.mark.parametrize("path", sorted(JUMPS.glob("*.bt")), ids=lambda p: p.stem)
+def test_a_jump_in_a_set_a_field_or_a_certificate_is_never_differentiated_across(path: Path) -> None:
+    # wrap(x) and atan(tan(x)) have derivative 1 and if-then-else derivative 0: the sampled rules
+    # must see the jump in the function itself (each file says why its claim is false).
+    checks = _checks(path)
+    false = [k for k in checks if k.startswith(("fts:", "safe:"))]
+    if "set" in path.stem or "gear" in path.stem:
+        false.append("tree-safety")
+    assert false and all(not checks[k].result.passes for k in false), {k: checks[k].verdict for k in false}
+
+
+def test_the_smoothness_of_the_functions_themselves_is_a_side_condition(monkeypatch: pytest.MonkeyPatch) -> None:
+    import btlang.check.sampled_safety as sampled_safety
+
+    # Truth (exact): x' = 1 from x = 3.05 ∈ B; wrap(x) = x − 2π once x > π, so wrap(x) < 0.5 from
+    # t = π − 3.05, before the first tick ends.
+    assert math.pi - 3.05 < 0.1 and math.atan2(math.sin(3.05 + 0.1), math.cos(3.05 + 0.1)) < 0.5
+    path = JUMPS / "wrap_in_the_set.bt"
+    assert not _checks(path)["fts:pushing"].result.passes
+    monkeypatch.setattr(sampled_safety, "smooth_on_box", lambda *a, **k: None)
+    monkeypatch.setattr(sampled_contracts, "smooth_on_box", lambda *a, **k: None)
+    assert _checks(path)["fts:pushing"].result.passes  # without it, a contract the push breaks is proved

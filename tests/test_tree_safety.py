@@ -156,13 +156,16 @@ def test_robot_contracts_are_proved_and_their_bounds_hold_in_simulation() -> Non
     ("fts(from = not O, certificate = px, decrease = 1/2)", "V̇ ≤ −ε"),            # V increases
     ("fts(from = not O and px <= 0, certificate = -px, decrease = 1/2)", "B invariant"),  # B is left
 ])
-def test_bad_contracts_are_refuted_with_a_verified_state(change: str, part: str | None) -> None:
+def test_bad_contracts_and_certificates_are_caught_at_a_verified_state(change: str, part: str | None) -> None:
     text = ROBOT.read_text().replace("fts(from = not O, certificate = -px, decrease = 1/2)", change)
     result = _checks(_spec(text))["fts:to_door"].result
     if part is None:
         assert result.verdict is Verdict.PROVED
         return
-    assert result.verdict is Verdict.REFUTED and result.method.startswith(part), result.evidence()
+    # A leaf that leaves B refutes the contract; a certificate that increases refutes only the
+    # proof (the leaf may still reach S): unknown, with the verified state as evidence.
+    expected = Verdict.REFUTED if part == "B invariant" else Verdict.UNKNOWN
+    assert result.verdict is expected and result.method.startswith(part), result.evidence()
     spec = _spec(text)
     point = result.counterexample
     assert exact_truth(~spec.regions["O"], spec.state_symbols, [point["px"], point["py"]]) is True

@@ -238,6 +238,13 @@ class Contracts(SampledStage):
                                                                 period_bounds(self.ctx.spec)[0])))
         refuted = _first_refuted(claim, steps)
         if refuted is not None:
+            if refuted.method.startswith(CERTIFICATE_PREMISES):
+                # V fails as a certificate there: that refutes the proof, not the leaf's reaching S
+                # (the state may well get there). The verified state is evidence, not a violation.
+                return Result(claim, Verdict.UNKNOWN, refuted.method, counterexample=refuted.counterexample,
+                              detail=f"the certificate's premise {refuted.method.split(':')[0]} is refuted at the "
+                                     "state below (verified exactly), so V proves nothing; whether the leaf "
+                                     "reaches S is not decided" + (f" ({refuted.detail})" if refuted.detail else ""))
             return refuted
         undecided = next(((n, r) for n, r in steps if r.verdict is not Verdict.PROVED), None)
         if undecided is not None:
@@ -390,6 +397,10 @@ class Contracts(SampledStage):
             return None
         spread = float(np.max(vhi)) - float(np.min(vlo))
         return float(np.nextafter(spread, np.inf)) if np.isfinite(spread) else None
+
+
+# The steps that are about the certificate V rather than the leaf: refuting one refutes the proof.
+CERTIFICATE_PREMISES = ("V̇ ≤ −ε on B ∖ S", "V̇ ≤ −λV on B ∖ S", "δ per tick")
 
 
 def _first_refuted(claim: str, steps: list[tuple[str, Result]]) -> Result | None:

@@ -28,8 +28,10 @@ if x₀ … x_n are all outside S, then a ≤ V(x_n) ≤ b − n·δ, so n ≤ (
 k ≤ N = ⌊(b − a)/δ⌋ + 1 lies in S. For ``exits`` the same holds up to the first tick state
 outside B. The bounds are taken over the tick length rounded up to a float (E, K), and δ with the
 exact period h (δ grows with h where it is positive). Side conditions, each checked: every input
-bounded, g C¹ in the state (no |·|, min, max), 2π-periodic in every angle it reads, the Picard test
-closes, ε > K·h/2; tick states outside the domain box are an assumption unless B keeps them inside.
+bounded; V and the dynamics proved analytic on each tick's box E × U (intervals decide every root,
+pole, branch cut and kink there: a jump that the derivatives hide, as in wrap or atan(tan x), or V's
+singular centre crossed within a tick, is never differentiated across); g 2π-periodic in every
+angle it reads; the Picard test closes; ε > K·h/2; tick states outside the domain box are an assumption unless B keeps them inside.
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ from btlang.check.report import assumed_unknown
 from btlang.check.sampled_safety import not_periodic
 from region_checker import Result, Verdict
 from region_checker.evaluate import constant_interval, interval_truth
-from region_checker.sampled_data import apriori_box, smooth_in, sup_abs
+from region_checker.sampled_data import apriori_box, smooth_in, smooth_on_box, sup_abs
 from region_checker.search import cover, halve_boxes
 from region_checker.vector_field import lie_derivative
 
@@ -81,7 +83,7 @@ def tick_decrease(ctx: CheckContext, V: Any, eps: Any, closed_B: Any, outside: A
         return Result(CLAIM, Verdict.PROVED, "B is empty", extra={"delta": sp.oo, "K": 0.0})
     eps_lo = sp.Rational(constant_interval(eps)[0])
     h_exact = spec.period_exact if spec.period_exact is not None else sp.Rational(spec.period)
-    drift = _Drift(ctx, g, states, dynamics, h_up)
+    drift = _Drift(ctx, V, g, states, dynamics, h_up)
     K, why = drift(lo.min(axis=0), hi.max(axis=0))
     where = "on the tick's box"
     if K is None or h_exact * (eps_lo - K * sp.Rational(h_up) / 2) <= 0:
@@ -134,9 +136,9 @@ class _Drift:
     """K = Σ_j sup|∂g/∂y_j|·sup|f_j| over the one-tick enclosure of a box of tick states, exact
     (a rational built from the outward-rounded float bounds), or None with the reason."""
 
-    def __init__(self, ctx: CheckContext, g: Any, states: list[Any], dynamics: list[Any], h_up: float):
+    def __init__(self, ctx: CheckContext, V: Any, g: Any, states: list[Any], dynamics: list[Any], h_up: float):
         spec = ctx.spec
-        self.g, self.states, self.dynamics, self.h = g, states, dynamics, h_up
+        self.V, self.g, self.states, self.dynamics, self.h = V, g, states, dynamics, h_up
         self.inputs = [i.symbol for i in spec.inputs.values()]
         self.u_lo = np.array([constant_interval(i.bounds[0])[0] for i in spec.inputs.values()])  # type: ignore[index]
         self.u_hi = np.array([constant_interval(i.bounds[1])[1] for i in spec.inputs.values()])  # type: ignore[index]
@@ -149,6 +151,9 @@ class _Drift:
                           "shorten the period)")
         symbols = self.states + self.inputs
         box_lo, box_hi = np.concatenate([E[0], self.u_lo]), np.concatenate([E[1], self.u_hi])
+        rough = smooth_on_box([self.V, *self.dynamics], symbols, box_lo, box_hi)
+        if rough is not None:  # V must be C² along the whole tick, in S and outside B too
+            return None, f"V and the dynamics are not proved smooth over one tick's box ({rough})"
         K = sp.Integer(0)
         for s, fj in zip(self.states, self.dynamics):
             F = sup_abs(fj, symbols, box_lo, box_hi)

@@ -43,7 +43,7 @@ from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
 from region_checker.evaluate import constant_interval, exact_truth, float_function
 from region_checker.regularity import periodic_in
-from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, sup_abs
+from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, smooth_on_box, sup_abs
 from region_checker.search import sample_region
 from region_checker.vector_field import lie_derivative
 
@@ -112,6 +112,11 @@ class SampledTreeSafety(Stage):
             wrapped = not_periodic([hj, *f], D)
             if wrapped is not None:
                 return assumed_unknown(claim, wrapped)
+            rough = smooth_on_box([hj, *f], list(coords) + inputs, np.concatenate([E[0], u_lo]),
+                                  np.concatenate([E[1], u_hi]))
+            if rough is not None:  # a jump in h_j or the plant that the derivatives do not show
+                return assumed_unknown(claim, f"{sp.sstr(hj)} ≥ 0 and the dynamics it reads are not proved smooth "
+                                              f"over one tick's box ({rough}): the Taylor bound needs them C²")
             # Everything the tick's bounds are taken over is read: each coordinate of the closure
             # (its domain bounds shape the enclosure E, hence F and M) and its dynamics.
             reads += [*coords, *f]

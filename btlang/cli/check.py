@@ -76,6 +76,7 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
 
 def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
     return {
+        "schema": "btlang.check/1",
         "spec": report.spec.source.source_map.file, "period": report.spec.period, "holds": report.holds,
         "roles": report.roles,
         "checks": [{"key": c.key, "title": c.title, "reference": c.reference, "reading": c.reading,

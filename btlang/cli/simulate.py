@@ -190,7 +190,7 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
     summary = {"period": spec.period, **summary}
     if store is not None:
         lines.append(f"campaign folder: {args.campaign} (`btlang report {args.campaign}` prints this again)")
-    text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    text = json.dumps({"schema": "btlang.summary/1", **summary}, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK
 
@@ -257,7 +257,7 @@ def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
         write_output(data, str(path), stdout, "--plot")
     if figures:
         lines.append(f"figures written to {', '.join(str(p) for p, _ in figures)}")
-    text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    text = json.dumps({"schema": "btlang.summary/1", **summary}, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK if complete else EXIT_FAILED
 
@@ -341,7 +341,7 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
                "time_per_leaf": {n: float(t[0]) for n, t in res.leaf_time.items()},
                "max_abs": {n: float(v[0]) for n, v in res.max_abs.items()},
                "final": dict(zip(names, res.final[0].tolist()))}
-    text = json.dumps(summary, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    text = json.dumps({"schema": "btlang.simulate/1", **summary}, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK
 

@@ -200,6 +200,7 @@ def regions_json(compiled: CompiledTree) -> dict[str, Any]:
             "controller": n.controller,
         })
     return {
+        "schema": "btlang.regions/1",
         "nodes": nodes,
         "success_pathway": compiled.success_pathway,
         "failure_pathway": compiled.failure_pathway,
