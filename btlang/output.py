@@ -3,10 +3,12 @@ mode a plain open() would give; nothing half-written on an error or an interrupt
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import tempfile
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from btlang.errors import BtlangError
 
@@ -73,3 +75,18 @@ def write_output(text: str | bytes, out: str | None, stdout: TextIO, what: str =
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def json_document(schema: str, data: dict[str, Any]) -> str:
+    """A JSON output: ``{"schema": schema, **data}``, strict JSON (a non-finite number, which JSON
+    has no spelling for, becomes null), indented, ending in a newline."""
+    def strict(value: Any) -> Any:
+        if isinstance(value, float) and not math.isfinite(value):
+            return None
+        if isinstance(value, dict):
+            return {k: strict(v) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [strict(v) for v in value]
+        return value
+
+    return json.dumps(strict({"schema": schema, **data}), indent=2, ensure_ascii=False, allow_nan=False) + "\n"

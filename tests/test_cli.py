@@ -209,3 +209,15 @@ def test_every_option_has_help_and_the_exit_codes_are_in_the_help() -> None:
     for code in (EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED, EXIT_TERMINATED):
         assert re.search(rf"^  {code} +\S", text, re.M), code
     assert "--version" in text
+
+
+def test_the_shell_completes_commands_and_options(tmp_path: Path) -> None:
+    pytest.importorskip("argcomplete")
+    import os
+
+    answers = tmp_path / "completions"
+    for line, expected in (("btlang sim", "simulate"), ("btlang check --for", "--format")):
+        env = {**os.environ, "_ARGCOMPLETE": "1", "COMP_LINE": line, "COMP_POINT": str(len(line)),
+               "_ARGCOMPLETE_STDOUT_FILENAME": str(answers), "_ARGCOMPLETE_IFS": "\n"}
+        subprocess.run([sys.executable, "-m", "btlang"], env=env, capture_output=True, timeout=60)
+        assert expected in answers.read_text().split(), answers.read_text()

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -38,7 +39,10 @@ EXIT_CODES = f"""exit codes:
        report: the campaign is unfinished; certify: no certificate was proved
   {EXIT_INVALID}    invalid input: a spec, option or file with a located message, nothing written
   {EXIT_INTERRUPTED}  interrupted (Ctrl-C); finished campaign chunks are kept
-  {EXIT_TERMINATED}  terminated (SIGTERM), as for Ctrl-C"""
+  {EXIT_TERMINATED}  terminated (SIGTERM), as for Ctrl-C
+
+shell completion: pip install 'btlang[completion]', then eval "$(register-python-argcomplete btlang)"
+"""
 
 # The cycle collector's thresholds for the program (see run()): collections about 70x rarer.
 GC_THRESHOLDS = (50_000, 20, 20)
@@ -221,6 +225,8 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
     out = stdout or sys.stdout
     err = stderr or sys.stderr
     parser = build_parser()
+    if argv is None:
+        _offer_completions(parser)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:
@@ -251,6 +257,19 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
         return EXIT_INTERRUPTED
     finally:
         sys.set_int_max_str_digits(digits)
+
+
+def _offer_completions(parser: argparse.ArgumentParser) -> None:
+    """Answer the shell's completion request (argcomplete sets _ARGCOMPLETE) and exit; nothing,
+    not even the import, otherwise. The completion extra: pip install 'btlang[completion]', then
+    eval "$(register-python-argcomplete btlang)"."""
+    if "_ARGCOMPLETE" not in os.environ:
+        return
+    try:
+        import argcomplete
+    except ImportError:  # the extra is not installed: no completions, and no error in the shell
+        return
+    argcomplete.autocomplete(parser)
 
 
 class Terminated(KeyboardInterrupt):

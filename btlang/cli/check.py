@@ -5,7 +5,6 @@ every guarantee holds, with no undischarged assumption).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import textwrap
 import time
@@ -13,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
-from btlang.output import write_output
+from btlang.output import json_document, write_output
 from btlang.cli.arguments import format_counterexample
 from btlang.cli.simulate import campaign_executor, shutdown
 
@@ -76,7 +75,6 @@ def check_text(report) -> str:  # type: ignore[no-untyped-def]
 
 def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
     return {
-        "schema": "btlang.check/1",
         "spec": report.spec.source.source_map.file, "period": report.spec.period, "holds": report.holds,
         "roles": report.roles,
         "checks": [{"key": c.key, "title": c.title, "reference": c.reference, "reading": c.reading,
@@ -121,7 +119,7 @@ def cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:
             shutdown(executor, cancel=True)
         if progress is not None:
             progress(None)
-    text = json.dumps(check_json(report), indent=2, ensure_ascii=False) + "\n" if args.format == "json" \
+    text = json_document("btlang.check/1", check_json(report)) if args.format == "json" \
         else check_text(report)
     write_output(text, args.out, stdout)
     return report.exit_code

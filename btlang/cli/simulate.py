@@ -5,13 +5,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 from typing import Any, TextIO
 
 from btlang.errors import BtlangError
-from btlang.output import check_output_path, write_output
+from btlang.output import check_output_path, json_document, write_output
 from btlang.sim.figures import campaign_figures, phase_path, trajectory_figures, write_trace
 from btlang.cli.arguments import (EXIT_FAILED, EXIT_OK, MAX_STATE_STEPS, MAX_STEPS, PLOT_SUFFIXES, TRACE_SUFFIXES,
                                   parse_x0)
@@ -190,7 +189,7 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
     summary = {"period": spec.period, **summary}
     if store is not None:
         lines.append(f"campaign folder: {args.campaign} (`btlang report {args.campaign}` prints this again)")
-    text = json.dumps({"schema": "btlang.summary/1", **summary}, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    text = json_document("btlang.summary/1", summary) if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK
 
@@ -257,7 +256,7 @@ def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
         write_output(data, str(path), stdout, "--plot")
     if figures:
         lines.append(f"figures written to {', '.join(str(p) for p, _ in figures)}")
-    text = json.dumps({"schema": "btlang.summary/1", **summary}, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    text = json_document("btlang.summary/1", summary) if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK if complete else EXIT_FAILED
 
@@ -341,7 +340,7 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
                "time_per_leaf": {n: float(t[0]) for n, t in res.leaf_time.items()},
                "max_abs": {n: float(v[0]) for n, v in res.max_abs.items()},
                "final": dict(zip(names, res.final[0].tolist()))}
-    text = json.dumps({"schema": "btlang.simulate/1", **summary}, indent=2) + "\n" if args.format == "json" else "\n".join(lines) + "\n"
+    text = json_document("btlang.simulate/1", summary) if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK
 
