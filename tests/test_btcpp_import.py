@@ -115,3 +115,19 @@ def test_a_sidecar_of_the_wrong_shape_is_a_clear_error(tmp_path: Path, sidecar: 
     with pytest.raises(SpecValidationError, match=re.escape(message)) as err:
         import_btcpp(path, side)
     assert err.value.location.file == str(side)
+
+
+@pytest.mark.parametrize("name", ["AsyncSequence", "AsyncFallback", "TryCatch", "Action", "Condition", "Control",
+                                  "Decorator", "Sleep", "ReactiveSequence"])
+def test_export_refuses_a_leaf_named_like_a_btcpp_built_in(name: str, tmp_path: Path) -> None:
+    import io
+
+    from btlang.cli import main
+
+    text = (Path(__file__).parent.parent / "specs" / "cart_wall.bt").read_text().replace("pushing", name)
+    (tmp_path / "s.bt").write_text(text)
+    err = io.StringIO()
+    assert main(["export", str(tmp_path / "s.bt"), "--to", "btcpp", "-o", str(tmp_path / "t.xml")],
+                io.StringIO(), err) == 2
+    assert f"leaf {name} has the name of a BehaviorTree.CPP built-in node" in err.getvalue()
+    assert not (tmp_path / "t.xml").exists()

@@ -141,6 +141,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--force", action="store_true", help="simulate even if a check is refuted")
     sim.add_argument("--trace", help="write the trace (.csv, .npz or .json)")
     sim.add_argument("--plot", help=f"write a figure ({PLOT_FORMATS}; needs the plot extra)")
+    sim.add_argument("--btlog", metavar="FILE", help="single run: also run it with BehaviorTree.CPP ticking the exported "
+                                                      "tree and write BT.CPP's log (.btlog, which Groot2 replays; the "
+                                                      "btcpp extra)")
+    sim.add_argument("--groot2", type=count_in(1, 65534), metavar="PORT",
+                     help="single run: also run it in BehaviorTree.CPP in real time, served to Groot2 on PORT and "
+                          "PORT+1 (Groot2's default: 1667; the btcpp extra)")
     sim.add_argument("--format", choices=["text", "json"], default="text", help=FORMAT_HELP)
     sim.add_argument("--quiet", action="store_true", help="no progress output")
     sim.add_argument("--workers", type=count_in(1, 1024),

@@ -32,11 +32,18 @@ def check_simulate_outputs(args: argparse.Namespace) -> None:
             raise BtlangError(f"--plot {args.plot}: give a file ending in {', '.join(PLOT_SUFFIXES)}")
         check_output_path(args.plot, "--plot")
         check_output_path(str(phase_path(Path(args.plot))), "--plot")
+    if (args.btlog or args.groot2) and (args.samples or args.only or args.integrator == "events"):
+        raise BtlangError("--btlog and --groot2 watch BT.CPP ticking the tree in one run: drop --samples, --only "
+                          "and --integrator events")
+    if args.btlog:
+        if Path(args.btlog).suffix != ".btlog":
+            raise BtlangError(f"--btlog {args.btlog}: give a file ending in .btlog (Groot2 opens those)")
+        check_output_path(args.btlog, "--btlog")
     if args.out:
         check_output_path(args.out)
-    outputs = [p for p in (args.trace, args.plot, args.out) if p]
+    outputs = [p for p in (args.trace, args.plot, args.out, args.btlog) if p]
     if len({str(Path(p).resolve()) for p in outputs}) < len(outputs):
-        raise BtlangError("--trace, --plot and -o name the same file: give each its own")
+        raise BtlangError("--trace, --plot, --btlog and -o name the same file: give each its own")
 
 
 def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
@@ -331,6 +338,8 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
         write_output(data, str(path), stdout, "--plot")
     if figures:
         lines.append(f"  figures written to {', '.join(str(p) for p, _ in figures)}")
+    if args.btlog or args.groot2:
+        lines += btcpp_alongside(args, spec, x0[0], res.final[0])
     summary = {"label": label.strip(), "period": spec.period, "x0": dict(zip(names, x0[0].tolist())),
                "reached_goal": bool(reached),
                "time_to_goal": float(res.time_to_goal[0]) if reached else None,
@@ -343,6 +352,27 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
     text = json_document("btlang.simulate/1", summary) if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK
+
+
+def btcpp_alongside(args: argparse.Namespace, spec, x0, final) -> list[str]:  # type: ignore[no-untyped-def]
+    """The same run with BT.CPP ticking the exported tree, logged (--btlog) or served to Groot2
+    (--groot2, in real time); what it reports, including whether it ended where btlang's did."""
+    import numpy as np
+
+    from btlang.interop.runtime.btcpp import run_monitored
+
+    if args.groot2:
+        args.stderr.write(f"btlang: Groot2 can connect to localhost:{args.groot2} (the run takes {args.t_max:g} s of "
+                          "wall clock)\n")
+    trajectory = run_monitored(spec, x0, args.t_max, args.dt, args.btlog, args.groot2)
+    names = {leaf.id: leaf.name for leaf in spec.leaves}
+    last = names[int(trajectory.leaf[-1])] if len(trajectory.leaf) else "—"
+    same = trajectory.final is not None and bool(np.allclose(trajectory.final, final, rtol=1e-9, atol=1e-9))
+    lines = [f"  BT.CPP ticked the exported tree alongside: {len(trajectory.t)} ticks, last active leaf {last}; "
+             f"same final state as btlang's run: {'yes' if same else 'NO'}"]
+    if args.btlog:
+        lines.append(f"  BT.CPP's log written to {args.btlog} (open it in Groot2 to replay the run)")
+    return lines
 
 
 def _printable(text: str, limit: int = 200) -> str:

@@ -34,7 +34,9 @@ BTCPP_BUILTINS = frozenset({
     "ForceSuccess", "ForceFailure", "RunOnce", "Precondition", "SubTree", "AlwaysSuccess", "AlwaysFailure",
     "SetBlackboard", "Sleep", "ScriptCondition", "Script", "UnsetBlackboard", "WasEntryUpdated",
     "SkipUnlessUpdated", "WaitValueUpdate", "LoopInt", "LoopBool", "LoopDouble", "LoopString", "EntryUpdated",
-    "root", "BehaviorTree", "TreeNodesModel"})
+    "AsyncSequence", "AsyncFallback", "TryCatch",
+    # the model's element names and the file's own elements: a node of that ID is not a node
+    "Action", "Condition", "Control", "Decorator", "root", "BehaviorTree", "TreeNodesModel", "include"})
 
 
 def bit_key(leaf: TreeNode) -> str:

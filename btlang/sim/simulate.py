@@ -364,6 +364,11 @@ class Simulator:
             self._stop(result.bad_state, X_next, X, active, None, "the dynamics became non-finite under leaf '{who}'")
         return result.memory, active, U, X_next
 
+    def hold(self, X: Array, U: Array, dt: float, active: NDArray[np.int64]) -> Array:
+        """The states after ``dt`` under the held inputs U (one RK4 step; ``active`` names the
+        leaves in the error if the dynamics become non-finite)."""
+        return self._rk4(X, U, dt, active, None)
+
     def _rk4(self, X: Array, U: Array, dt: float, active: NDArray[np.int64], only: str | None) -> Array:
         message = "the dynamics became non-finite under leaf '{who}'"
         if self._rk4_kernel is not None:

@@ -69,3 +69,42 @@ def run(spec: Spec, x0: NDArray[np.float64], t_max: float, dt: float = 0.01) -> 
     """The closed loop with BT.CPP ticking the tree (see :func:`btlang.interop.runtime.common.closed_loop`)."""
     tree = BtcppTree(spec)
     return closed_loop(spec, tree.tick, x0, t_max, dt)
+
+
+def run_monitored(spec: Spec, x0: NDArray[np.float64], t_max: float, dt: float, btlog: str | None = None,
+                  groot2_port: int | None = None) -> Trajectory:
+    """The closed loop with BT.CPP ticking the exported tree, watched by BT.CPP's own tools:
+    its FileLogger2 writing ``btlog`` (what Groot2 replays; written whole, never through a
+    symlink), and, with ``groot2_port``, its Groot2Publisher serving the live tree on that port
+    (and the next). With a publisher the loop runs in real time, one tick per period of wall
+    clock, so that Groot2 follows it."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from btlang.output import write_file
+
+    bt = _bindings()
+    tree = BtcppTree(spec)
+    with tempfile.TemporaryDirectory(prefix="btlang-btlog-") as folder:
+        log_path = str(Path(folder) / "run.btlog")
+        logger = bt.FileLogger(tree.tree, log_path) if btlog else None
+        publisher = None
+        if groot2_port is not None:
+            if not getattr(bt, "GROOT2_AVAILABLE", False):
+                raise BtlangError("--groot2: this BehaviorTree.CPP build has no Groot2 publisher (built without ZMQ)")
+            publisher = bt.Groot2Publisher(tree.tree, groot2_port)
+        start = time.monotonic()
+
+        def after_tick(t: float) -> None:
+            if publisher is not None:  # the next tick when the plant's clock says so
+                time.sleep(max(0.0, start + t - time.monotonic()))
+
+        trajectory = closed_loop(spec, tree.tick, x0, t_max, dt, after_tick)
+        if logger is not None:
+            logger.flush()
+            del logger  # BT.CPP writes the file's end when the logger goes
+            assert btlog is not None
+            write_file(btlog, Path(log_path).read_bytes(), "--btlog")
+        del publisher
+    return trajectory

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from btlang.regions import compile_tree
 from btlang.regions.semantics import Status, TickWalker
-from btlang.sim.simulate import Simulator
+from btlang.sim.simulate import Simulator, substeps
 from btlang.lang.spec import Spec, TreeNode
 
 Array = NDArray[np.float64]
@@ -43,24 +43,33 @@ class Trajectory:
     x: Array         # (steps, n): the state at each tick, before the step
     u: Array
     leaf: NDArray[np.int64]
+    final: Array | None = None   # the state after the last tick's hold
 
 
 def closed_loop(spec: Spec, tick: Callable[[Array, NDArray[np.bool_]], int], x0: Array, t_max: float,
-                dt: float = 0.01) -> Trajectory:
+                dt: float = 0.01, after_tick: Callable[[float], None] | None = None) -> Trajectory:
     """Run the plant under a foreign tick, exactly as :meth:`Simulator.run` does for one state:
-    bits latched, then the tick picks the active leaf, its controller gives u, held for dt (RK4)."""
+    bits latched, then the tick picks the active leaf, its controller gives u, held until the
+    next tick — dt without a period; with one, the spec's period in ⌈h/dt⌉ RK4 steps
+    (:func:`btlang.sim.simulate.substeps`). ``after_tick(t)`` is called after each tick with the
+    time the next one is due (a wall-clock pace)."""
     sim = Simulator(compile_tree(spec))
     X = np.array([x0], dtype=float)
     M = sim.dispatcher.initial_memory(X)
-    steps = int(round(t_max / dt))
+    n, step_dt = substeps(spec.period, dt)
+    tick_dt = n * step_dt
+    ticks = int(round(t_max / tick_dt))
     ts, xs, us, leaves = [], [], [], []
-    for step in range(steps):
+    for k in range(ticks):
         M = sim.dispatcher.update_memory(X, M)
         active = np.array([tick(X[0], M[0])])
         U = sim.inputs(X, active)
-        ts.append(step * dt)
+        ts.append(k * tick_dt)
         xs.append(X[0].copy())
         us.append(U[0].copy())
         leaves.append(int(active[0]))
-        X = sim._rk4(X, U, dt, active, None)
-    return Trajectory(np.array(ts), np.array(xs), np.array(us), np.array(leaves))
+        for _ in range(n):
+            X = sim.hold(X, U, step_dt, active)
+        if after_tick is not None:
+            after_tick((k + 1) * tick_dt)
+    return Trajectory(np.array(ts), np.array(xs), np.array(us), np.array(leaves), X[0].copy())
