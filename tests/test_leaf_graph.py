@@ -191,7 +191,7 @@ def test_a_contract_without_certificate_is_tested_and_so_is_the_composed_claim()
                                                              + to_goal.result.extra["tau"])
 
 
-def test_exponential_certificate_gives_the_log_bound_and_a_wrong_rate_is_refuted() -> None:
+def test_exponential_certificate_gives_the_log_bound_and_a_wrong_rate_fails_at_a_verified_state() -> None:
     from btlang.lang.loader import load_text
     from btlang.lang.spec import resolve
     from region_checker.evaluate import exact_truth
@@ -200,11 +200,12 @@ def test_exponential_certificate_gives_the_log_bound_and_a_wrong_rate_is_refuted
     dock = _checks(spec)["fts:dock"].result
     assert dock.verdict is Verdict.PROVED and dock.method.startswith("exponential ranking certificate")
     assert dock.extra["tau"] < 6.0  # ln(sup V / c)/λ, tighter than the linear bound (15.4 s)
-    # The law contracts at rate 1/2, so a claimed rate of 1 is false: refuted at a verified state.
+    # The law contracts at rate 1/2, so a claimed rate of 1 is false at a verified state: the
+    # certificate fails there (the contract's reach claim is then unknown, not refuted).
     text = (SPECS / "robot_dock.bt").read_text().replace("rate = 2/5", "rate = 1")
     wrong = resolve(load_text(text, "dock.bt", "bt", None))
     result = _checks(wrong)["fts:dock"].result
-    assert result.verdict is Verdict.REFUTED and "V̇ ≤ −λV" in result.method
+    assert result.verdict is Verdict.UNKNOWN and "V̇ ≤ −λV" in result.method
     point = [result.counterexample["px"], result.counterexample["py"]]
     c = wrong.node("dock").fts
     f = Checker(wrong).field_under("dock_law", with_cost=True)

@@ -39,6 +39,9 @@ class Activity:
     tau: float
     basis: tuple[tuple[str, Result], ...]  # the checks it rests on, by report key: their assumptions carry over
     exits: bool = False
+    # The loop its claim is about: "continuous-time", or "sampled" (the leaf ticked at the spec's
+    # period, the target reached at a tick, tau = ticks × period).
+    loop: str = "continuous-time"
 
     @property
     def verdict(self) -> Verdict:

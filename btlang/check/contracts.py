@@ -81,7 +81,8 @@ class Contracts(SampledStage):
                     # Entered from B; the turn stays in the set the proof covers, B's closure {b ≥ 0}.
                     activities.append(Activity(leaf.name, "fts contract", entry=B, within=relaxed(B),
                                                target=self._target(leaf), tau=result.extra["tau"],
-                                               basis=((f"fts:{leaf.name}", result),), exits=leaf.fts.exits))
+                                               basis=((f"fts:{leaf.name}", result),), exits=leaf.fts.exits,
+                                               loop="sampled" if sampled else "continuous-time"))
         return ContractFacts(fts, tuple(activities))
 
     def _safe(self, leaf: TreeNode, c: FtsSpec, fts: Result) -> None:

@@ -32,6 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Sequence
 
+import numpy as np
 import sympy as sp
 
 from btlang.check.activity import Activity, Assignment, Bits
@@ -41,6 +42,7 @@ from btlang.check.context import MAX_CHECK_REGION_NODES, CheckContext
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.graph import find_cycle, longest_path, point_text, reachable
 from btlang.check.report import assumed_unknown
+from btlang.check.sampled_safety import SampledTreeSafety, leaf_at_tick, period_bounds
 from btlang.regions import NodeRegions
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, inherit, is_empty, nonempty, subset
@@ -104,11 +106,16 @@ class LeafGraph(Stage):
                 "tree convergence", "the leaf graph is built on a start set proved invariant under "
                 "the tree, which needs guarantees.unsafe: name the region the tree must avoid"))
             return
+        self._sampled = self.ctx.spec.period is not None
+        if self._sampled:
+            title = (f"the tree ticked every {self.ctx.spec.period:g} s reaches its goal from B₀ within τ₀ (leaf graph "
+                     "of the contracts, over ticks)")
         try:
             result = self._converges()
         except _Stop as stop:
             result = stop.result
-        self.ctx.report.add("tree-convergence", title, reference, result)
+        self.ctx.report.add("tree-convergence", title, reference, result,
+                            reading="sampled" if self._sampled else "any")
         if result.verdict.passes:
             self.ctx.report.bounds["tau0"] = result.extra["tau0"]
 
@@ -154,6 +161,8 @@ class LeafGraph(Stage):
         self._goal, self._bits = self.ctx.region(g.goal), Bits(self.ctx.spec)
         self._closures: dict[Any, Any] = {}
         self._read: list[Any] = [self._B0]
+        self._tick_kept: dict[tuple[str, Any], list[Any]] = {}
+        self._tick_proofs: list[Result] = []  # the one-tick constraints the sampled handovers rest on
         if len(self._bits) > GRAPH_BITS:
             return assumed_unknown(claim, f"more than {GRAPH_BITS} switching bits")
         leaves = self._leaves()
@@ -260,6 +269,14 @@ class LeafGraph(Stage):
             raise _Stop(Result(claim, Verdict.UNKNOWN, "leaf graph", detail=f"leaf {lf.name} has no contract and no "
                                "clock bounds its operating region: nothing bounds how long it stays active"))
         for a in acts:
+            if self._sampled and a.loop != "sampled":
+                raise _Stop(Result(claim, Verdict.UNKNOWN, "leaf graph over ticks", detail=f"leaf {lf.name}'s "
+                                   f"{a.label} is proved for the continuous-time loop only (a rate, no certificate, "
+                                   "or the template's activities): nothing counts its turn in ticks"))
+            if self._sampled and a.exits:
+                raise _Stop(Result(claim, Verdict.UNKNOWN, "leaf graph over ticks", detail=f"leaf {lf.name}'s "
+                                   f"{a.label} ends at the first tick outside B, which can lie up to a tick's motion "
+                                   "beyond B: the graph does not bound where that hands over"))
             ends = self._subset(sp.And(lf.anywhere, a.target), self._goal)
             if ends.verdict is not Verdict.PROVED:
                 raise _Stop(Result(claim, Verdict.UNKNOWN, "leaf graph", counterexample=ends.counterexample,
@@ -314,6 +331,15 @@ class LeafGraph(Stage):
             for m2, omega_j in dst.regions.items():
                 if not self._can_change(within, exits, m1, m2):
                     continue
+                if self._sampled:
+                    # At a tick: the state is wherever the held input took it within W, in Ω_j,
+                    # and need not be near Ω_i; the face argument is replaced by the constraints
+                    # of Ω_i that i's held input cannot leave within a tick.
+                    # Ω_j itself, not its closure: the dispatch decides Ω_j at the tick state.
+                    points = sp.And(B0, cl_W, omega_j, bits.change(m1, m2, self._closure),
+                                    *self._kept_over_a_tick(src, omega_i))
+                    out.append((points, points))
+                    continue
                 points = sp.And(B0, cl_W, self._closure(omega_i), self._closure(omega_j),
                                 bits.change(m1, m2, self._closure))
                 narrow = points
@@ -321,6 +347,29 @@ class LeafGraph(Stage):
                     narrow = self._face_rule(within, src, dst, omega_j)
                 out.append((points, narrow))
         return out
+
+    def _kept_over_a_tick(self, src: _Leaf, omega_i: Any) -> list[Any]:
+        """The constraints {c ≥ 0} of Ω_i (a conjunction of inequalities, relaxed) that a tick
+        dispatched to i in Ω_i cannot leave: each proved by the one-tick barrier of the sampled
+        safety rule with i the only leaf, dispatched where Ω_i holds. A tick state after i's turn
+        satisfies all of them, so a handover to j needs Ω_j to meet them."""
+        node = src.node.node
+        if node.kind != "action":
+            return []
+        key = (src.name, omega_i)
+        if key not in self._tick_kept:
+            constraints = as_constraints(sp.to_nnf(omega_i)) or []
+            kept = []
+            for c in constraints:
+                # Not refuted here (surely = false): a failure only means the constraint is not used.
+                proof = SampledTreeSafety(self.ctx).invariance(
+                    c >= 0, [leaf_at_tick(self.ctx, node, possible=omega_i, surely=sp.false)],
+                    f"{sp.sstr(c)} ≥ 0 kept over a tick of {src.name}", "the constraint")
+                if proof.verdict is Verdict.PROVED:
+                    kept.append(c >= 0)
+                    self._tick_proofs.append(proof)
+            self._tick_kept[key] = kept
+        return self._tick_kept[key]
 
     def _can_change(self, within: Any, exits: bool, m1: Assignment, m2: Assignment) -> bool:
         """Can a turn that stays in W carry the bits from m1 to m2?"""
@@ -366,6 +415,8 @@ class LeafGraph(Stage):
         tau = {node: self._activities[node[0]][node[1]].tau for node in edges}
         longest, path = longest_path(edges, tau)
         T = max((c.time for c in clocked.values()), default=0.0)
+        if clocked and self._sampled:  # a clocked leaf dispatched at the last tick before T holds until the next
+            T = float(np.nextafter(T + period_bounds(self.ctx.spec)[0], np.inf))
         tested = safety.verdict is Verdict.TESTED or any(a.verdict is Verdict.TESTED for a in acts)
         parts = [f"τ₀ ≤ {T + longest:.4g} s"]
         if clocked:
@@ -374,10 +425,11 @@ class LeafGraph(Stage):
         parts.append(f"then {' → '.join(self._label(n) for n in path) or 'no action'}")
         parts.append("edges " + (", ".join(f"{self._label(a)} → {self._label(b)}" for a in edges for b in edges[a])
                                  or "none"))
-        basis = {"tree-safety": safety} | {k: r for a in acts for k, r in a.basis}
+        basis = {"tree-safety": safety} | {k: r for a in acts for k, r in a.basis} | \
+            {f"tick:{k}": r for k, r in enumerate(self._tick_proofs)}
         if tested:
             parts.append("tested, not proved: " + ", ".join(k for k, r in basis.items() if r.verdict is Verdict.TESTED))
-        method = "leaf graph: clocks, coverage, activities, acyclic handovers"
+        method = "leaf graph: clocks, coverage, activities, acyclic handovers" + (" (at ticks)" if self._sampled else "")
         result = Result(claim, Verdict.TESTED if tested else Verdict.PROVED, method, detail="; ".join(parts),
                         extra={"tau0": T + longest, "path": [n for n, _ in path], "T": T})
         # The parts' assumptions carry over: the claim holds only under every condition they rest on.

@@ -275,7 +275,17 @@ LeafAtTick = tuple[str, Any, "dict[Any, Any] | None", Any, "list[Any] | None"]
 
 
 def leaf_at_tick(ctx: Any, node: Any, possible: Any = sp.true, surely: Any = sp.true) -> LeafAtTick:
-    """``node`` as the sampled rule sees it; by default alone (active at every tick)."""
+    """``node`` as the sampled rule sees it; by default alone (active at every tick). A condition
+    that ends the tick holds sat(0), the point of the input box nearest 0 (what the interpreter
+    and the exported tree do), a closed form like any other when every input is bounded."""
+    if node.kind == "condition":
+        inputs = list(ctx.spec.inputs.values())
+        if any(i.bounds is None for i in inputs):
+            return (node.name, possible, None, surely, None)
+        held = [sp.Min(sp.Max(sp.Integer(0), i.bounds[0]), i.bounds[1]) for i in inputs]
+        subs = {i.symbol: u for i, u in zip(inputs, held)}
+        field = {st.symbol: ctx.spec.dynamics[n].xreplace(subs) for n, st in ctx.spec.states.items()}
+        return (node.name, possible, field, surely, held)
     field = ctx.field_under(node.controller, with_cost=True) if node.kind == "action" else None
     held = ctx.held_inputs(node.controller) if node.kind == "action" and node.controller else None
     return (node.name, possible, field or None, surely, held if field else None)
