@@ -237,3 +237,23 @@ def test_the_smoothness_of_the_functions_themselves_is_a_side_condition(monkeypa
     monkeypatch.setattr(sampled_safety, "smooth_on_box", lambda *a, **k: None)
     monkeypatch.setattr(sampled_contracts, "smooth_on_box", lambda *a, **k: None)
     assert _checks(path)["fts:pushing"].result.passes  # without it, a contract the push breaks is proved
+
+
+# --- starts outside the declared bounds; what a refutation refutes ------------------------------------
+def test_a_start_set_with_no_state_within_the_bounds_is_refuted_as_vacuous() -> None:
+    # x >= 5 with x in [-1, 1]: no start; every claim about it would hold vacuously.
+    text = _pull(1, 0.25, "0.05", 0.12).replace("state x in [-2, 2]", "state x in [-1, 1]").replace(
+        "fts(from = B,", "fts(from = x >= 5,").replace("from = abs(x) <= 1", "from = x >= 5")
+    fts, report = _fts(_spec(text))
+    checks = {c.key: c for c in report.checks}
+    assert checks["nonempty:B0"].verdict is Verdict.REFUTED and not report.holds
+    assert fts.verdict is Verdict.UNKNOWN and "vacuously" in fts.result.detail
+
+
+def test_a_refuted_contract_is_refuted_as_titled_staying_in_b_and_never_failing() -> None:
+    # Truth (exact): from x = 1 ∈ B the pull gives x_k = 0.9^k, in S at tick 7 — but x = 1 is in
+    # the failure region x >= 0.9, so the leaf fails at tick 0: the contract's promise is broken.
+    text = _pull(1, 0.5, "0.1", 0.4).replace("success S fts(", "success S failure x >= 0.9 fts(")
+    fts, _ = _fts(_spec(text))
+    assert fts.verdict is Verdict.REFUTED and "never failing" in fts.title
+    assert fts.result.counterexample is not None and fts.result.counterexample["x"] >= 0.9

@@ -36,7 +36,7 @@ from btlang.check.sampled_contracts import tick_decrease, ticks_to_success
 from btlang.check.sampled_safety import SampledTreeSafety, leaf_at_tick, period_bounds
 from btlang.lang.spec import FtsSpec, SwitchingRegion, TreeNode
 from btlang.regions.constraints import as_constraints, relaxed
-from region_checker import Result, Verdict, disjoint, inherit, invariant, is_empty, subset
+from region_checker import Result, Verdict, disjoint, inherit, invariant, is_empty, nonempty, subset
 from region_checker.evaluate import UnsupportedExpression, constant_interval, float_function, interval_value
 from region_checker.regularity import periodic_in, singular_sets
 from region_checker.search import cover, find_point
@@ -61,12 +61,14 @@ class Contracts(SampledStage):
                 result = self.prove(leaf, leaf.fts)
                 tau, ticks = result.extra.get("tau"), result.extra.get("ticks")
                 sampled = leaf.name in self._sampled
-                reach = "reaches its success region or leaves B" if leaf.fts.exits else "reaches its success region"
-                if sampled:
-                    reach = reach.replace("leaves B", "is outside B") + " at a tick"
-                title = (f"{leaf.name} {reach} from B within {ticks} ticks (τ = {tau:.4g} s)" if ticks is not None
-                         else f"{leaf.name} {reach} from B within τ = {tau:.4g} s" if tau is not None
-                         else f"{leaf.name} {reach} from B in finite time")
+                # The whole promise, so that a refutation of any part of it is a violation of the title.
+                at = " at a tick" if sampled else ""
+                reach = (f"from B, never failing, reaches its success region or {'is outside' if sampled else 'leaves'} "
+                         f"B{at}" if leaf.fts.exits else
+                         f"from B, staying in B and never failing, reaches its success region{at}")
+                title = (f"{leaf.name} {reach} within {ticks} ticks (τ = {tau:.4g} s)" if ticks is not None
+                         else f"{leaf.name} {reach} within τ = {tau:.4g} s" if tau is not None
+                         else f"{leaf.name} {reach} in finite time")
                 how = ("ranking certificate, counted in ticks" if sampled else "ranking certificate"
                        if leaf.fts.certificate is not None else "no certificate: simulated")
                 self.ctx.report.add(f"fts:{leaf.name}", title, f"FTS contract ({how}; docs/checks.md)", result,
@@ -186,6 +188,10 @@ class Contracts(SampledStage):
             self._sampled.add(leaf.name)
         else:
             self._sampled.discard(leaf.name)
+        if nonempty(B, D, "B ≠ ∅", seed=self.ctx.seed, max_boxes=20_000, deadline=5.0).verdict is Verdict.REFUTED:
+            # Starts are states within the declared bounds: from none, the contract promises nothing.
+            return assumed_unknown(claim, "B has no state within the declared bounds of the states: the contract "
+                                          "would hold vacuously")
         # The invariance proof covers B's closure {b ≥ 0} (strict inequalities relaxed), and a
         # solution from B may reach its boundary: every other claim is proved on that closure too.
         h = as_constraints(sp.to_nnf(B))

@@ -179,7 +179,7 @@ class SampledTreeSafety(Stage):
             third = bounds.third_order(rate, held)
             if third is not None:
                 fine.append(third)
-            read += [rate]
+            read += [rate, *fine]  # every bound's predicate reads coordinates: all are in the scope
         if not fine:
             return (is_empty(where, D, seed=self.ctx.seed, max_boxes=50_000, deadline=10.0),
                     "runs no closed-form input (a network or a condition) and can be active within one period's "

@@ -40,6 +40,12 @@ class WellFormedness(Stage):
         for name, pred in spec.regions.items():
             rep.add(f"nonempty:{name}", f"region {name} is non-empty", "—",
                     nonempty(pred, self.ctx.domain, f"{name} ≠ ∅", seed=self.ctx.seed))
+        g = spec.guarantees
+        if g is not None and g.start is not None and g.start not in spec.regions.values():
+            # Starts are states within the declared bounds: a start set that has none there makes
+            # every claim about it vacuous (x >= 5 with x in [-1, 1]).
+            rep.add("nonempty:B0", "the start set B₀ (guarantees.from) has a state within the declared bounds", "—",
+                    nonempty(g.start, self.ctx.domain, "B₀ ≠ ∅", seed=self.ctx.seed))
         rep.add("partition", "operating regions partition the state space", "Thm. (operating regions)",
                 self._partition())
         angles = [st for st in spec.states.values() if st.angle]

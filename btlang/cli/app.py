@@ -89,6 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("xml", help="the BehaviorTree.CPP v4 XML file")
     imp.add_argument("--regions", help="sidecar YAML: system, regions, controllers, guarantees and, under "
                                        "leaves:, each leaf's success/failure/controller")
+    imp.add_argument("--partial", action="store_true",
+                     help="when the tree has nodes btlang refuses, import its largest part that translates exactly, "
+                          "and list what was left out (located, with why) at the top of the spec")
     imp.add_argument("-o", "--out", help=OUT_HELP)
     imp.set_defaults(run=cmd_import)
 

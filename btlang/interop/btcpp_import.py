@@ -134,6 +134,8 @@ class Imported:
 
     data: dict[str, Any]
     todo: list[str]
+    cut: list[str] = field(default_factory=list)  # with --partial: what was left out, located, and why
+    part: Element | None = None  # with --partial: the XML element the tree translates
 
 
 class _Importer:
@@ -275,8 +277,10 @@ def _read_limited(p: Path) -> str:
         raise SpecSyntaxError(f"cannot read {p} ({err})", where) from None
 
 
-def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None) -> Imported:
-    """Read a BT.CPP v4 file (and the sidecar with the system, regions and controllers)."""
+def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, partial: bool = False) -> Imported:
+    """Read a BT.CPP v4 file (and the sidecar with the system, regions and controllers). With
+    ``partial``, a tree with nodes btlang cannot translate gives its largest part that it can
+    (:func:`btlang.interop.btcpp_partial.largest_translatable`), and ``cut`` says what was left out."""
     p = Path(path)
     text = _read_limited(p)
     sidecar: dict[str, Any] = {}
@@ -301,7 +305,14 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None) -> Im
     body = importer.main.children
     if len(body) != 1:
         raise importer._error(importer.main, "a BehaviorTree must have exactly one child")
-    tree = importer.convert(body[0], (importer.main_id,))
+    cut: list[str] = []
+    part = body[0]
+    if partial:
+        from btlang.interop.btcpp_partial import largest_translatable
+
+        tree, cut, part = largest_translatable(importer, body[0], (importer.main_id,))
+    else:
+        tree = importer.convert(body[0], (importer.main_id,))
     data: dict[str, Any] = {"btlang": 1}
     data["system"] = sidecar.get("system") or {
         "states": {"x": {"bounds": [-1, 1]}}, "inputs": {"u": {"bounds": [-1, 1]}}, "dynamics": {"x": "TODO"}}
@@ -315,7 +326,7 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None) -> Im
     data["tree"] = tree
     if sidecar.get("guarantees"):
         data["guarantees"] = sidecar["guarantees"]
-    return Imported(data, importer.todo)
+    return Imported(data, importer.todo, cut, part)
 
 
 def _controllers_used(node: dict[str, Any]) -> list[str]:
@@ -362,6 +373,9 @@ def _leaf_specs(leaves: Any, file: str) -> dict[str, dict[str, Any]]:
 
 def to_yaml(imported: Imported, source: str) -> str:
     header = [f"# imported by btlang from {_printable(source, 400)}"]
+    if imported.cut:
+        header.append("# PARTIAL: only the largest part btlang translates exactly; left out (line:column, why):")
+        header += [f"#   {_printable(c, 400)}" for c in imported.cut]
     if imported.todo:
         header.append("# TODO: give these leaves their regions and controllers (btlang check reports each TODO):")
         header += [f"#   {_printable(t, 400)}" for t in imported.todo]
