@@ -83,6 +83,16 @@ def sampled_contracts(path: Path, h: float) -> list[tuple[str, str]]:
     return out
 
 
+def whole_check(path: Path, h: float) -> str:
+    """Every guarantee of the spec at period ``h``: "hold", or the first check that does not pass."""
+    report = Checker(with_period(path, h), samples=20).run()
+    if report.holds:
+        return "all hold"
+    first = next(c for c in report.checks if not c.result.passes)
+    why = "rests on an assumption" if first.verdict.passes else first.verdict.value
+    return f"{first.key}: {why}"
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--specs", nargs="*", help="spec files (default: every shipped spec)")
@@ -124,6 +134,16 @@ def main() -> int:
         print(f"{path.name}: contracts done", flush=True)
         for k, (leaf, _) in enumerate(columns[0] if columns else []):
             lines.append(f"| {path.name} | {leaf} | " + " | ".join(col[k][1] for col in columns) + " |")
+    lines += ["", "## Every guarantee at a period", "",
+              "`btlang check` on each shipped spec read as ticking every h: whether every guarantee holds for the "
+              "sampled loop (safety, the contracts counted in ticks, the leaf graph over ticks), else the first "
+              "check that does not pass.", "",
+              "| spec | " + " | ".join(f"h = {h:g} s" for h in CONTRACT_PERIODS) + " |",
+              "|---|" + "---|" * len(CONTRACT_PERIODS)]
+    for path in paths:
+        cells = [whole_check(path, h) for h in CONTRACT_PERIODS]
+        print(f"{path.name}: whole check done", flush=True)
+        lines.append(f"| {path.name} | " + " | ".join(cells) + " |")
     write_output("\n".join(lines) + "\n", args.out, sys.stdout)
     return 0
 

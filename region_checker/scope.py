@@ -198,6 +198,25 @@ def domain_scope(reads: Iterable[Any], invariant_set: Any, domain: Domain, seed:
     return tuple(assumed), tuple(discharged)
 
 
+def discharge_kept(result: Any, invariant_set: Any, domain: Domain, seed: int = 0,
+                   kept_by: str = "the proved invariant set keeps it inside") -> Any:
+    """``result`` with the domain assumptions it carries — its parts' included — discharged for
+    the coordinates that ``invariant_set`` keeps inside the domain. Only for an invariant set
+    proved for the whole loop the result is about (the tree's B₀ for a claim composed from its
+    leaves' turns): a set that holds during one leaf's turn discharges nothing for another's."""
+    from region_checker.verdict import discharge
+
+    by_name = {s.name: s for s in domain.symbols}
+    for a in tuple(result.assumptions):
+        if a.kind != "domain":
+            continue
+        s = by_name.get(a.key.split(":")[1]) if a.key.count(":") >= 3 else None
+        if s is not None and (bounded_by_itself(invariant_set, s, domain)
+                              or strictly_inside(invariant_set, s, domain, seed)):
+            discharge(result, a, kept_by)
+    return result
+
+
 def widen(p: Any, coordinates: Iterable[sp.Symbol]) -> Any:
     """A superset of ``p`` that reads none of ``coordinates``: p in negation normal form with
     every atom that reads one of them set to true (NNF is monotone in its atoms)."""

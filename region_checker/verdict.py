@@ -133,13 +133,15 @@ class Result:
 def inherit(result: Result, *parts: Result) -> Result:
     """``result`` carrying the assumptions of the parts it was built from, as well as its own: the
     one way a composed result is made, so no part's condition is dropped on the way up."""
+    # Each part discharged what its own proof covers; an assumption another part still rests on
+    # stays, even when it has the same text (one leaf's B bounds y during its own turns only).
     assumptions = dict.fromkeys(result.assumptions)
     discharged = dict(result.discharged)
     for part in parts:
         assumptions.update(dict.fromkeys(part.assumptions))
         discharged.update(dict(part.discharged))
-    result.assumptions = tuple(a for a in assumptions if a not in discharged)
-    result.discharged = tuple(discharged.items())
+    result.assumptions = tuple(assumptions)
+    result.discharged = tuple((a, by) for a, by in discharged.items() if a not in assumptions)
     return result
 
 

@@ -108,7 +108,7 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 LAYERS = (("btlang.version", "btlang.errors", "btlang.mlp", "btlang.network", "btlang.onnx_import", "btlang.onnx_export",
            "btlang.output",
            "btlang.kernels"), ("btlang.lang",), ("btlang.regions",),
-          ("btlang.check", "btlang.sim"), ("btlang.learn", "btlang.interop"), ("btlang.api", "btlang.cli"),
+          ("btlang.check", "btlang.sim"), ("btlang.learn", "btlang.interop", "btlang.lsp"), ("btlang.api", "btlang.cli"),
           ("btlang", "btlang.__main__"))
 
 

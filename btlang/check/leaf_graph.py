@@ -41,13 +41,14 @@ from btlang.check.closure import closure_superset, has_jump
 from btlang.check.context import MAX_CHECK_REGION_NODES, CheckContext
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.graph import find_cycle, longest_path, point_text, reachable
+from btlang.check.handovers import handover_points
 from btlang.check.report import assumed_unknown
 from btlang.check.sampled_safety import SampledTreeSafety, leaf_at_tick, period_bounds
 from btlang.regions import NodeRegions
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, inherit, is_empty, nonempty, subset
 from region_checker.regularity import irregularity
-from region_checker.vector_field import lie_derivative
+from region_checker.scope import discharge_kept
 
 GRAPH_BITS = 3  # pairs of bit values per handover grow as 4^n
 Node = tuple[str, int]  # (leaf, index of its activity)
@@ -234,6 +235,10 @@ class LeafGraph(Stage):
                      *(e for acts in self._activities.values() for a in acts for e in (a.entry, a.within, a.target)),
                      *(self.ctx.spec.dynamics[c.clock.name] for c in clocked.values())]
             result = self.ctx.scoped(result, reads, self._B0)
+            # Every turn is a piece of one solution of the tree, which stays in B₀ (tree safety):
+            # B₀ discharges the parts' domain assumptions for the coordinates it keeps inside.
+            discharge_kept(result, self._B0, self.ctx.domain, self.ctx.seed,
+                           "B₀, proved invariant under the tree, keeps it inside")
         return result
 
     def _no_handover(self, edge: "_Edge") -> bool:
@@ -394,7 +399,7 @@ class LeafGraph(Stage):
             fields.append(None if not f or any(has_jump(fx) for fx in f.values()) else f)  # continuous only
         on_faces = constraints is not None and fields[1] is not None and self._misses_interior(constraints, omega_j)
         # W may be open (a template activity's set): a turn in it ends on its closure.
-        return _handover_points(self._closure(within), omega_j, self._B0, constraints, fields[1], self._closure,
+        return handover_points(self._closure(within), omega_j, self._B0, constraints, fields[1], self._closure,
                                 f_i=fields[0],
                                 meets_interior=not on_faces)
 
@@ -434,30 +439,3 @@ class LeafGraph(Stage):
                         extra={"tau0": T + longest, "path": [n for n, _ in path], "T": T})
         # The parts' assumptions carry over: the claim holds only under every condition they rest on.
         return inherit(result, *basis.values())
-
-
-def _handover_points(W: Any, omega_j: Any, B0: Any, constraints: list[Any] | None, f_j: dict[Any, Any] | None,
-                     closure: Any = closure_superset, f_i: dict[Any, Any] | None = None,
-                     meets_interior: bool = True) -> Any:
-    """Empty only if a turn confined to W never hands over to j (no bit change).
-
-    At a handover at x*, x* ∈ W (closed, the turn stays in it) and x* ∈ cl(Ω_j). Either Ω_j meets W
-    near x*, or x* lies on a face b_k = 0 of W and the solution enters Ω_j ⊆ Wᶜ from there under
-    j's field, which needs ∇b_k · f_j ≤ 0 at x* (were it > 0 the state would move into W, away
-    from Ω_j); and it got there under i's field inside W (b_k ≥ 0 before), which needs
-    ∇b_k · f_i ≤ 0 (continuous fields, C¹ constraints). Without constraints or j's field, every
-    point of W ∩ cl(Ω_j) counts.
-
-    When Ω_j misses W's interior {b > 0} (``meets_interior`` False, proved by the caller), Ω_j
-    meeting W is no handover by itself: j's turn from x* runs in Ω_j, outside the interior, so
-    some face b_k = 0 at x* has b_k non-increasing under f_j, and under f_i too, as the state came
-    from inside W — the face rule covers every handover point.
-    """
-    cl = closure(omega_j)
-    if constraints is None or not f_j:
-        return sp.And(W, cl, B0)
-    faces = [sp.And(sp.Eq(b, 0), lie_derivative(b, f_j) <= 0, *([lie_derivative(b, f_i) <= 0] if f_i else []))
-             for b in constraints]
-    if not meets_interior:
-        return sp.And(B0, W, cl, sp.Or(*faces))
-    return sp.And(B0, sp.Or(sp.And(W, omega_j), sp.And(W, cl, sp.Or(*faces))))

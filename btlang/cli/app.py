@@ -184,6 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
     cert.add_argument("-o", "--out", help="write a copy of the spec with the contract")
     cert.set_defaults(run=cmd_certify)
 
+    lsp = sub.add_parser("lsp", help="the language server for editors, over stdio (the lsp extra)")
+    lsp.set_defaults(run=cmd_lsp)
+
     train = sub.add_parser("train", help="train a spec's mlp controller from optimal trajectories")
     train.add_argument("spec", help=SPEC_HELP)
     train.add_argument("--controller", help="which mlp controller (default: the first)")
@@ -266,6 +269,14 @@ def main(argv: Sequence[str] | None = None, stdout: TextIO | None = None,
         return EXIT_INTERRUPTED
     finally:
         sys.set_int_max_str_digits(digits)
+
+
+def cmd_lsp(args: argparse.Namespace, stdout: TextIO) -> int:
+    try:
+        from btlang.lsp.server import main as serve
+    except ImportError:
+        raise BtlangError("btlang lsp needs the language-server extra: pip install 'btlang[lsp]'") from None
+    return serve()
 
 
 def _offer_completions(parser: argparse.ArgumentParser) -> None:
