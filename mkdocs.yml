@@ -11,6 +11,7 @@ nav:
   - Semantics: semantics.md
   - Checks: checks.md
   - Command line: cli.md
+  - Editors: editors.md
   - Python API: api.md
   - API reference: reference.md
   - Networks: networks.md
@@ -23,6 +24,7 @@ nav:
       - benchmarks/README.md
       - benchmarks/check.md
       - benchmarks/sampled.md
+      - benchmarks/lsp.md
 plugins:
   - search
   - mkdocstrings:

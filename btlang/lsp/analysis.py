@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import sympy as sp
+
 from btlang.errors import BtlangError
 from btlang.lang.expr import FUNCTIONS
 
@@ -72,8 +74,8 @@ class Analysis:
     problems: list[Problem] = field(default_factory=list)
     declarations: dict[str, Declaration] = field(default_factory=dict)
     outline: list[OutlineNode] = field(default_factory=list)
-    regions: dict[str, dict[str, str]] = field(default_factory=dict)  # node → {"abstract", "concrete"} Ω
     spec: Any = None
+    compiled: Any = None  # the compiled regions: each node's Ω is printed when it is hovered
 
     # --- names under the cursor ---------------------------------------------------------------
     def word_at(self, pos: Position) -> str | None:
@@ -99,16 +101,45 @@ class Analysis:
         if d is None:
             return None
         parts = [f"**{d.kind}** `{name}`" + (f": `{d.detail}`" if d.detail else "")]
-        omega = self.regions.get(name)
+        omega = self.operating_region(name)
         if omega:
-            parts.append(f"operating region Ω (abstract): `{omega['abstract']}`")
-            parts.append(f"operating region Ω (concrete): `{omega['concrete']}`")
+            parts.append(f"as a tree node, its operating region Ω (abstract): `{omega['abstract']}`")
+            parts.append(f"Ω (concrete): `{omega['concrete']}`")
         return "\n\n".join(parts)
+
+    def operating_region(self, name: str) -> dict[str, str] | None:
+        """The tree node ``name``'s Ω, abstract and concrete (the concrete form written out only
+        when it is small: in a large tree it can run to megabytes; `btlang regions` shares its
+        subexpressions)."""
+        if self.compiled is None:
+            return None
+        from btlang.regions.render import to_source
+
+        node = next((r for r in self.compiled.nodes if r.node.name == name), None)
+        if node is None:
+            return None
+        concrete = self.compiled.concrete(node.omega) if _size(node.omega) <= MAX_HOVER_NODES else None
+        return {"abstract": to_source(node.omega),
+                "concrete": to_source(concrete) if concrete is not None and _size(concrete) <= MAX_HOVER_NODES
+                else "too large to show here: btlang regions --concrete"}
 
     def completions(self) -> list[tuple[str, str]]:
         """(label, kind) for every declared name, keyword and function."""
         names = [(n, d.kind) for n, d in self.declarations.items()]
         return names + [(k, "keyword") for k in KEYWORDS] + [(f, "function") for f in sorted(FUNCTIONS)]
+
+
+MAX_HOVER_NODES = 400  # the largest region a hover writes out
+
+
+def _size(e: Any, limit: int = MAX_HOVER_NODES) -> int:
+    """The expression's node count, counted up to just past ``limit``."""
+    n = 0
+    for _ in sp.preorder_traversal(e):
+        n += 1
+        if n > limit:
+            break
+    return n
 
 
 def _code(line: str, path: str) -> str:
@@ -165,12 +196,8 @@ def analyse(text: str, path: str) -> Analysis:
         out.spec = spec
         _outline(out, spec, loaded.source_map, lines)
         from btlang.regions import compile_tree
-        from btlang.regions.render import to_source
 
-        compiled = compile_tree(spec)
-        for r in compiled.nodes:
-            out.regions[r.node.name] = {"abstract": to_source(r.omega),
-                                        "concrete": to_source(compiled.concrete(r.omega))}
+        out.compiled = compile_tree(spec)
     except BtlangError as err:
         out.problems.append(_problem(err, lines))
     return out
