@@ -94,10 +94,10 @@ def run_monitored(spec: Spec, x0: NDArray[np.float64], t_max: float, dt: float, 
             if not getattr(bt, "GROOT2_AVAILABLE", False):
                 raise BtlangError("--groot2: this BehaviorTree.CPP build has no Groot2 publisher (built without ZMQ)")
             publisher = bt.Groot2Publisher(tree.tree, groot2_port)
-        start = time.monotonic()
+        start, paced = time.monotonic(), publisher is not None
 
         def after_tick(t: float) -> None:
-            if publisher is not None:  # the next tick when the plant's clock says so
+            if paced:  # the next tick when the plant's clock says so
                 time.sleep(max(0.0, start + t - time.monotonic()))
 
         trajectory = closed_loop(spec, tree.tick, x0, t_max, dt, after_tick)
@@ -106,5 +106,5 @@ def run_monitored(spec: Spec, x0: NDArray[np.float64], t_max: float, dt: float, 
             del logger  # BT.CPP writes the file's end when the logger goes
             assert btlog is not None
             write_file(btlog, Path(log_path).read_bytes(), "--btlog")
-        del publisher
+        publisher = None  # the publisher's sockets close with it
     return trajectory
