@@ -145,3 +145,31 @@ async def test_the_server_survives_mutated_specs(client: LanguageClient) -> None
         await _open(client, ROOT / "specs" / f"mutant{k}.bt", text)
     # Still answering.
     assert await _open(client, ROOT / "specs" / "cart_wall.bt") == []
+
+
+@pytest_lsp.fixture(config=ClientServerConfig(server_command=[sys.executable, "-m", "btlang", "lsp"]))
+async def checking_client(lsp_client: LanguageClient):  # type: ignore[no-untyped-def]
+    await lsp_client.initialize_session(t.InitializeParams(capabilities=t.ClientCapabilities(),
+                                                           initialization_options={"checkOnSave": True}))
+    yield
+    await lsp_client.shutdown_session()
+
+
+@pytest.mark.asyncio
+async def test_check_on_save_shows_the_verdicts_at_what_they_name(checking_client: LanguageClient,
+                                                                  tmp_path: Path) -> None:
+    # The cart ticked every 0.5 s: its sampled safety is refuted (docs/benchmarks/sampled.md).
+    path = tmp_path / "late.bt"
+    path.write_text((ROOT / "specs" / "cart_wall.bt").read_text().replace("period 0.1", "period 0.5"))
+    assert await _open(checking_client, path) == []
+    checking_client.text_document_did_save(t.DidSaveTextDocumentParams(
+        text_document=t.TextDocumentIdentifier(uri=path.as_uri())))
+    import asyncio
+
+    for _ in range(4):  # the analysis again, then the check's verdicts (a minute at most)
+        await asyncio.wait_for(checking_client.wait_for_notification(t.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS), 60)
+        verdicts = [d for d in checking_client.diagnostics[path.as_uri()] if d.source == "btlang check"]
+        if verdicts:
+            break
+    assert any(d.severity == t.DiagnosticSeverity.Error and d.message.startswith("refuted: B₀ invariant")
+               for d in verdicts), verdicts
