@@ -153,7 +153,13 @@ def _check_text(text: str):
     return check(resolve(loaded), samples=SAMPLES)
 
 
-@pytest.mark.parametrize("name", list(MUTANTS))
+# The three costliest mutants run under -m slow; the default run keeps the other twelve, one of
+# each kind of claim they break.
+SLOW_MUTANTS = {"u_m too small for the braking set", "sign error in u_MB", "safety fails outside O only partly"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_MUTANTS else n
+                                  for n in MUTANTS])
 def test_mutant_is_caught(name: str, repaired) -> None:
     text, key, expected = MUTANTS[name]
     report = _check_text(text)
