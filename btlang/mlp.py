@@ -128,7 +128,7 @@ MAX_WEIGHTS_BYTES = 256 * 2**20   # uncompressed: a small file that inflates to 
 MAX_PARAMETERS = 20_000_000
 
 
-def _claimed_elements(archive: zipfile.ZipFile, info: zipfile.ZipInfo, shown: str) -> int:
+def claimed_elements(archive: zipfile.ZipFile, info: zipfile.ZipInfo, shown: str) -> int:
     """The element count a member's .npy header claims, checked against the bytes it holds
     before numpy allocates anything (a 4 kB file may claim 10¹³ elements)."""
     with archive.open(info) as fh:
@@ -170,7 +170,7 @@ def load_mlp(path: str | Path, display: str | None = None) -> Mlp:
             if inflated > MAX_WEIGHTS_BYTES:
                 raise MlpFormatError(f"weights file '{p_shown}' inflates to {inflated / 2**20:.0f} MiB, more than "
                                      f"the {MAX_WEIGHTS_BYTES // 2**20} MiB btlang reads")
-            elements = sum(_claimed_elements(archive, info, p_shown) for info in archive.infolist())
+            elements = sum(claimed_elements(archive, info, p_shown) for info in archive.infolist())
         if elements > MAX_PARAMETERS:
             raise MlpFormatError(f"weights file '{p_shown}' holds {elements:,} numbers, more than the "
                                  f"{MAX_PARAMETERS:,} btlang runs")

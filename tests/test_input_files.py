@@ -146,3 +146,20 @@ def test_exact_constants_of_thousands_of_digits_print_in_every_format(tmp_path: 
     for argv in (["fmt", "--to", "yaml"], ["regions"], ["check", "--format", "json"]):
         code, out, err = run(*argv, str(spec))
         assert code in (0, 1) and "Traceback" not in err and err == "", (argv, err)
+
+
+def test_a_dataset_whose_header_claims_more_than_it_holds_is_refused_before_numpy_allocates(tmp_path: Path) -> None:
+    import zipfile
+
+    path = tmp_path / "d.npz"
+    save_dataset(path, _dataset())
+    header = np.lib.format.header_data_from_array_1_0(np.zeros(1))
+    header["shape"] = (10**13,)
+    import io as _io
+
+    raw = _io.BytesIO()
+    np.lib.format.write_array_header_1_0(raw, header)
+    with zipfile.ZipFile(path, "a") as archive:
+        archive.writestr("extra.npy", raw.getvalue())
+    with pytest.raises(DatasetFormatError, match="claims 10,000,000,000,000 numbers"):
+        load_dataset(path)

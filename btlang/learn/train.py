@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from btlang.errors import BtlangError
 from btlang.learn.optimal import NOMINAL_COSTATE, NOMINAL_START, Problem, solve
-from btlang.mlp import Mlp
+from btlang.mlp import Mlp, MlpFormatError, claimed_elements
 from btlang.output import write_file
 
 Array = NDArray[np.float64]
@@ -349,6 +349,9 @@ def load_dataset(path: Path) -> dict[str, Any]:
             raise DatasetFormatError(f"--data {shown}: not an .npz dataset (train --data FILE writes one)")
         with zipfile.ZipFile(path) as archive:
             inflated = sum(info.file_size for info in archive.infolist())
+            # Each array's header against its bytes, before numpy allocates (as for weights).
+            for info in archive.infolist():
+                claimed_elements(archive, info, shown)
         if inflated > MAX_DATASET_BYTES:
             raise DatasetFormatError(f"--data {shown}: inflates to {inflated / 2**20:,.0f} MiB, more than the "
                                      f"{MAX_DATASET_BYTES // 2**20:,} MiB btlang reads")
@@ -356,6 +359,8 @@ def load_dataset(path: Path) -> dict[str, Any]:
             data: dict[str, Any] = {k: np.asarray(d[k]) for k in d.files}
     except DatasetFormatError:
         raise
+    except MlpFormatError as err:  # an array's header claims more than the file holds
+        raise DatasetFormatError(f"--data {shown}: {err.args[0].split(': ', 1)[-1]}") from None
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, RuntimeError) as err:
         reason = "it holds Python objects, which btlang never unpickles" if "pickle" in str(err) else str(err)
         raise DatasetFormatError(f"--data {shown}: not a readable dataset ({reason})") from None
