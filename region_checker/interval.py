@@ -83,9 +83,12 @@ def neg(a: Interval) -> Interval:
 def mul(a: Interval, b: Interval) -> Interval:
     with np.errstate(invalid="ignore", over="ignore"):
         products = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
-    # 0·∞ is NaN in IEEE but 0 for intervals whose one factor is exactly {0}.
+    # 0·∞ is NaN in IEEE but 0 for intervals (a real times 0 is 0). A NaN bound of a factor is
+    # not that: it knows nothing, and so does the product.
+    unknown = np.isnan(a[0]) | np.isnan(a[1]) | np.isnan(b[0]) | np.isnan(b[1])
     products = np.where(np.isnan(products), 0.0, products)
-    return clean(down(products.min(axis=0)), up(products.max(axis=0)))
+    lo, hi = down(products.min(axis=0)), up(products.max(axis=0))
+    return clean(np.where(unknown, -INF, lo), np.where(unknown, INF, hi))
 
 
 def reciprocal(a: Interval) -> Interval:

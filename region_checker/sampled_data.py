@@ -33,6 +33,10 @@ Array = NDArray[np.float64]
 PICARD_ATTEMPTS = 8
 MAX_SUP_BOXES = 4096    # sub-boxes sup_abs bounds over, at most MAX_SPLITS per coordinate
 MAX_SPLITS = 64
+SUP_ROUNDS = 60          # bisection rounds of sup_abs after the grid, at most
+SUP_SPLIT_BOXES = 512    # sub-boxes bisected per round, at most (the ones with the largest bounds)
+SUP_STALLED_ROUNDS = 6   # rounds without a 1 % gain before sup_abs stops
+SUP_BOXES = 40_000       # sub-boxes kept, at most
 
 
 def _boxes(symbols: Sequence[sp.Symbol], lo: Array, hi: Array) -> dict[sp.Symbol, iv.Interval]:
@@ -72,27 +76,79 @@ def apriori_box(states: Sequence[sp.Symbol], dynamics: Sequence[Any], inputs: Se
 
 def sup_abs(g: Any, symbols: Sequence[sp.Symbol], lo: Array, hi: Array, where: Any = None) -> float:
     """An upper bound of |g| on the part of the box [lo, hi] where ``where`` can hold (all of it
-    when None): the largest interval bound over a grid of sub-boxes, leaving out the sub-boxes
-    where ``where`` is certainly false. inf when intervals cannot bound it."""
+    when None): the largest interval bound over sub-boxes that cover it, leaving out the sub-boxes
+    where ``where`` is certainly false. A grid first; then the sub-boxes whose bound is within
+    half of the largest are bisected along their widest side (relative to the box), a round at a
+    time, while that lowers the bound: interval overestimation shrinks with the width, and the
+    sub-boxes always cover the box, so every bound on the way is sound. inf when intervals cannot
+    bound it."""
     n = len(symbols)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        if not np.isfinite(hi - lo).all():  # a side wider than the largest float: no grid of it
+            return float("inf")
     k = max(1, min(MAX_SPLITS, int(np.floor(MAX_SUP_BOXES ** (1 / max(n, 1)) + 1e-9))))
     edges = [np.linspace(lo[j], hi[j], k + 1) for j in range(n)]
     grid = np.array(list(itertools.product(range(k), repeat=n)), dtype=np.int64).reshape(-1, n)
     blo = np.stack([edges[j][grid[:, j]] for j in range(n)], axis=1)
     bhi = np.stack([edges[j][grid[:, j] + 1] for j in range(n)], axis=1)
+    # The grid's edges are floats inside [lo, hi]; the outer ones are lo and hi themselves.
     try:
-        with np.errstate(all="ignore"):
-            if where is not None:
-                _, false = interval_truth(where, list(symbols), blo, bhi)
-                blo, bhi = blo[~false], bhi[~false]
-                if len(blo) == 0:
-                    return 0.0
-            boxes = {s: (blo[:, j].copy(), bhi[:, j].copy()) for j, s in enumerate(symbols)}
-            a, b = IntervalEvaluator(boxes, len(blo)).value(g)
+        bound = _sub_box_bounds(g, symbols, blo, bhi, where)
+        if bound is None:
+            return 0.0
+        blo, bhi, top = bound
+        best = float(np.max(top))
+        scale = np.where(hi > lo, hi - lo, 1.0)
+        stalled = 0
+        for _ in range(SUP_ROUNDS):
+            if not np.isfinite(best) or best == 0.0:
+                break
+            split = np.flatnonzero(top >= 0.5 * best)
+            if len(split) > SUP_SPLIT_BOXES:
+                split = split[np.argsort(top[split])[-SUP_SPLIT_BOXES:]]
+            keep = np.ones(len(blo), bool)
+            keep[split] = False
+            axis = np.argmax((bhi[split] - blo[split]) / scale, axis=1)
+            rows = np.arange(len(split))
+            mid = 0.5 * (blo[split, axis] + bhi[split, axis])
+            left_hi, right_lo = bhi[split].copy(), blo[split].copy()
+            left_hi[rows, axis] = mid
+            right_lo[rows, axis] = mid
+            children = _sub_box_bounds(g, symbols, np.concatenate([blo[split], right_lo]),
+                                       np.concatenate([left_hi, bhi[split]]), where)
+            if children is None:  # every child is outside `where`: only the kept boxes remain
+                blo, bhi, top = blo[keep], bhi[keep], top[keep]
+            else:
+                blo = np.concatenate([blo[keep], children[0]])
+                bhi = np.concatenate([bhi[keep], children[1]])
+                top = np.concatenate([top[keep], children[2]])
+            if len(top) == 0:
+                return 0.0
+            new = float(np.max(top))
+            stalled = stalled + 1 if new > 0.99 * best else 0
+            best = min(best, new)
+            if stalled >= SUP_STALLED_ROUNDS or len(top) > SUP_BOXES:
+                break
     except UnsupportedExpression:
         return float("inf")
-    bound = float(np.max(np.maximum(np.abs(a), np.abs(b))))
-    return bound if np.isfinite(bound) else float("inf")
+    return best if np.isfinite(best) else float("inf")
+
+
+def _sub_box_bounds(g: Any, symbols: Sequence[sp.Symbol], blo: Array, bhi: Array,
+                    where: Any) -> tuple[Array, Array, Array] | None:
+    """The sub-boxes where ``where`` can hold and the interval bound of |g| on each; None if none."""
+    with np.errstate(all="ignore"):
+        if where is not None:
+            _, false = interval_truth(where, list(symbols), blo, bhi)
+            blo, bhi = blo[~false], bhi[~false]
+            if len(blo) == 0:
+                return None
+        boxes = {s: (blo[:, j].copy(), bhi[:, j].copy()) for j, s in enumerate(symbols)}
+        a, b = IntervalEvaluator(boxes, len(blo)).value(g)
+        top = np.maximum(np.abs(np.asarray(a, float)), np.abs(np.asarray(b, float)))
+        top = np.where(np.isnan(top), np.inf, top)
+    return blo, bhi, np.broadcast_to(top, (len(blo),)).copy()
 
 
 def smooth_on_box(exprs: Sequence[Any], symbols: Sequence[sp.Symbol], lo: Array, hi: Array) -> str | None:
