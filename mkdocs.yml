@@ -24,6 +24,7 @@ nav:
       - benchmarks/README.md
       - benchmarks/check.md
       - benchmarks/sampled.md
+      - benchmarks/arch_comp.md
       - benchmarks/lsp.md
 plugins:
   - search
