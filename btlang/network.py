@@ -23,23 +23,30 @@ def _softplus(z: Array) -> Array:
 
 
 def _sigmoid(z: Array) -> Array:
-    out = np.empty_like(z)
-    positive = z >= 0
-    out[positive] = 1.0 / (1.0 + np.exp(-z[positive]))
-    e = np.exp(z[~positive])
-    out[~positive] = e / (1.0 + e)
-    return out
+    # σ(z) = (1 + tanh(z/2))/2, in place: one transcendental pass, no overflow anywhere (exp(-z)
+    # overflows past z = -709). Below z ≈ -75 it gives 0 where σ is under 1e-32.
+    z *= 0.5
+    np.tanh(z, out=z)
+    z += 1.0
+    z *= 0.5
+    return z
 
 
 def _relu(z: Array) -> Array:
-    return np.maximum(z, 0.0)
+    return np.maximum(z, 0.0, out=z)
+
+
+def _tanh(z: Array) -> Array:
+    return np.tanh(z, out=z)
 
 
 def _identity(z: Array) -> Array:
     return z
 
 
-_APPLY: dict[str, Callable[[Array], Array]] = {"relu": _relu, "tanh": np.tanh, "sigmoid": _sigmoid,
+# Each works in place on the pre-activations it is given (a fresh array: the product of an
+# affine layer, or a copy of the input).
+_APPLY: dict[str, Callable[[Array], Array]] = {"relu": _relu, "tanh": _tanh, "sigmoid": _sigmoid,
                                                "softplus": _softplus, "identity": _identity}
 
 
@@ -72,10 +79,15 @@ class Network:
     def __call__(self, x: NDArray[np.floating]) -> Array:
         """Outputs for a batch ``x`` of shape (N, n_inputs): shape (N, n_outputs)."""
         h: Array = np.asarray(x, dtype=np.float64)
+        fresh = False  # h is an array of our own, which the activations may overwrite
         for layer in self.layers:
             if isinstance(layer, Affine):
-                h = h @ layer.W + layer.b
+                h = h @ layer.W
+                h += layer.b
+                fresh = True
             else:
+                if not fresh:
+                    h, fresh = h.copy(), True
                 h = _APPLY[layer.kind](h)
         return h
 

@@ -306,3 +306,22 @@ def test_train_quick_writes_an_onnx_file_that_is_the_trained_network(tmp_path: P
     mlp = load_mlp(tmp_path / "w.npz").with_scale(2.0)
     X = np.random.default_rng(1).normal(size=(500, mlp.n_inputs))
     assert np.max(np.abs(load_onnx(tmp_path / "w.onnx")(X) - mlp(X))) <= 2e-5
+
+
+def test_a_network_never_overwrites_its_input_and_its_sigmoid_is_the_exact_one() -> None:
+    from btlang.network import Activation, Affine, Network
+
+    X = np.array([[-800.0, -3.0], [0.0, 40.0], [5.0, 800.0]])
+    kept = X.copy()
+    for kind in ("relu", "tanh", "sigmoid", "softplus", "identity"):
+        Network((Activation(kind),), 2, 2)(X)
+        np.testing.assert_array_equal(X, kept)
+    net = Network((Affine(np.eye(2), np.zeros(2)), Activation("sigmoid")), 2, 2)
+    exact = np.array([[float(1 / (1 + mpmath_exp(-v))) for v in row] for row in X])
+    np.testing.assert_allclose(net(X), exact, rtol=1e-15, atol=1e-32)
+
+
+def mpmath_exp(v: float):  # type: ignore[no-untyped-def]
+    import mpmath
+
+    return mpmath.exp(mpmath.mpf(v))
