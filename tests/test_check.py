@@ -153,9 +153,10 @@ def _check_text(text: str):
     return check(resolve(loaded), samples=SAMPLES)
 
 
-# The three costliest mutants run under -m slow; the default run keeps the other twelve, one of
-# each kind of claim they break.
-SLOW_MUTANTS = {"u_m too small for the braking set", "sign error in u_MB", "safety fails outside O only partly"}
+# The costliest mutants, and two that break the same kind of claim (a subset) as "G leaves the safe
+# set", run under -m slow; the default run keeps ten, one of each kind of claim they break.
+SLOW_MUTANTS = {"u_m too small for the braking set", "sign error in u_MB", "safety fails outside O only partly",
+                "S1' not inside S1''", "C overlaps O"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_MUTANTS else n

@@ -101,11 +101,17 @@ def test_groot2_can_query_the_live_tree_while_it_runs(tmp_path: Path) -> None:
         header, xml = client.recv_multipart()
         assert len(header) == 22 and header[:6] == bytes([2, ord("T")]) + struct.pack("<I", 7)
         assert b"braking" in xml and b"pushing" in xml
-        client.send(bytes([2, ord("S")]) + struct.pack("<I", 8))
-        header, statuses = client.recv_multipart()
-        # (uid, status) pairs, 3 bytes each; while it runs, some node is RUNNING (1).
-        pairs = [struct.unpack_from("<HB", statuses, k) for k in range(0, len(statuses), 3)]
-        assert header[:2] == bytes([2, ord("S")]) and pairs and any(s == 1 for _, s in pairs)
+        # (uid, status) pairs, 3 bytes each; while it runs, some node is RUNNING (1). Asked again
+        # until it is: the first answer may come before the first tick.
+        for request in range(8, 48):
+            client.send(bytes([2, ord("S")]) + struct.pack("<I", request))
+            header, statuses = client.recv_multipart()
+            pairs = [struct.unpack_from("<HB", statuses, k) for k in range(0, len(statuses), 3)]
+            assert header[:2] == bytes([2, ord("S")]) and pairs
+            if any(s == 1 for _, s in pairs):
+                break
+            time.sleep(0.05)
+        assert any(s == 1 for _, s in pairs)
         started = time.monotonic()
         out, err = proc.communicate(timeout=60)
         assert proc.returncode == 0, err

@@ -54,8 +54,12 @@ def test_export_command_writes_the_file(tmp_path: Path) -> None:
 
 
 def _reference(spec, x0: np.ndarray, t_max: float):  # type: ignore[no-untyped-def]
+    """simulate's trajectory at the runtime's samples: every step, or with a period every tick."""
+    from btlang.sim.simulate import substeps
+
     res = Simulator(compile_tree(spec)).run(x0[None], t_max, 0.01, record=True)
-    return res.trace["x"][:, 0, :], res.trace["leaf"][:, 0]
+    every = substeps(spec.period, 0.01)[0]
+    return res.trace["x"][::every, 0, :], res.trace["leaf"][::every, 0]
 
 
 RUNTIMES = ["btcpp", "py_trees"]

@@ -195,9 +195,20 @@ def disjoint_trees(draw: st.DrawFn) -> dict:
     return tree
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(disjoint_trees(), st.integers(0, 2**32 - 1))
 def test_dispatcher_agrees_with_ticking_on_states(tree: dict, seed: int) -> None:
+    _dispatcher_agrees_with_ticking(tree, seed)
+
+
+@pytest.mark.slow
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(disjoint_trees(), st.integers(0, 2**32 - 1))
+def test_dispatcher_agrees_with_ticking_on_many_trees(tree: dict, seed: int) -> None:
+    _dispatcher_agrees_with_ticking(tree, seed)
+
+
+def _dispatcher_agrees_with_ticking(tree: dict, seed: int) -> None:
     spec = spec_from_data({"btlang": 1, "system": system({"x1": {"bounds": [-2, 2]}, "x2": {"bounds": [-2, 2]}}),
                            "controllers": {"c": "0"}, "tree": tree})
     compiled = compile_tree(spec)
