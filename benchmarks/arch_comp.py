@@ -55,7 +55,6 @@ class Benchmark:
     dt: float = 0.0                   # RK4 step (the tick period is the spec's)
     performance: str = ""             # what the figure measures
     figure: Callable[[Array, Array, Array, float], str] | None = None   # (t, states, inputs, dt) → text
-    broken: Callable[[Array, Array], Array] | None = None   # (t, states) → property broken per run
 
 
 def _pendulum_window(t: Array, X: Array) -> Array:
@@ -125,17 +124,15 @@ def _volume_ratio(spec: Spec, B0: Callable[[Array], Array], box: Array, rng: np.
     return float(B0(P).mean() * np.prod((hi - lo)[free]) / np.prod((box[:, 1] - box[:, 0])[free]))
 
 
-def _runs(spec: Spec, sim: Simulator, X0: Array, bench: Benchmark, only: str | None) -> dict[str, object]:
-    """Simulate X0 in chunks (traces are kept for the figures): property broken, network share."""
-    broken = entered = 0
+def _runs(sim: Simulator, X0: Array, bench: Benchmark, only: str | None) -> dict[str, object]:
+    """Simulate X0 in chunks (traces are kept for the figures): O entered, the network's share."""
+    entered = 0
     network_time = 0.0
     figures: list[tuple[Array, Array, Array]] = []
     for chunk in np.array_split(X0, max(1, len(X0) // 1000)):
         run = sim.run(chunk, bench.t_max, bench.dt, only=only, record=True)
         t, X, U = run.trace["t"], run.trace["x"], run.trace["u"]
         entered += int(run.entered_unsafe.sum())
-        if bench.broken is not None:
-            broken += int(bench.broken(t, X).sum())
         if only is None:
             network_time += float(run.leaf_time["learned"].sum())
         else:
@@ -170,7 +167,7 @@ def measure(bench: Benchmark, samples: int, seed: int) -> dict[str, object]:
     out: dict[str, object] = {"spec": bench.spec, "period": spec.period, "safety": safety.verdict.value,
                               "holds": report.holds, "check_s": check_s, "ratio": ratio}
     for where, X0 in (("box", from_box), ("B0", from_B0)):
-        out[where] = {"network": _runs(spec, sim, X0, bench, "network"), "tree": _runs(spec, sim, X0, bench, None)}
+        out[where] = {"network": _runs(sim, X0, bench, "network"), "tree": _runs(sim, X0, bench, None)}
     return out
 
 

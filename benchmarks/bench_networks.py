@@ -17,14 +17,15 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"  # one core: the forward pass against its bound, not BLAS threading
 
 import sys  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from bench_mlp import best  # noqa: E402  (the best of 7 timed calls)
 from btlang.network import Affine, Network  # noqa: E402
 from btlang.onnx_import import load_onnx  # noqa: E402
 
@@ -38,16 +39,6 @@ def matmul_bound(net: Network, X: np.ndarray) -> np.ndarray:
         if isinstance(layer, Affine):
             h = h @ layer.W + layer.b
     return h
-
-
-def best(fn, X: np.ndarray, repeats: int = 7) -> float:  # type: ignore[no-untyped-def]
-    fn(X)
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn(X)
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main(argv: list[str]) -> int:
