@@ -35,7 +35,8 @@ def test_the_plan_depends_on_the_sample_count_and_the_seed_only(samples: int, se
 
 def _summary(*extra: str) -> dict:
     out, err = io.StringIO(), io.StringIO()
-    code = main(["simulate", ROBOT, "--samples", "25000", "--t-max", "4", "--seed", "3", "--format", "json",
+    code = main(["simulate", ROBOT, "--samples", "2500", "--chunk-size", "1000", "--t-max", "4", "--seed", "3",
+                 "--format", "json",
                  "--quiet", *extra], out, err)
     assert code == 0, err.getvalue()
     return json.loads(out.getvalue())
@@ -43,7 +44,7 @@ def _summary(*extra: str) -> dict:
 
 def test_the_summary_is_bit_identical_for_one_and_two_workers_and_a_dask_cluster() -> None:
     one = _summary("--workers", "1")
-    assert one["chunks"] == 3 and one["starts"] == 25_000
+    assert one["chunks"] == 3 and one["starts"] == 2_500
     assert _summary("--workers", "2") == one
     pytest.importorskip("dask.distributed")
     assert _summary("--scheduler", "local:2") == one

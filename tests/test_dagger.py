@@ -193,14 +193,21 @@ def test_rounds_are_compared_by_the_controller_alone_up_to_the_bar_then_the_tree
     assert score(loop(0, None)) < score(loop(0, 100.0))      # never reaching G is the worst time
 
 
-def test_quick_dagger_run_end_to_end(tmp_path: Path) -> None:
-    """``btlang train specs/pendulum.yaml --quick --dagger 1``: one round on the repaired tree, its
-    record in the provenance, and the kept round's closed-loop figures as the file's closed loop."""
+def _pendulum_copy(tmp_path: Path) -> Path:
     import shutil
 
     shutil.copytree(SPECS / "pendulum", tmp_path / "pendulum")
     spec = tmp_path / "pendulum.yaml"
     shutil.copy(SPECS / "pendulum.yaml", spec)
+    return spec
+
+
+@pytest.mark.slow
+def test_quick_dagger_run_end_to_end(tmp_path: Path) -> None:
+    """``btlang train specs/pendulum.yaml --quick --dagger 1``: one round on the repaired tree, its
+    record in the provenance, and the kept round's closed-loop figures as the file's closed loop.
+    (The default run covers the round's parts: labelling, aggregation, continued training, scoring.)"""
+    spec = _pendulum_copy(tmp_path)
     out = tmp_path / "dagger.npz"
     stdout, stderr = io.StringIO(), io.StringIO()
     code = main(["train", str(spec), "--quick", "--quiet", "--dagger", "1", "--workers", "1", "--out", str(out)],
@@ -219,8 +226,12 @@ def test_quick_dagger_run_end_to_end(tmp_path: Path) -> None:
     solved = labels["solved_at_target"] + labels["solved_part_way"]
     assert solved * MIN_TIME_TO_GO * 100 <= added <= solved * 200
     assert "DAgger: 1 rounds" in stdout.getvalue()
-    # DAgger runs the network in the tree: a spec with no guarantees to measure it by is refused,
-    # with what to write instead, and nothing is written.
+
+
+def test_dagger_refuses_a_spec_it_cannot_measure_and_writes_nothing(tmp_path: Path) -> None:
+    """DAgger runs the network in the tree: a spec with no guarantees to measure it by is refused,
+    with what to write instead, and nothing is written."""
+    spec = _pendulum_copy(tmp_path)
     bare = tmp_path / "bare.yaml"
     bare.write_text(spec.read_text().split("\nguarantees:")[0] + "\n")
     for path, extra, message in ((bare, [], "the spec needs guarantees with unsafe and goal"),

@@ -381,10 +381,10 @@ def test_the_swing_up_alone_is_at_rest_at_downright_rest_and_check_says_so() -> 
     assert Contracts(shipped)._rest_point("u_MB", inner, spec.regions["G"], starts, "MB reaches G from S1'") is None
 
 
-def _big_tree_with(controller_of_last_leaf: str):
+def _big_tree_with(controller_of_last_leaf: str, nodes: int = 120):
     from helpers import sized_tree
 
-    tree = sized_tree(120, np.random.default_rng(4))
+    tree = sized_tree(nodes, np.random.default_rng(4))
     leaves = []
 
     def walk(n: dict) -> None:
@@ -403,17 +403,22 @@ def _big_tree_with(controller_of_last_leaf: str):
     return spec_from_data(data), leaves[-1]["action"]
 
 
-def test_a_leaf_whose_region_is_too_large_to_use_is_taken_as_active_anywhere_never_proved_safe() -> None:
-    # 120 nodes with atoms of their own: the last leaf's Ω runs to ~900 nodes written out, past
-    # the checker's limit, so tree safety assumes it may run anywhere. With u = 1 (pushing through
-    # the wall at x1 = 5/2) that must not be proved; with the same inward law as the others it is.
-    from btlang.check.context import MAX_CHECK_REGION_NODES
+@pytest.mark.parametrize("nodes, limit", [pytest.param(120, None, marks=pytest.mark.slow), (60, 200)])
+def test_a_leaf_whose_region_is_too_large_to_use_is_taken_as_active_anywhere_never_proved_safe(
+        nodes: int, limit: int | None, monkeypatch) -> None:
+    # Nodes with atoms of their own: the last leaf's Ω written out runs past the checker's limit
+    # (~900 nodes for 120 against the shipped limit; the default run lowers the limit for a tree
+    # of 60), so tree safety assumes it may run anywhere. With u = 1 (pushing through the wall at
+    # x1 = 5/2) that must not be proved; with the same inward law as the others it is.
+    from btlang.check import context
 
-    spec, name = _big_tree_with("push")
+    if limit is not None:
+        monkeypatch.setattr(context, "MAX_CHECK_REGION_NODES", limit)
+    spec, name = _big_tree_with("push", nodes)
     compiled = compile_tree(spec)
-    assert compiled.shared.size(compiled.by_name(name).omega) > MAX_CHECK_REGION_NODES
+    assert compiled.shared.size(compiled.by_name(name).omega) > context.MAX_CHECK_REGION_NODES
     assert _tree_safety(spec, compiled).verdict is not Verdict.PROVED
-    spec, _ = _big_tree_with("c")
+    spec, _ = _big_tree_with("c", nodes)
     result = _tree_safety(spec, compile_tree(spec))
     assert result.verdict is Verdict.PROVED, result.detail
 
