@@ -18,6 +18,7 @@ nav:
   - Learning: learning.md
   - The pendulum: pendulum.md
   - Interop: interop.md
+  - BT.CPP nodes: btcpp_nodes.md
   - Choices: choices.md
   - Architecture: architecture.md
   - Benchmarks:
