@@ -31,7 +31,7 @@ FILES = sorted(p for p in CORPUS.glob("*/*.xml") if p.name != "nav2_tree_nodes.x
 # Why a node cannot be translated: memory, timing, retries, history, scripts, files, or a leaf
 # whose kind the file does not say (BT.CPP takes it from the C++ class).
 REASONS = re.compile(r"remembers|memory|retries|rate|timing|history|decorator|script|blackboard|<include>|"
-                     r"not followed|TreeNodesModel|pre/post-condition|no <BehaviorTree>")
+                     r"not followed|TreeNodesModel|pre/post-condition|no <BehaviorTree>|main_tree_to_execute")
 
 
 def _nav2_kinds() -> Path:

@@ -40,6 +40,30 @@ def test_a_leaf_whose_kind_the_file_does_not_say_is_refused_unless_the_sidecar_s
         import_btcpp(path, side)
 
 
+def test_the_explicit_notation_cannot_change_a_modelled_kind(tmp_path: Path) -> None:
+    # BT.CPP takes the kind from the registration the model describes; the tag does not change it.
+    path = _xml(tmp_path, '    <ReactiveSequence>\n      <Condition ID="Go"/>\n    </ReactiveSequence>')
+    with pytest.raises(SpecValidationError, match='<Condition ID="Go"> but the TreeNodesModel makes Go an action') as err:
+        import_btcpp(path)
+    assert (err.value.location.line, err.value.location.column) == (4, 7)
+    assert import_btcpp(_xml(tmp_path, '    <Action ID="Go"/>', "same.xml")).data["tree"]["action"] == "Go"
+
+
+def test_several_trees_without_a_main_tree_are_refused_as_bt_cpp_refuses_them(tmp_path: Path) -> None:
+    path = tmp_path / "two.xml"
+    path.write_text('<root BTCPP_format="4">\n  <BehaviorTree ID="A"><Go/></BehaviorTree>\n'
+                    '  <BehaviorTree ID="B"><Go/></BehaviorTree>\n  <TreeNodesModel><Action ID="Go"/></TreeNodesModel>\n'
+                    '</root>\n')
+    with pytest.raises(SpecValidationError, match=r"the file has 2 trees \(A, B\) and no main_tree_to_execute") as err:
+        import_btcpp(path)
+    assert err.value.location.line == 1 and "pass --tree ID" in err.value.format()
+    assert import_btcpp(path, main_tree="B").data["tree"]["action"] == "Go"
+    with pytest.raises(SpecValidationError, match="--tree C names no BehaviorTree in the file \\(it has A, B\\)"):
+        import_btcpp(path, main_tree="C")
+    path.write_text(path.read_text().replace("<root ", '<root main_tree_to_execute="B" '))
+    assert import_btcpp(path).data["tree"]["action"] == "Go"
+
+
 @pytest.mark.parametrize("attr", ["_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure",
                                   "_onHalted", "_post"])
 def test_a_pre_or_post_condition_is_refused_where_it_is_written(tmp_path: Path, attr: str) -> None:

@@ -123,7 +123,11 @@ ATTRIBUTE_PROBES: dict[tuple[str, str], list[Probe]] = {
                                                    'BTCPP_format="3"')],
     ("`main_tree_to_execute`", "<root>"): [(_doc("<AlwaysFailure/>", root='main_tree_to_execute="S"'),
                                             _has(success="true"))],
-    ("no `main_tree_to_execute`", "<root>"): [(_doc("<AlwaysFailure/>", root=""), _has(success="false"))],
+    ("no `main_tree_to_execute`, one tree", "<root>"): [
+        ('<root BTCPP_format="4">\n  <BehaviorTree ID="T">\n    <AlwaysFailure/>\n  </BehaviorTree>\n</root>\n',
+         _has(success="false"))],
+    ("no `main_tree_to_execute`, several trees", "<root>"): [(_doc("<AlwaysFailure/>", root=""),
+                                                              "no main_tree_to_execute")],
     ("`main_tree_to_execute` naming no tree", "<root>"): [(_doc(OK, root='main_tree_to_execute="U"'),
                                                            'main_tree_to_execute="U"')],
     ('`<include path="…"/>`', "<root>"): [(_doc(OK, extra='<include path="other.xml"/>'), "<include>")],
@@ -150,7 +154,7 @@ ATTRIBUTE_PROBES: dict[tuple[str, str], list[Probe]] = {
     ("`_autoremap`", "<SubTree>"): [(_doc('<SubTree ID="S" _autoremap="true"/>'), _has(success="true"))],
     ('`port="{entry}"`, `"{=}"`, `"constant"`', "<SubTree>"): [
         (_doc(f'<SubTree ID="S" goal="{value}"/>'), "remaps the port goal") for value in ("{g}", "{=}", "1")],
-    ("`_fullpath`, `_uid`", "<SubTree>"): [(_doc(f'<SubTree ID="S" {a}="S::2"/>'), f"remaps the port {a}")
+    ("`_fullpath`, `_uid`", "<SubTree>"): [(_doc(f'<SubTree ID="S" {a}="S::2"/>'), _has(success="true"))
                                           for a in ("_fullpath", "_uid")],
     ("`_fullpath`, `_uid`", "other nodes"): [
         (_doc(f'<ReactiveSequence _uid="1"><Go _uid="2" _fullpath="T/Go"/>{OK}</ReactiveSequence>', A),
@@ -216,10 +220,12 @@ def test_real_bt_cpp_builds_the_probes_and_does_what_the_table_says_it_does() ->
     # The BT.CPP column's claims the importer departs from: BT.CPP reads these files, or refuses them.
     builds = {key: [xml for xml, _ in probes] for key, probes in ATTRIBUTE_PROBES.items()}
     for key in [('`BTCPP_format="4"`', "<root>"), ("`BTCPP_format`, another value", "<root>"),
-                ("`_fullpath`, `_uid`", "<SubTree>"), ("`_autoremap`", "<SubTree>"), ("`ID`", "<SubTree>")]:
+                ("`_fullpath`, `_uid`", "<SubTree>"), ("`_autoremap`", "<SubTree>"), ("`ID`", "<SubTree>"),
+                ("no `main_tree_to_execute`, one tree", "<root>")]:
         for xml in builds[key]:
             factory.create_tree_from_text(xml)
-    for key in [("no `main_tree_to_execute`", "<root>"), ("`main_tree_to_execute` naming no tree", "<root>"),
+    for key in [("no `main_tree_to_execute`, several trees", "<root>"),
+                ("`main_tree_to_execute` naming no tree", "<root>"),
                 ("`ID`", "<BehaviorTree>")]:
         for xml in builds[key]:
             with pytest.raises(RuntimeError):

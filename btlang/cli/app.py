@@ -92,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("--partial", action="store_true",
                      help="when the tree has nodes btlang refuses, import its largest part that translates exactly, "
                           "and list what was left out (located, with why) at the top of the spec")
+    imp.add_argument("--tree", metavar="ID", help="the BehaviorTree to import (default: the file's "
+                                                  "main_tree_to_execute; needed when a file has several trees and "
+                                                  "names none)")
     imp.add_argument("-o", "--out", help=OUT_HELP)
     imp.set_defaults(run=cmd_import)
 

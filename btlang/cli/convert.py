@@ -53,7 +53,7 @@ def cmd_import(args: argparse.Namespace, stdout: TextIO) -> int:
 
     if args.out:
         check_output_path(args.out)
-    imported = import_btcpp(args.xml, args.regions, partial=args.partial)
+    imported = import_btcpp(args.xml, args.regions, partial=args.partial, main_tree=args.tree)
     write_output(to_yaml(imported, args.xml), args.out, stdout)
     if imported.cut:
         args.stderr.write(f"btlang: --partial: {len(imported.cut)} node(s) left out, listed at the top of the spec\n")

@@ -44,7 +44,14 @@ WHY = {
     "RoundRobin": "it remembers which child ran last",
     "RateController": "it ticks its child at its own rate: timing btlang's semantics does not have",
     "IfThenElse": "its branch choice has memory while a branch runs",
-    "WhileDoElse": "its branch choice has memory while a branch runs",
+    "WhileDoElse": "its status is the chosen branch's, so a failing branch does not fall through to the other "
+                   "as a fallback would: btlang's sequence and fallback cannot express it",
+    "AsyncSequence": "it remembers the running child and yields between children; btlang's sequence is "
+                     "memoryless: write ReactiveSequence if that is what you mean",
+    "AsyncFallback": "it remembers the running child and yields between children; btlang's fallback is "
+                     "memoryless: write ReactiveFallback if that is what you mean",
+    "TryCatch": "it runs its catch branch after a failure and remembers doing so",
+    **{f"Switch{n}": "it picks a branch by a blackboard variable's value, not by the state" for n in range(2, 7)},
 }
 # Nodes with a blackboard, a clock or a history: what they do is not a function of the state.
 WHY.update({
@@ -139,7 +146,7 @@ class Imported:
 
 
 class _Importer:
-    def __init__(self, root: Element, file: str, text: str, sidecar: dict[str, Any]):
+    def __init__(self, root: Element, file: str, text: str, sidecar: dict[str, Any], main_tree: str | None = None):
         self.file, self.lines = file, text.splitlines()
         self.sidecar = sidecar
         self.leaf_specs: dict[str, Any] = sidecar.get("leaves") or {}  # checked by _leaf_specs
@@ -166,9 +173,17 @@ class _Importer:
                 raise self._error(child, "<include> is not followed: import each file, or put the trees in one file")
         if not self.trees:
             raise self._error(root, "no <BehaviorTree> in the file")
-        main = root.attrs.get("main_tree_to_execute") or next(iter(self.trees))
+        named = main_tree or root.attrs.get("main_tree_to_execute")
+        if len(self.trees) > 1 and not named:
+            # BT.CPP builds such a file only when the program names the tree to run.
+            raise self._error(root, f"the file has {len(self.trees)} trees ({', '.join(list(self.trees)[:5])}) and no "
+                                    "main_tree_to_execute: which one runs is not in the file",
+                              "pass --tree ID, or add main_tree_to_execute=\"ID\" to <root>")
+        main = named or next(iter(self.trees))
         if main not in self.trees:
-            raise self._error(root, f"main_tree_to_execute=\"{main}\" names no BehaviorTree in the file")
+            given = f"--tree {main}" if main_tree else f"main_tree_to_execute=\"{main}\""
+            raise self._error(root, f"{given} names no BehaviorTree in the file (it has "
+                                    f"{', '.join(list(self.trees)[:5])})")
         self.main_id, self.main = main, self.trees[main]
 
     def _error(self, e: Element, message: str, hint: str | None = None) -> SpecValidationError:
@@ -199,6 +214,12 @@ class _Importer:
         kind_hint: str | None
         if tag in ("Action", "Condition", "Control", "Decorator", "SubTree") and "ID" in e.attrs:
             kind_hint, tag = MODEL_KINDS[tag], e.attrs["ID"]
+            modelled = self.kinds.get(tag)
+            if tag != "SubTree" and modelled is not None and modelled != kind_hint:
+                # BT.CPP takes a node's kind from its registration (the model), never from the tag.
+                raise self._error(e, f"<{e.tag} ID=\"{tag}\"> but the TreeNodesModel makes {tag} "
+                                     f"{'an' if modelled == 'action' else 'a'} {modelled}: "
+                                     "BT.CPP would run it as the model says", f"write <{tag}/> or make the two agree")
         else:
             kind_hint = self.kinds.get(tag)
         if kind_hint == "subtree" or e.tag == "SubTree":
@@ -207,7 +228,9 @@ class _Importer:
                 raise self._error(e, f"SubTree ID=\"{tree_id}\" names no BehaviorTree in the file")
             if tree_id in path:
                 raise self._error(e, f"SubTree {tree_id} includes itself: " + " → ".join(path + (tree_id,)))
-            remapped = [a for a in e.attrs if a not in ("ID", "name", "_autoremap")]
+            # _fullpath and _uid are what BT.CPP itself writes into a saved tree for Groot2; reading
+            # a file, it ignores them.
+            remapped = [a for a in e.attrs if a not in ("ID", "name", "_autoremap", "_fullpath", "_uid")]
             if remapped:
                 raise self._error(e, f"SubTree {tree_id} remaps the port {remapped[0]}: remapping wires blackboard "
                                      "entries, which btlang's leaves do not read (they read the state)",
@@ -277,8 +300,10 @@ def _read_limited(p: Path) -> str:
         raise SpecSyntaxError(f"cannot read {p} ({err})", where) from None
 
 
-def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, partial: bool = False) -> Imported:
-    """Read a BT.CPP v4 file (and the sidecar with the system, regions and controllers). With
+def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, partial: bool = False,
+                 main_tree: str | None = None) -> Imported:
+    """Read a BT.CPP v4 file (and the sidecar with the system, regions and controllers); ``main_tree``
+    names the tree to import when the file does not (main_tree_to_execute), or overrides it. With
     ``partial``, a tree with nodes btlang cannot translate gives its largest part that it can
     (:func:`btlang.interop.btcpp_partial.largest_translatable`), and ``cut`` says what was left out."""
     p = Path(path)
@@ -301,7 +326,7 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, parti
                                           Location(str(sp_), None, None, None))
         _leaf_specs(loaded.get("leaves"), str(sp_))
         sidecar = loaded
-    importer = _Importer(parse_xml(text, str(p)), str(p), text, sidecar)
+    importer = _Importer(parse_xml(text, str(p)), str(p), text, sidecar, main_tree)
     body = importer.main.children
     if len(body) != 1:
         raise importer._error(importer.main, "a BehaviorTree must have exactly one child")

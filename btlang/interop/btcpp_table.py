@@ -76,7 +76,8 @@ _ATTRS = """
 `BTCPP_format="4"` | <root> | the format; a file without it is read as 4, with a warning | read | a file without it too
 `BTCPP_format`, another value | <root> | not read: the file is read as 4 | refused | only version 4 files are read
 `main_tree_to_execute` | <root> | the tree createTree builds | read | the tree imported
-no `main_tree_to_execute` | <root> | builds the only tree; refuses a file with several | read | the first tree
+no `main_tree_to_execute`, one tree | <root> | builds the only tree | read | the tree imported
+no `main_tree_to_execute`, several trees | <root> | refuses the file, unless the program names the tree | refused | no main_tree_to_execute: which one runs is not in the file
 `main_tree_to_execute` naming no tree | <root> | refuses the file | refused | names no BehaviorTree in the file
 `<include path="…"/>` | <root> | reads another file's trees (ros_pkg: a ROS package's) | refused | INCLUDE_WHY
 `ID` | <BehaviorTree> | the tree's name (missing: BehaviorTree_N) | read | the tree's name (missing: MainTree)
@@ -85,7 +86,7 @@ MODEL_KINDS
 `name` | any node | the instance name (logs, Groot2) | read | the node's name, made an identifier and unique
 `_autoremap` | <SubTree> | shares the parent's blackboard entries of the same name | ignored | btlang has no blackboard
 `port="{entry}"`, `"{=}"`, `"constant"` | <SubTree> | remaps the subtree's port, or sets it | refused | REMAP_WHY
-`_fullpath`, `_uid` | <SubTree> | written into logs and Groot2's copy of a tree; not read | refused | REMAP_WHY
+`_fullpath`, `_uid` | <SubTree> | written into logs and Groot2's copy of a tree; not read | ignored | as BT.CPP does
 `_fullpath`, `_uid` | other nodes | written into logs and Groot2's copy of a tree; not read | ignored | LISTED
 `port="value"`, `"{entry}"` | a leaf | the port's value, or the entry it reads or writes | read | LISTED
 PRE_POST
