@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from pathlib import Path
 from typing import Any, TextIO
@@ -190,10 +191,7 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
             args.stderr.write(f"\nbtlang: interrupted; {saved} of {len(chunks)} chunks are saved in {args.campaign}: "
                              "run the same command again to finish the rest\n")
     summary, lines = summarize(combine(results), runs, args.seed, label, args.starts, args.t_max, args.dt,
-                               len(chunks))
-    if spec.period is not None:
-        lines.insert(1, f"sampled loop: the tree ticks every {spec.period:g} s and holds each input until the next tick")
-    summary = {"period": spec.period, **summary}
+                               len(chunks), period=spec.period)
     if store is not None:
         lines.append(f"campaign folder: {args.campaign} (`btlang report {args.campaign}` prints this again)")
     text = json_document("btlang.summary/1", summary) if args.format == "json" else "\n".join(lines) + "\n"
@@ -213,6 +211,18 @@ def shutdown(executor: Any, cancel: bool) -> None:
         executor.shutdown(wait=True, cancel_futures=cancel)
     except TypeError:
         executor.shutdown(wait=True)
+
+
+def _manifest_period(manifest: dict[str, Any]) -> float | None:
+    """The campaign's tick period from its manifest (a file anyone can edit): None, or a positive
+    finite number; anything else is a damaged manifest."""
+    period = manifest.get("period")
+    if period is None:
+        return None
+    if isinstance(period, bool) or not isinstance(period, int | float) or not math.isfinite(period) or period <= 0:
+        raise BtlangError(f"{manifest.get('spec', 'the campaign')}: damaged manifest: its period is not a positive "
+                          "number of seconds or null")
+    return float(period)
 
 
 def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
@@ -248,7 +258,7 @@ def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
     merged = {_printable(str(name)): arrays for name, arrays in merged.items()}
     starts = None if m["starts"] is None else _printable(str(m["starts"]))
     summary, lines = summarize(merged, runs, m["seed"], label, starts, m["t_max"], m["dt"],
-                               len(chunks), partial)
+                               len(chunks), partial, period=_manifest_period(m))
     summary["complete"] = complete
     summary["spec"], summary["spec_sha256"] = m["spec"], m["spec_sha256"]
     lines.append(f"spec {m['spec']} (sha256 {m['spec_sha256'][:12]}…), btlang {m['versions']['btlang']}")

@@ -267,12 +267,15 @@ def combine(results: list[dict[str, Any]]) -> dict[str, dict[str, Array]]:
 
 def summarize(merged: dict[str, dict[str, Array]], runs: dict[str, str | None], seed: int, label: str,
               starts_name: str | None, t_max: float, dt: float, chunks: int,
-              partial: str = "") -> tuple[dict[str, Any], list[str]]:
+              partial: str = "", period: float | None = None) -> tuple[dict[str, Any], list[str]]:
     """The campaign's summary (JSON-able) and its text table, from the per-start arrays: what
-    `simulate --samples` prints and `btlang report` prints again from the files."""
+    `simulate --samples` prints and `btlang report` prints again from the files. ``period``: the
+    spec's tick period, None for the continuous-time loop."""
     n = len(merged["tree"]["time_to_goal"])
     lines = [f"{partial}{label}Monte Carlo: {n} starts in {starts_name or 'B1 = complement of O'}, "
              f"t_max = {t_max:g} s, dt = {dt:g} s, seed {seed}" + (f", {chunks} chunks" if chunks > 1 else "")]
+    if period is not None:
+        lines.append(f"sampled loop: the tree ticks every {period:g} s and holds each input until the next tick")
     lines.append(f"{'run':<22}{'reached G':>10}{'in G at end':>12}{'t_G mean':>10}{'t_G p90':>9}{'t_G max':>9}"
                  f"{'entered O':>10}{'min margin':>11}")
     intervals = []
@@ -314,4 +317,4 @@ def summarize(merged: dict[str, dict[str, Array]], runs: dict[str, str | None], 
                             f"{paired['high']:+.3f}]" if paired is not None else ""))
     lines.append("95 % intervals (rates: Clopper–Pearson; quantiles: order statistics; differences: paired bootstrap):")
     lines += intervals
-    return {"label": label.strip(), "starts": n, "chunks": chunks, "runs": summary}, lines
+    return {"period": period, "label": label.strip(), "starts": n, "chunks": chunks, "runs": summary}, lines

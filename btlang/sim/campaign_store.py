@@ -101,7 +101,7 @@ def manifest_for(spec: Any, spec_path: str, seed: int, samples: int, chunk_size:
     return {
         "format": FORMAT, "spec": spec_path, "spec_sha256": digest, "files_sha256": files, "seed": seed,
         "samples": samples, "chunk_size": chunk_size, "starts": starts, "t_max": t_max, "dt": dt,
-        "runs": [[name, only] for name, only in runs], "label": label,
+        "period": spec.period, "runs": [[name, only] for name, only in runs], "label": label,
         "chunks": [{"index": c.index, "size": c.size, "seed": c.seed} for c in chunks],
         "versions": {"btlang": __version__, "numpy": np.__version__, "python": platform.python_version()},
     }
