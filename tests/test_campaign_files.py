@@ -88,6 +88,24 @@ def test_a_manifest_that_counts_a_chunk_twice_is_refused(campaign: Path, tmp_pat
     assert code == 2 and summary is None and "damaged: its chunks are not 0…3 once each" in err
 
 
+@pytest.mark.parametrize("period", [0, -0.05, "0.05", True, float("inf")])
+def test_a_manifest_with_a_period_that_is_not_one_is_refused(campaign: Path, tmp_path: Path, period) -> None:
+    folder = _copy(campaign, tmp_path)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["period"] == 0.05   # the door robot's own tick
+    manifest["period"] = period
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    code, summary, err = _report(folder)
+    assert code == 2 and summary is None and "its period is not a positive number of seconds or null" in err
+
+
+def test_the_report_of_a_sampled_campaign_says_so(campaign: Path) -> None:
+    out = io.StringIO()
+    assert main(["report", str(campaign)], out, io.StringIO()) == 0
+    assert out.getvalue().splitlines()[1] == ("sampled loop: the tree ticks every 0.05 s and holds each input until "
+                                              "the next tick")
+
+
 def test_fuzzed_chunk_files_are_never_summed_and_never_a_traceback(campaign: Path, tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     original = (campaign / "chunk-00001.npz").read_bytes()
