@@ -16,6 +16,13 @@ def spec_from_data(data: dict[str, Any]) -> Spec:
     return resolve(LoadedDocument(doc, SourceMap("<test>", [""]), "yaml", None))
 
 
+def without_period(text: str) -> str:
+    """A ``.bt`` spec's text without its ``period`` line: the same tree read in continuous time."""
+    lines = [line for line in text.splitlines() if not line.startswith("period ")]
+    assert len(lines) == len(text.splitlines()) - 1, "the spec states one period"
+    return "\n".join(lines) + "\n"
+
+
 def system(states: dict[str, Any]) -> dict[str, Any]:
     return {
         "states": states,

@@ -37,9 +37,12 @@ def test_a_runs_arrays_are_the_simulators_trajectory() -> None:
     # The time each leaf was active, from the names at each tick, is the simulator's own account.
     for name, seconds in run.batch.leaf_time.items():
         assert np.allclose((run.leaves == name).sum(axis=0) * 0.01, seconds)
-    # The first tick at which the state is in the goal is the time to the goal.
+    # The spec ticks every 0.05 s: the state enters the goal between two ticks (the time to the
+    # goal, at the simulator's 0.01 s samples), and the tree sees it at the next tick.
+    assert spec.period == 0.05
     first = run.times[np.argmax(run.leaves == "at_goal", axis=0)]
-    assert np.allclose(first, run.time_to_goal, atol=0.011)
+    assert np.all(first >= run.time_to_goal - 1e-9) and np.all(first - run.time_to_goal < spec.period + 1e-9)
+    assert np.allclose(first / spec.period, np.round(first / spec.period))
 
 
 def test_bad_arguments_are_located_errors() -> None:

@@ -18,6 +18,7 @@ from btlang.cli import main
 from btlang.errors import BtlangError
 
 from conftest import SPECS
+from helpers import without_period
 
 ROBOT = str(SPECS / "robot_door.bt")
 
@@ -168,9 +169,10 @@ def _check_json(spec: str, *extra: str) -> dict:
 
 
 def test_checks_tested_on_the_seam_give_the_same_report_for_one_and_two_workers_and_dask(tmp_path) -> None:
-    # robot_door without its certificates: each leaf's reach claim is simulated from 3000 starts,
+    # robot_door without its certificates, read in continuous time (a contract without a
+    # certificate is not counted in ticks): each leaf's reach claim is simulated from 3000 starts,
     # three pieces of 1000 each, on whatever runs them.
-    text = (SPECS / "robot_door.bt").read_text()
+    text = without_period((SPECS / "robot_door.bt").read_text())
     text = text.replace(", certificate = -px, decrease = 1/2", "").replace(
         ", certificate = sqrt((px - goal_x)**2 + (py - goal_y)**2), decrease = 1/4", "")
     spec = tmp_path / "door_tested.bt"

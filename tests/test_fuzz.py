@@ -246,7 +246,9 @@ def _odd_commands(count: int, seed: int, tmp_path: Path) -> None:
     rng = random.Random(seed)
     for n in range(count):
         argv = odd_command(rng, tmp_path)
-        code, err = _case(argv, f"case {n} (seed {seed}): {argv}")
+        # A whole check of the door robot (its tick counts included) takes seconds: a hang is what
+        # the limit catches, so it is loose for check.
+        code, err = _case(argv, f"case {n} (seed {seed}): {argv}", seconds=30 if argv[0] == "check" else 10)
         assert code in (0, 1, 2), (argv, code, err)
         if code == 2:
             assert err.strip(), (argv, "an error must say what is wrong")

@@ -28,7 +28,7 @@ from region_checker.regularity import box_evaluator, discontinuity
 from region_checker.propositional import propositionally_unsatisfiable
 
 from conftest import SPECS
-from helpers import assert_reaches_goal_within
+from helpers import assert_reaches_goal_within, without_period
 
 
 def _checks(spec, samples: int = 20) -> dict:
@@ -177,7 +177,8 @@ def test_a_contract_without_certificate_is_tested_and_so_is_the_composed_claim()
     from btlang.lang.loader import load_text
     from btlang.lang.spec import resolve
 
-    text = (SPECS / "robot_door.bt").read_text().replace(
+    # A contract without a certificate has a continuous-time proof only: the door robot read so.
+    text = without_period((SPECS / "robot_door.bt").read_text()).replace(
         "fts(from = not O and past_door, certificate = sqrt((px - goal_x)**2 + (py - goal_y)**2), decrease = 1/4)",
         "fts(from = not O and past_door)")
     spec = resolve(load_text(text, "door.bt", "bt", None))
@@ -196,13 +197,16 @@ def test_exponential_certificate_gives_the_log_bound_and_a_wrong_rate_fails_at_a
     from btlang.lang.spec import resolve
     from region_checker.evaluate import exact_truth
 
-    spec = load_spec(SPECS / "robot_dock.bt")
+    # The docking robot read in continuous time, its dock contracting at rate 2/5 (the law's 1/2).
+    continuous = without_period((SPECS / "robot_dock.bt").read_text()).replace("decrease = 1/10,", "rate = 2/5,")
+    assert "rate = 2/5" in continuous
+    spec = resolve(load_text(continuous, "dock.bt", "bt", None))
     dock = _checks(spec)["fts:dock"].result
     assert dock.verdict is Verdict.PROVED and dock.method.startswith("exponential ranking certificate")
     assert dock.extra["tau"] < 6.0  # ln(sup V / c)/λ, tighter than the linear bound (15.4 s)
     # The law contracts at rate 1/2, so a claimed rate of 1 is false at a verified state: the
     # certificate fails there (the contract's reach claim is then unknown, not refuted).
-    text = (SPECS / "robot_dock.bt").read_text().replace("rate = 2/5", "rate = 1")
+    text = continuous.replace("rate = 2/5", "rate = 1")
     wrong = resolve(load_text(text, "dock.bt", "bt", None))
     result = _checks(wrong)["fts:dock"].result
     assert result.verdict is Verdict.UNKNOWN and "V̇ ≤ −λV" in result.method

@@ -11,6 +11,7 @@ away) to show that a test fails without it.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from pathlib import Path
 from typing import Callable
 
@@ -23,11 +24,13 @@ from btlang.check import check
 from btlang.errors import SpecValidationError
 from btlang.lang.emit import to_bt, to_yaml
 from btlang.lang.loader import load_text
-from btlang.lang.spec import load_spec, resolve
+from btlang.lang.spec import resolve
 from btlang.mlp import Mlp
 from btlang.regions import compile_tree
 from btlang.sim.simulate import Simulator, substeps
 from region_checker import Verdict
+
+from helpers import without_period
 
 
 def _spec(text: str, tmp_path: Path | None = None, name: str = "case.bt"):
@@ -427,10 +430,12 @@ def test_without_the_apriori_enclosure_a_fast_tick_would_be_bounded_on_the_domai
 
 # --- the other claims are about the continuous-time loop --------------------------------------------
 def test_continuous_time_claims_do_not_pass_for_a_sampled_spec(tmp_path: Path) -> None:
-    # The dock's contract has a rate (not counted in ticks), so its proof is continuous-time.
+    # With a rate, the dock's contract is not counted in ticks, so its proof is continuous-time.
     text = (Path(__file__).parent.parent / "specs" / "robot_dock.bt").read_text()
-    assert "period" not in text
-    sampled = _spec(text.replace("\ntree ", "\nperiod 0.05\n\ntree ", 1), tmp_path, "dock.bt")
+    assert "\nperiod 0.05 " in text
+    with_rate = text.replace("decrease = 1/10,\n          safeguarding", "rate = 2/5,\n          safeguarding")
+    assert with_rate != text
+    sampled = _spec(with_rate, tmp_path, "dock.bt")
     report = check(sampled, samples=20)
     readings = {c.key: c.reading for c in report.checks}
     assert readings["tree-safety"] == "sampled" and readings["fts:to_door"] == "sampled"
@@ -440,8 +445,11 @@ def test_continuous_time_claims_do_not_pass_for_a_sampled_spec(tmp_path: Path) -
     dock = next(c for c in continuous if c.key == "fts:dock")
     assert dock.verdict is Verdict.PROVED and [a.kind for a in dock.result.assumptions] == ["reading"]
     assert not report.holds
-    shipped = check(load_spec(Path(__file__).parent.parent / "specs" / "robot_door.bt"), samples=20)
-    assert shipped.holds and all(c.reading in ("any", "continuous-time") for c in shipped.checks)
+    # Without its period line the door robot is read in continuous time throughout (its reading at
+    # the period is tests/test_sampled_graph.py's).
+    door = (Path(__file__).parent.parent / "specs" / "robot_door.bt").read_text()
+    continuous = check(_spec(without_period(door), tmp_path, "door_ct.bt"), samples=20)
+    assert continuous.holds and {c.reading for c in continuous.checks} == {"any", "continuous-time"}
 
 
 def test_the_btcpp_export_records_the_period(tmp_path: Path) -> None:
@@ -547,8 +555,9 @@ def test_without_the_periodicity_check_the_angle_wall_would_be_proved(tmp_path: 
 
 
 # --- the one-tick bounds, against the flow they bound ---------------------------------------------------
-def _tick_bounds(field: str, h: float, u_bounds=(-1.0, 1.0)):
-    """The bounds of the rule for h = 1 − x under ẋ = field(x, u), from the rule's own pieces."""
+def _tick_bounds(field: str, h: float, u_bounds=(-1.0, 1.0), closed: bool = False):
+    """The bounds of the rule for h = 1 − x under ẋ = field(x, u), from the rule's own pieces
+    (for the closed set 1 − x ≥ 0 when ``closed``, else the open 1 − x > 0)."""
     import sympy as sp
 
     from btlang.check.sampled_safety import _TickBounds, _band_bounds
@@ -566,7 +575,7 @@ def _tick_bounds(field: str, h: float, u_bounds=(-1.0, 1.0)):
     lo, hi = np.array([E[0][0], u_bounds[0]]), np.array([E[1][0], u_bounds[1]])
     F, M = _band_bounds(hj, g1, g2, [x, u], lo, hi, h)
     bounds = _TickBounds(hj, g1, g2, {x: f}, [x, u], lo, hi, h, [u],
-                         [(sp.Rational(u_bounds[0]), sp.Rational(u_bounds[1]))], M)
+                         [(sp.Rational(u_bounds[0]), sp.Rational(u_bounds[1]))], M, closed)
     return x, u, f, hj, bounds
 
 
@@ -574,12 +583,15 @@ def _tick_bounds(field: str, h: float, u_bounds=(-1.0, 1.0)):
                                            ("x**2 + u", "-x**2 + 1/2", 0.2),        # pushes on: Euler undershoots
                                            ("x**3/3 + u", "-x**3/3 + (1 - x)/2", 0.15),
                                            ("sin(3*x) + u", "-sin(3*x) + (1 - x)", 0.4)])
-def test_every_one_tick_bound_keeps_the_constraint_along_the_real_flow(field: str, law: str, h: float) -> None:
-    """Wherever one of the rule's predicates holds at a tick state, the exact flow under the held
-    input keeps 1 − x > 0 over the whole tick (an adaptive integration, 200 checkpoints)."""
+@pytest.mark.parametrize("closed", [False, True])
+def test_every_one_tick_bound_keeps_the_constraint_along_the_real_flow(field: str, law: str, h: float,
+                                                                      closed: bool) -> None:
+    """Wherever one of the rule's predicates holds at a tick state of the set, the exact flow under
+    the held input keeps 1 − x > 0 (1 − x ≥ 0 for the closed set) over the whole tick (an adaptive
+    integration, 200 checkpoints)."""
     import sympy as sp
 
-    x, u, f, hj, bounds = _tick_bounds(field, h)
+    x, u, f, hj, bounds = _tick_bounds(field, h, closed=closed)
     k = sp.sympify(law, locals={"x": x})
     held = sp.Min(sp.Max(k, -1), 1)
     rate = lie_derivative_of(hj, f.xreplace({u: held}), x)
@@ -594,12 +606,15 @@ def test_every_one_tick_bound_keeps_the_constraint_along_the_real_flow(field: st
         truth = sp.lambdify(x, p)
         for x0, uk in ((x0, uk) for x0 in starts for uk in ((-1.0, 1.0) if name == "margin" else (None,))):
             uk = float(u_of(x0)) if uk is None else uk
-            if not bool(truth(x0)):
+            if not bool(truth(x0)) or x0 > 1:
                 continue
             sol = solve_ivp(lambda _t, y: [float(rhs(y[0], uk))], (0, h), [x0], rtol=1e-11, atol=1e-13,
                             dense_output=True)
             xs = sol.sol(np.linspace(0, h, 201))[0]
-            assert np.all(1 - xs > 0), (name, x0, uk, float(np.min(1 - xs)))
+            if closed:
+                assert np.all(1 - xs >= -1e-9), (name, x0, uk, float(np.min(1 - xs)))
+            else:
+                assert np.all(1 - xs > 0), (name, x0, uk, float(np.min(1 - xs)))
             checked += 1
     assert checked > 100
 
@@ -623,19 +638,23 @@ def test_the_third_order_bound_looks_inside_the_tick_not_only_at_its_end() -> No
     g2 = -u
     lo, hi = np.array([-2.0, -2.0, -1.0]), np.array([1.5, 2.0, 1.0])
     h = 0.5
-    bounds = _TickBounds(hj, g1, g2, field, [x, v, u], lo, hi, h, [u], [(sp.Integer(-1), sp.Integer(1))], 1.0)
-    held = [sp.Integer(-1)]                         # full braking at every tick
-    third = bounds.third_order(-v, held)
-    truth = sp.lambdify((x, v), third)
-    dips = 0
-    for x0 in np.linspace(0.5, 1.0, 101):
-        for v0 in np.linspace(0.0, 1.0, 101):
-            t = np.linspace(0, h, 501)
-            path = 1 - (x0 + v0 * t - t ** 2 / 2)
-            if bool(truth(x0, v0)):
-                assert np.all(path[1:] > 0), (x0, v0, float(path.min()))
-            dips += bool(path.min() < 0 < path[-1])
-    assert dips > 50  # states whose tick dips out and back in exist, and none is accepted
+    for closed in (False, True):
+        bounds = _TickBounds(hj, g1, g2, field, [x, v, u], lo, hi, h, [u], [(sp.Integer(-1), sp.Integer(1))], 1.0,
+                             closed)
+        held = [sp.Integer(-1)]                         # full braking at every tick
+        third = bounds.third_order(-v, held)
+        truth = sp.lambdify((x, v), third)
+        dips = 0
+        for x0 in np.linspace(0.5, 1.0, 101):
+            for v0 in np.linspace(0.0, 1.0, 101):
+                t = np.linspace(0, h, 501)
+                path = 1 - (x0 + v0 * t - t ** 2 / 2)
+                if bool(truth(x0, v0)):
+                    # (closed: a tick whose lowest point is exactly 0, such as x0 = 0.955, v0 = 0.3, is accepted;
+                    # the float path may round it to −2e-16)
+                    assert np.all(path[1:] >= -1e-12 if closed else path[1:] > 0), (x0, v0, float(path.min()))
+                dips += bool(path.min() < 0 < path[-1])
+        assert dips > 50  # states whose tick dips out and back in exist, and none is accepted
 
 
 # --- found by a fresh adversary: the exact period, and coordinates only the bounds read ------------------
@@ -747,4 +766,80 @@ def test_the_input_box_is_the_exact_one_not_its_floats(tmp_path: Path) -> None:
 
     assert Fraction(11, 12) + Fraction(1, 3) * Fraction(1, 4) == 1 and Fraction(1 / 3) < Fraction(1, 3)
     result = next(c for c in check(_spec(THIRD_BOUND, tmp_path)).checks if c.key == "tree-safety").result
+    assert not result.passes
+
+
+# --- closed and open sets: a law that lands exactly on the boundary at the tick's end ---------------
+def _lands(unsafe: str) -> str:
+    """x' = u with u = −2x held for h = 1/2: every tick from x ∈ [0, 2] ends exactly at x = 0."""
+    return f"""btlang 1
+state x in [-2, 2]
+input u in [-4, 4]
+dynamics {{
+  x' = u
+}}
+region O = {unsafe}
+controller land = -2*x
+period 1/2
+tree fallback {{
+  action landing(land)
+}}
+guarantees {{
+  unsafe O
+  from = x >= 0
+}}
+"""
+
+
+def test_a_tick_that_ends_on_the_boundary_keeps_a_closed_set_and_leaves_an_open_one(tmp_path: Path) -> None:
+    # Exact: x(t) = x0·(1 − 2t) on the first tick, so x(1/2) = 0 and x stays 0 afterwards. The
+    # closed set {x ≥ 0} (O = x < 0) is kept; the open set {x > 0} (O = x <= 0) is left at t = 1/2.
+    for x0 in (Fraction(k, 8) for k in range(1, 17)):
+        assert x0 * (1 - 2 * Fraction(1, 2)) == 0
+    closed = {c.key: c for c in check(_spec(_lands("x < 0"), tmp_path)).checks}["tree-safety"]
+    assert closed.result.verdict is Verdict.PROVED, closed.result.detail
+    opened = {c.key: c for c in check(_spec(_lands("x <= 0").replace("from = x >= 0", "from = x > 0"),
+                                            tmp_path)).checks}["tree-safety"]
+    assert not opened.result.passes, opened.result.detail
+
+
+def test_only_a_closed_set_may_be_met_at_the_tick_s_end(tmp_path: Path, monkeypatch) -> None:
+    # The rule with every set taken as closed proves the open one: the strictness is what refuses it.
+    monkeypatch.setattr(sampled_safety, "is_closed", lambda B0: True)
+    opened = {c.key: c for c in check(_spec(_lands("x <= 0").replace("from = x >= 0", "from = x > 0"),
+                                            tmp_path)).checks}["tree-safety"]
+    assert opened.result.verdict is Verdict.PROVED
+
+
+CORRIDOR = """btlang 1
+state px in [-2, 3]
+input u in [-1, 1]
+dynamics {
+  px' = u
+}
+region O = px > 2 or px < -1
+controller stop_at_end = sat(2 - px, 1)
+period 0.05
+tree fallback {
+  action along(stop_at_end)
+}
+guarantees {
+  unsafe O
+}
+"""
+
+
+def test_a_law_that_stops_exactly_at_the_boundary_is_proved_by_cases(tmp_path: Path, monkeypatch) -> None:
+    # Exact: px ← px + h·(2 − px) near the end (unsaturated), so 2 − px shrinks by the factor 1 − h
+    # and never turns negative; from px ≥ −1 the law only pushes right. The bound h_j + h·ḣ_j is
+    # (2 − px)(1 − h) ≥ 0 there, tight at px = 2, which intervals alone cannot see through the sat.
+    x = np.linspace(-1, 2, 3001)
+    for _ in range(400):
+        x = x + 0.05 * np.clip(2 - x, -1, 1)
+        assert np.all((x >= -1) & (x <= 2))
+    result = {c.key: c for c in check(_spec(CORRIDOR, tmp_path)).checks}["tree-safety"].result
+    assert result.passes, result.detail
+    # Without the case analysis of the exact bound, the same law is not proved.
+    monkeypatch.setattr(sampled_safety, "prove_nonnegative", lambda g, atoms, symbols, lo, hi: np.zeros(len(lo), bool))
+    result = {c.key: c for c in check(_spec(CORRIDOR, tmp_path)).checks}["tree-safety"].result
     assert not result.passes

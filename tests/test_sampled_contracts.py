@@ -257,3 +257,35 @@ def test_a_refuted_contract_is_refuted_as_titled_staying_in_b_and_never_failing(
     fts, _ = _fts(_spec(text))
     assert fts.verdict is Verdict.REFUTED and "never failing" in fts.title
     assert fts.result.counterexample is not None and fts.result.counterexample["x"] >= 0.9
+
+
+# --- the held input's range on a box of tick states ------------------------------------------------
+def _half_pull(period: str) -> str:
+    """Gain 1 on B = |x| ≤ 1/2, S of radius 0.1, ε = 0.018 (V̇ = −2x² ≤ −0.02 outside S)."""
+    text = _pull(1, 0.1, period, 0.018).replace("region B = abs(x) <= 1", "region B = abs(x) <= 1/2")
+    return text.replace("from = abs(x) <= 1", "from = abs(x) <= 1/2")
+
+
+@pytest.mark.parametrize("period", ["0.02", "0.05"])
+def test_the_held_inputs_range_on_each_box_makes_a_small_decrease_provable(period: str) -> None:
+    # Over the whole input box the drift K = sup|2u|·sup|u| = 2 leaves no δ > 0 at these periods
+    # (K·h/2 ≥ 0.02 > ε); over the law's own range on B's boxes (|u| = |x| ≤ 1/2) it does. The
+    # count is checked against the exact loop x ← x − h·x from every start of a fine grid of B.
+    fts, _ = _fts(_spec(_half_pull(period)))
+    assert fts.verdict is Verdict.PROVED, fts.result.detail
+    h = float(period)
+    x = np.concatenate([np.linspace(-0.5, 0.5, 2001), [-0.1 - 1e-9, 0.1 + 1e-9]])
+    worst = 0
+    for k in range(1, 100_000):
+        outside = np.abs(x) > 0.1
+        if not outside.any():
+            break
+        worst = k
+        x = np.where(outside, x - h * x, x)
+    assert worst <= fts.result.extra["ticks"]
+
+
+def test_without_the_held_range_the_small_decrease_is_not_proved(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sampled_contracts._Drift, "held_box", lambda self, lo, hi: (self.u_lo, self.u_hi))
+    fts, _ = _fts(_spec(_half_pull("0.05")))
+    assert fts.verdict is Verdict.UNKNOWN

@@ -29,16 +29,14 @@ def _checks(text: str) -> dict:  # type: ignore[type-arg]
     return {c.key: c for c in check(_spec(text), samples=20).checks}
 
 
-def _with_period(text: str, h: str) -> str:
-    return text.replace("\ntree ", f"\nperiod {h}\n\ntree ", 1)
-
-
 def _sat(v: np.ndarray) -> np.ndarray:
     return np.clip(v, -1.0, 1.0)
 
 
 def test_the_robot_ticked_every_50_ms_reaches_the_charger_within_its_bound_from_every_start() -> None:
-    checks = _checks(_with_period((SPECS / "robot_door.bt").read_text(), "0.05"))
+    text = (SPECS / "robot_door.bt").read_text()
+    assert "\nperiod 0.05 " in text   # the shipped spec's own period
+    checks = _checks(text)
     convergence = checks["tree-convergence"]
     assert convergence.reading == "sampled" and convergence.result.passes, convergence.result.detail
     assert checks["tree-safety"].result.passes and checks["tree-safety"].reading == "sampled"
@@ -60,6 +58,45 @@ def test_the_robot_ticked_every_50_ms_reaches_the_charger_within_its_bound_from_
         x = x + h * u
         assert np.all(np.abs(x) <= 10)  # the room is convex and the motion straight: kept between ticks
     assert not np.isnan(arrived).any() and arrived.max() <= tau0
+
+
+def test_the_docking_robot_ticked_every_50_ms_docks_within_its_bound_from_every_start() -> None:
+    text = (SPECS / "robot_dock.bt").read_text()
+    assert "\nperiod 0.05 " in text
+    checks = _checks(text)
+    convergence = checks["tree-convergence"]
+    assert convergence.reading == "sampled" and convergence.result.passes, convergence.result.detail
+    assert all(checks[f"fts:{leaf}"].reading == "sampled" and checks[f"fts:{leaf}"].result.passes
+               for leaf in ("to_door", "through_door", "to_charger", "dock"))
+    tau0 = convergence.result.extra["tau0"]
+    # Our own loop, exact for px' = ux, py' = uy: at each tick the tree's active leaf (docked?
+    # nothing; near the charger, dock; past the door, to_charger; in the doorway, through_door;
+    # else to_door), its input saturated and held for 0.05 s.
+    h = 0.05
+    x = np.random.default_rng(5).uniform(-10, 10, (400, 2))
+    x[:4] = [[-10, -10], [-10, 10], [0.49, 0.5], [1.999, -0.5]]   # corners of the room and the corridor
+    arrived = np.full(len(x), np.nan)
+    through_ticks = np.zeros(len(x), dtype=int)
+    for k in range(int(np.ceil(tau0 / h)) + 1):
+        px, py = x[:, 0], x[:, 1]
+        docked = (px - 5) ** 2 + (py - 5.5) ** 2 <= 1 / 16
+        arrived[np.isnan(arrived) & docked] = k * h
+        if not np.isnan(arrived).any():
+            break
+        near = (px - 5) ** 2 + (py - 5) ** 2 <= 1
+        past = px >= 0.5
+        corridor = (px >= -1.5) & (px <= 2) & (np.abs(py) <= 0.5)
+        u = np.column_stack([_sat(-1 - px), _sat(-py)])                                   # to_door
+        u = np.where((corridor & ~past)[:, None], np.column_stack([_sat(2 - px), _sat(-py)]), u)
+        u = np.where((past & ~near)[:, None], np.column_stack([_sat(5 - px), _sat(5 - py)]), u)
+        u = np.where((near & ~docked)[:, None], np.column_stack([_sat((5 - px) / 2), _sat((5.5 - py) / 2)]), u)
+        u[docked] = 0.0
+        through_ticks += corridor & ~past & ~near & ~docked
+        x = x + h * u
+        assert np.all(np.abs(x) <= 10)  # straight motion inside a convex room
+    assert not np.isnan(arrived).any() and arrived.max() <= tau0
+    # The corridor's leaf alone: each start's run through it is within its proved tick count.
+    assert through_ticks.max() <= checks["fts:through_door"].result.extra["ticks"]
 
 
 # Two leaves that undo each other across x = 0, and a goal they never reach from x < 5.

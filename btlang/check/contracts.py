@@ -242,7 +242,8 @@ class Contracts(SampledStage):
                                                             seed=self.ctx.seed, max_boxes=200_000)))
                 if sampled:
                     steps.append(("δ per tick", tick_decrease(self.ctx, V, eps, B, outside,
-                                                                period_bounds(self.ctx.spec)[0])))
+                                                                period_bounds(self.ctx.spec)[0],
+                                                                held=leaf_at_tick(self.ctx, leaf)[4])))
         refuted = _first_refuted(claim, steps)
         if refuted is not None:
             if refuted.method.startswith(CERTIFICATE_PREMISES):

@@ -41,6 +41,7 @@ from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
+from region_checker.cases import Atom, prove_nonnegative
 from region_checker.evaluate import constant_interval, exact_truth, float_function
 from region_checker.regularity import periodic_in
 from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, smooth_on_box, sup_abs
@@ -85,6 +86,7 @@ class SampledTreeSafety(Stage):
         assert D is not None and h is not None
         h, self._exit_within = period_bounds(spec)
         hs = as_constraints(sp.to_nnf(B0))
+        closed = is_closed(B0)
         if hs is None:
             return assumed_unknown(claim, f"{set_name} is not a conjunction of inequalities")
         missing = [n for n, i in spec.inputs.items() if i.bounds is None]
@@ -135,11 +137,12 @@ class SampledTreeSafety(Stage):
             delta = sp.Rational(h) * sp.Rational(F)   # exact products of the floats: no rounding
             need = sp.Rational(h) * sp.Rational(M) / 2
             shell = sp.And(B0, hj <= delta)
-            bounds = _TickBounds(hj, g1, g2, open_field, symbols, lo, hi, h, inputs, u_exact, M)
+            bounds = _TickBounds(hj, g1, g2, open_field, symbols, lo, hi, h, inputs, u_exact, M, closed)
             failures = []
             for name, region, closed_loop, surely, held in leaves:
                 where = sp.And(shell, region)
-                ok, why, read = self._shell(where, hj, closed_loop, need, bounds, held)
+                ok, why, read = self._shell(where, hj, closed_loop, need, bounds, held,
+                                            [Atom(c) for c in hs] + [Atom(delta - hj)] if closed else None)
                 reads += read
                 wrapped = not_periodic(read, D)
                 if wrapped is not None:
@@ -162,10 +165,13 @@ class SampledTreeSafety(Stage):
         return ctx.scoped(result, reads, relaxed(B0), kept_by="the proved invariant set keeps it inside")
 
     def _shell(self, where: Any, hj: Any, closed_loop: dict[Any, Any] | None, need: Any, bounds: _TickBounds,
-               held: list[Any] | None) -> tuple[Result, str, list[Any]]:
+               held: list[Any] | None, atoms: list[Atom] | None) -> tuple[Result, str, list[Any]]:
         """The tick condition for one leaf on ``where`` (B₀ ∩ its region ∩ {h_j ≤ δ_j}): at each of
         its states one of the one-tick bounds keeps h_j's inequality (docs/checks.md). A leaf without
-        a closed-form input has only the input-box margin; without that, it must not be there."""
+        a closed-form input has only the input-box margin; without that, it must not be there.
+        ``atoms``: constraints every state of ``where`` meets (B₀'s and the shell's), given when B₀ is
+        closed; a box where case analysis on them proves the exact first-order bound ≥ 0 has no
+        state that breaks it (the bound is then often tight: a law that stops exactly at the boundary)."""
         D = self.ctx.domain
         assert D is not None
         fine: list[Any] = []
@@ -187,7 +193,14 @@ class SampledTreeSafety(Stage):
         bad = sp.And(where, *[sp.Not(c) for c in fine])
         why = (f"has a held input not proved to keep {sp.sstr(hj)} ≥ 0 over a tick" if closed_loop is not None
                else "runs no closed-form input and is not proved one period's motion inside")
-        return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0), why, read
+        result = is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0)
+        if result.verdict is Verdict.PROVED or atoms is None or closed_loop is None or held is None:
+            return result, why, read
+        # The boxes intervals leave undecided, once more with the case analysis of the exact bound
+        # (sympy per box: slower, so only where intervals alone did not decide).
+        exact = bounds.exact_margin(lie_derivative(hj, closed_loop))
+        discharge = functools.partial(prove_nonnegative, exact, atoms, D.symbols)
+        return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, discharge=discharge), why, read
 
     def _leaves(self) -> list[LeafAtTick]:
         """Every leaf of the partition, where it can be and where it certainly is active at a tick."""
@@ -256,6 +269,13 @@ class SampledTreeSafety(Stage):
         return None
 
 
+def is_closed(B0: Any) -> bool:
+    """Whether B₀ is written with non-strict inequalities only. Such a set may be reached at its
+    boundary at a tick's end: its one-tick bounds need only be ≥ 0 there; a strict one needs > 0."""
+    return not any(isinstance(n, sp.StrictLessThan | sp.StrictGreaterThan)
+                   for n in sp.preorder_traversal(sp.to_nnf(B0)))
+
+
 def period_bounds(spec: Any) -> tuple[float, float]:
     """(h_up, h_down) for the spec's exact period h: the proofs cover every tick length up to
     h_up, the smallest float at or above h (0.3 is 3/10, and float(0.3) < 3/10); a refutation's
@@ -319,11 +339,18 @@ class _TickBounds:
     * the **third order**, for a closed-form leaf whose ḧ_j is C¹ in the state: with a = ḣ_j and
       b = ḧ_j at the tick under its input, N ≥ |d³h_j/dt³| on the tick's box and
       c = b/2 − N·h/6, the quadratic h_j(x) + a·t + c·t² is a lower bound (t³ ≤ h·t² on [0, h]),
-      positive on (0, h] when it is at t = h and, if its vertex lies inside, at the vertex."""
+      positive on (0, h] when it is at t = h and, if its vertex lies inside, at the vertex.
+
+    Each bound is required > 0; where the set is closed (B₀ has no strict inequality), ≥ 0: a
+    concave lower bound on [0, h] is then ≥ min(h_j(x), its value at t = h) ≥ 0, so h_j ≥ 0 holds
+    over the tick, and a tick that ends on the boundary stays in the closed set."""
 
     def __init__(self, hj: Any, g1: Any, g2: Any, open_field: dict[Any, Any], symbols: list[Any],
-                 lo: np.ndarray, hi: np.ndarray, h: float, inputs: list[Any], u_box: list[Any], M: float):
+                 lo: np.ndarray, hi: np.ndarray, h: float, inputs: list[Any], u_box: list[Any], M: float,
+                 closed: bool):
         self.hj, self.g1, self.g2, self.field = hj, g1, g2, open_field
+        # ≥ 0 where the set is closed (h_j = 0 at the tick's end keeps h_j ≥ 0), > 0 where it is open.
+        self.positive = (lambda e: e >= 0) if closed else (lambda e: e > 0)
         self.symbols, self.lo, self.hi = symbols, lo, hi
         self.h, self.M = sp.Rational(h), sp.Rational(M)
         self.inputs, self.u_box = inputs, u_box  # the exact input bounds
@@ -345,11 +372,15 @@ class _TickBounds:
         for u, (a, b) in zip(self.inputs, self.u_box):
             c = sp.diff(self.g1, u)
             A += (a + b) / 2 * c - (b - a) / 2 * sp.Abs(c)
-        return self.hj + self.h * A - self.h ** 2 * self.M / 2 > 0
+        return self.positive(self.hj + self.h * A - self.h ** 2 * self.M / 2)
+
+    def exact_margin(self, rate: Any) -> Any:
+        """h_j(x) + h·ḣ_j(x, u(x)) − h²·M/2: the exact first order's value at the tick's end."""
+        return self.hj + self.h * rate - self.h ** 2 * self.M / 2
 
     def exact(self, rate: Any) -> Any:
         """The exact first order, with the leaf's own rate ḣ_j(x, u(x))."""
-        return self.hj + self.h * rate - self.h ** 2 * self.M / 2 > 0
+        return self.positive(self.exact_margin(rate))
 
     def third_order(self, rate: Any, held: list[Any]) -> Any | None:
         """The third-order bound for a leaf holding the inputs ``held`` (None when ḧ_j is not C¹
@@ -363,9 +394,9 @@ class _TickBounds:
         b = self.g2.xreplace(dict(zip(self.inputs, held)))
         a, h = rate, self.h
         c = b / 2 - sp.Rational(self._N) * h / 6
-        at_end = self.hj + a * h + c * h ** 2 > 0
+        at_end = self.positive(self.hj + a * h + c * h ** 2)
         vertex_inside = sp.And(a < 0, c > 0, a + 2 * c * h > 0)
-        return sp.And(at_end, sp.Or(sp.Not(vertex_inside), 4 * c * self.hj - a ** 2 > 0))
+        return sp.And(at_end, sp.Or(sp.Not(vertex_inside), self.positive(4 * c * self.hj - a ** 2)))
 
 
 def not_periodic(exprs: list[Any], D: Any) -> str | None:
