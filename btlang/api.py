@@ -69,10 +69,13 @@ def verify(spec: Spec, samples: int | None = None, seed: int = 0, validated: boo
 
 
 def verify_safety(spec: Spec, samples: int | None = None, seed: int = 0, *,
-                  compiled: CompiledTree | None = None) -> Report:
+                  compiled: CompiledTree | None = None, progress: Callable[[str], None] | None = None) -> Report:
     """The checks ``btlang simulate`` runs first (:meth:`Checker.run_safety`): well-formedness,
-    the tree's safety and the template's roles; ``report.holds`` then says only that these hold."""
-    return Checker(spec, compiled, seed=seed, samples=samples).run_safety()
+    the tree's safety and the template's roles; ``report.holds`` then says only that these hold.
+    ``progress`` is told the name of each stage as it starts."""
+    checker = Checker(spec, compiled, seed=seed, samples=samples)
+    checker.progress = progress
+    return checker.run_safety()
 
 
 @dataclass

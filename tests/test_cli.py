@@ -180,6 +180,30 @@ def test_check_shows_its_stage_on_a_terminal_and_writes_no_frames_into_a_log() -
     assert log.getvalue() == ""
 
 
+def test_simulate_and_certify_show_what_they_do_on_a_terminal_and_nothing_in_a_log(tmp_path) -> None:
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    run = ["simulate", str(SPECS / "robot_door.bt"), "--x0", "px=-8,py=3", "--t-max", "2"]
+    tty, log = Terminal(), io.StringIO()
+    assert main(run, io.StringIO(), tty) == 0
+    shown = tty.getvalue()
+    assert "[simulate] sampled-loop safety" in shown and "[simulate] simulating the run" in shown
+    assert shown.endswith("\r\x1b[2K")
+    assert main(run, io.StringIO(), log) == 0 and log.getvalue() == ""
+    assert main([*run, "--quiet"], io.StringIO(), tty := Terminal()) == 0 and tty.getvalue() == ""
+    pull = tmp_path / "pull.bt"
+    pull.write_text("btlang 1\nstate x in [-2, 2]\ninput u in [-1, 1]\ndynamics {\n  x' = u\n}\n"
+                    "region O = abs(x) > 3/2\nregion S = abs(x) <= 1/10\ncontroller k = sat(-x, 1)\n"
+                    "tree fallback {\n  action pull(k) success S\n}\nguarantees {\n  unsafe O\n}\n")
+    tty = Terminal()
+    assert main(["certify", str(pull), "--leaf", "pull"], io.StringIO(), tty) == 0
+    assert "[certify] proving candidate 1" in tty.getvalue() and tty.getvalue().endswith("\r\x1b[2K")
+
+
 def test_bt_text_in_a_yaml_file_and_a_bare_x0_get_messages_that_say_what_to_do(tmp_path) -> None:
     import io
     import shutil

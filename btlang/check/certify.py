@@ -26,6 +26,7 @@ the next candidate, or a smaller rate, is tried).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -83,10 +84,11 @@ class Certified:
 
 
 def certify(spec: Spec, leaf_name: str, seed: int = 0, deadline: float = 180.0, start: str | None = None,
-            exits: bool = False) -> Certified:
+            exits: bool = False, progress: Callable[[str], None] | None = None) -> Certified:
     """Certificates for ``leaf_name`` from B = the region named ``start``, else its contract's B,
     else the tree's start set B₀; each candidate verified by the contract proof of `check`. With
-    ``exits``, the contract is the weaker "reaches S or leaves B" (no invariance of B)."""
+    ``exits``, the contract is the weaker "reaches S or leaves B" (no invariance of B).
+    ``progress`` is told what is being done: the search, then each candidate as its proof starts."""
     start_clock = time.perf_counter()
     try:
         node = spec.node(leaf_name)
@@ -109,6 +111,8 @@ def certify(spec: Spec, leaf_name: str, seed: int = 0, deadline: float = 180.0, 
     else:
         B, start_text = _start_set(spec, node, checker)
     target = _target(node)
+    if progress is not None:
+        progress("the leaf's equilibrium")
     states = [st for st in spec.states.values() if not st.cost]
     symbols = [st.symbol for st in states]
     x_star = _equilibrium(checker, field_all, symbols, target, seed)
@@ -118,6 +122,8 @@ def certify(spec: Spec, leaf_name: str, seed: int = 0, deadline: float = 180.0, 
     contracts = Contracts(checker)
 
     def verify(form: str, certificate: Any, value: Any) -> Result:
+        if progress is not None:
+            progress(f"proving candidate {len(out.attempts) + 1} ({form} = {sp.sstr(value)[:12]})")
         contract = FtsSpec(Region(B), certificate, value if form == "decrease" else None,
                            rate=value if form == "rate" else None, exits=exits)
         result = contracts.prove(node, contract)  # the very proof `check` runs

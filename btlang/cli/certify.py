@@ -11,6 +11,7 @@ from typing import Any, TextIO
 from btlang.errors import BtlangError
 from btlang.output import check_not_the_input, check_output_path, write_output
 from btlang.cli.arguments import EXIT_FAILED, EXIT_OK, state_text
+from btlang.cli.status import stage_progress
 
 
 def cmd_certify(args: argparse.Namespace, stdout: TextIO) -> int:
@@ -28,7 +29,12 @@ def cmd_certify(args: argparse.Namespace, stdout: TextIO) -> int:
             raise BtlangError(f"-o {args.out}: the spec is {detect_format(Path(args.spec))}; name the copy with the same "
                               f"suffix ({Path(args.spec).suffix})")
     spec = load_spec(args.spec)
-    found = certify(spec, args.leaf, seed=args.seed, start=args.start, exits=args.exits)
+    status = stage_progress(args.stderr, "certify")
+    try:
+        found = certify(spec, args.leaf, seed=args.seed, start=args.start, exits=args.exits, progress=status)
+    finally:
+        if status is not None:
+            status(None)
     for a in found.attempts:
         r = a.result
         where = f"; fails at {state_text(r.counterexample)}" if r.counterexample else ""

@@ -7,13 +7,12 @@ from __future__ import annotations
 import argparse
 import math
 import textwrap
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
 from btlang.output import json_document, write_output
 from btlang.cli.arguments import format_counterexample
+from btlang.cli.status import stage_progress
 from btlang.cli.simulate import campaign_executor, shutdown
 
 
@@ -84,23 +83,6 @@ def check_json(report) -> dict[str, object]:  # type: ignore[no-untyped-def]
         "bounds": report.bounds, "notes": report.notes, "warnings": report.warnings,
         "seconds": round(report.seconds, 3),
     }
-
-
-def stage_progress(stream: TextIO) -> Callable[[str | None], None] | None:
-    """On a terminal, one status line naming the stage `check` is in and the seconds so far,
-    rewritten in place and cleared at the end (None: not a terminal, so a log gets no frames)."""
-    if not getattr(stream, "isatty", lambda: False)():
-        return None
-    start = time.perf_counter()
-
-    def show(stage: str | None) -> None:
-        if stage is None:
-            stream.write("\r\x1b[2K")
-        else:
-            stream.write(f"\r\x1b[2K[check] {stage} … ({time.perf_counter() - start:.0f} s)")
-        stream.flush()
-
-    return show
 
 
 def cmd_check(args: argparse.Namespace, stdout: TextIO) -> int:

@@ -12,6 +12,7 @@ from typing import Any, TextIO
 
 from btlang.errors import BtlangError
 from btlang.output import check_output_path, json_document, write_output
+from btlang.cli.status import stage_progress
 from btlang.sim.figures import campaign_figures, phase_path, trajectory_figures, write_trace
 from btlang.cli.arguments import (EXIT_FAILED, EXIT_OK, MAX_STATE_STEPS, MAX_STEPS, PLOT_SUFFIXES, TRACE_SUFFIXES,
                                   parse_x0)
@@ -87,9 +88,17 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
                           + (", ".join(spec.regions) or "no regions"))
     if args.x0:
         parse_x0(args.x0, spec)
+    # On a terminal, a status line while the safety checks (and a single run) take their seconds.
+    status = None if args.quiet or args.format == "json" else stage_progress(args.stderr, "simulate")
+    if status is not None:
+        status("the tree's regions")
     compiled = api.regions_of(spec)
     # Only the checks a run needs: a refuted safety check stops it. Convergence is btlang check's.
-    report = api.verify_safety(spec, args.check_samples, args.seed, compiled=compiled)
+    try:
+        report = api.verify_safety(spec, args.check_samples, args.seed, compiled=compiled, progress=status)
+    finally:
+        if status is not None:
+            status(None)
     checker = Checker(spec, compiled, seed=args.seed, samples=args.check_samples)  # the campaign's start sampler
     # Only a refuted *safety* check stops a run: the tree may then enter O. Safety that is not
     # proved (unknown, or resting on an assumption) labels the output.
@@ -105,7 +114,13 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
         label = "SAFETY NOT PROVED: "
     if args.samples:  # each chunk's process builds its own simulator
         return monte_carlo(args, stdout, spec, checker, report, label)
-    return single_run(args, stdout, spec, Simulator(compiled, backend=args.backend), label)
+    if status is not None:
+        status("simulating the run")
+    try:
+        return single_run(args, stdout, spec, Simulator(compiled, backend=args.backend), label)
+    finally:
+        if status is not None:
+            status(None)
 
 
 def campaign_executor(args: argparse.Namespace, chunks: int) -> Any:
