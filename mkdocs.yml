@@ -26,6 +26,7 @@ nav:
       - benchmarks/check.md
       - benchmarks/sampled.md
       - benchmarks/arch_comp.md
+      - benchmarks/training.md
       - benchmarks/lsp.md
 plugins:
   - search
