@@ -359,3 +359,20 @@ def prove_nonnegative(g: Any, atoms: list[Atom], symbols: tuple[sp.Symbol, ...],
         except (UnsupportedExpression, TypeError, ZeroDivisionError):
             done[k] = False
     return done
+
+
+class BudgetedCases:
+    """:func:`prove_nonnegative` of g on box ∩ atoms as a search's discharger, for at most
+    ``budget`` boxes in all: past that a box is left undecided (never a wrong answer), so a set
+    the analysis cannot decide costs a bounded amount of work, the same on every machine."""
+
+    def __init__(self, g: Any, atoms: list[Atom], symbols: tuple[sp.Symbol, ...], budget: int):
+        self.g, self.atoms, self.symbols, self.left = g, atoms, symbols, budget
+
+    def __call__(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.bool_]:
+        done = np.zeros(len(lo), dtype=bool)
+        k = min(len(lo), self.left)
+        self.left -= k
+        if k:
+            done[:k] = prove_nonnegative(self.g, self.atoms, self.symbols, lo[:k], hi[:k])
+        return done

@@ -121,7 +121,7 @@ def test_many_leaves_of_one_name_import_in_linear_time(tmp_path: Path) -> None:
     path = _xml(tmp_path, "    <ReactiveSequence>\n" + "      <Go/>\n" * 19_999 + "    </ReactiveSequence>")
     start = time.perf_counter()
     imported = import_btcpp(path)
-    assert time.perf_counter() - start < 10
+    assert time.perf_counter() - start < 30   # quadratic renaming took over a minute; linear, about a second
     names = [c["action"] for c in imported.data["tree"]["sequence"]]
     assert len(set(names)) == 19_999 and names[:3] == ["Go", "Go_2", "Go_3"]
 

@@ -840,6 +840,6 @@ def test_a_law_that_stops_exactly_at_the_boundary_is_proved_by_cases(tmp_path: P
     result = {c.key: c for c in check(_spec(CORRIDOR, tmp_path)).checks}["tree-safety"].result
     assert result.passes, result.detail
     # Without the case analysis of the exact bound, the same law is not proved.
-    monkeypatch.setattr(sampled_safety, "prove_nonnegative", lambda g, atoms, symbols, lo, hi: np.zeros(len(lo), bool))
+    monkeypatch.setattr(sampled_safety, "BudgetedCases", lambda *args: lambda lo, hi: np.zeros(len(lo), bool))
     result = {c.key: c for c in check(_spec(CORRIDOR, tmp_path)).checks}["tree-safety"].result
     assert not result.passes

@@ -41,13 +41,14 @@ from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
-from region_checker.cases import Atom, prove_nonnegative
+from region_checker.cases import Atom, BudgetedCases
 from region_checker.evaluate import constant_interval, exact_truth, float_function
 from region_checker.regularity import periodic_in
 from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, smooth_on_box, sup_abs
 from region_checker.search import sample_region
 from region_checker.vector_field import lie_derivative
 
+CASE_BOXES = 64        # boxes one shell's search may hand to the case analysis (sympy per box: costly)
 REFUTE_SAMPLES = 200   # candidate tick states per layer of a failing shell, for a certified one-tick exit
 REFUTE_LAYERS = 5      # the shell {h_j ≤ δ}, then {h_j ≤ δ/10}, … {h_j ≤ δ/10⁴}
 
@@ -198,7 +199,7 @@ class SampledTreeSafety(Stage):
             return result, why, read
         # The boxes intervals leave undecided, once more with the case analysis of the exact bound
         # (sympy per box: slower, so only where intervals alone did not decide).
-        discharge = _CaseBudget(bounds.exact_margin(lie_derivative(hj, closed_loop)), atoms, D.symbols)
+        discharge = BudgetedCases(bounds.exact_margin(lie_derivative(hj, closed_loop)), atoms, D.symbols, CASE_BOXES)
         return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, discharge=discharge), why, read
 
     def _leaves(self) -> list[LeafAtTick]:
@@ -266,27 +267,6 @@ class SampledTreeSafety(Stage):
                                              f"t = {t:.4g} s, before the next tick at {h:g} s")
                     break
         return None
-
-
-CASE_BOXES = 64  # boxes one shell's search may hand to the case analysis (sympy per box: costly)
-
-
-class _CaseBudget:
-    """The case analysis of g ≥ 0 on box ∩ atoms (:func:`prove_nonnegative`) as a search's
-    discharger, for at most CASE_BOXES boxes in all: past that a box is left undecided (never a
-    wrong answer), so a shell the analysis cannot decide costs a bounded, machine-independent
-    amount of work."""
-
-    def __init__(self, g: Any, atoms: list[Atom], symbols: Any):
-        self.g, self.atoms, self.symbols, self.left = g, atoms, symbols, CASE_BOXES
-
-    def __call__(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        done = np.zeros(len(lo), dtype=bool)
-        k = min(len(lo), self.left)
-        self.left -= k
-        if k:
-            done[:k] = prove_nonnegative(self.g, self.atoms, self.symbols, lo[:k], hi[:k])
-        return done
 
 
 def is_closed(B0: Any) -> bool:
