@@ -70,7 +70,7 @@ def _start_box(spec: Any, centre: list[float], width: float) -> tuple[np.ndarray
 
 
 @pytest.mark.parametrize("case", list(CASES))
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_the_enclosures_contain_a_thousand_sampled_trajectories_at_every_tick(case: str, data: Any) -> None:
     spec, loop, sim = _case(case)

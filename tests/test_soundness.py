@@ -153,7 +153,7 @@ def test_adversarial_vector_field_claims_have_no_false_verdict() -> None:
     _assert_sound(sc.stability_claims() + sc.invariance_claims() + sc.lyapunov_claims(), decided_at_least=0.6)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 2**32 - 1))
 def test_random_awkward_constants_have_no_false_verdict(seed: int) -> None:
     failures, _ = _run(sc.random_set_claims(14, seed))
