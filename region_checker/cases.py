@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+from sympy.polys.polyerrors import BasePolynomialError
 from numpy.typing import NDArray
 
 from region_checker import interval as iv
@@ -356,8 +357,8 @@ def prove_nonnegative(g: Any, atoms: list[Atom], symbols: tuple[sp.Symbol, ...],
         try:
             prover = _BoxProver(abstraction, symbols, lo[k], hi[k])
             done[k] = prover.prove(g_a, atoms_a)
-        except (UnsupportedExpression, TypeError, ZeroDivisionError):
-            done[k] = False
+        except (UnsupportedExpression, TypeError, ZeroDivisionError, BasePolynomialError):
+            done[k] = False  # sympy could not take this case apart (factor of exp(1000x) …): undecided
     return done
 
 

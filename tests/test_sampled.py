@@ -843,3 +843,16 @@ def test_a_law_that_stops_exactly_at_the_boundary_is_proved_by_cases(tmp_path: P
     monkeypatch.setattr(sampled_safety, "BudgetedCases", lambda *args: lambda lo, hi: np.zeros(len(lo), bool))
     result = {c.key: c for c in check(_spec(CORRIDOR, tmp_path)).checks}["tree-safety"].result
     assert not result.passes
+
+
+def test_a_case_sympy_cannot_factor_is_left_undecided_not_a_crash() -> None:
+    # The exact bound of a law sat(exp(1000x) − exp(1000x − 1/1000), 1): sympy cannot factor it, and
+    # the case analysis must leave the box undecided (never a crash, never a proof).
+    import sympy as sp
+
+    from region_checker.cases import Atom, prove_nonnegative
+
+    x = sp.Symbol("x", real=True)
+    g = x - sp.exp(sp.Rational(-1, 1000)) * sp.exp(1000 * x) / 2 + sp.exp(1000 * x) / 2 + 3
+    lo, hi = np.array([[-3.0]]), np.array([[2.0]])
+    assert not prove_nonnegative(g, [Atom(2 - x), Atom(x + 3)], (x,), lo, hi).any()
