@@ -845,14 +845,38 @@ def test_a_law_that_stops_exactly_at_the_boundary_is_proved_by_cases(tmp_path: P
     assert not result.passes
 
 
-def test_a_case_sympy_cannot_factor_is_left_undecided_not_a_crash() -> None:
-    # The exact bound of a law sat(exp(1000x) − exp(1000x − 1/1000), 1): sympy cannot factor it, and
-    # the case analysis must leave the box undecided (never a crash, never a proof).
-    import sympy as sp
+PUSH_RIGHT = """btlang 1
+state x in [-3, 3]
+input u in [-1, 1]
+dynamics {
+  x' = u
+}
+period 1/2
+region O = x > 2
+controller k = sat(exp(1000*x) - exp(1000*x - 1/1000), 1)
+tree sequence {
+  action go(k) success false
+}
+guarantees {
+  unsafe O
+  from = x >= -3 and x <= 2
+}
+"""
 
-    from region_checker.cases import Atom, prove_nonnegative
 
-    x = sp.Symbol("x", real=True)
-    g = x - sp.exp(sp.Rational(-1, 1000)) * sp.exp(1000 * x) / 2 + sp.exp(1000 * x) / 2 + 3
-    lo, hi = np.array([[-3.0]]), np.array([[2.0]])
-    assert not prove_nonnegative(g, [Atom(2 - x), Atom(x + 3)], (x,), lo, hi).any()
+def test_a_case_sympy_cannot_factor_is_left_undecided_not_a_crash(tmp_path: Path) -> None:
+    # The law is positive everywhere, so the state does cross x = 2; the exact bound's case analysis
+    # meets exp(1000x), which sympy cannot factor: that box is undecided, never a traceback.
+    import io
+
+    from btlang.cli import main
+
+    path = tmp_path / "push.bt"
+    path.write_text(PUSH_RIGHT)
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["check", str(path), "--format", "json"], out, err) == 1, err.getvalue()
+    assert "Traceback" not in err.getvalue()
+    import json
+
+    safety = next(c for c in json.loads(out.getvalue())["checks"] if c["key"] == "tree-safety")
+    assert safety["verdict"] != "proved"
