@@ -29,7 +29,7 @@ V(x_{k+1}) − V(x_k) = ∫₀ʰ g(x(s), u_k) ds ≤ −ε·h + K·h²/2 = −δ
 if x₀ … x_n are all outside S, then a ≤ V(x_n) ≤ b − n·δ, so n ≤ (b − a)/δ, and some x_k with
 k ≤ N = ⌊(b − a)/δ⌋ + 1 lies in S. For ``exits`` the same holds up to the first tick state
 outside B. The bounds are taken over the tick length rounded up to a float (E, K), and δ with the
-exact period h (δ grows with h where it is positive). Side conditions, each checked: every input
+exact period h (δ = h(ε − K·h/2) is not monotone in h). Side conditions, each checked: every input
 bounded; V and the dynamics proved analytic on each tick's box E × U (intervals decide every root,
 pole, branch cut and kink there: a jump that the derivatives hide, as in wrap or atan(tan x), or V's
 singular centre crossed within a tick, is never differentiated across); g 2π-periodic in every
