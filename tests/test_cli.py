@@ -173,10 +173,10 @@ def test_check_shows_its_stage_on_a_terminal_and_writes_no_frames_into_a_log() -
             return True
 
     tty, log = Terminal(), io.StringIO()
-    assert main(["check", str(SPECS / "robot_door.bt")], io.StringIO(), tty) == 0
+    assert main(["check", str(SPECS / "cart_wall.bt")], io.StringIO(), tty) == 0
     shown = tty.getvalue()
     assert "[check] well-formedness" in shown and "[check] the leaf graph" in shown and shown.endswith("\r\x1b[2K")
-    assert main(["check", str(SPECS / "robot_door.bt")], io.StringIO(), log) == 0
+    assert main(["check", str(SPECS / "cart_wall.bt")], io.StringIO(), log) == 0
     assert log.getvalue() == ""
 
 

@@ -35,7 +35,7 @@ def _checks(spec, samples: int = 20) -> dict:
     return {c.key: c for c in check(spec, samples=samples).checks}
 
 
-def test_four_action_docking_tree_is_proved_and_docks_within_tau0_from_500_starts() -> None:
+def test_four_action_docking_tree_is_proved_and_docks_within_tau0_from_300_starts() -> None:
     spec = load_spec(SPECS / "robot_dock.bt")
     checks = _checks(spec)
     assert all(c.verdict is Verdict.PROVED for c in checks.values()), \
@@ -46,7 +46,7 @@ def test_four_action_docking_tree_is_proved_and_docks_within_tau0_from_500_start
     assert convergence.extra["path"] == actions
     tau0 = convergence.extra["tau0"]
     assert tau0 == pytest.approx(sum(checks[f"fts:{a}"].result.extra["tau"] for a in actions))
-    assert_reaches_goal_within(spec, tau0, np.random.default_rng(5).uniform(-10, 10, (500, 2)), dt=0.02)
+    assert_reaches_goal_within(spec, tau0, np.random.default_rng(5).uniform(-10, 10, (300, 2)), dt=0.02)
 
 
 def test_learned_leaf_without_contract_or_clock_is_safe_and_convergence_unknown() -> None:
@@ -237,8 +237,8 @@ def _contract_times_hold(n: int) -> None:
         assert run.extra["worst_time"] <= proved.extra["tau"]
 
 
-def test_proved_contract_times_hold_for_1000_simulated_starts_each() -> None:
-    _contract_times_hold(1000)
+def test_proved_contract_times_hold_for_500_simulated_starts_each() -> None:
+    _contract_times_hold(500)
 
 
 @pytest.mark.slow

@@ -846,7 +846,7 @@ def test_a_law_that_stops_exactly_at_the_boundary_is_proved_by_cases(tmp_path: P
 
 
 PUSH_RIGHT = """btlang 1
-state x in [-3, 3]
+state x in [1, 3]
 input u in [-1, 1]
 dynamics {
   x' = u
@@ -859,7 +859,7 @@ tree sequence {
 }
 guarantees {
   unsafe O
-  from = x >= -3 and x <= 2
+  from = x >= 1 and x <= 2
 }
 """
 
@@ -873,9 +873,15 @@ def test_a_case_sympy_cannot_factor_is_left_undecided_not_a_crash(tmp_path: Path
 
     path = tmp_path / "push.bt"
     path.write_text(PUSH_RIGHT)
+    import warnings
+
     out, err = io.StringIO(), io.StringIO()
-    assert main(["check", str(path), "--format", "json"], out, err) == 1, err.getvalue()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert main(["check", str(path), "--format", "json"], out, err) == 1, err.getvalue()
     assert "Traceback" not in err.getvalue()
+    # exp(1000x) overflows where the refuter samples it: an inf there, not numpy's warning on stderr.
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], [str(w.message) for w in caught]
     import json
 
     safety = next(c for c in json.loads(out.getvalue())["checks"] if c["key"] == "tree-safety")

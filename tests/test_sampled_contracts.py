@@ -10,6 +10,7 @@ rule (the drift term, the invariance step) makes a test fail.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -82,11 +83,17 @@ PULLS = [(1, 0.5, "0.1"), (1, 0.5, "0.3"), (1, 0.5, "0.5"), (1, 0.5, "0.45"), (4
          (10, 0.05, "0.21"), (2, 0.3, "1/7"), (2, 0.3, "0.9")]
 
 
+@functools.lru_cache(maxsize=None)
+def _pull_contract(gain: float, radius: float, period: str):  # type: ignore[no-untyped-def]
+    """The contract check of one pull (shared by the tests below, which run in one process)."""
+    eps = round(0.9 * 2 * radius * min(gain * radius, 1.0), 6)
+    return _fts(_spec(_pull(gain, radius, period, eps)))[0]
+
+
 @pytest.mark.parametrize("gain, radius, period", PULLS)
 def test_a_proved_pull_reaches_s_at_a_tick_within_its_count_and_a_false_one_is_never_proved(
         gain: float, radius: float, period: str) -> None:
-    eps = round(0.9 * 2 * radius * min(gain * radius, 1.0), 6)
-    fts, _ = _fts(_spec(_pull(gain, radius, period, eps)))
+    fts = _pull_contract(gain, radius, period)
     h = float(eval(period, {}))  # the test's own constant, not spec text
     worst, stays = _exact_ticks(gain, radius, h)
     assert fts.reading == "sampled"
@@ -101,8 +108,7 @@ def test_a_proved_pull_reaches_s_at_a_tick_within_its_count_and_a_false_one_is_n
 def test_the_family_has_both_proved_and_false_members() -> None:
     proved, false = [], []
     for gain, radius, period in PULLS:
-        eps = round(0.9 * 2 * radius * min(gain * radius, 1.0), 6)
-        fts, _ = _fts(_spec(_pull(gain, radius, period, eps)))
+        fts = _pull_contract(gain, radius, period)
         proved += [period] if fts.result.passes else []
         false += [period] if _exact_ticks(gain, radius, float(eval(period, {})))[0] is None else []
     assert len(proved) >= 6 and len(false) >= 2, (proved, false)

@@ -17,7 +17,10 @@ Array = NDArray[np.float64]
 
 
 def columns(fn: Callable[..., Any], X: Array, n: int) -> Array:
-    out = fn(*X.T)
+    # A law that overflows or is undefined somewhere gives inf or NaN there; every caller tests the
+    # values for finiteness and says where, so numpy's own warning would only be noise on stderr.
+    with np.errstate(all="ignore"):
+        out = fn(*X.T)
     return np.column_stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in out])
 
 
