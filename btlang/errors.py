@@ -95,6 +95,18 @@ class SpecValidationError(BtlangError, ValueError):
     kind = "invalid spec"
 
 
+class InputFileError(BtlangError):
+    """A file the command was given cannot be read as one (missing, a directory, a device, a FIFO)."""
+
+    kind = "cannot read"
+
+
+class UsageError(BtlangError):
+    """A command-line argument's value is not one the command takes (the option is the location)."""
+
+    kind = "invalid argument"
+
+
 class CheckError(BtlangError):
     """A check could not be carried out (not a failed check: those are verdicts)."""
 

@@ -110,7 +110,7 @@ def test_usage_errors_exit_2() -> None:
     assert run("fmt")[0] == 2
     assert run("nonsense")[0] == 2
     code, _, err = run("regions", "missing.yaml")
-    assert code == 2 and "cannot read spec" in err and "Traceback" not in err
+    assert code == 2 and "missing.yaml: cannot read: no such file" in err and "Traceback" not in err
     code, _, err = run("regions", "spec.txt")
     assert code == 2 and "cannot tell the format" in err
 
@@ -245,3 +245,27 @@ def test_the_shell_completes_commands_and_options(tmp_path: Path) -> None:
                "_ARGCOMPLETE_STDOUT_FILENAME": str(answers), "_ARGCOMPLETE_IFS": "\n"}
         subprocess.run([sys.executable, "-m", "btlang"], env=env, capture_output=True, timeout=60)
         assert expected in answers.read_text().split(), answers.read_text()
+
+
+def test_a_spec_path_that_is_not_a_regular_file_is_refused_before_anything_is_read(tmp_path: Path) -> None:
+    import os
+    import time
+
+    (tmp_path / "folder.yaml").mkdir()
+    os.mkfifo(tmp_path / "pipe.yaml")  # opening it for reading would wait for a writer
+    (tmp_path / "zero.yaml").symlink_to("/dev/zero")  # reading it would never end
+    for name, said in (("folder.yaml", "it is a directory"), ("pipe.yaml", "not a regular file"),
+                       ("zero.yaml", "not a regular file")):
+        start = time.monotonic()
+        code, _, err = run("check", str(tmp_path / name))
+        assert code == 2 and f"{name}: cannot read: {said}" in err and "Traceback" not in err, err
+        assert time.monotonic() - start < 30, name
+
+
+def test_a_bad_start_names_the_option_and_what_to_write() -> None:
+    door = str(SPECS / "robot_door.bt")
+    code, _, err = run("simulate", door, "--x0", "px=1,pz=2")
+    assert code == 2 and err.startswith("--x0: invalid argument: 'pz' is not a state of the spec")
+    assert "its states: px, py" in err
+    code, _, err = run("simulate", door, "--x0", "px=e")
+    assert code == 2 and "'e' is not a constant" in err and "such as pi/2" in err

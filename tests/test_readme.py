@@ -78,3 +78,41 @@ def test_the_check_output_the_readme_shows_is_what_check_prints() -> None:
     for line in shown.splitlines():
         if line.strip() != "...":
             assert line in printed, line
+
+
+def test_the_tutorial_commands_run_on_a_clean_copy(tmp_path: Path) -> None:
+    """The README's tutorial, command by command, in a folder holding only the shipped specs."""
+    import shutil
+    import subprocess
+    import sys
+
+    import pytest
+
+    pytest.importorskip("matplotlib")  # --plot: the first README command installs the plot extra
+    shutil.copytree(ROOT / "specs", tmp_path / "specs")
+    tutorial = next(b for b in _blocks("sh") if "btlang regions" in b)
+    commands = [line.split("#", 1)[0].split() for line in tutorial.splitlines() if line.startswith("btlang ")]
+    assert [c[1] for c in commands] == ["regions", "simulate", "simulate", "export"]
+    printed = {}
+    for command in commands:
+        done = subprocess.run([sys.executable, "-m", "btlang", *command[1:]], cwd=tmp_path, capture_output=True,
+                              text=True, timeout=300)
+        assert done.returncode == 0, (command, done.stderr)
+        assert "Traceback" not in done.stderr
+        printed[" ".join(command)] = done.stdout
+    regions, one, many, _ = printed.values()
+    assert "braking" in regions and "pushing" in regions and "operating region" in regions
+    assert "sampled loop: the tree ticks every 0.1 s" in one and "entered O: no" in one
+    assert (tmp_path / "run.png").stat().st_size > 10_000
+    assert "Monte Carlo: 1000 starts" in many
+    tree_row = next(line for line in many.splitlines() if line.startswith("tree "))
+    assert tree_row.split()[-2] == "0"  # entered O: none of the 1000 runs
+    xml = (tmp_path / "cart.xml").read_text()
+    assert 'BTCPP_format="4"' in xml and "braking" in xml and "pushing" in xml
+
+
+def test_the_readme_is_short_and_says_what_btlang_is_first() -> None:
+    words = README.split()
+    assert len(words) <= 1500, len(words)
+    opening = " ".join(words[:160])  # the two commands, what they do, then what btlang is
+    assert "btlang is a specification language, checker and interpreter" in opening

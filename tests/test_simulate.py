@@ -197,3 +197,7 @@ def test_monte_carlo_reports_progress_on_long_campaigns() -> None:
     code, out, err = run("simulate", str(SPECS / "double_integrator.yaml"), "--samples", "2000", "--t-max", "30")
     assert code == 0
     assert "[simulate] tree: 100%" in err and "min margin" in out
+    # Not a terminal: whole lines, one per quarter of the run, never frames rewritten in place.
+    assert "\r" not in err
+    assert [line for line in err.splitlines() if line.startswith("[simulate] tree")] == \
+        [f"[simulate] tree: {q}%" for q in (0, 25, 50, 75, 100)]

@@ -85,7 +85,7 @@ def compile_spec(path: str):  # type: ignore[no-untyped-def]
 
 def parse_x0(text: str, spec) -> "list[float]":  # type: ignore[no-untyped-def]
     """--x0 'y=0,v=0,theta=pi,omega=0,J=0' (missing states are 0); values are expressions."""
-    from btlang.errors import Location, SpecValidationError
+    from btlang.errors import Location, UsageError, did_you_mean
     from btlang.lang.expr import Typed, build_expression
 
     values = {name: 0.0 for name in spec.states}
@@ -93,23 +93,24 @@ def parse_x0(text: str, spec) -> "list[float]":  # type: ignore[no-untyped-def]
         name, equals, expr = part.partition("=")
         name = name.strip()
         if not equals:
-            raise SpecValidationError(f"--x0: '{part}' is not name=value", Location("--x0"),
-                                      "write the start as name=value pairs, e.g. --x0 'x=0.5, v=0' (other states 0)")
+            raise UsageError(f"'{part}' is not name=value", Location("--x0"),
+                             "write the start as name=value pairs, e.g. --x0 'x=0.5, v=0' (other states 0)")
         if name not in spec.states:
-            raise SpecValidationError(f"--x0: '{name}' is not a state", Location("--x0"))
+            raise UsageError(f"'{name}' is not a state of the spec", Location("--x0"),
+                             did_you_mean(name, spec.states) or f"its states: {', '.join(spec.states)}")
 
         def resolve(n: str, loc: Location) -> Typed:
-            raise SpecValidationError(f"--x0: '{n}' is not a constant", loc)
+            raise UsageError(f"'{n}' is not a constant", loc,
+                             "a start value is a number or an expression of numbers, such as pi/2")
 
         value = build_expression(expr.strip(), Location("--x0", 1, 1, expr), resolve).value
         if not getattr(value, "is_number", False) or not value.is_real or not value.is_finite:
-            raise SpecValidationError(f"--x0: '{part}': the value of {name} must be a finite real number",
-                                      Location("--x0"))
+            raise UsageError(f"'{part}': the value of {name} must be a finite real number", Location("--x0"))
         bounds = spec.states[name].bounds
         if bounds is not None and not (bounds[0] <= value <= bounds[1]):
-            raise SpecValidationError(f"{name} = {float(value):.6g} is outside the bounds the spec declares for "
-                                      f"it, [{float(bounds[0]):.6g}, {float(bounds[1]):.6g}]", Location("--x0"),
-                                      "start inside them, or widen the state's bounds")
+            raise UsageError(f"{name} = {float(value):.6g} is outside the bounds the spec declares for "
+                             f"it, [{float(bounds[0]):.6g}, {float(bounds[1]):.6g}]", Location("--x0"),
+                             "start inside them, or widen the state's bounds")
         values[name] = float(value)
     return [values[n] for n in spec.states]
 

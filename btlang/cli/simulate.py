@@ -180,8 +180,18 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
     quiet = args.quiet or args.format == "json"
     progress = ChunkProgress(args.stderr, args.samples, len(runs) * round(args.t_max / args.dt), enabled=not quiet)
 
+    on_terminal = getattr(args.stderr, "isatty", lambda: False)()
+    logged: set[tuple[str, int]] = set()
+
     def run_progress(run_name: str, fraction: float) -> None:
-        args.stderr.write(f"\r[simulate] {run_name}: {fraction:4.0%}" + ("\n" if fraction >= 1.0 else ""))
+        if on_terminal:  # one line, rewritten in place
+            args.stderr.write(f"\r[simulate] {run_name}: {fraction:4.0%}" + ("\n" if fraction >= 1.0 else ""))
+        else:  # a log gets whole lines, one per quarter of the run
+            quarter = int(fraction * 4 + 1e-9)
+            if (run_name, quarter) in logged:
+                return
+            logged.add((run_name, quarter))
+            args.stderr.write(f"[simulate] {run_name}: {quarter * 25}%\n")
         args.stderr.flush()
 
     long = args.samples * args.t_max / args.dt > 5e6 and not quiet

@@ -351,6 +351,9 @@ def parse_bt(text: str, file: str) -> tuple[Any, SourceMap]:
     try:
         data = _BtToData(text, file, lines).transform(tree)
         smap.values[()] = Location(file, 1, 1, source_line(lines, 1))
+        version = tree.children[0]  # the INT after `btlang`: where a wrong version is shown
+        if getattr(version, "line", None) is not None:
+            smap.values[("btlang",)] = Location(file, version.line, version.column, source_line(lines, version.line))
         return _strip_locations(data, (), smap), smap
     except VisitError as err:  # unwrap: the user's mistake, not our traceback
         if isinstance(err.orig_exc, BtlangError):

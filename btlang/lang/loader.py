@@ -8,12 +8,14 @@ reported the same way, at the line and column it comes from.
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
 
-from btlang.errors import Location, SpecSyntaxError, SpecValidationError, did_you_mean
+from btlang.errors import InputFileError, Location, SpecSyntaxError, SpecValidationError, did_you_mean
 from btlang.lang.bt_reader import parse_bt
 from btlang.lang.document import Document
 from btlang.lang.source import MAX_SPEC_BYTES, DataPath, LoadedDocument, SourceMap
@@ -30,6 +32,14 @@ _KNOWN_KEYS = sorted(
      "high_cost", "roles", "safety", "data_driven", "model_based", "b5", "domain", "fts", "from",
      "certificate", "decrease", "onnx"}
 )
+
+
+# Where each key that has one home belongs: () is the top level. A key written at the wrong level is
+# named with its home, not as unknown.
+_HOMES: dict[str, tuple[str, ...]] = {
+    **{key: () for key in ("btlang", "system", "regions", "controllers", "tree", "period", "guarantees")},
+    **{key: ("system",) for key in ("states", "params", "definitions", "dynamics")},
+}
 
 
 _UNION_TAGS = {"expression", "mlp", "onnx", "outputs", "predicate", "switching",
@@ -71,10 +81,22 @@ def _validation_error(err: ValidationError, data: Any, smap: SourceMap) -> SpecV
     kind = first["type"]
     if kind == "extra_forbidden":
         key = str(loc[-1])
+        home = _HOMES.get(key)
+        parent = path[:-1] if path and path[-1] == key else path
+        if home is not None and tuple(parent) != home:
+            where = f"under `{home[0]}:`" if home else "at the top level, not indented"
+            return SpecValidationError(
+                f"'{key}' is not a key here: it belongs {where}", smap.location(path, key=True),
+                f"move `{key}:` and what it holds " + (f"into `{home[0]}:` (indented one level)" if home
+                                                       else "out to the top level (no indentation)"))
         return SpecValidationError(
             f"unknown key '{key}'", smap.location(path, key=True),
             did_you_mean(key, _KNOWN_KEYS) or "remove it",
         )
+    if kind == "literal_error" and path == ("btlang",):
+        return SpecValidationError(
+            f"this spec says it is btlang version {data.get('btlang')!r}; this btlang reads version 1",
+            smap.location(path), "write `btlang: 1` (in a .bt file, `btlang 1`))")
     if kind == "missing":
         key = str(loc[-1])
         where = path[:-1] if path and path[-1] == key else path
@@ -118,14 +140,39 @@ def load_text(text: str, file: str, fmt: str, path: Path | None = None) -> Loade
     return LoadedDocument(validate_data(data, smap), smap, fmt, path)
 
 
+def _read_spec_bytes(p: Path) -> bytes:
+    """The file's bytes, at most one more than the size limit: a device, a FIFO or a directory is
+    refused before anything is read, so ``/dev/zero`` or a pipe named ``x.yaml`` cannot hang or
+    exhaust memory."""
+    try:
+        # O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer (no effect on a file).
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except IsADirectoryError:
+        raise InputFileError("it is a directory", Location(str(p)), "give the path of a spec file in it") from None
+    except FileNotFoundError:
+        raise InputFileError("no such file", Location(str(p)),
+                             "check the path; a relative path is read from the current directory") from None
+    except OSError as err:
+        raise InputFileError((err.strerror or str(err)).lower(), Location(str(p))) from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        if stat.S_ISDIR(mode):
+            raise InputFileError("it is a directory", Location(str(p)), "give the path of a spec file in it")
+        raise InputFileError("not a regular file (a device, a pipe or a socket)", Location(str(p)),
+                             "give the path of a spec file")
+    with os.fdopen(fd, "rb") as handle:
+        try:
+            return handle.read(MAX_SPEC_BYTES + 1)
+        except OSError as err:
+            raise InputFileError((err.strerror or str(err)).lower(), Location(str(p))) from None
+
+
 def load_document(path: str | Path) -> LoadedDocument:
     """Read and validate a spec file (YAML or .bt) into a Document with its source map."""
     p = Path(path)
     fmt = detect_format(p)
-    try:
-        raw = p.read_bytes()
-    except OSError as err:
-        raise SpecValidationError(f"cannot read spec: {err.strerror}", Location(str(p))) from None
+    raw = _read_spec_bytes(p)
     if len(raw) > MAX_SPEC_BYTES:
         raise SpecSyntaxError(
             f"spec is {len(raw) / 1e6:.1f} MB (limit {MAX_SPEC_BYTES / 1e6:.0f} MB)",

@@ -1,4 +1,4 @@
-# expect: 2:9 invalid spec: btlang: Input should be 1
+# expect: 2:9 invalid spec: this spec says it is btlang version 2; this btlang reads version 1
 btlang: 2
 system:
   states:
