@@ -27,6 +27,11 @@ nav:
       - benchmarks/sampled.md
       - benchmarks/arch_comp.md
       - benchmarks/training.md
+      - benchmarks/pendulum.md
+      - benchmarks/limits.md
+      - benchmarks/campaign.md
+      - benchmarks/backends.md
+      - benchmarks/mlp.md
       - benchmarks/lsp.md
 plugins:
   - search

@@ -1,8 +1,8 @@
 """A Monte Carlo campaign of the pendulum tree on 1 and 2 local workers and on a 2-worker Dask
 LocalCluster, measured side by side in one run: state-steps per second and parallel efficiency.
 
-Run: python benchmarks/bench_campaign.py [STARTS] [T_MAX]   (a full campaign: 100000 150; default
-20000 20). The summaries must be identical across the three; the script checks it.
+Run: python benchmarks/bench_campaign.py [STARTS] [T_MAX] [--write PAGE]   (a full campaign:
+100000 150; default 20000 20; --write also puts the output into PAGE, e.g. docs/benchmarks/campaign.md). The summaries must be identical across the three; the script checks it.
 """
 
 from __future__ import annotations
@@ -23,6 +23,9 @@ from pathlib import Path  # noqa: E402
 
 from btlang.sim.campaign import combine, execute, plan  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import recorded  # noqa: E402
+
 SPEC = str(Path(__file__).resolve().parents[1] / "specs" / "pendulum.yaml")
 
 
@@ -36,9 +39,9 @@ def campaign(executor, starts: int, t_max: float):  # type: ignore[no-untyped-de
     return seconds, digest
 
 
-def main() -> None:
-    starts = int(sys.argv[1]) if len(sys.argv) > 1 else 20_000
-    t_max = float(sys.argv[2]) if len(sys.argv) > 2 else 20.0
+def main(argv: list[str]) -> None:
+    starts = int(argv[1]) if len(argv) > 1 else 20_000
+    t_max = float(argv[2]) if len(argv) > 2 else 20.0
     steps = starts * round(t_max / 0.01)
     rows = []
     base, ref = campaign(None, starts, t_max)
@@ -66,4 +69,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with recorded(sys.argv, "A campaign on 1 worker, 2 processes and Dask",
+                  "The pendulum tree's Monte Carlo campaign, the same chunks on each executor; the summaries "
+                  "must be identical, and the parallel efficiency is the 1-worker time over twice the 2-worker "
+                  "time.") as argv:
+        main(argv)

@@ -13,7 +13,8 @@
 - `btlang check`'s verdicts on the pendulum spec with the network in float32 against float64.
 
 States are drawn from B1 (the safe set) and near downright rest, where the pre-activations differ.
-Run: python benchmarks/bench_mlp.py [STARTS]   (closed-loop starts per set, default 200)
+Run: python benchmarks/bench_mlp.py [STARTS] [--write PAGE]   (closed-loop starts per set, default 200;
+--write also puts the output into PAGE)
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from btlang.kernels import numba_available  # noqa: E402
 from btlang.mlp import load_mlp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from machine import recorded  # noqa: E402
 
 
 def plain_softplus_forward(mlp, x):  # type: ignore[no-untyped-def]
@@ -182,7 +185,10 @@ def verdicts() -> None:
 
 
 if __name__ == "__main__":
-    per_op()
-    main()
-    closed_loop(int(sys.argv[1]) if len(sys.argv) > 1 else 200)
-    verdicts()
+    with recorded(sys.argv, "The shipped network's forward pass and closed loop",
+                  "The pendulum's MLP against the matmul-only bound of its shapes (float64, float32, numba), "
+                  "and the closed loop in float32 against float64.") as argv:
+        per_op()
+        main()
+        closed_loop(int(argv[1]) if len(argv) > 1 else 200)
+        verdicts()

@@ -1,6 +1,7 @@
 """btlang against a fair peer: the pendulum tree as a user would hand-write it with py_trees.
 
-    python benchmarks/bench_peer.py [N]        (needs py_trees: pip install 'btlang[py_trees]')
+    python benchmarks/bench_peer.py [N] [--write PAGE]   (needs py_trees: pip install 'btlang[py_trees]';
+                                                          --write also puts the output into PAGE)
 
 The peer is what a robotics engineer would write without btlang: py_trees' memoryless Sequence
 and Selector (reactive, as btlang ticks), leaves whose statuses are the spec's regions written
@@ -40,6 +41,9 @@ from btlang.kernels import numba_available  # noqa: E402
 from btlang.regions import compile_tree  # noqa: E402
 from btlang.sim.simulate import Simulator  # noqa: E402
 from btlang.lang.spec import load_spec  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import recorded  # noqa: E402
 
 SPEC = Path(__file__).resolve().parent.parent / "specs" / "pendulum.yaml"
 DT = 0.01
@@ -265,8 +269,8 @@ def _timed(fn) -> float:  # type: ignore[no-untyped-def]
     return time.perf_counter() - start
 
 
-def main() -> None:
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 10_000
+def main(argv: list[str]) -> None:
+    n = int(argv[1]) if len(argv) > 1 else 10_000
     try:
         import py_trees  # noqa: F401
     except ImportError:
@@ -354,4 +358,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with recorded(sys.argv, "The batch simulator against a hand-written peer, and the numba backend",
+                  "The pendulum tree in btlang's batch simulator (numpy, float32, numba) against the same tree "
+                  "hand-written with py_trees, checked first to agree tick by tick, then timed per workload."
+                  ) as argv:
+        main(argv)

@@ -66,10 +66,9 @@ class Mlp:
         """Outputs for a batch ``x`` of shape (N, n_inputs): shape (N, n_outputs).
 
         Rows go through the layers in blocks of BLOCK_ROWS, so that a block's activations (256 × 50
-        floats) stay in the core's cache through the seven elementwise passes of each layer: the
-        shipped MLP at N = 10⁴ in float64 measured 16.3 ms whole and 8–11 ms in blocks of 256 (one
-        BLAS thread; benchmarks/bench_mlp.py). The block size is fixed, so results never depend
-        on how a batch is split across workers."""
+        floats) stay in the core's cache through the seven elementwise passes of each layer, which
+        is faster than whole-batch passes (benchmarks/bench_mlp.py measures the forward pass). The
+        block size is fixed, so results never depend on how a batch is split across workers."""
         rows: NDArray[np.float64] = np.asarray(x, dtype=np.float64)
         if len(rows) <= BLOCK_ROWS:
             return self._forward(rows)

@@ -5,7 +5,7 @@ tables ship with the package too (``grammars/btlang.lalr.json``, written by
 ``python -m btlang.lang.grammar``), stamped with a fingerprint of what they were built from: the
 grammar's text, the parser options and lark's version. The shipped tables are used only when the
 fingerprint is this installation's; otherwise (another lark version, an edited grammar) the parser
-is built from the grammar as before. The file is JSON, read by our own decoder (no pickle, nothing
+is built from the grammar text. The file is JSON, read by our own decoder (no pickle, nothing
 executed); ``tests/test_grammar_tables.py`` checks it is current and parses as the built parser.
 Rewriting it gives equivalent tables, not the same bytes: lark numbers states and terminals in
 the order it iterates sets, which varies between processes.

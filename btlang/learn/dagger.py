@@ -54,12 +54,9 @@ class DaggerSettings:
     rollout_s: float = 40.0       # closed-loop rollout length
     keep_s: float = 2.0           # seconds of each labelled trajectory added to the data
     iterations: int = 60_000      # Adam iterations per round (continuing from the current weights)
-    # Also collect from the controller alone in B1, not only inside the tree. Measured from the
-    # behavioral-cloning network of the shipped run (400 labels, 60 000 iterations, 200 starts): with
-    # the tree's states only, rounds 1-2 took the tree from near downright from 18.9 s to 10.1/9.1 s
-    # but the controller alone from B1 from 197/200 to 44/200 and 24/200 (states the tree never lets
-    # it visit leave its data); with its own states too (the shipped run's rounds 1-2), 13.9/11.8 s
-    # and 90/200, 200/200.
+    # Also collect from the controller alone in B1, not only inside the tree: with the tree's
+    # states only, the rounds speed the tree up but the controller alone forgets how to reach G
+    # from B1 (the states the tree never lets it visit leave its data).
     alone: bool = True
     seed: int = 0
 

@@ -71,9 +71,8 @@ def worker_allocator() -> Iterator[None]:
 
     A Dask nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (to return memory to the
     system), and any such variable also fixes glibc's mmap threshold at 128 kB: every temporary
-    array of the simulator is then mmap'ed and unmapped, page faults included. Measured on one
-    10^4-start chunk of the pendulum tree: 5.0–5.3 s by default, 6.2–8.1 s with the variable, 5.2–5.4 s
-    with it and the thresholds below — the 73 % parallel efficiency of the Dask runs. The worker's
+    array of the simulator is then mmap'ed and unmapped, page faults included, which slows a chunk
+    of the pendulum tree measurably (benchmarks/bench_campaign.py times the Dask runs). The worker's
     setting is restored afterwards and the memory trimmed, as the nanny intends. Elsewhere
     (no such variable, or not glibc) this does nothing."""
     trim = os.environ.get("MALLOC_TRIM_THRESHOLD_")
