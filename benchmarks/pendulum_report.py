@@ -6,6 +6,7 @@ Runs, through `btlang simulate` itself (its JSON summaries), the two campaigns a
 that docs/pendulum.md describes:
   - 200 starts drawn uniformly in B1 (seed 1), the tree and each controller alone (`--compare`);
   - 200 starts in S1_in, near downright rest (seed 2), the same;
+  - 200 starts in B1 for the tree ticked every 0.01 s (specs/pendulum_ticked.yaml), the same;
   - one run from downright rest (`--x0 theta=pi`).
 With --write the figures go into the page, with the machine they ran on; without it, to stdout.
 """
@@ -26,14 +27,17 @@ from machine import describe  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = str(ROOT / "specs" / "pendulum.yaml")
-CAMPAIGNS = [("from B1, the safe set", ["--seed", "1"]), ("from S1_in, near downright rest", ["--starts", "S1_in", "--seed", "2"])]
+TICKED = str(ROOT / "specs" / "pendulum_ticked.yaml")
+CAMPAIGNS = [(SPEC, "from B1, the safe set", ["--seed", "1"]),
+             (SPEC, "from S1_in, near downright rest", ["--starts", "S1_in", "--seed", "2"]),
+             (TICKED, "from B1, the tree ticked every 0.01 s (specs/pendulum_ticked.yaml)", ["--seed", "1"])]
 SAMPLES = 200
 
 
-def run(args: list[str]) -> dict[str, Any]:
+def run(args: list[str], spec: str = SPEC) -> dict[str, Any]:
     """`btlang simulate SPEC ARGS --format json`, as a user runs it; its summary."""
     out, err = io.StringIO(), io.StringIO()
-    code = btlang(["simulate", SPEC, *args, "--format", "json"], out, err)
+    code = btlang(["simulate", spec, *args, "--format", "json"], out, err)
     if code not in (0, 1):
         raise SystemExit(f"btlang simulate {' '.join(args)} failed ({code}): {err.getvalue()}")
     return json.loads(out.getvalue())
@@ -56,9 +60,10 @@ def page() -> str:
              "Written by `python benchmarks/pendulum_report.py --write docs/benchmarks/pendulum.md`; every figure",
              "below is `btlang simulate`'s own summary (RK4, dt = 0.01 s, zero-order hold, 150 s per run).", "",
              f"Machine: {describe()}.", ""]
-    for title, args in CAMPAIGNS:
-        summary = run(["--samples", str(SAMPLES), "--compare", *args])
-        command = " ".join(["btlang simulate specs/pendulum.yaml --samples", str(SAMPLES), "--compare", *args])
+    for spec, title, args in CAMPAIGNS:
+        summary = run(["--samples", str(SAMPLES), "--compare", *args], spec)
+        command = " ".join(["btlang simulate", f"specs/{Path(spec).name}", "--samples", str(SAMPLES), "--compare",
+                            *args])
         lines += [f"## {SAMPLES} starts {title}", "", f"`{command}`", "", *campaign_table(summary), ""]
         tree, alone = summary["runs"]["tree"], summary["runs"].get("data_driven alone")
         if alone is not None:

@@ -36,7 +36,11 @@ def _checks(spec, samples: int = 20) -> dict:
 
 
 def test_four_action_docking_tree_is_proved_and_docks_within_tau0_from_300_starts() -> None:
-    spec = load_spec(SPECS / "robot_dock.bt")
+    # The continuous-time reading; tests/test_sampled_graph.py checks the loop that ticks.
+    from btlang.lang.loader import load_text
+    from btlang.lang.spec import resolve
+
+    spec = resolve(load_text(without_period((SPECS / "robot_dock.bt").read_text()), "dock.bt", "bt", None))
     checks = _checks(spec)
     assert all(c.verdict is Verdict.PROVED for c in checks.values()), \
         {k: c.result.evidence() for k, c in checks.items() if c.verdict is not Verdict.PROVED}
@@ -142,7 +146,8 @@ def test_a_safe_promise_whose_start_set_meets_O_is_refuted_with_a_verified_state
     from btlang.lang.spec import resolve
     from region_checker.evaluate import exact_truth
 
-    text = (SPECS / "robot_dock.bt").read_text().replace("fts(from = not O and past_door,", "fts(from = past_door,")
+    text = without_period((SPECS / "robot_dock.bt").read_text()).replace("fts(from = not O and past_door,",
+                                                                         "fts(from = past_door,")
     spec = resolve(load_text(text, "dock.bt", "bt", None))
     result = _checks(spec)["safe:to_charger"]
     assert result.safety and result.verdict is Verdict.REFUTED
@@ -155,7 +160,8 @@ def test_a_safe_promise_whose_start_set_meets_O_is_refuted_with_a_verified_state
 
 @pytest.mark.parametrize("name, summary, code, x0", [
     ("robot_door.bt", "8 proved", 0, "px=-8,py=-6"),
-    ("robot_dock.bt", "14 proved", 0, "px=-8,py=-6"),
+    # The docking tree's check is the slow one; its verdicts are the default run's elsewhere.
+    pytest.param("robot_dock.bt", "14 proved", 0, "px=-8,py=-6", marks=pytest.mark.slow),
     ("undo_cycle.yaml", "8 proved, 1 unknown", 1, "x=-6"),
     ("learned_leaf.yaml", "7 proved, 1 unknown", 1, "x=9.5"),
 ])

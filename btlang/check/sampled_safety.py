@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from btlang.check.branches import decided_on
 from btlang.check.context import affine_in
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
@@ -142,6 +143,15 @@ class SampledTreeSafety(Stage):
             failures = []
             for name, region, closed_loop, surely, held in leaves:
                 where = sp.And(shell, region)
+                weights = {s: 1.0 if s in hj.free_symbols else 0.02 for s in D.symbols}
+                if is_empty(where, D, seed=ctx.seed, max_boxes=20_000, deadline=5.0,
+                            split_weights=weights).verdict is Verdict.PROVED:
+                    reads.append(where)  # never active on the shell: its input is not read
+                    continue
+                # On the shell the input may take one branch of an if-then-else: the proof then reads that one.
+                closed_loop, held = ({s: decided_on(e, where, D, ctx.seed, weights) for s, e in closed_loop.items()},
+                                     [decided_on(e, where, D, ctx.seed, weights) for e in held]) \
+                    if closed_loop is not None and held is not None else (closed_loop, held)
                 ok, why, read = self._shell(where, hj, closed_loop, need, bounds, held,
                                             [Atom(c) for c in hs] + [Atom(delta - hj)] if closed else None)
                 reads += read
@@ -194,13 +204,17 @@ class SampledTreeSafety(Stage):
         bad = sp.And(where, *[sp.Not(c) for c in fine])
         why = (f"has a held input not proved to keep {sp.sstr(hj)} ≥ 0 over a tick" if closed_loop is not None
                else "runs no closed-form input and is not proved one period's motion inside")
-        result = is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0)
+        # Split the constraint's own coordinates first: the shell is thin in them, while the others
+        # usually matter only through the leaf's region (as in the continuous-time shell search).
+        weights = {s: 1.0 if s in hj.free_symbols else 0.02 for s in D.symbols}
+        result = is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, split_weights=weights)
         if result.verdict is Verdict.PROVED or atoms is None or closed_loop is None or held is None:
             return result, why, read
         # The boxes intervals leave undecided, once more with the case analysis of the exact bound
         # (sympy per box: slower, so only where intervals alone did not decide).
         discharge = BudgetedCases(bounds.exact_margin(lie_derivative(hj, closed_loop)), atoms, D.symbols, CASE_BOXES)
-        return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, discharge=discharge), why, read
+        return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, discharge=discharge,
+                        split_weights=weights), why, read
 
     def _leaves(self) -> list[LeafAtTick]:
         """Every leaf of the partition, where it can be and where it certainly is active at a tick."""

@@ -1,0 +1,115 @@
+"""The sampled safety rule reads, on each shell, the branch of an if-then-else the shell takes.
+
+Truth here is exact: x' = u with the input held over a tick moves x by h·u, so a tick from x ends
+at x + h·sat(u(x)) and passes through every point in between.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+import sympy as sp
+
+import btlang.check.sampled_safety as sampled_safety
+from btlang.check import Checker
+from btlang.check.branches import decided_on
+from btlang.lang.loader import load_text
+from btlang.lang.spec import resolve
+from region_checker import Verdict
+from region_checker.domain import Domain
+
+# Brakes within 1/2 of either end; in between it follows w, which the set does not bound (w' = 1
+# leaves any bound in time). True: the one-tick motion h·|u| ≤ 1/10 is less than the band.
+BRAKING = """btlang 1
+state x in [-2, 1]
+state w in [-1, 1]
+input u in [-1, 1]
+dynamics {
+  x' = u
+  w' = 1
+}
+period 1/10
+region O = x > 1 or x < -2
+controller k = if x > 1/2 then -1 else (if x < -3/2 then 1 else w)
+tree sequence {
+  action go(k) success false
+}
+guarantees {
+  unsafe O
+  from = x >= -2 and x <= 1
+}
+"""
+
+
+def _tree_safety(text: str, tmp_path: Path):  # type: ignore[no-untyped-def]
+    path = tmp_path / "case.bt"
+    path.write_text(text)
+    spec = resolve(load_text(text, str(path), "bt", path))
+    return sampled_safety.SampledTreeSafety(Checker(spec, samples=20)).run().tree_safety
+
+
+def _exits(law, h: Fraction, lo: Fraction, hi: Fraction, w_values: list[Fraction]) -> bool:  # type: ignore[no-untyped-def]
+    """Some tick from a state of [lo, hi] (w any of w_values) ends outside it: exact."""
+    n = 2000
+    for i in range(n + 1):
+        x = lo + (hi - lo) * Fraction(i, n)
+        for w in w_values:
+            u = max(Fraction(-1), min(Fraction(1), law(x, w)))
+            if not lo <= x + h * u <= hi:
+                return True
+    return False
+
+
+def test_a_braking_band_is_proved_without_an_assumption_on_what_the_interior_law_reads(tmp_path: Path) -> None:
+    def law(x: Fraction, w: Fraction) -> Fraction:
+        return Fraction(-1) if x > Fraction(1, 2) else (Fraction(1) if x < Fraction(-3, 2) else w)
+
+    # Truth, for every w (also far outside its declared bounds): no tick leaves [-2, 1].
+    assert not _exits(law, Fraction(1, 10), Fraction(-2), Fraction(1), [Fraction(k, 2) for k in range(-20, 21)])
+    result = _tree_safety(BRAKING, tmp_path)
+    assert result.verdict is Verdict.PROVED and result.passes, result.evidence()
+    assert "provided" not in result.evidence()  # w's bounds are not an assumption: only the band's branch is read
+
+
+def test_without_the_branch_decision_the_interior_law_s_coordinate_is_an_assumption(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sampled_safety, "decided_on", lambda expr, *args, **kwargs: expr)
+    result = _tree_safety(BRAKING, tmp_path)
+    assert not result.passes and "w stays in [-1, 1]" in result.evidence()
+
+
+# The first branch holds x near -1, but near x = 1 the law takes the second and pushes out.
+PUSHING = BRAKING.replace("if x > 1/2 then -1 else (if x < -3/2 then 1 else w)",
+                          "if x < 1/2 then sat(-10*(x + 1), 1) else 1")
+
+
+def test_a_branch_the_shell_does_not_take_is_never_used(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def law(x: Fraction, w: Fraction) -> Fraction:
+        return max(Fraction(-1), min(Fraction(1), -10 * (x + 1))) if x < Fraction(1, 2) else Fraction(1)
+
+    assert _exits(law, Fraction(1, 10), Fraction(-2), Fraction(1), [Fraction(0)])  # x = 0.95 → 1.05: out
+    result = _tree_safety(PUSHING, tmp_path)
+    assert result.verdict is Verdict.REFUTED, result.evidence()
+    # Mutation: take every if-then-else's first branch without proving its condition on the shell.
+    def first_branch(expr, *args, **kwargs):  # type: ignore[no-untyped-def]
+        return expr.replace(lambda e: isinstance(e, sp.Piecewise), lambda e: e.args[0][0])
+
+    monkeypatch.setattr(sampled_safety, "decided_on", first_branch)
+    assert _tree_safety(PUSHING, tmp_path).verdict is Verdict.PROVED  # the false proof the decision prevents
+
+
+def test_decided_on_replaces_only_what_it_proves() -> None:
+    x, w = sp.symbols("x w")
+    D = Domain.of({x: (-2, 1), w: (-1, 1)})
+    law = sp.Piecewise((-1, x > sp.Rational(1, 2)), (sp.Piecewise((1, x < -1), (w, True)), True))
+    shell = sp.And(x >= sp.Rational(9, 10), x <= 1)
+    assert decided_on(law, shell, D, seed=0) == -1
+    left = sp.And(x >= -2, x <= sp.Rational(-19, 10))
+    assert decided_on(law, left, D, seed=0) == 1   # outer condition false everywhere, inner true
+    middle = sp.And(x >= 0, x <= sp.Rational(6, 10))  # straddles x = 1/2; the inner x < -1 is false there
+    assert decided_on(law, middle, D, seed=0) == sp.Piecewise((-1, x > sp.Rational(1, 2)), (w, True))
+    edge = sp.And(x >= sp.Rational(1, 2), x <= 1)  # x = 1/2 itself takes the else branch: kept
+    assert decided_on(law, edge, D, seed=0) == sp.Piecewise((-1, x > sp.Rational(1, 2)), (w, True))
+    assert decided_on(law, sp.And(x > sp.Rational(1, 2), x <= 1), D, seed=0) == -1
