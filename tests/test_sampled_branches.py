@@ -75,7 +75,7 @@ def test_a_braking_band_is_proved_without_an_assumption_on_what_the_interior_law
 
 def test_without_the_branch_decision_the_interior_law_s_coordinate_is_an_assumption(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(sampled_safety, "decided_on", lambda expr, *args, **kwargs: expr)
+    monkeypatch.setattr(sampled_safety, "branches_on", lambda where, field, held, *args, **kwargs: (field, held, []))
     result = _tree_safety(BRAKING, tmp_path)
     assert not result.passes and "w stays in [-1, 1]" in result.evidence()
 
@@ -93,10 +93,11 @@ def test_a_branch_the_shell_does_not_take_is_never_used(tmp_path: Path, monkeypa
     result = _tree_safety(PUSHING, tmp_path)
     assert result.verdict is Verdict.REFUTED, result.evidence()
     # Mutation: take every if-then-else's first branch without proving its condition on the shell.
-    def first_branch(expr, *args, **kwargs):  # type: ignore[no-untyped-def]
-        return expr.replace(lambda e: isinstance(e, sp.Piecewise), lambda e: e.args[0][0])
+    def first_branches(where, field, held, *args, **kwargs):  # type: ignore[no-untyped-def]
+        first = lambda e: e.replace(lambda p: isinstance(p, sp.Piecewise), lambda p: p.args[0][0])  # noqa: E731
+        return {s: first(e) for s, e in field.items()}, [first(e) for e in held], []
 
-    monkeypatch.setattr(sampled_safety, "decided_on", first_branch)
+    monkeypatch.setattr(sampled_safety, "branches_on", first_branches)
     assert _tree_safety(PUSHING, tmp_path).verdict is Verdict.PROVED  # the false proof the decision prevents
 
 
@@ -105,11 +106,66 @@ def test_decided_on_replaces_only_what_it_proves() -> None:
     D = Domain.of({x: (-2, 1), w: (-1, 1)})
     law = sp.Piecewise((-1, x > sp.Rational(1, 2)), (sp.Piecewise((1, x < -1), (w, True)), True))
     shell = sp.And(x >= sp.Rational(9, 10), x <= 1)
-    assert decided_on(law, shell, D, seed=0) == -1
+    assert decided_on(law, shell, D, seed=0)[0] == -1
     left = sp.And(x >= -2, x <= sp.Rational(-19, 10))
-    assert decided_on(law, left, D, seed=0) == 1   # outer condition false everywhere, inner true
+    assert decided_on(law, left, D, seed=0)[0] == 1   # outer condition false everywhere, inner true
     middle = sp.And(x >= 0, x <= sp.Rational(6, 10))  # straddles x = 1/2; the inner x < -1 is false there
-    assert decided_on(law, middle, D, seed=0) == sp.Piecewise((-1, x > sp.Rational(1, 2)), (w, True))
+    assert decided_on(law, middle, D, seed=0)[0] == sp.Piecewise((-1, x > sp.Rational(1, 2)), (w, True))
     edge = sp.And(x >= sp.Rational(1, 2), x <= 1)  # x = 1/2 itself takes the else branch: kept
-    assert decided_on(law, edge, D, seed=0) == sp.Piecewise((-1, x > sp.Rational(1, 2)), (w, True))
-    assert decided_on(law, sp.And(x > sp.Rational(1, 2), x <= 1), D, seed=0) == -1
+    assert decided_on(law, edge, D, seed=0)[0] == sp.Piecewise((-1, x > sp.Rational(1, 2)), (w, True))
+    assert decided_on(law, sp.And(x > sp.Rational(1, 2), x <= 1), D, seed=0)[0] == -1
+
+
+# A branch decided by a condition on a coordinate only the condition reads: over the domain box the
+# guard always holds, but w' = 1 (a clock) carries w out of its bounds and the other branch pushes
+# x into the wall. The condition is read by the proof, so w's bounds are an assumption, never a pass.
+CLOCK = """btlang 1
+state x in [-2, 1]
+state w in [-1, 1]
+input u in [-1, 1]
+dynamics {
+  x' = u
+  w' = 1
+}
+region O = x >= 1
+controller k = if GUARD then sat(-x, 1) else 1
+period 1/10
+tree sequence {
+  action go(k) success false
+}
+guarantees {
+  unsafe O
+  from = x >= -2 and x < 1
+}
+"""
+
+
+def _clock_exit(limit: Fraction) -> Fraction | None:
+    """Our own exact loop from x = 0, w = 0: the time x reaches 1, if it does within 10 s."""
+    x, w, h = Fraction(0), Fraction(0), Fraction(1, 10)
+    for k in range(100):
+        u = max(Fraction(-1), min(Fraction(1), -x)) if abs(w) <= limit else Fraction(1)
+        if x + h * u >= 1:
+            return k * h + (1 - x) / u
+        x, w = x + h * u, w + h
+    return None
+
+
+@pytest.mark.parametrize("guard", ["abs(w) <= 2", "w <= 1"])
+def test_a_condition_that_decides_a_branch_is_read_by_the_proof(tmp_path: Path, guard: str,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    limit = Fraction(2) if guard.startswith("abs") else Fraction(1)
+    assert _clock_exit(limit) is not None  # the sampled loop reaches the wall: the claim is false
+    text = CLOCK.replace("GUARD", guard)
+    result = _tree_safety(text, tmp_path)
+    assert not result.passes and "w stays in [-1, 1]" in result.evidence(), result.evidence()
+    # Mutation: the decision's conditions left out of what the proof reads.
+    real = sampled_safety.branches_on
+    monkeypatch.setattr(sampled_safety, "branches_on", lambda *a, **k: (*real(*a, **k)[:2], []))
+    assert _tree_safety(text, tmp_path).passes  # the false proof that reading the condition prevents
+
+
+def test_an_angle_condition_that_decides_a_branch_must_be_periodic(tmp_path: Path) -> None:
+    text = CLOCK.replace("state w in [-1, 1]", "state w angle").replace("GUARD", "w <= pi")
+    result = _tree_safety(text, tmp_path)
+    assert not result.passes and "2π-periodic" in result.evidence(), result.evidence()

@@ -9,8 +9,10 @@ assumptions of the proof.
 
 A branch is taken only when W ⊆ c (or W ⊆ ¬c, and the branch is dropped) is *proved* by the region
 checker; an undecided condition keeps the whole expression. So the result is equal to the input on
-every state of W, which is all a proof on W uses (values at states of W, never derivatives of the
-controller across W's edge).
+every state of W ∩ D, which is all a proof on W uses (values at states of W, never derivatives of
+the controller across W's edge). The decision is made over the domain box D, so every condition it
+decides is *read* by the proof: a coordinate only the condition reads (a clock's threshold, an
+angle) stays in the verdict's scope, as it would were the condition written into W itself.
 """
 
 from __future__ import annotations
@@ -26,10 +28,13 @@ DECIDE_BOXES = 100_000
 DECIDE_SECONDS = 20.0
 
 
-def decided_on(expr: Any, where: Any, domain: Any, seed: int, weights: dict[Any, float] | None = None) -> Any:
+def decided_on(expr: Any, where: Any, domain: Any, seed: int,
+               weights: dict[Any, float] | None = None) -> tuple[Any, list[Any]]:
     """``expr`` with each Piecewise whose leading conditions are decided on ``where`` replaced by
-    the branch every state of ``where`` takes (innermost first); equal to ``expr`` on ``where``."""
+    the branch every state of ``where`` takes (innermost first), equal to ``expr`` on ``where`` ∩ D;
+    and the conditions the decisions rest on, which the proof reads."""
     cache: dict[Any, Verdict] = {}
+    decided: list[Any] = []
 
     def always(cond: Any) -> bool:
         """Every state of ``where`` meets ``cond`` (proved)."""
@@ -38,6 +43,8 @@ def decided_on(expr: Any, where: Any, domain: Any, seed: int, weights: dict[Any,
         if cond not in cache:
             cache[cond] = is_empty(sp.And(where, sp.Not(cond)), domain, seed=seed, max_boxes=DECIDE_BOXES,
                                    deadline=DECIDE_SECONDS, split_weights=weights).verdict
+            if cache[cond] is Verdict.PROVED:
+                decided.append(cond)
         return cache[cond] is Verdict.PROVED
 
     def resolve(node: Any) -> Any:
@@ -55,4 +62,16 @@ def decided_on(expr: Any, where: Any, domain: Any, seed: int, weights: dict[Any,
         return node if len(pieces) == len(node.args) else sp.Piecewise(*pieces)
 
     # Inner if-then-elses first: an outer branch that is taken may hold inner ones still to decide.
-    return expr.replace(lambda e: isinstance(e, sp.Piecewise), resolve) if isinstance(expr, sp.Basic) else expr
+    if not isinstance(expr, sp.Basic):
+        return expr, decided
+    return expr.replace(lambda e: isinstance(e, sp.Piecewise), resolve), decided
+
+
+def branches_on(where: Any, field: dict[Any, Any], held: list[Any], domain: Any, seed: int,
+                weights: dict[Any, float] | None = None) -> tuple[dict[Any, Any], list[Any], list[Any]]:
+    """A leaf's closed-loop field and held inputs with the branches ``where`` decides (each equal
+    to the original on ``where`` ∩ D), and every condition a decision rests on."""
+    pairs = {s: decided_on(e, where, domain, seed, weights) for s, e in field.items()}
+    inputs = [decided_on(e, where, domain, seed, weights) for e in held]
+    decided = [c for _, used in [*pairs.values(), *inputs] for c in used]
+    return {s: e for s, (e, _) in pairs.items()}, [e for e, _ in inputs], decided

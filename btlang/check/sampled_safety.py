@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from btlang.check.branches import decided_on
+from btlang.check.branches import branches_on
 from btlang.check.context import affine_in
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
@@ -148,14 +148,15 @@ class SampledTreeSafety(Stage):
                             split_weights=weights).verdict is Verdict.PROVED:
                     reads.append(where)  # never active on the shell: its input is not read
                     continue
-                # On the shell the input may take one branch of an if-then-else: the proof then reads that one.
-                closed_loop, held = ({s: decided_on(e, where, D, ctx.seed, weights) for s, e in closed_loop.items()},
-                                     [decided_on(e, where, D, ctx.seed, weights) for e in held]) \
-                    if closed_loop is not None and held is not None else (closed_loop, held)
+                # On the shell the input may take one branch of an if-then-else: the proof then reads
+                # that one, and the conditions that decided it.
+                decided: list[Any] = []
+                if closed_loop is not None and held is not None:
+                    closed_loop, held, decided = branches_on(where, closed_loop, held, D, ctx.seed, weights)
                 ok, why, read = self._shell(where, hj, closed_loop, need, bounds, held,
                                             [Atom(c) for c in hs] + [Atom(delta - hj)] if closed else None)
-                reads += read
-                wrapped = not_periodic(read, D)
+                reads += [*read, *decided]
+                wrapped = not_periodic([*read, *decided], D)
                 if wrapped is not None:
                     return assumed_unknown(claim, f"leaf {name}: {wrapped}")
                 if ok.verdict is not Verdict.PROVED:
