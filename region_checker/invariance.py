@@ -130,6 +130,11 @@ def _exit_candidates(h: list[Any], i: int, hdot: Any, domain: Domain, n: int, se
 SHELL_DEPTH = sp.Rational(1, 1000)
 
 
+def shell_hull(h: list[Any]) -> Any:
+    """{h ≥ −δ}: the set {h ≥ 0} with the exterior shells the invariance search examines."""
+    return sp.And(*[hi_ + SHELL_DEPTH >= 0 for hi_ in h])
+
+
 def _shell_condition(h: list[Any], i: int, hdot: Any, established: list[int], domain: Domain, seed: int,
                      region: Any = sp.true, **budget: Any) -> Any:
     """Search for a state of the exterior shell of h_i where ḣ_i < 0 (empty: the face holds)."""
@@ -295,7 +300,11 @@ def invariant(h: list[Any], f: Field | None, domain: Domain, claim: str = "A pos
                 progress = True
     if len(established) == len(h):
         sequence = ", ".join(f"{sp.sstr(h[i])} >= 0" for i in established)
-        A = sp.And(*[hi_ >= 0 for hi_ in h])
+        # The shells searched lie just outside A, within A widened by δ: only where that widened set
+        # stays inside the domain did the search, made over the domain, see the whole shell. So it
+        # is the widened set that must keep a coordinate inside (A itself would be circular: a
+        # constraint on the domain's bound has its shell entirely outside the domain).
+        A = shell_hull(h)
         assumed, discharged = domain_scope([*h, *hdots, *(m.region for m in modes), *reads], A, domain, seed)
         scope = ("every coordinate the proof reads is kept inside the domain or read only through thresholds "
                  "inside it, so it holds for all time" if not assumed else

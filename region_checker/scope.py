@@ -126,12 +126,17 @@ def saturated(s: sp.Symbol, exprs: Iterable[Any], lower: Any, upper: Any) -> boo
             return False
         return any(rule(node.lhs, node.rhs, s, inside) for rule in SATURATING_ATOMS)
 
-    for e in exprs:
-        if not isinstance(e, sp.Basic) or s not in e.free_symbols:
-            continue
-        if s in e.replace(saturating, lambda *_: sp.true).free_symbols:
+    def read_elsewhere(node: Any) -> bool:
+        # A walk of the expression as written: replacing the atoms by true and asking sympy would
+        # let it simplify away other occurrences (an Or with a true member, a Piecewise whose first
+        # condition became true), so s would seem read only through thresholds when it is not.
+        if node == s:
+            return True
+        if not isinstance(node, sp.Basic) or s not in node.free_symbols or saturating(node):
             return False
-    return True
+        return any(read_elsewhere(a) for a in node.args)
+
+    return not any(isinstance(e, sp.Basic) and read_elsewhere(e) for e in exprs)
 
 
 def strictly_inside(A: Any, s: sp.Symbol, domain: Domain, seed: int = 0) -> bool:

@@ -169,3 +169,37 @@ def test_an_angle_condition_that_decides_a_branch_must_be_periodic(tmp_path: Pat
     text = CLOCK.replace("state w in [-1, 1]", "state w angle").replace("GUARD", "w <= pi")
     result = _tree_safety(text, tmp_path)
     assert not result.passes and "2π-periodic" in result.evidence(), result.evidence()
+
+
+def test_a_coordinate_is_read_only_through_thresholds_only_when_every_occurrence_is_one() -> None:
+    from region_checker.scope import saturated
+
+    x, w = sp.symbols("x w")
+    half = sp.Rational(1, 2)
+    # w is also read by the else branch, or by the Or's other member: not only through w ≤ 1/2.
+    assert not saturated(w, [sp.Piecewise((-x, w <= half), (w - x, True))], -1, 1)
+    assert not saturated(w, [sp.Or(w <= half, w ** 2 < 4)], -1, 1)
+    assert not saturated(w, [sp.Piecewise((w - x, w > half), (-x, True))], -1, 1)
+    assert saturated(w, [sp.Piecewise((-x, w <= half), (x, True))], -1, 1)
+    assert not saturated(w, [sp.Piecewise((-x, w <= 1), (x, True))], -1, 1)  # at the bound: not inside
+
+
+@pytest.mark.parametrize("law", ["if w <= 1/2 then sat(-x, 1) else sat(w - 1/2 - x, 1)",
+                                 "if w <= 1/2 or w**2 <= 9/4 then sat(-x, 1) else 1"])
+def test_a_law_that_reads_the_clock_beyond_a_threshold_keeps_its_bound_an_assumption(tmp_path: Path,
+                                                                                     law: str) -> None:
+    # Inside the domain box both laws hold x off the wall; once the clock w passes its bound they
+    # push x into it. Our own exact loop from (0, 0) reaches x = 1.
+    def u(x: Fraction, w: Fraction) -> Fraction:
+        sat = lambda a: max(Fraction(-1), min(Fraction(1), a))  # noqa: E731
+        if law.startswith("if w <= 1/2 then"):
+            return sat(-x) if w <= Fraction(1, 2) else sat(w - Fraction(1, 2) - x)
+        return sat(-x) if (w <= Fraction(1, 2) or w * w <= Fraction(9, 4)) else Fraction(1)
+
+    x, w, h, hit = Fraction(0), Fraction(0), Fraction(1, 10), False
+    for _ in range(100):
+        x, w = x + h * u(x, w), w + h
+        hit = hit or x >= 1
+    assert hit
+    result = _tree_safety(CLOCK.replace("if GUARD then sat(-x, 1) else 1", law), tmp_path)
+    assert not result.passes and "w stays in [-1, 1]" in result.evidence(), result.evidence()

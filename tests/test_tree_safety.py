@@ -429,3 +429,36 @@ def _tree_safety(spec, compiled):  # type: ignore[no-untyped-def]
     result = TreeSafety(checker).run().tree_safety  # that stage alone: the others are not what this test is about
     assert result is not None
     return result
+
+
+# B₀'s edge x = 1 is the domain's own bound, so the exterior shell the invariance search looks at
+# lies entirely outside the domain. x' = 1 leaves B₀ at t = 1 (exact); the proof must not pass.
+PUSH_OUT_OF_THE_DOMAIN = """btlang 1
+state x in [-2, 1]
+input u in [-1, 1]
+dynamics {
+  x' = u
+}
+region O = x > 1 or x < -2
+controller push = 1
+tree sequence {
+  action go(push) success false
+}
+guarantees {
+  unsafe O
+  from = x >= -2 and x <= 1
+}
+"""
+
+
+def test_a_set_whose_edge_is_the_domain_s_bound_does_not_vouch_for_its_own_shell(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import region_checker.invariance as invariance
+
+    result = _checks(_spec(PUSH_OUT_OF_THE_DOMAIN))["tree-safety"].result
+    assert not result.passes, result.evidence()
+    # Mutation: the set itself, not its shells' hull, taken to keep x inside the domain.
+    monkeypatch.setattr(invariance, "shell_hull", lambda h: invariance.sp.And(*[hk >= 0 for hk in h]))
+    import btlang.check.tree_safety as tree_safety
+    monkeypatch.setattr(tree_safety, "shell_hull", invariance.shell_hull)
+    assert _checks(_spec(PUSH_OUT_OF_THE_DOMAIN))["tree-safety"].result.passes  # the circular proof

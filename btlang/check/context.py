@@ -18,7 +18,7 @@ from btlang.lang.spec import ExpressionController, Spec
 from btlang.regions import CompiledTree, NodeRegions, compile_tree
 from btlang.sim.workers import CHUNK
 from region_checker import Domain, Result, Verdict, inherit
-from region_checker.invariance import Mode, invariant
+from region_checker.invariance import Mode, invariant, shell_hull
 from region_checker.regularity import box_evaluator
 from region_checker.scope import domain_scope
 from region_checker.search import sample_region
@@ -228,7 +228,7 @@ class CheckContext:
             return None
         found = dataclasses.replace(found, claim=claim)
         if reads:
-            found = self.scoped(found, list(reads), sp.And(*[hk >= 0 for hk in h]))
+            found = self.scoped(found, list(reads), shell_hull(h))  # the searched shells must lie in the domain
         return None if found.assumptions else found
 
     def state_domain(self) -> Domain:

@@ -28,7 +28,7 @@ from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, inherit
-from region_checker.invariance import Mode, invariant
+from region_checker.invariance import Mode, invariant, shell_hull
 from region_checker.scope import domain_scope, widen
 
 class TreeSafety(Stage):
@@ -67,8 +67,11 @@ class TreeSafety(Stage):
         # in every coordinate that the invariant set does not keep inside the domain.
         outside = sp.Not(B0)
         kept, inside, removed = [], [], []
+        # Which coordinates stay inside the domain on the shell: {h ≥ -δ} decides, not B₀ (whose own
+        # invariance is what is being proved).
+        hull, hull_bounded = shell_hull(h), {}
         for m in modes:
-            assumed, _ = domain_scope([m.region, outside], closed, self.ctx.domain, self.ctx.seed, bounded)
+            assumed, _ = domain_scope([m.region, outside], hull, self.ctx.domain, self.ctx.seed, hull_bounded)
             loose = [_coordinate(a, self.ctx.domain) for a in assumed]
             region = widen(m.region, loose)
             if disjoint(region, widen(outside, loose), self.ctx.domain, seed=self.ctx.seed, max_boxes=20_000,
