@@ -495,7 +495,19 @@ def test_a_coordinate_read_only_through_bounded_atoms_needs_no_bound() -> None:
                         dense_output=True)
         assert np.all(np.abs(sol.y[0]) <= 10.0 + 1e-9) and sol.sol(10.0)[0] ** 2 <= 0.25 + 1e-9
     assert _passes("free_timer_read_safely.bt", "tree-convergence")
-    assert _passes("start_set_on_the_bound.bt", "tree-safety")
+    # B₀ reaching the declared bound of x bounds x for claims about its points...
+    assert _passes("start_set_on_the_bound.bt", "B0⊂Oc")
+
+
+def test_a_start_set_on_the_domain_s_bound_does_not_vouch_for_its_own_invariance() -> None:
+    # ...but not for its own invariance: the exterior shell at x = -11 lies outside the domain, so
+    # the search never saw it. True here (sat(-x, 1) pushes inward at x = -11), and proved once
+    # the declared bounds leave room for the shell.
+    on_bound = _verdicts(_report("start_set_on_the_bound.bt", samples=20))["tree-safety"]
+    assert not on_bound.passes and any(a.text == "x stays in [-11, 12]" for a in on_bound.assumptions)
+    text = (CASES / "start_set_on_the_bound.bt").read_text().replace("state x in [-11, 12]", "state x in [-12, 12]")
+    wider = {c.key: c.result for c in check(resolve(load_text(text, "wider.bt", "bt", None)), samples=20).checks}
+    assert wider["tree-safety"].passes, wider["tree-safety"].evidence()
 
 
 @pytest.mark.parametrize("rule", ["threshold_atom", "abs_threshold_atom", "ellipsoid_atom"])
@@ -514,7 +526,7 @@ def test_without_the_invariant_set_bound_the_state_coordinate_is_an_assumption(m
 
 def test_without_the_start_sets_own_bounds_the_coordinate_on_the_bound_is_an_assumption(monkeypatch) -> None:
     monkeypatch.setattr(scope_module, "bounded_by_itself", lambda *args, **kw: False)
-    assert not _passes("start_set_on_the_bound.bt", "tree-safety")
+    assert not _passes("start_set_on_the_bound.bt", "B0⊂Oc")
 
 
 def test_a_clock_threshold_is_found_when_the_operating_regions_are_disjoint_in_it() -> None:

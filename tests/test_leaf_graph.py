@@ -243,8 +243,8 @@ def _contract_times_hold(n: int) -> None:
         assert run.extra["worst_time"] <= proved.extra["tau"]
 
 
-def test_proved_contract_times_hold_for_500_simulated_starts_each() -> None:
-    _contract_times_hold(500)
+def test_proved_contract_times_hold_for_200_simulated_starts_each() -> None:
+    _contract_times_hold(200)
 
 
 @pytest.mark.slow

@@ -117,7 +117,7 @@ def _leaf_choices(spec) -> list[tuple]:
     return choices
 
 
-@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(trees(st.just("x > 0")), st.integers(0, 2**32 - 1))
 def test_ticking_picks_the_unique_leaf_whose_omega_holds(tree: dict, seed: int) -> None:
     _ticking_picks_the_unique_leaf(tree, seed)

@@ -28,12 +28,13 @@ DECIDE_BOXES = 100_000
 DECIDE_SECONDS = 20.0
 
 
-def decided_on(expr: Any, where: Any, domain: Any, seed: int,
-               weights: dict[Any, float] | None = None) -> tuple[Any, list[Any]]:
+def decided_on(expr: Any, where: Any, domain: Any, seed: int, weights: dict[Any, float] | None = None,
+               cache: dict[Any, Verdict] | None = None) -> tuple[Any, list[Any]]:
     """``expr`` with each Piecewise whose leading conditions are decided on ``where`` replaced by
     the branch every state of ``where`` takes (innermost first), equal to ``expr`` on ``where`` ∩ D;
-    and the conditions the decisions rest on, which the proof reads."""
-    cache: dict[Any, Verdict] = {}
+    and the conditions the decisions rest on, which the proof reads. ``cache`` keeps the decisions
+    on this ``where`` across expressions (the same input appears in several equations)."""
+    cache = {} if cache is None else cache
     decided: list[Any] = []
 
     def always(cond: Any) -> bool:
@@ -43,8 +44,8 @@ def decided_on(expr: Any, where: Any, domain: Any, seed: int,
         if cond not in cache:
             cache[cond] = is_empty(sp.And(where, sp.Not(cond)), domain, seed=seed, max_boxes=DECIDE_BOXES,
                                    deadline=DECIDE_SECONDS, split_weights=weights).verdict
-            if cache[cond] is Verdict.PROVED:
-                decided.append(cond)
+        if cache[cond] is Verdict.PROVED and cond not in decided:
+            decided.append(cond)
         return cache[cond] is Verdict.PROVED
 
     def resolve(node: Any) -> Any:
@@ -71,7 +72,8 @@ def branches_on(where: Any, field: dict[Any, Any], held: list[Any], domain: Any,
                 weights: dict[Any, float] | None = None) -> tuple[dict[Any, Any], list[Any], list[Any]]:
     """A leaf's closed-loop field and held inputs with the branches ``where`` decides (each equal
     to the original on ``where`` ∩ D), and every condition a decision rests on."""
-    pairs = {s: decided_on(e, where, domain, seed, weights) for s, e in field.items()}
-    inputs = [decided_on(e, where, domain, seed, weights) for e in held]
+    cache: dict[Any, Verdict] = {}
+    pairs = {s: decided_on(e, where, domain, seed, weights, cache) for s, e in field.items()}
+    inputs = [decided_on(e, where, domain, seed, weights, cache) for e in held]
     decided = [c for _, used in [*pairs.values(), *inputs] for c in used]
     return {s: e for s, (e, _) in pairs.items()}, [e for e, _ in inputs], decided
