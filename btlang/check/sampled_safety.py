@@ -144,9 +144,10 @@ class SampledTreeSafety(Stage):
             for name, region, closed_loop, surely, held in leaves:
                 where = sp.And(shell, region)
                 weights = {s: 1.0 if s in hj.free_symbols else 0.02 for s in D.symbols}
-                if is_empty(where, D, seed=ctx.seed, max_boxes=20_000, deadline=5.0,
-                            split_weights=weights).verdict is Verdict.PROVED:
-                    reads.append(where)  # never active on the shell: its input is not read
+                if not_periodic([where], D) is None and is_empty(
+                        where, D, seed=ctx.seed, max_boxes=20_000, deadline=5.0,
+                        split_weights=weights).verdict is Verdict.PROVED:
+                    reads.append(where)  # never active on the shell (at any angle): its input is not read
                     continue
                 # On the shell the input may take one branch of an if-then-else: the proof then reads
                 # that one, and the conditions that decided it.
