@@ -158,7 +158,7 @@ def _check_text(text: str):
 SLOW_MUTANTS = {"u_m too small for the braking set", "sign error in u_MB", "safety fails outside O only partly",
                 "S1' not inside S1''", "C overlaps O", "fallback turned into a sequence", "swap safety and model-based",
                 "running cost can be 0", "high-cost leaf tests the wrong region",
-                "G leaves the safe set"}
+                "G leaves the safe set", "data-driven leaf can fail"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_MUTANTS else n

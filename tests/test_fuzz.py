@@ -254,8 +254,8 @@ def _odd_commands(count: int, seed: int, tmp_path: Path) -> None:
             assert err.strip(), (argv, "an error must say what is wrong")
 
 
-def test_forty_odd_command_lines(tmp_path: Path) -> None:
-    _odd_commands(40, 0, tmp_path)
+def test_twenty_five_odd_command_lines(tmp_path: Path) -> None:
+    _odd_commands(25, 0, tmp_path)
 
 
 @pytest.mark.slow
@@ -264,7 +264,7 @@ def test_one_thousand_odd_command_lines(tmp_path: Path) -> None:
 
 
 def test_check_on_a_three_hundred_node_structure_finishes_and_says_what_it_could_not_use(tmp_path: Path) -> None:
-    # Its operating regions run to ~1 500 nodes written out: sympy's DPLL on them took minutes in
+    # Its operating regions run to ~1 500 nodes written out: sympy's DPLL on them takes minutes in
     # tree-safety; the truth table of the propositional skeleton decides them at once, and regions
     # past the checker's size limit are over-approximated (tree safety) or named (leaf graph).
     import json

@@ -226,9 +226,13 @@ def test_exponential_certificate_gives_the_log_bound_and_a_wrong_rate_fails_at_a
 
 
 def _contract_times_hold(n: int) -> None:
-    """Each proved contract of the docking tree: n starts of B under the leaf alone all reach its
-    success region within the proved τ, never leaving B."""
-    spec = load_spec(SPECS / "robot_dock.bt")
+    """Each proved contract of the docking tree, read in continuous time: n starts of B under the
+    leaf alone all reach its success region within the proved τ, never leaving B. (The contracts
+    counted in ticks are checked against the ticking loop in tests/test_sampled_graph.py.)"""
+    from btlang.lang.loader import load_text
+    from btlang.lang.spec import resolve
+
+    spec = resolve(load_text(without_period((SPECS / "robot_dock.bt").read_text()), "dock.bt", "bt", None))
     checker = Checker(spec, samples=n)
     report = checker.run()
     for leaf in ("to_door", "through_door", "to_charger", "dock"):
@@ -243,8 +247,8 @@ def _contract_times_hold(n: int) -> None:
         assert run.extra["worst_time"] <= proved.extra["tau"]
 
 
-def test_proved_contract_times_hold_for_200_simulated_starts_each() -> None:
-    _contract_times_hold(200)
+def test_proved_contract_times_hold_for_500_simulated_starts_each() -> None:
+    _contract_times_hold(500)
 
 
 @pytest.mark.slow

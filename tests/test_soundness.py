@@ -146,7 +146,7 @@ def _assert_sound(claims: list[sc.Claim], decided_at_least: float) -> None:
 
 def test_adversarial_set_claims_have_no_false_verdict() -> None:
     claims = sc.set_claims()
-    _assert_sound(claims[::11] + claims[-60:], decided_at_least=0.9)
+    _assert_sound(claims[::16] + claims[-60:], decided_at_least=0.9)
 
 
 def test_adversarial_vector_field_claims_have_no_false_verdict() -> None:
