@@ -15,7 +15,6 @@ Each command's wall time is measured here. With --write the page records the mac
 
 from __future__ import annotations
 
-import argparse
 import re
 import subprocess
 import sys
@@ -25,7 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from machine import describe  # noqa: E402
+from machine import describe, page_command  # noqa: E402
 
 VERDICT = re.compile(r"^[✓~✗?!] ")
 
@@ -85,16 +84,5 @@ def page() -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--write", type=Path, help="write the page here instead of printing it")
-    args = parser.parse_args()
-    text = page()
-    if args.write:
-        args.write.write_text(text)
-    else:
-        print(text)
-
-
 if __name__ == "__main__":
-    main()
+    page_command(__doc__.split("\n\n")[0], page)

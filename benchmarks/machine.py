@@ -6,7 +6,7 @@ import io
 import os
 import platform
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TextIO
@@ -70,3 +70,18 @@ def recorded(argv: list[str], title: str, what: str) -> Iterator[list[str]]:
     command = " ".join(["python", Path(sys.argv[0]).as_posix(), *args[1:], "--write", page.as_posix()])
     page.write_text(f"# {title}\n\n{what}\n\nWritten by `{command}`.\n\nMachine: {describe()}.\n\n"
                     f"```text\n{captured.getvalue().rstrip()}\n```\n")
+
+
+def page_command(description: str, page: Callable[[], str]) -> None:
+    """The command line of a script that builds one generated page: ``--write PAGE`` writes it
+    there, otherwise it is printed."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--write", type=Path, help="write the page here instead of printing it")
+    args = parser.parse_args()
+    text = page()
+    if args.write:
+        args.write.write_text(text)
+    else:
+        print(text)

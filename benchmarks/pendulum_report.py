@@ -13,7 +13,6 @@ With --write the figures go into the page, with the machine they ran on; without
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
 import sys
@@ -23,7 +22,7 @@ from typing import Any
 from btlang.cli import main as btlang
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import describe  # noqa: E402
+from machine import describe, page_command  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = str(ROOT / "specs" / "pendulum.yaml")
@@ -82,16 +81,5 @@ def page() -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--write", type=Path, help="write the page here instead of printing it")
-    args = parser.parse_args()
-    text = page()
-    if args.write:
-        args.write.write_text(text)
-    else:
-        print(text)
-
-
 if __name__ == "__main__":
-    main()
+    page_command(__doc__.split("\n\n")[0], page)
