@@ -82,6 +82,13 @@ def build_parser() -> argparse.ArgumentParser:
     export = sub.add_parser("export", help="the tree for another runtime (BehaviorTree.CPP v4 XML, for Groot2 too)")
     export.add_argument("spec", help=SPEC_HELP)
     export.add_argument("--to", choices=["btcpp"], required=True, help="the runtime: btcpp (BehaviorTree.CPP v4 XML)")
+    export.add_argument("--latch", choices=["host", "tree"], default="host",
+                        help="who latches the switching bits before each tick: the loop that ticks the tree "
+                             "(host, the default; the file says how) or the tree itself (tree: BT.CPP's RunOnce, "
+                             "Script and ScriptCondition nodes, and two condition nodes per bit)")
+    export.add_argument("--ports", action="store_true",
+                        help="wire every node's ports to the blackboard entries of their names as attributes "
+                             "(y=\"{y}\"): BT.CPP then loads the file only where the nodes declare those ports")
     export.add_argument("-o", "--out", help=OUT_HELP)
     export.set_defaults(run=cmd_export)
 

@@ -44,7 +44,7 @@ def cmd_export(args: argparse.Namespace, stdout: TextIO) -> int:
 
     if args.out:
         check_output_path(args.out)
-    write_output(to_btcpp_xml(load_spec(args.spec)), args.out, stdout)
+    write_output(to_btcpp_xml(load_spec(args.spec), latch=args.latch, ports=args.ports), args.out, stdout)
     return EXIT_OK
 
 

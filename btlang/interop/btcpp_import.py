@@ -8,15 +8,16 @@ or timing — Sequence, Fallback (they remember the running child), SequenceWith
 RecoveryNode, PipelineSequence, RoundRobin, RateController, decorators, blackboard and clock nodes
 (Script, SetBlackboard, Sleep, Nav2's history conditions), pre/post-conditions (``_skipIf``, …)
 and SubTree port remapping — is refused with a located error that says why; it is never
-mistranslated. Text from the XML reaches the written spec's comments only printable.
+mistranslated. The one blackboard construct read is btlang's own switching-bit latch
+(``btlang export --latch tree``), and only when it is exactly that (:mod:`btlang.interop.btcpp_latch`).
+Text from the XML reaches the written spec's comments only printable.
 
-Parsing is expat with no DTD (so no entity expansion), a size limit and a nesting limit.
+Parsing is :mod:`btlang.interop.btcpp_parse`'s.
 """
 
 from __future__ import annotations
 
 import re
-import xml.parsers.expat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,9 +25,9 @@ from typing import Any
 import yaml
 
 from btlang.errors import Location, SpecSyntaxError, SpecValidationError
+from btlang.interop.btcpp_latch import read_latch
+from btlang.interop.btcpp_parse import MAX_DEPTH, MAX_XML_BYTES, Element, location, parse_xml
 
-MAX_XML_BYTES = 1_000_000
-MAX_DEPTH = 200
 MAX_NODES = 20_000
 
 REACTIVE = {"ReactiveSequence": "sequence", "ReactiveFallback": "fallback"}
@@ -80,56 +81,6 @@ MODEL_KINDS = {"Action": "action", "Condition": "condition", "Control": "control
                "SubTree": "subtree"}
 
 
-@dataclass
-class Element:
-    tag: str
-    attrs: dict[str, str]
-    line: int
-    col: int
-    children: list["Element"] = field(default_factory=list)
-
-
-def _location(file: str, lines: list[str], line: int, col: int) -> Location:
-    text = lines[line - 1] if 0 < line <= len(lines) else ""
-    return Location(file, line, col, text)
-
-
-def parse_xml(text: str, file: str) -> Element:
-    """A light element tree with 1-based line:column positions; located errors on bad XML."""
-    lines = text.splitlines()
-    if len(text.encode("utf-8", "replace")) > MAX_XML_BYTES:
-        raise SpecSyntaxError(f"the XML file is larger than {MAX_XML_BYTES // 1000} kB", Location(file, 1, 1, ""))
-    parser = xml.parsers.expat.ParserCreate()
-    stack: list[Element] = []
-    root: list[Element] = []
-
-    def doctype(*_: Any) -> None:
-        raise SpecSyntaxError("DOCTYPE declarations (and so entities) are not read", _location(
-            file, lines, parser.CurrentLineNumber, parser.CurrentColumnNumber + 1))
-
-    def start(tag: str, attrs: dict[str, str]) -> None:
-        e = Element(tag, attrs, parser.CurrentLineNumber, parser.CurrentColumnNumber + 1)
-        if len(stack) >= MAX_DEPTH:
-            raise SpecSyntaxError(f"the XML is nested more than {MAX_DEPTH} deep",
-                                  _location(file, lines, e.line, e.col))
-        (stack[-1].children if stack else root).append(e)
-        stack.append(e)
-
-    def end(_tag: str) -> None:
-        stack.pop()
-
-    parser.StartDoctypeDeclHandler = doctype
-    parser.StartElementHandler = start
-    parser.EndElementHandler = end
-    try:
-        parser.Parse(text, True)
-    except xml.parsers.expat.ExpatError as err:
-        raise SpecSyntaxError(f"malformed XML: {xml.parsers.expat.ErrorString(err.code)}",
-                              _location(file, lines, err.lineno, err.offset + 1)) from None
-    assert root
-    return root[0]
-
-
 def _identifier(text: str) -> str:
     name = re.sub(r"[^A-Za-z0-9_]", "_", text)[:64] or "node"
     return name if not name[0].isdigit() else f"n_{name}"[:64]
@@ -155,6 +106,7 @@ class _Importer:
         self.names: set[str] = set()
         self.next_suffix: dict[str, int] = {}
         self.todo: list[str] = []
+        self.latched: dict[str, str] = {}   # leaves whose memory bit the tree latches: their start values
         self.count = 0
         if root.tag != "root":
             raise self._error(root, f"the document element is <{root.tag}>; a BT.CPP file starts with <root>")
@@ -187,7 +139,7 @@ class _Importer:
         self.main_id, self.main = main, self.trees[main]
 
     def _error(self, e: Element, message: str, hint: str | None = None) -> SpecValidationError:
-        return SpecValidationError(message, _location(self.file, self.lines, e.line, e.col), hint)
+        return SpecValidationError(message, location(self.file, self.lines, e.line, e.col), hint)
 
     def _name(self, e: Element, base: str) -> str:
         name = _identifier(e.attrs.get("name") or base)
@@ -279,8 +231,18 @@ class _Importer:
         out["success"] = given.get("success", "TODO")
         if kind == "action" and given.get("failure") is not None:
             out["failure"] = given["failure"]
+        notes = [f"ports: {', '.join(f'{k}={v}' for k, v in ports.items())}"] if ports else []
+        if node_id in self.latched:
+            initial = self.latched.pop(node_id)
+            notes.append(f"switching success, initial {initial}: the tree latches its bit")
+            switching = given.get("success", {}).get("switching") if isinstance(given.get("success"), dict) else None
+            if "success" in given and (not isinstance(switching, dict) or switching.get("initial", "inner") != initial):
+                raise self._error(e, f"the tree latches {node_id}'s memory bit starting {initial}, but the sidecar "
+                                     "does not give it a switching success with that initial value: BT.CPP and the "
+                                     "imported spec would switch differently",
+                                  f"success: {{switching: {{inner: ..., outer: ..., initial: {initial}}}}}")
         if "success" not in given:
-            self.todo.append(name + (f" (ports: {', '.join(f'{k}={v}' for k, v in ports.items())})" if ports else ""))
+            self.todo.append(name + (f" ({'; '.join(notes)})" if notes else ""))
         return out
 
 
@@ -332,12 +294,19 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, parti
         raise importer._error(importer.main, "a BehaviorTree must have exactly one child")
     cut: list[str] = []
     part = body[0]
+    latch = read_latch(importer, part)
+    if latch is not None:
+        part, importer.latched = latch
     if partial:
         from btlang.interop.btcpp_partial import largest_translatable
 
-        tree, cut, part = largest_translatable(importer, body[0], (importer.main_id,))
+        tree, cut, part = largest_translatable(importer, part, (importer.main_id,))
     else:
-        tree = importer.convert(body[0], (importer.main_id,))
+        tree = importer.convert(part, (importer.main_id,))
+    if importer.latched:   # a latch for a leaf the tree does not have (or that --partial cut)
+        leaf = next(iter(importer.latched))
+        raise importer._error(body[0], f"the tree latches a memory bit for {leaf}, which is not a leaf of the "
+                                       "imported tree", "export the spec again")
     data: dict[str, Any] = {"btlang": 1}
     data["system"] = sidecar.get("system") or {
         "states": {"x": {"bounds": [-1, 1]}}, "inputs": {"u": {"bounds": [-1, 1]}}, "dynamics": {"x": "TODO"}}

@@ -168,7 +168,10 @@ def render() -> str:
         "# BehaviorTree.CPP nodes and attributes in `btlang import`", "",
         f"What `btlang import FILE.xml` does with each of the {len(nodes)} nodes BehaviorTree.CPP 4.x registers itself "
         f"({len(nodes) - refused} translated or inlined, {refused} refused) and each attribute it gives a meaning to. "
-        "A refusal is a located error with the reason shown (see [Interop](interop.md)).", "", "## Built-in nodes", "",
+        "A refusal is a located error with the reason shown (see [Interop](interop.md)). One exception: the "
+        "switching-bit latch that `btlang export --latch tree` writes under the root `btlang_tick` (RunOnce, Script, "
+        "ScriptCondition, Fallback, Sequence) is read back when it is exactly btlang's, and refused otherwise.", "",
+        "## Built-in nodes", "",
         *_table(("Node ID", "Kind", "What BT.CPP does", "btlang import"), nodes), "", "## Attributes", "",
         *_table(("Attribute", "On", "What BT.CPP does", "btlang import"), attribute_rows()), "",
         "## Other nodes refused by name", "", "Not BT.CPP built-ins (Nav2's, BT.CPP 3.x's), but the importer knows "

@@ -70,6 +70,11 @@ class TickWalker:
                     _scalar_function(self.symbols, success.outer.predicate),
                 )
 
+    def in_switching_sets(self, bit: sp.Symbol, args: list[Any]) -> tuple[bool, bool]:
+        """Whether the state is in the inner and in the outer set of the switching region of ``bit``."""
+        inner, outer = self._switching[bit]
+        return bool(inner(*args)), bool(outer(*args))
+
     def leaf_status(self, leaf: TreeNode, args: list[Any]) -> Status:
         if bool(self._success[leaf.id](*args)):
             return Status.SUCCESS

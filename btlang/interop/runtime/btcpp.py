@@ -6,17 +6,23 @@ simple condition, each action as a stateful action (on_start and on_running both
 status btlang's regions give it: RUNNING while it runs, SUCCESS or FAILURE otherwise, as BT.CPP's
 reactive composites expect); BT.CPP's own ReactiveSequence/ReactiveFallback do the ticking. The
 active leaf is the last one BT.CPP ticked, and its controller writes u.
+
+With ``latch="host"`` this adapter latches the memory bits (btlang's own rule) and puts them on
+the blackboard before each tick. With ``latch="tree"`` BT.CPP latches them with the exported
+tree's own nodes (RunOnce, Fallback, Script, ScriptCondition), the adapter registering only the
+conditions ``<leaf>_inner`` and ``<leaf>_outer``; every leaf then reads its bit from the
+blackboard, so a tick agrees with btlang's only if the XML latches as btlang does.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from btlang.errors import BtlangError
-from btlang.interop.btcpp_xml import to_btcpp_xml
+from btlang.interop.btcpp_xml import bit_key, latch_conditions, to_btcpp_xml
 from btlang.interop.runtime.common import LeafOracle, Trajectory, closed_loop
 from btlang.regions.semantics import Status
 from btlang.lang.spec import Spec
@@ -33,33 +39,56 @@ def _bindings() -> Any:
 class BtcppTree:
     """The spec's tree, built by BT.CPP's factory from the exported XML."""
 
-    def __init__(self, spec: Spec):
+    def __init__(self, spec: Spec, latch: Literal["host", "tree"] = "host", xml: str | None = None):
+        """``xml``: the file to run instead of the export (an exported file edited by hand, say),
+        with this spec's leaves registered."""
         bt = _bindings()
         self.spec = spec
+        self.latch = latch
         self.oracle = LeafOracle(spec)
-        self.xml = to_btcpp_xml(spec)
+        self.xml = to_btcpp_xml(spec, latch=latch) if xml is None else xml
         statuses = {Status.RUNNING: bt.NodeStatus.RUNNING, Status.SUCCESS: bt.NodeStatus.SUCCESS,
                     Status.FAILURE: bt.NodeStatus.FAILURE}
+        self._bits = [leaf for leaf in spec.leaves if leaf.success is not None
+                      and getattr(leaf.success, "memory", None) is not None]
         factory = bt.BehaviorTreeFactory()
         for leaf in spec.leaves:
             def status(_node: Any, leaf: Any = leaf) -> Any:
+                if latch == "tree":   # the bits as BT.CPP's tree latched them this tick
+                    self.oracle.set_bits(self.bits())
                 return statuses[self.oracle.status(leaf)]
 
             if leaf.kind == "condition":
                 factory.register_simple_condition(leaf.name, status)
             else:
                 factory.register_simple_stateful_action(leaf.name, status, status, lambda _node: None)
+        if latch == "tree":
+            for leaf in self._bits:
+                for name, which in zip(latch_conditions(leaf), ("inner", "outer")):
+                    def inside(_node: Any, leaf: Any = leaf, which: str = which) -> Any:
+                        # the bits of the previous tick: the tree commits the new ones after every latch
+                        self.oracle.set_bits(self.bits())
+                        return bt.NodeStatus.SUCCESS if self.oracle.inside(leaf, which) else bt.NodeStatus.FAILURE
+
+                    factory.register_simple_condition(name, inside)
         self.tree = factory.create_tree_from_text(self.xml)
         self._blackboard = self.tree.root_blackboard()
-        self._bits = [leaf for leaf in spec.leaves if leaf.success is not None
-                      and getattr(leaf.success, "memory", None) is not None]
+
+    def bits(self) -> NDArray[np.bool_]:
+        """The memory bits on BT.CPP's blackboard (False where the tree has not written one yet)."""
+        keys = set(self._blackboard.get_keys())
+        return np.array([bit_key(leaf) in keys and self._blackboard.get_bool(bit_key(leaf)) for leaf in self._bits],
+                        dtype=bool)
 
     def tick(self, x: NDArray[np.float64], bits: NDArray[np.bool_]) -> int:
-        """One BT.CPP tick at state x with the memory bits latched: the active leaf's id."""
+        """One BT.CPP tick at state x: the active leaf's id. With the host latching, ``bits`` are
+        btlang's latched bits, put on the blackboard; with the tree latching, BT.CPP computes its
+        own and ``bits`` is not read (compare it with :meth:`bits` after the tick)."""
         self.oracle.set_state(x, bits)
-        # The bits travel on the blackboard, where a BT.CPP application would keep them.
-        for k, leaf in enumerate(self._bits):
-            self._blackboard.set_bool(f"{leaf.name}_bit", bool(bits[k]))
+        if self.latch == "host":
+            # The bits travel on the blackboard, where a BT.CPP application would keep them.
+            for k, leaf in enumerate(self._bits):
+                self._blackboard.set_bool(bit_key(leaf), bool(bits[k]))
         self.tree.tick_once()
         assert self.oracle.last is not None
         return int(self.oracle.last.id)

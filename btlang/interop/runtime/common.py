@@ -32,6 +32,15 @@ class LeafOracle:
         self.args = [float(v) for v in x] + [bool(b) for b in bits]
         self.last = None
 
+    def set_bits(self, bits: NDArray[np.bool_]) -> None:
+        """Replace the memory bits, keeping the state."""
+        self.args = self.args[:len(self.spec.states)] + [bool(b) for b in bits]
+
+    def inside(self, leaf: TreeNode, which: str) -> bool:
+        """Whether the state is in the ``which`` ("inner" or "outer") set of the leaf's switching region."""
+        inner, outer = self.walker.in_switching_sets(leaf.success.memory, self.args)  # type: ignore[union-attr]
+        return inner if which == "inner" else outer
+
     def status(self, leaf: TreeNode) -> Status:
         self.last = leaf
         return self.walker.leaf_status(leaf, self.args)

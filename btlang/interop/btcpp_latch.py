@@ -1,0 +1,72 @@
+"""Reading back the memory-bit latch that ``btlang export --latch tree`` writes into a tree.
+
+Such a file's tree is a ReactiveSequence ``btlang_tick`` whose children latch each switching
+leaf's bit (RunOnce, Fallback, Script and ScriptCondition nodes) and whose last child is the tree.
+Those nodes are blackboard scripts, which the importer otherwise refuses; here they are accepted
+only when they are exactly the latch btlang writes (compared node by node with
+:func:`btlang.interop.btcpp_xml.latch_lines`), so that what they do is btlang's switching rule and
+the imported leaf's switching region says it. Anything else under ``btlang_tick`` is refused at the
+first node that differs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from btlang.interop.btcpp_parse import parse_xml
+from btlang.interop.btcpp_xml import bit_key, latch_conditions, latch_lines
+
+LATCH_ROOT = "btlang_tick"
+
+
+def _initial(start: Any, leaf: str) -> str:
+    """The start value a ``<leaf>_start`` RunOnce sets (the comparison then checks all of it)."""
+    body = start.children[0] if len(start.children) == 1 else None
+    if body is not None and body.tag == "Script":
+        return "outer" if body.attrs.get("code") == f"{bit_key(leaf)} := true" else "inner"
+    return "auto" if body is not None and body.tag == "Fallback" else "inner"
+
+
+def _first_difference(got: Any, want: Any, conditions: set[str]) -> Any | None:
+    """The first element of ``got`` that is not as in ``want`` (None if the two agree). A latch
+    condition may carry its ports wired to the entries of their own names, as ``--ports`` writes."""
+    if got.tag != want.tag:
+        return got
+    attrs = dict(got.attrs)
+    if got.tag in conditions:
+        attrs = {k: v for k, v in attrs.items() if v != "{" + k + "}"}
+    if attrs != want.attrs or len(got.children) != len(want.children):
+        return got
+    for g, w in zip(got.children, want.children):
+        differs = _first_difference(g, w, conditions)
+        if differs is not None:
+            return differs
+    return None
+
+
+def read_latch(importer: Any, root: Any) -> tuple[Any, dict[str, str]] | None:
+    """For btlang's tick wrapper, the tree it runs and, per latched leaf, its bit's start value
+    (``inner``, ``outer`` or ``auto``); None for any other root. A wrapper that is not btlang's latch
+    exactly raises the importer's located error at the node that differs."""
+    if root.tag != "ReactiveSequence" or root.attrs.get("name") != LATCH_ROOT:
+        return None
+    latched = []
+    for child in root.children[:-1]:
+        name = child.attrs.get("name", "")
+        if child.tag == "RunOnce" and name.endswith("_start"):
+            leaf = name[: -len("_start")]
+            latched.append((leaf, _initial(child, leaf)))
+    expected = parse_xml("<latch>" + "".join(latch_lines(latched, 0)) + "</latch>", "<btlang latch>").children
+    conditions = {node for leaf, _ in latched for node in latch_conditions(leaf)}
+    why = (f"it is under {LATCH_ROOT}, where btlang's export latches memory bits, but it is not that latch: "
+           "a script over the blackboard btlang does not translate")
+    for got, want in zip(root.children[:-1], expected):
+        differs = _first_difference(got, want, conditions)
+        if differs is not None:
+            raise importer._error(differs, f"<{differs.tag}> is not translated: {why}",
+                                  "export the spec again, or let the host latch the bits (the export's default)")
+    if len(root.children) != len(expected) + 1:
+        at = root.children[len(expected)] if len(root.children) > len(expected) + 1 else root
+        raise importer._error(at, f"<{at.tag}> is not translated: {why}",
+                              "export the spec again, or let the host latch the bits (the export's default)")
+    return root.children[-1], dict(latched)
