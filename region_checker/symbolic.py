@@ -40,6 +40,19 @@ def _contradictory_bounds(conjuncts: tuple[Any, ...]) -> bool:
 
 
 _TRIG = (sp.sin, sp.cos, sp.tan)
+# trigsimp's rules rewrite sin(n·x) through multiple-angle formulas, whose size grows with n: sin(10¹²·x)
+# exhausts memory. Identities between small multiples are all it is here to find.
+MAX_ANGLE_MULTIPLE = 16
+
+
+def _small_multiple_angles(expr: Any) -> bool:
+    """Whether every trigonometric argument's numeric coefficients are at most MAX_ANGLE_MULTIPLE in size."""
+    for f in expr.atoms(*_TRIG):
+        for term in sp.Add.make_args(f.args[0]):
+            coefficient, _ = term.as_coeff_Mul()
+            if abs(coefficient) > MAX_ANGLE_MULTIPLE:
+                return False
+    return True
 
 
 def _decide_relation(p: Any) -> Any:
@@ -58,7 +71,8 @@ def _decide_relation(p: Any) -> Any:
     elif 0 < sp.count_ops(difference) <= SYMBOLIC_OPS_LIMIT:
         try:
             reduced = sp.expand(difference)
-            if not reduced.is_number and reduced.has(*_TRIG) and sp.count_ops(reduced) <= 30:
+            if (not reduced.is_number and reduced.has(*_TRIG) and sp.count_ops(reduced) <= 30
+                    and _small_multiple_angles(reduced)):
                 reduced = sp.trigsimp(reduced)
         except (TypeError, ValueError):  # sympy rebuilding Min/Max of incomparable constants
             reduced = None

@@ -457,3 +457,26 @@ def test_fmt_and_certify_never_write_onto_the_spec_they_read(tmp_path, capsys) -
     assert main(["certify", str(spec), "--leaf", "pushing", "-o", str(tmp_path / "copy.yaml")]) == 2
     assert "name the copy with the same suffix (.bt)" in capsys.readouterr().err
     assert not (tmp_path / "copy.yaml").exists()
+
+
+def test_a_huge_angle_multiple_is_checked_in_bounded_memory(tmp_path: Path) -> None:
+    """sympy's trigonometric simplification rewrites sin(n·x) by multiple-angle formulas whose size grows with n;
+    the checker keeps it to small multiples, so sin(10¹²·x) gets a verdict, not a MemoryError."""
+    import resource
+    import subprocess
+    import sys
+
+    spec = tmp_path / "angles.yaml"
+    spec.write_text("btlang: 1\nsystem:\n  states:\n    x: {bounds: [-1, 1]}\n  inputs:\n    u: {bounds: [-1, 1]}\n"
+                    "  dynamics:\n    x: u\nregions:\n  O: abs(x) > 0.9\n  G: abs(x) <= 0.1\n"
+                    "controllers:\n  k: sat(sin(10^12*x) - x, 1)\n"
+                    "tree:\n  sequence:\n    - action: a\n      controller: k\n      success: G\n"
+                    "guarantees:\n  unsafe: O\n")
+
+    def limit_memory() -> None:  # about 10× what the check needs; without the guard it exhausts 4 GB
+        resource.setrlimit(resource.RLIMIT_AS, (1536 * 2**20, 1536 * 2**20))
+
+    done = subprocess.run([sys.executable, "-m", "btlang", "check", str(spec)], capture_output=True, text=True,
+                          preexec_fn=limit_memory, timeout=300)
+    assert done.returncode == 1, done.stderr
+    assert "Traceback" not in done.stderr and "unknown" in done.stdout
