@@ -168,6 +168,7 @@ def _check_json(spec: str, *extra: str) -> dict:
     return report
 
 
+@pytest.mark.slow  # the seam itself is tested by the bit-identical summary above, in the default run
 def test_checks_tested_on_the_seam_give_the_same_report_for_one_and_two_workers_and_dask(tmp_path) -> None:
     # robot_door without its certificates, read in continuous time (a contract without a
     # certificate is not counted in ticks): each leaf's reach claim is simulated from 3000 starts,

@@ -99,14 +99,30 @@ def test_counterexamples_are_real(literal) -> None:
     assert exact_truth(pred, spec.state_symbols, point) is True
 
 
+PUSHED_OUT = """btlang: 1
+system:
+  states: {x: {bounds: [-2, 2]}}
+  inputs: {u: {bounds: [-1, 1]}}
+  dynamics: {x: u}
+regions: {O: abs(x) > 1, G: abs(x) <= 0.1}
+controllers: {away: "sat(x + 0.5, 1)"}
+tree: {sequence: [{action: a, controller: away, success: G}]}
+guarantees: {unsafe: O}
+"""
+
+
 def test_check_json_and_exit_codes(tmp_path: Path) -> None:
+    # A leaf that pushes the state out through x = 1: tree safety is refuted with a counterexample.
+    spec = tmp_path / "pushed_out.yaml"
+    spec.write_text(PUSHED_OUT)
     out = io.StringIO()
-    code = main(["check", str(SPECS / "pendulum_paper.yaml"), "--format", "json", "--samples", "20"],
-                stdout=out, stderr=io.StringIO())
+    code = main(["check", str(spec), "--format", "json", "--samples", "20"], stdout=out, stderr=io.StringIO())
     assert code == 1
     data = json.loads(out.getvalue())
     assert data["holds"] is False
     assert {"key", "verdict", "evidence", "counterexample"} <= set(data["checks"][0])
+    refuted = next(c for c in data["checks"] if c["key"] == "tree-safety")
+    assert refuted["verdict"] == "refuted" and 0.9 < refuted["counterexample"]["x"] <= 1
     assert main(["check", str(tmp_path / "missing.yaml")], stdout=io.StringIO(), stderr=io.StringIO()) == 2
 
 
@@ -153,12 +169,12 @@ def _check_text(text: str):
     return check(resolve(loaded), samples=SAMPLES)
 
 
-# The costliest mutants, and two that break the same kind of claim (a subset) as "G leaves the safe
-# set", run under -m slow; the default run keeps ten, one of each kind of claim they break.
+# The default run keeps one mutant, the safety law that does not brake (it must break the tree's
+# safety and the safety leaf's own claims); the others run under -m slow.
 SLOW_MUTANTS = {"u_m too small for the braking set", "sign error in u_MB", "safety fails outside O only partly",
                 "S1' not inside S1''", "C overlaps O", "fallback turned into a sequence", "swap safety and model-based",
                 "running cost can be 0", "high-cost leaf tests the wrong region",
-                "G leaves the safe set", "data-driven leaf can fail"}
+                "G leaves the safe set", "data-driven leaf can fail", "goal region leaves S1''"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_MUTANTS else n

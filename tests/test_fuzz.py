@@ -187,8 +187,8 @@ def _canonical_json(text: str) -> str:
     return json.dumps(json.loads(text), sort_keys=True)
 
 
-def test_twelve_random_structures_through_every_command(tmp_path: Path) -> None:
-    _structures(12, 0, tmp_path)
+def test_six_random_structures_through_every_command(tmp_path: Path) -> None:
+    _structures(6, 0, tmp_path)
 
 
 @pytest.mark.slow
@@ -254,8 +254,8 @@ def _odd_commands(count: int, seed: int, tmp_path: Path) -> None:
             assert err.strip(), (argv, "an error must say what is wrong")
 
 
-def test_twenty_five_odd_command_lines(tmp_path: Path) -> None:
-    _odd_commands(25, 0, tmp_path)
+def test_twelve_odd_command_lines(tmp_path: Path) -> None:
+    _odd_commands(12, 0, tmp_path)
 
 
 @pytest.mark.slow

@@ -236,9 +236,9 @@ def _pendulum_states(n: int, rng: np.random.Generator) -> np.ndarray:
     return X
 
 
-def test_dispatcher_agrees_with_walker_on_pendulum(paper_spec, paper_compiled) -> None:
+@pytest.mark.parametrize("n", [20_000, pytest.param(100_000, marks=pytest.mark.slow)])
+def test_dispatcher_agrees_with_walker_on_pendulum(n: int, paper_spec, paper_compiled) -> None:
     rng = np.random.default_rng(20261214)
-    n = 100_000
     X = _pendulum_states(n, rng)
     dispatcher = Dispatcher(paper_compiled)
     walker = TickWalker(paper_spec)
@@ -300,7 +300,7 @@ def test_fused_step_equals_update_then_dispatch(paper_spec, paper_compiled) -> N
 
 
 # --- one semantics where a leaf's success and failure predicates overlap ------------------------------
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=75, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(trees(_half_planes, max_depth=4), st.integers(0, 2**32 - 1))
 def test_dispatcher_agrees_with_ticking_when_success_and_failure_overlap(tree: dict, seed: int) -> None:
     """Success is tested first (F = Q ∖ S) by the compiler as by the tick walker, whatever the

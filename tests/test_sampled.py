@@ -445,8 +445,11 @@ def test_continuous_time_claims_do_not_pass_for_a_sampled_spec(tmp_path: Path) -
     dock = next(c for c in continuous if c.key == "fts:dock")
     assert dock.verdict is Verdict.PROVED and [a.kind for a in dock.result.assumptions] == ["reading"]
     assert not report.holds
-    # Without its period line the door robot is read in continuous time throughout (its reading at
-    # the period is tests/test_sampled_graph.py's).
+
+
+@pytest.mark.slow  # a whole check of the door robot; the reading labels are the test above's
+def test_without_its_period_a_spec_is_read_in_continuous_time_throughout(tmp_path: Path) -> None:
+    # The door robot's reading at its period is tests/test_sampled_graph.py's.
     door = (Path(__file__).parent.parent / "specs" / "robot_door.bt").read_text()
     continuous = check(_spec(without_period(door), tmp_path, "door_ct.bt"), samples=20)
     assert continuous.holds and {c.reading for c in continuous.checks} == {"any", "continuous-time"}

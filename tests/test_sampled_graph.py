@@ -60,6 +60,7 @@ def test_the_robot_ticked_every_50_ms_reaches_the_charger_within_its_bound_from_
     assert not np.isnan(arrived).any() and arrived.max() <= tau0
 
 
+@pytest.mark.slow  # the same path as the corridor robot's test above, on a four-leaf tree
 def test_the_docking_robot_ticked_every_50_ms_docks_within_its_bound_from_every_start() -> None:
     text = (SPECS / "robot_dock.bt").read_text()
     assert "\nperiod 0.05 " in text

@@ -30,6 +30,7 @@ def repaired_sim():
     return Simulator(compile_tree(load_spec(SPECS / "pendulum.yaml")))
 
 
+@pytest.mark.slow  # the same swing-up through the library: test_event_located_and_tick_integration_agree_on_the_pendulum
 def test_from_downright_rest_the_tree_reaches_the_goal_safely() -> None:
     code, out, err = run("simulate", str(SPECS / "pendulum.yaml"), "--x0", "theta=pi", "--t-max", "150",
                          "--format", "json")

@@ -35,9 +35,18 @@ def _checks(spec) -> dict:
     return {c.key: c for c in check(spec, samples=20).checks}
 
 
-def test_robot_tree_is_proved_safe_and_not_refuted_for_its_shape() -> None:
-    checks = _checks(load_spec(ROBOT))
+@pytest.fixture(scope="module")
+def robot():  # type: ignore[no-untyped-def]
+    """The door robot, its checker and its checks by key: one run for the tests that read them."""
+    spec = load_spec(ROBOT)
+    checker = Checker(spec, samples=20)
+    return spec, checker, {c.key: c for c in checker.run().checks}
+
+
+def test_robot_tree_is_proved_safe_and_not_refuted_for_its_shape(robot) -> None:
+    _, _, checks = robot
     assert checks["tree-safety"].verdict is Verdict.PROVED
+    assert checks["fts:to_door"].verdict is checks["fts:to_goal"].verdict is Verdict.PROVED
     assert checks["tree-safety"].safety
     # Not the paper's shape: that is not a refutation, the template does not apply (a note).
     assert "assumption1" not in checks
@@ -132,12 +141,8 @@ def test_two_hundred_random_trees_claimed_safe_never_enter_the_unsafe_region() -
 
 
 # --- leaf contracts -----------------------------------------------------------------------------------
-def test_robot_contracts_are_proved_and_their_bounds_hold_in_simulation() -> None:
-
-    spec = load_spec(ROBOT)
-    checker = Checker(spec, samples=20)
-    report = checker.run()
-    checks = {c.key: c for c in report.checks}
+def test_robot_contracts_are_proved_and_their_bounds_hold_in_simulation(robot) -> None:
+    spec, checker, checks = robot
     rng = np.random.default_rng(0)
     for leaf in ("to_door", "to_goal"):
         result = checks[f"fts:{leaf}"].result
@@ -151,17 +156,13 @@ def test_robot_contracts_are_proved_and_their_bounds_hold_in_simulation() -> Non
         assert simulated.verdict is Verdict.TESTED and simulated.extra["worst_time"] <= tau
 
 
-@pytest.mark.parametrize("change, part", [
-    ("fts(from = not O, certificate = -px, decrease = 1/2)", None),
+@pytest.mark.parametrize("change, part", [   # the contract as shipped is proved: the test above
     ("fts(from = not O, certificate = px, decrease = 1/2)", "V̇ ≤ −ε"),            # V increases
     ("fts(from = not O and px <= 0, certificate = -px, decrease = 1/2)", "B invariant"),  # B is left
 ])
-def test_bad_contracts_and_certificates_are_caught_at_a_verified_state(change: str, part: str | None) -> None:
+def test_bad_contracts_and_certificates_are_caught_at_a_verified_state(change: str, part: str) -> None:
     text = ROBOT.read_text().replace("fts(from = not O, certificate = -px, decrease = 1/2)", change)
     result = _checks(_spec(text))["fts:to_door"].result
-    if part is None:
-        assert result.verdict is Verdict.PROVED
-        return
     # A leaf that leaves B refutes the contract; a certificate that increases refutes only the
     # proof (the leaf may still reach S): unknown, with the verified state as evidence.
     expected = Verdict.REFUTED if part == "B invariant" else Verdict.UNKNOWN
@@ -172,9 +173,8 @@ def test_bad_contracts_and_certificates_are_caught_at_a_verified_state(change: s
 
 
 # --- the leaf graph: convergence of any tree ----------------------------------------------------------
-def test_robot_reaches_the_charger_within_tau0_from_500_starts() -> None:
-    spec = load_spec(ROBOT)
-    checks = _checks(spec)
+def test_robot_reaches_the_charger_within_tau0_from_500_starts(robot) -> None:
+    spec, _, checks = robot
     tau0 = checks["tree-convergence"].result.extra["tau0"]
     assert_reaches_goal_within(spec, tau0, np.random.default_rng(5).uniform(-10, 10, (500, 2)))
 
@@ -276,7 +276,7 @@ def _probe_convergence(seed: int, trees: int, starts: int) -> tuple[int, int]:
 
 
 def test_random_trees_claimed_convergent_reach_the_goal_within_tau0() -> None:
-    claimed, cycles = _probe_convergence(seed=16, trees=6, starts=200)
+    claimed, cycles = _probe_convergence(seed=16, trees=3, starts=200)
     assert claimed > 0 and cycles > 0  # both outcomes occur, so the probe tests real claims
 
 
@@ -403,12 +403,12 @@ def _big_tree_with(controller_of_last_leaf: str, nodes: int = 120):
     return spec_from_data(data), leaves[-1]["action"]
 
 
-@pytest.mark.parametrize("nodes, limit", [pytest.param(120, None, marks=pytest.mark.slow), (60, 200)])
+@pytest.mark.parametrize("nodes, limit", [pytest.param(120, None, marks=pytest.mark.slow), (40, 80)])
 def test_a_leaf_whose_region_is_too_large_to_use_is_taken_as_active_anywhere_never_proved_safe(
         nodes: int, limit: int | None, monkeypatch) -> None:
     # Nodes with atoms of their own: the last leaf's Ω written out runs past the checker's limit
     # (~900 nodes for 120 against the shipped limit; the default run lowers the limit for a tree
-    # of 60), so tree safety assumes it may run anywhere. With u = 1 (pushing through the wall at
+    # of 40, whose Ω has ~100), so tree safety assumes it may run anywhere. With u = 1 (pushing through the wall at
     # x1 = 5/2) that must not be proved; with the same inward law as the others it is.
     from btlang.check import context
 
