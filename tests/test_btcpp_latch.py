@@ -225,3 +225,18 @@ def test_a_latch_that_is_not_btlang_s_is_refused_where_it_differs(edit: str, at:
     with pytest.raises(SpecValidationError, match="not that latch") as err:
         _round_trip(tmp_path, xml.replace(edit, "", 1), _sidecar(spec))
     assert _located_at(err.value).startswith(at)
+
+
+def test_a_latch_condition_carrying_a_special_attribute_is_refused(tmp_path: Path) -> None:
+    # Port wiring of a latch condition to the entry of its own name is accepted (what --ports writes);
+    # a pre-condition such as _skipIf is a script BT.CPP runs, even when it is written like a port.
+    from btlang.errors import SpecValidationError
+    from test_interop import _sidecar
+
+    spec = load_spec(SPECS / "pendulum.yaml")
+    xml = to_btcpp_xml(spec, latch="tree", ports=True)
+    assert '<safety_inner y="{y}"' in xml
+    with pytest.raises(SpecValidationError, match="not that latch") as err:
+        _round_trip(tmp_path, xml.replace('<safety_inner y="{y}"', '<safety_inner _skipIf="{_skipIf}" y="{y}"', 1),
+                    _sidecar(spec))
+    assert _located_at(err.value).startswith("<safety_inner _skipIf")

@@ -27,6 +27,12 @@ def _initial(start: Any, leaf: str) -> str:
     return "auto" if body is not None and body.tag == "Fallback" else "inner"
 
 
+def _self_wired_port(key: str, value: str) -> bool:
+    """A port wired to the entry of its own name (``y="{y}"``); never a special attribute (``_skipIf``,
+    ``_while``, ...: BT.CPP reads those as scripts) or the node's name."""
+    return value == "{" + key + "}" and not key.startswith("_") and key not in ("name", "ID")
+
+
 def _first_difference(got: Any, want: Any, conditions: set[str]) -> Any | None:
     """The first element of ``got`` that is not as in ``want`` (None if the two agree). A latch
     condition may carry its ports wired to the entries of their own names, as ``--ports`` writes."""
@@ -34,7 +40,7 @@ def _first_difference(got: Any, want: Any, conditions: set[str]) -> Any | None:
         return got
     attrs = dict(got.attrs)
     if got.tag in conditions:
-        attrs = {k: v for k, v in attrs.items() if v != "{" + k + "}"}
+        attrs = {k: v for k, v in attrs.items() if not _self_wired_port(k, v)}
     if attrs != want.attrs or len(got.children) != len(want.children):
         return got
     for g, w in zip(got.children, want.children):
