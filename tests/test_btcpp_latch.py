@@ -240,3 +240,112 @@ def test_a_latch_condition_carrying_a_special_attribute_is_refused(tmp_path: Pat
         _round_trip(tmp_path, xml.replace('<safety_inner y="{y}"', '<safety_inner _skipIf="{_skipIf}" y="{y}"', 1),
                     _sidecar(spec))
     assert _located_at(err.value).startswith("<safety_inner _skipIf")
+
+
+# --- files that only look like btlang's latch --------------------------------------------------------
+TWO_SWITCHING = """btlang: 1
+system:
+  states: {x: {bounds: [-10, 10]}, y: {bounds: [-10, 10]}}
+  inputs: {u: {bounds: [-1, 1]}}
+  dynamics: {x: u, y: "0"}
+regions: {A_in: abs(x) <= 1, A_out: abs(x) <= 3, B_in: abs(y) <= 1, B_out: abs(y) <= 3}
+controllers: {c1: -x, c2: "0", c3: "1"}
+tree:
+  sequence:
+    - {action: a, controller: c1, success: {switching: {inner: A_in, outer: A_out, initial: inner}}, failure: x > 8}
+    - {action: b, controller: c2, success: {switching: {inner: B_in, outer: B_out, initial: auto}}}
+    - {action: c, controller: c3, success: x > 100}
+"""
+
+
+def _two_switching(tmp_path: Path, text: str = TWO_SWITCHING):  # type: ignore[no-untyped-def]
+    from test_interop import _sidecar
+
+    path = tmp_path / f"two{len(list(tmp_path.glob('two*.yaml')))}.yaml"
+    path.write_text(text)
+    spec = load_spec(path)
+    return spec, _sidecar(spec)
+
+
+def _in_a_subtree(xml: str) -> str:
+    head, rest = xml.split('<Script name="btlang_commit"', 1)
+    commit, tree = rest.split("\n", 1)
+    tree, tail = tree.split("    </ReactiveSequence>\n  </BehaviorTree>", 1)
+    return (f'{head}<Script name="btlang_commit"{commit}\n      <SubTree ID="inner"/>\n    </ReactiveSequence>\n'
+            f'  </BehaviorTree>\n  <BehaviorTree ID="inner">\n{tree}  </BehaviorTree>{tail}')
+
+
+def _no_latch_but_the_wrapper(xml: str) -> str:
+    return xml.replace('  <BehaviorTree ID="btlang">\n', '  <BehaviorTree ID="btlang">\n    <ReactiveSequence '
+                       'name="btlang_tick"><Script name="btlang_commit" code=""/>\n', 1).replace(
+        "  </BehaviorTree>", "    </ReactiveSequence>\n  </BehaviorTree>", 1)
+
+
+@pytest.mark.parametrize("case, message", [
+    ("a pre-condition on the wrapper", "carries _successIf"),
+    ("a latch for one of two switching leaves", "but not b's, whose sidecar region switches"),
+    ("a wrapper that latches nothing", "latches no memory bit"),
+    ("two instances' names swapped", "is named like the node type b"),
+    ("one class, two sidecar entries", "appears as a and as guard"),
+    ("a latched leaf inside a SubTree", "is inside SubTree inner"),
+    ("a leaf named like a latch condition", "is named like a condition the tree's latch reads"),
+    ("a start node whose leaf is no identifier", "its leaf name is not an identifier"),
+    ("a state's port wired to another state", "wires its port x to {y}"),
+    ("the bit port wired to another leaf's bit", "wires its port memory to {b_bit}"),
+])
+def test_a_file_that_only_looks_like_btlang_s_latch_is_refused(case: str, message: str, tmp_path: Path) -> None:
+    """Each of these imported as it stood would run differently in BT.CPP than the imported spec in
+    btlang (a root that succeeds without ticking, a bit never set, a class given another's regions, a bit
+    a SubTree's blackboard does not hold)."""
+    from btlang.errors import SpecValidationError
+
+    spec, sidecar = _two_switching(tmp_path)
+    xml = to_btcpp_xml(spec, latch="tree")
+    if case == "a pre-condition on the wrapper":
+        xml = xml.replace('<ReactiveSequence name="btlang_tick">', '<ReactiveSequence name="btlang_tick" _successIf="true">')
+    elif case == "a latch for one of two switching leaves":
+        only_a, _ = _two_switching(tmp_path, TWO_SWITCHING.replace("{switching: {inner: B_in, outer: B_out, initial: "
+                                                                   "auto}}", "B_in"))
+        xml = to_btcpp_xml(only_a, latch="tree")
+    elif case == "a wrapper that latches nothing":
+        none, _ = _two_switching(tmp_path, TWO_SWITCHING.replace("{switching: {inner: B_in, outer: B_out, initial: "
+                                                                 "auto}}", "B_in").replace(
+            "{switching: {inner: A_in, outer: A_out, initial: inner}}", "A_in"))
+        xml = _no_latch_but_the_wrapper(to_btcpp_xml(none))
+    elif case == "two instances' names swapped":
+        xml = xml.replace('<a name="a"', '<a name="B"').replace('<b name="b"', '<b name="a"').replace(
+            '<a name="B"', '<a name="b"')
+    elif case == "one class, two sidecar entries":
+        xml = xml.replace('<c name="c"', '<a name="guard"')
+        sidecar["leaves"]["guard"] = {"success": "x > 5", "controller": "c3"}
+    elif case == "a latched leaf inside a SubTree":
+        xml = _in_a_subtree(xml)
+    elif case == "a leaf named like a latch condition":
+        xml = xml.replace('<c name="c"', '<a_inner name="a_inner"')
+        sidecar["leaves"]["a_inner"] = {"kind": "condition", "success": "y >= 4"}
+    elif case == "a state's port wired to another state":
+        xml = xml.replace('<a name="a"', '<a name="a" x="{y}"')
+    elif case == "the bit port wired to another leaf's bit":
+        xml = xml.replace('<a name="a"', '<a name="a" memory="{b_bit}"')
+    else:
+        xml = xml.replace('<RunOnce name="a_start"', '<RunOnce name="a&quot;_start"')
+    with pytest.raises(SpecValidationError, match=message):
+        _round_trip(tmp_path, xml, sidecar)
+
+
+def test_the_two_leaf_latch_itself_imports(tmp_path: Path) -> None:
+    spec, sidecar = _two_switching(tmp_path)
+    back = load_spec(_round_trip(tmp_path, to_btcpp_xml(spec, latch="tree", ports=True), sidecar))
+    assert [leaf.name for leaf in back.leaves] == ["a", "b", "c"]
+    assert [getattr(leaf.success, "initial", None) for leaf in back.leaves] == ["inner", "auto", None]
+
+
+@pytest.mark.parametrize("state", ["memory", "name", "ID", "_skipIf"])
+def test_a_state_whose_port_would_be_read_as_something_else_is_refused_at_export(state: str, tmp_path: Path) -> None:
+    import re
+
+    from btlang.errors import BtlangError
+
+    spec, _ = _two_switching(tmp_path, re.sub(r"\by\b", state, TWO_SWITCHING))
+    with pytest.raises(BtlangError, match=f"state or input {state} would be a port"):
+        to_btcpp_xml(spec, latch="tree", ports=True)

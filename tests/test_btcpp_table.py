@@ -158,9 +158,10 @@ ATTRIBUTE_PROBES: dict[tuple[str, str], list[Probe]] = {
                                           for a in ("_fullpath", "_uid")],
     ("`_fullpath`, `_uid`", "other nodes"): [
         (_doc(f'<ReactiveSequence _uid="1"><Go _uid="2" _fullpath="T/Go"/>{OK}</ReactiveSequence>', A),
-         lambda got: got.todo == ["Go (ports: _uid=2, _fullpath=T/Go)"])],
+         lambda got: got.todo == ["Go (ports: _uid=2, _fullpath=T/Go)"] and got.ports == ["Go: ports: _uid=2, _fullpath=T/Go"])],
     ('`port="value"`, `"{entry}"`', "a leaf"): [
-        (_doc('<Go goal="{g}" speed="1"/>', A), lambda got: got.todo == ["Go (ports: goal={g}, speed=1)"])],
+        (_doc('<Go goal="{g}" speed="1"/>', A), lambda got: got.todo == ["Go (ports: goal={g}, speed=1)"]
+         and got.ports == ["Go: ports: goal={g}, speed=1"])],
     **{(f"`{a}`", "any node"): [(_doc(f'<ReactiveSequence><AlwaysSuccess {a}="flag"/></ReactiveSequence>'), a)]
        for a in ("_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure", "_onHalted", "_post")},
 }

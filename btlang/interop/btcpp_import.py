@@ -26,6 +26,7 @@ import yaml
 
 from btlang.errors import Location, SpecSyntaxError, SpecValidationError
 from btlang.interop.btcpp_latch import read_latch
+from btlang.interop.btcpp_xml import latch_conditions
 from btlang.interop.btcpp_parse import MAX_DEPTH, MAX_XML_BYTES, Element, location, parse_xml
 
 MAX_NODES = 20_000
@@ -94,6 +95,7 @@ class Imported:
     todo: list[str]
     cut: list[str] = field(default_factory=list)  # with --partial: what was left out, located, and why
     part: Element | None = None  # with --partial: the XML element the tree translates
+    ports: list[str] = field(default_factory=list)  # leaves' port attributes, which btlang does not wire
 
 
 class _Importer:
@@ -107,6 +109,11 @@ class _Importer:
         self.next_suffix: dict[str, int] = {}
         self.todo: list[str] = []
         self.latched: dict[str, str] = {}   # leaves whose memory bit the tree latches: their start values
+        self.latch_ids: set[str] = set()    # all of them, kept as the leaves are found
+        self.latch_initial: dict[str, str] = {}
+        self.leaf_ids: set[str] = set()     # the IDs of the file's leaves (set as they are found)
+        self.ports: list[str] = []
+        self.entries: dict[tuple[str, tuple[tuple[str, str], ...]], tuple[str, Any]] = {}  # (ID, ports) -> entry
         self.count = 0
         if root.tag != "root":
             raise self._error(root, f"the document element is <{root.tag}>; a BT.CPP file starts with <root>")
@@ -206,11 +213,66 @@ class _Importer:
         if tag in ("AlwaysSuccess", "AlwaysFailure"):
             name = self._name(e, tag)
             return {"condition": name, "success": "true" if tag == "AlwaysSuccess" else "false"}
-        return self._leaf(e, tag, kind_hint)
+        return self._leaf(e, tag, kind_hint, path)
 
-    def _leaf(self, e: Element, node_id: str, kind_hint: str | None) -> dict[str, Any]:
+    def _same_class_same_entry(self, e: Element, node_id: str, ports: dict[str, str], entry: str) -> None:
+        """BT.CPP runs one registered class per node ID: instances of it with the same ports behave
+        alike, so the sidecar may not give them different regions; and an instance named like another
+        node type would take that type's sidecar entry."""
+        instance = e.attrs.get("name")
+        if instance is not None and instance != node_id and (instance in self.kinds or instance in self.leaf_ids):
+            raise self._error(e, f"<{node_id} name=\"{_printable(instance)}\"> is named like the node type "
+                                 f"{_printable(instance)}: the sidecar's entry for that name would describe another "
+                                 "class", "rename the instance")
+        key = (node_id, tuple(sorted(ports.items())))
+        seen = self.entries.setdefault(key, (entry, self.leaf_specs.get(entry)))
+        if seen[1] is not self.leaf_specs.get(entry):
+            raise self._error(e, f"<{node_id}> appears as {seen[0]} and as {entry}, with the same ports but different "
+                                 "sidecar entries: BT.CPP runs the same class for both", "give both one entry, under "
+                                 f"{node_id}")
+
+    def _ports_read_their_own_entries(self, e: Element, node_id: str, ports: dict[str, str]) -> None:
+        """A port named like one of the sidecar's states or inputs (or the memory bit) must be wired to
+        the entry of that name: wired elsewhere, BT.CPP's node reads another value than the leaf's regions."""
+        system = self.sidecar.get("system") or {}
+        own = {str(n): "{" + str(n) + "}" for key in ("states", "inputs") for n in (system.get(key) or {})}
+        own["memory"] = "{" + f"{node_id}_bit" + "}"
+        for port, value in ports.items():
+            if port in own and value != own[port]:
+                raise self._error(e, f"<{node_id}> wires its port {_printable(port)} to {_printable(value)}: BT.CPP's "
+                                     f"node would read that where the imported leaf reads {own[port][1:-1]}",
+                                  f"write {port}=\"{own[port]}\", or leave the port out (its default is that entry)")
+
+    def _latched_leaf(self, e: Element, name: str, node_id: str, given: dict[str, Any], path: tuple[str, ...]) -> str | None:
+        """The start value of the leaf's bit if the tree latches it (None if not); refuses what the latch
+        and this leaf cannot both mean."""
+        if not self.latch_ids:
+            return None
+        conditions = {c for leaf in self.latch_ids for c in latch_conditions(leaf)}
+        if name in conditions or node_id in conditions:
+            raise self._error(e, f"<{node_id}> is named like a condition the tree's latch reads", "rename the leaf")
+        success = given.get("success")
+        switching = success.get("switching") if isinstance(success, dict) else None
+        if node_id not in self.latch_ids:
+            if switching is not None:
+                raise self._error(e, f"the tree latches memory bits, but not {node_id}'s, whose sidecar region "
+                                     "switches: its bit would never be set in BT.CPP", "export the spec again")
+            return None
+        if len(path) > 1:   # the latch writes the root blackboard; a SubTree has a blackboard of its own
+            raise self._error(e, f"<{node_id}> is inside SubTree {path[-1]}, whose blackboard does not hold the bit "
+                                 "the tree latches", "export the spec again")
+        initial = self.latched.pop(node_id, None) or self.latch_initial[node_id]
+        if "success" in given and (not isinstance(switching, dict) or switching.get("initial", "inner") != initial):
+            raise self._error(e, f"the tree latches {node_id}'s memory bit starting {initial}, but the sidecar "
+                                 "does not give it a switching success with that initial value: BT.CPP and the "
+                                 "imported spec would switch differently",
+                              f"success: {{switching: {{inner: ..., outer: ..., initial: {initial}}}}}")
+        return initial
+
+    def _leaf(self, e: Element, node_id: str, kind_hint: str | None, path: tuple[str, ...] = ()) -> dict[str, Any]:
         name = self._name(e, node_id)
-        given = self.leaf_specs.get(name) or self.leaf_specs.get(node_id) or {}
+        entry = name if name in self.leaf_specs else node_id
+        given = self.leaf_specs.get(entry) or {}
         declared = given.get("kind") or ("action" if "controller" in given else None)
         if kind_hint is None and declared is None:
             # BT.CPP learns a leaf's kind from its registered C++ class; the file alone does not
@@ -226,21 +288,20 @@ class _Importer:
         kind = kind_hint or declared
         out: dict[str, Any] = {kind: name}
         ports = {k: v for k, v in e.attrs.items() if k not in ("name", "ID")}
+        self._same_class_same_entry(e, node_id, ports, entry)
+        self._ports_read_their_own_entries(e, node_id, ports)
+        self.leaf_ids.add(node_id)
         if kind == "action":
             out["controller"] = given.get("controller", f"TODO_{name}_controller")
         out["success"] = given.get("success", "TODO")
         if kind == "action" and given.get("failure") is not None:
             out["failure"] = given["failure"]
         notes = [f"ports: {', '.join(f'{k}={v}' for k, v in ports.items())}"] if ports else []
-        if node_id in self.latched:
-            initial = self.latched.pop(node_id)
+        if ports:
+            self.ports.append(f"{name}: {notes[0]}")
+        initial = self._latched_leaf(e, name, node_id, given, path)
+        if initial is not None:
             notes.append(f"switching success, initial {initial}: the tree latches its bit")
-            switching = given.get("success", {}).get("switching") if isinstance(given.get("success"), dict) else None
-            if "success" in given and (not isinstance(switching, dict) or switching.get("initial", "inner") != initial):
-                raise self._error(e, f"the tree latches {node_id}'s memory bit starting {initial}, but the sidecar "
-                                     "does not give it a switching success with that initial value: BT.CPP and the "
-                                     "imported spec would switch differently",
-                                  f"success: {{switching: {{inner: ..., outer: ..., initial: {initial}}}}}")
         if "success" not in given:
             self.todo.append(name + (f" ({'; '.join(notes)})" if notes else ""))
         return out
@@ -297,6 +358,7 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, parti
     latch = read_latch(importer, part)
     if latch is not None:
         part, importer.latched = latch
+        importer.latch_ids, importer.latch_initial = set(importer.latched), dict(importer.latched)
     if partial:
         from btlang.interop.btcpp_partial import largest_translatable
 
@@ -320,7 +382,7 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, parti
     data["tree"] = tree
     if sidecar.get("guarantees"):
         data["guarantees"] = sidecar["guarantees"]
-    return Imported(data, importer.todo, cut, part)
+    return Imported(data, importer.todo, cut, part, importer.ports)
 
 
 def _controllers_used(node: dict[str, Any]) -> list[str]:
@@ -373,5 +435,9 @@ def to_yaml(imported: Imported, source: str) -> str:
     if imported.todo:
         header.append("# TODO: give these leaves their regions and controllers (btlang check reports each TODO):")
         header += [f"#   {_printable(t, 400)}" for t in imported.todo]
+    if imported.ports:
+        header.append("# PORTS on the file's leaves (btlang's leaves read the state itself): check that the regions "
+                      "agree with what they wire")
+        header += [f"#   {_printable(t, 400)}" for t in imported.ports]
     body = yaml.safe_dump(imported.data, sort_keys=False, allow_unicode=True, width=100)
     return "\n".join(header) + "\n" + body

@@ -11,12 +11,14 @@ first node that differs.
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from btlang.interop.btcpp_parse import parse_xml
 from btlang.interop.btcpp_xml import bit_key, latch_conditions, latch_lines
 
 LATCH_ROOT = "btlang_tick"
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def _initial(start: Any, leaf: str) -> str:
@@ -56,12 +58,23 @@ def read_latch(importer: Any, root: Any) -> tuple[Any, dict[str, str]] | None:
     exactly raises the importer's located error at the node that differs."""
     if root.tag != "ReactiveSequence" or root.attrs.get("name") != LATCH_ROOT:
         return None
+    hint = "export the spec again, or let the host latch the bits (the export's default)"
+    if root.attrs != {"name": LATCH_ROOT}:
+        extra = next(k for k in root.attrs if k != "name")
+        raise importer._error(root, f"<ReactiveSequence name=\"{LATCH_ROOT}\"> carries {extra}: btlang's latch has "
+                                    "only its name (a pre- or post-condition there would change every tick)", hint)
     latched = []
     for child in root.children[:-1]:
         name = child.attrs.get("name", "")
         if child.tag == "RunOnce" and name.endswith("_start"):
             leaf = name[: -len("_start")]
+            if not _IDENTIFIER.fullmatch(leaf):
+                raise importer._error(child, f"<RunOnce name=\"{name[:80]}\"> is not a latch btlang writes: "
+                                             "its leaf name is not an identifier", hint)
             latched.append((leaf, _initial(child, leaf)))
+    if not latched:
+        raise importer._error(root, f"<ReactiveSequence name=\"{LATCH_ROOT}\"> latches no memory bit: btlang writes "
+                                    "it only around a tree with switching leaves", hint)
     expected = parse_xml("<latch>" + "".join(latch_lines(latched, 0)) + "</latch>", "<btlang latch>").children
     conditions = {node for leaf, _ in latched for node in latch_conditions(leaf)}
     why = (f"it is under {LATCH_ROOT}, where btlang's export latches memory bits, but it is not that latch: "
@@ -69,10 +82,8 @@ def read_latch(importer: Any, root: Any) -> tuple[Any, dict[str, str]] | None:
     for got, want in zip(root.children[:-1], expected):
         differs = _first_difference(got, want, conditions)
         if differs is not None:
-            raise importer._error(differs, f"<{differs.tag}> is not translated: {why}",
-                                  "export the spec again, or let the host latch the bits (the export's default)")
+            raise importer._error(differs, f"<{differs.tag}> is not translated: {why}", hint)
     if len(root.children) != len(expected) + 1:
         at = root.children[len(expected)] if len(root.children) > len(expected) + 1 else root
-        raise importer._error(at, f"<{at.tag}> is not translated: {why}",
-                              "export the spec again, or let the host latch the bits (the export's default)")
+        raise importer._error(at, f"<{at.tag}> is not translated: {why}", hint)
     return root.children[-1], dict(latched)

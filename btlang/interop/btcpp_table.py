@@ -63,7 +63,8 @@ UNKNOWN_CONTROL_WHY = "a control node btlang does not know; only ReactiveSequenc
 PRE_POST_WHY = "btlang has no blackboard, so it would import a tree that does something else"
 REMAP_WHY = "remapping wires blackboard entries, which btlang's leaves do not read (they read the state)"
 INCLUDE_WHY = "<include> is not followed: import each file, or put the trees in one file"
-LISTED = "listed next to the leaf in the written spec's TODO comment"
+LISTED = ("listed in the written spec's comments (next to the leaf's TODO, and under PORTS); a port named like a "
+          "state, an input or memory must read the entry of its own name, else it is refused")
 PRE_POST_BTCPP = {"_skipIf": "returns SKIPPED, not ticking the node, if a script is true",
                   "_successIf": "returns SUCCESS, not ticking the node, if a script is true",
                   "_failureIf": "returns FAILURE, not ticking the node, if a script is true",

@@ -208,6 +208,12 @@ def to_btcpp_xml(spec: Spec, latch: Literal["host", "tree"] = "host", ports: boo
     taken = [leaf.name for leaf in spec.leaves if leaf.name in BTCPP_BUILTINS]
     if taken:
         raise BtlangError(f"leaf {taken[0]} has the name of a BehaviorTree.CPP built-in node: rename it to export")
+    # States and inputs become port names: BT.CPP reads name and ID itself, attributes that start with
+    # "_" as pre/post-conditions, and "memory" is a switching leaf's bit port.
+    reserved = [n for n in (*spec.states, *spec.inputs) if n in ("name", "ID", "memory") or n.startswith("_")]
+    if reserved:
+        raise BtlangError(f"state or input {reserved[0]} would be a port named like what BT.CPP or the bit port "
+                          "reads (name, ID, memory, or a leading _): rename it to export")
     clash = [n for n in added if n in names]
     if clash:
         raise BtlangError(f"leaf {clash[0]} has the name of a latch condition the tree needs: rename it, or export "
