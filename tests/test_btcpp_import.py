@@ -155,3 +155,42 @@ def test_export_refuses_a_leaf_named_like_a_btcpp_built_in(name: str, tmp_path: 
                 io.StringIO(), err) == 2
     assert f"leaf {name} has the name of a BehaviorTree.CPP built-in node" in err.getvalue()
     assert not (tmp_path / "t.xml").exists()
+
+
+# --- what two parsers, or one class and two names, would read differently -----------------------------
+def test_an_instance_named_like_another_node_type_is_refused_wherever_the_type_appears(tmp_path: Path) -> None:
+    # BT.CPP runs class A for <A name="B"/>; the sidecar's entry B describes class B. Before or after
+    # B's own node, and also when the name becomes B's only once made an identifier.
+    side = tmp_path / "side.yaml"
+    side.write_text(yaml.safe_dump({"leaves": {"A": {"kind": "condition", "success": "true"},
+                                               "B": {"kind": "condition", "success": "false"},
+                                               "B_x": {"kind": "condition", "success": "false"}}}))
+    for body, clash in [('<ReactiveFallback><A name="B"/><B/></ReactiveFallback>', "B"),
+                        ('<ReactiveFallback><B/><A name="B"/></ReactiveFallback>', "B"),
+                        ('<ReactiveFallback><A name="B.x"/><B_x/></ReactiveFallback>', "B_x")]:
+        with pytest.raises(SpecValidationError, match=f"is named like the node type {clash}"):
+            import_btcpp(_xml(tmp_path, body, model=""), side)
+
+
+def test_a_literal_tab_or_line_break_in_an_attribute_value_is_refused(tmp_path: Path) -> None:
+    # expat reads it as a space, BT.CPP's tinyxml2 as written: the two would name different trees.
+    for value in ("M\tN", "M\nN"):
+        path = tmp_path / "t.xml"
+        path.write_text(f'<root BTCPP_format="4" main_tree_to_execute="M N">\n  <BehaviorTree ID="{value}">'
+                        '<AlwaysSuccess/></BehaviorTree>\n</root>\n')
+        with pytest.raises(SpecSyntaxError, match="literal tab or line break") as err:
+            import_btcpp(path)
+        assert err.value.location.line == 2
+    path.write_text('<root BTCPP_format="4">\n  <BehaviorTree ID="M&#9;N"><AlwaysSuccess/></BehaviorTree>\n</root>\n')
+    assert import_btcpp(path).data["tree"] == {"condition": "AlwaysSuccess", "success": "true"}
+
+
+def test_a_sidecar_system_that_is_not_one_is_a_located_error(tmp_path: Path) -> None:
+    xml = _xml(tmp_path, "<Go/>")
+    for system, message in [("{states: 5}", "system.states: Input should be a valid dictionary"),
+                            ("{inputs: true}", "missing key 'states'")]:
+        side = tmp_path / "side.yaml"
+        side.write_text(f"system: {system}\n")
+        with pytest.raises(SpecValidationError, match=re.escape(message)) as err:
+            import_btcpp(xml, side)
+        assert err.value.location.file == str(side) and err.value.location.line == 1

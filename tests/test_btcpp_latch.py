@@ -349,3 +349,16 @@ def test_a_state_whose_port_would_be_read_as_something_else_is_refused_at_export
     spec, _ = _two_switching(tmp_path, re.sub(r"\by\b", state, TWO_SWITCHING))
     with pytest.raises(BtlangError, match=f"state or input {state} would be a port"):
         to_btcpp_xml(spec, latch="tree", ports=True)
+
+
+def test_partial_on_a_tree_latched_file_is_refused(tmp_path: Path) -> None:
+    # btlang's own export never holds a node it refuses; a --partial search inside one could keep a
+    # latched leaf away from its bit (in a SubTree whose port remap points elsewhere).
+    from btlang.errors import SpecValidationError
+    from btlang.interop.btcpp_import import import_btcpp
+
+    spec, _ = _two_switching(tmp_path)
+    path = tmp_path / "tree.xml"
+    path.write_text(to_btcpp_xml(spec, latch="tree"))
+    with pytest.raises(SpecValidationError, match="imports whole or not at all"):
+        import_btcpp(path, partial=True)

@@ -131,10 +131,11 @@ ATTRIBUTE_PROBES: dict[tuple[str, str], list[Probe]] = {
     ("`main_tree_to_execute` naming no tree", "<root>"): [(_doc(OK, root='main_tree_to_execute="U"'),
                                                            'main_tree_to_execute="U"')],
     ('`<include path="…"/>`', "<root>"): [(_doc(OK, extra='<include path="other.xml"/>'), "<include>")],
-    ("`ID`", "<BehaviorTree>"): [('<root BTCPP_format="4" main_tree_to_execute="T">\n  <BehaviorTree>\n    <Go/>\n'
-                                  "  </BehaviorTree>\n"
-                                  f'  <BehaviorTree ID="T"><SubTree ID="MainTree"/></BehaviorTree><TreeNodesModel>{A}'
-                                  '</TreeNodesModel>\n</root>', _has(action="Go"))],
+    ("`ID`", "<BehaviorTree>"): [(_doc('<SubTree ID="S"/>'), _has(condition="AlwaysSuccess", success="true"))],
+    ("no `ID`, other elements in the file", "<BehaviorTree>"): [('<root BTCPP_format="4" main_tree_to_execute="T">\n  <BehaviorTree>\n    <Go/>\n'
+                                     "  </BehaviorTree>\n"
+                                     f'  <BehaviorTree ID="T"><SubTree ID="MainTree"/></BehaviorTree><TreeNodesModel>{A}'
+                                     '</TreeNodesModel>\n</root>', "without an ID")],
     ("`ID`", "<Action>"): [(_doc('<Action ID="Go"/>'), _has(action="Go")),
                            (_doc('<Action ID="Go"/>', A), ("same", _doc(GO, A)))],
     ("`ID`", "<Condition>"): [(_doc('<Condition ID="Go"/>'), _has(condition="Go"))],
@@ -227,7 +228,7 @@ def test_real_bt_cpp_builds_the_probes_and_does_what_the_table_says_it_does() ->
             factory.create_tree_from_text(xml)
     for key in [("no `main_tree_to_execute`, several trees", "<root>"),
                 ("`main_tree_to_execute` naming no tree", "<root>"),
-                ("`ID`", "<BehaviorTree>")]:
+                ("no `ID`, other elements in the file", "<BehaviorTree>")]:
         for xml in builds[key]:
             with pytest.raises(RuntimeError):
                 factory.create_tree_from_text(xml)

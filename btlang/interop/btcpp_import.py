@@ -25,9 +25,8 @@ from typing import Any
 import yaml
 
 from btlang.errors import Location, SpecSyntaxError, SpecValidationError
-from btlang.interop.btcpp_latch import read_latch
-from btlang.interop.btcpp_xml import latch_conditions
-from btlang.interop.btcpp_parse import MAX_DEPTH, MAX_XML_BYTES, Element, location, parse_xml
+from btlang.interop.btcpp_latch import latched_leaf, ports_read_their_own_entries, read_latch
+from btlang.interop.btcpp_parse import MAX_DEPTH, MAX_XML_BYTES, Element, location, parse_xml, printable
 
 MAX_NODES = 20_000
 
@@ -111,7 +110,7 @@ class _Importer:
         self.latched: dict[str, str] = {}   # leaves whose memory bit the tree latches: their start values
         self.latch_ids: set[str] = set()    # all of them, kept as the leaves are found
         self.latch_initial: dict[str, str] = {}
-        self.leaf_ids: set[str] = set()     # the IDs of the file's leaves (set as they are found)
+        self.node_ids: set[str] = set(_node_ids(root))   # every node type the file names, in any tree or model
         self.ports: list[str] = []
         self.entries: dict[tuple[str, tuple[tuple[str, str], ...]], tuple[str, Any]] = {}  # (ID, ports) -> entry
         self.count = 0
@@ -122,6 +121,9 @@ class _Importer:
             raise self._error(root, f"BTCPP_format=\"{fmt}\": only version 4 files are read")
         for child in root.children:
             if child.tag == "BehaviorTree":
+                if "ID" not in child.attrs and len(root.children) > 1:
+                    raise self._error(child, "a <BehaviorTree> without an ID, in a file with other elements: BT.CPP "
+                                             "refuses it", "give it ID=\"MainTree\"")
                 tree_id = child.attrs.get("ID", "MainTree")
                 self.trees[tree_id] = child
             elif child.tag == "TreeNodesModel":
@@ -160,7 +162,7 @@ class _Importer:
     def convert(self, e: Element, path: tuple[str, ...] = ()) -> dict[str, Any]:
         conditions = [a for a in e.attrs if a in PRE_POST]
         if conditions:
-            raise self._error(e, f"<{e.tag}> has the pre/post-condition {conditions[0]}=\"{_printable(e.attrs[conditions[0]])}\", "
+            raise self._error(e, f"<{e.tag}> has the pre/post-condition {conditions[0]}=\"{printable(e.attrs[conditions[0]])}\", "
                                  "which BT.CPP runs as a script over its blackboard: btlang has no blackboard, so it "
                                  "would import a tree that does something else", "remove it, or write the condition "
                                  "into the leaves' regions (a condition leaf before it)")
@@ -220,9 +222,10 @@ class _Importer:
         alike, so the sidecar may not give them different regions; and an instance named like another
         node type would take that type's sidecar entry."""
         instance = e.attrs.get("name")
-        if instance is not None and instance != node_id and (instance in self.kinds or instance in self.leaf_ids):
-            raise self._error(e, f"<{node_id} name=\"{_printable(instance)}\"> is named like the node type "
-                                 f"{_printable(instance)}: the sidecar's entry for that name would describe another "
+        clash = sorted({instance, _identifier(instance)} & (self.node_ids - {node_id})) if instance is not None else []
+        if clash:
+            raise self._error(e, f"<{node_id} name=\"{printable(instance)}\"> is named like the node type "
+                                 f"{printable(clash[0])}: the sidecar's entry for that name would describe another "
                                  "class", "rename the instance")
         key = (node_id, tuple(sorted(ports.items())))
         seen = self.entries.setdefault(key, (entry, self.leaf_specs.get(entry)))
@@ -230,44 +233,6 @@ class _Importer:
             raise self._error(e, f"<{node_id}> appears as {seen[0]} and as {entry}, with the same ports but different "
                                  "sidecar entries: BT.CPP runs the same class for both", "give both one entry, under "
                                  f"{node_id}")
-
-    def _ports_read_their_own_entries(self, e: Element, node_id: str, ports: dict[str, str]) -> None:
-        """A port named like one of the sidecar's states or inputs (or the memory bit) must be wired to
-        the entry of that name: wired elsewhere, BT.CPP's node reads another value than the leaf's regions."""
-        system = self.sidecar.get("system") or {}
-        own = {str(n): "{" + str(n) + "}" for key in ("states", "inputs") for n in (system.get(key) or {})}
-        own["memory"] = "{" + f"{node_id}_bit" + "}"
-        for port, value in ports.items():
-            if port in own and value != own[port]:
-                raise self._error(e, f"<{node_id}> wires its port {_printable(port)} to {_printable(value)}: BT.CPP's "
-                                     f"node would read that where the imported leaf reads {own[port][1:-1]}",
-                                  f"write {port}=\"{own[port]}\", or leave the port out (its default is that entry)")
-
-    def _latched_leaf(self, e: Element, name: str, node_id: str, given: dict[str, Any], path: tuple[str, ...]) -> str | None:
-        """The start value of the leaf's bit if the tree latches it (None if not); refuses what the latch
-        and this leaf cannot both mean."""
-        if not self.latch_ids:
-            return None
-        conditions = {c for leaf in self.latch_ids for c in latch_conditions(leaf)}
-        if name in conditions or node_id in conditions:
-            raise self._error(e, f"<{node_id}> is named like a condition the tree's latch reads", "rename the leaf")
-        success = given.get("success")
-        switching = success.get("switching") if isinstance(success, dict) else None
-        if node_id not in self.latch_ids:
-            if switching is not None:
-                raise self._error(e, f"the tree latches memory bits, but not {node_id}'s, whose sidecar region "
-                                     "switches: its bit would never be set in BT.CPP", "export the spec again")
-            return None
-        if len(path) > 1:   # the latch writes the root blackboard; a SubTree has a blackboard of its own
-            raise self._error(e, f"<{node_id}> is inside SubTree {path[-1]}, whose blackboard does not hold the bit "
-                                 "the tree latches", "export the spec again")
-        initial = self.latched.pop(node_id, None) or self.latch_initial[node_id]
-        if "success" in given and (not isinstance(switching, dict) or switching.get("initial", "inner") != initial):
-            raise self._error(e, f"the tree latches {node_id}'s memory bit starting {initial}, but the sidecar "
-                                 "does not give it a switching success with that initial value: BT.CPP and the "
-                                 "imported spec would switch differently",
-                              f"success: {{switching: {{inner: ..., outer: ..., initial: {initial}}}}}")
-        return initial
 
     def _leaf(self, e: Element, node_id: str, kind_hint: str | None, path: tuple[str, ...] = ()) -> dict[str, Any]:
         name = self._name(e, node_id)
@@ -289,8 +254,7 @@ class _Importer:
         out: dict[str, Any] = {kind: name}
         ports = {k: v for k, v in e.attrs.items() if k not in ("name", "ID")}
         self._same_class_same_entry(e, node_id, ports, entry)
-        self._ports_read_their_own_entries(e, node_id, ports)
-        self.leaf_ids.add(node_id)
+        ports_read_their_own_entries(self, e, node_id, ports)
         if kind == "action":
             out["controller"] = given.get("controller", f"TODO_{name}_controller")
         out["success"] = given.get("success", "TODO")
@@ -299,7 +263,7 @@ class _Importer:
         notes = [f"ports: {', '.join(f'{k}={v}' for k, v in ports.items())}"] if ports else []
         if ports:
             self.ports.append(f"{name}: {notes[0]}")
-        initial = self._latched_leaf(e, name, node_id, given, path)
+        initial = latched_leaf(self, e, name, node_id, given, path)
         if initial is not None:
             notes.append(f"switching success, initial {initial}: the tree latches its bit")
         if "success" not in given:
@@ -333,11 +297,11 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, parti
     text = _read_limited(p)
     sidecar: dict[str, Any] = {}
     if sidecar_path is not None:
-        from btlang.lang.loader import parse_yaml
+        from btlang.lang.loader import parse_yaml, validate_data
 
         sp_ = Path(sidecar_path)
         try:
-            loaded, _ = parse_yaml(_read_limited(sp_), str(sp_))
+            loaded, smap = parse_yaml(_read_limited(sp_), str(sp_))
         except (OSError, UnicodeDecodeError) as err:
             raise SpecSyntaxError(f"cannot read {sp_} ({err})", Location(str(sp_), None, None, None)) from None
         if not isinstance(loaded, dict):
@@ -348,6 +312,10 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, parti
                 raise SpecValidationError(f"the sidecar's {key} must be a mapping, as in a spec",
                                           Location(str(sp_), None, None, None))
         _leaf_specs(loaded.get("leaves"), str(sp_))
+        if loaded.get("system") is not None:   # the spec's own validation, located in the sidecar
+            validate_data({"btlang": 1, **{k: loaded[k] for k in ("system", "regions", "controllers", "guarantees")
+                                           if loaded.get(k) is not None},
+                           "tree": {"condition": "sidecar", "success": "true"}}, smap)
         sidecar = loaded
     importer = _Importer(parse_xml(text, str(p)), str(p), text, sidecar, main_tree)
     body = importer.main.children
@@ -356,6 +324,9 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, parti
     cut: list[str] = []
     part = body[0]
     latch = read_latch(importer, part)
+    if latch is not None and partial:
+        raise importer._error(part, "--partial on a tree btlang exported with its latch: such a file imports whole "
+                                    "or not at all", "import it without --partial")
     if latch is not None:
         part, importer.latched = latch
         importer.latch_ids, importer.latch_initial = set(importer.latched), dict(importer.latched)
@@ -385,6 +356,16 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, parti
     return Imported(data, importer.todo, cut, part, importer.ports)
 
 
+def _node_ids(root: Element) -> list[str]:
+    """The node types a file names: its elements' tags, the IDs of the explicit notation and the model's."""
+    out, stack = [], [root]
+    while stack:
+        e = stack.pop()
+        out.append(e.attrs["ID"] if "ID" in e.attrs and e.tag != "BehaviorTree" else e.tag)
+        stack += e.children
+    return out
+
+
 def _controllers_used(node: dict[str, Any]) -> list[str]:
     out: list[str] = []
     for kind in ("sequence", "fallback"):
@@ -393,12 +374,6 @@ def _controllers_used(node: dict[str, Any]) -> list[str]:
     if "controller" in node and node["controller"] not in out:
         out.append(node["controller"])
     return out
-
-
-def _printable(text: str, limit: int = 120) -> str:
-    """Text from the XML for a one-line comment or message: control characters (a newline would end
-    the comment and start YAML of the file author's choice) shown escaped, and cut short."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text)[:limit])
 
 
 def _leaf_specs(leaves: Any, file: str) -> dict[str, dict[str, Any]]:
@@ -412,32 +387,32 @@ def _leaf_specs(leaves: Any, file: str) -> dict[str, dict[str, Any]]:
                                   "controller}", where)
     for name, spec in leaves.items():
         if not isinstance(spec, dict):
-            raise SpecValidationError(f"the sidecar's leaf {_printable(name)} must be a mapping, e.g. "
+            raise SpecValidationError(f"the sidecar's leaf {printable(name)} must be a mapping, e.g. "
                                       "{success: 'x > 0', controller: go}", where)
         for key, value in spec.items():
             region = key in ("success", "failure") and isinstance(value, str | int | float | dict)
             kind = key == "kind" and value in ("action", "condition")
             if not (region or kind or (key == "controller" and isinstance(value, str))):
-                raise SpecValidationError(f"the sidecar's leaf {_printable(name)}: {_printable(key)} must be success or "
+                raise SpecValidationError(f"the sidecar's leaf {printable(name)}: {printable(key)} must be success or "
                                           "failure (a region, as in a spec), controller (a name) or kind (action "
                                           "or condition)", where)
         if spec.get("kind") == "condition" and "controller" in spec:
-            raise SpecValidationError(f"the sidecar's leaf {_printable(name)} is a condition with a controller: "
+            raise SpecValidationError(f"the sidecar's leaf {printable(name)} is a condition with a controller: "
                                       "conditions do not act", where)
     return leaves
 
 
 def to_yaml(imported: Imported, source: str) -> str:
-    header = [f"# imported by btlang from {_printable(source, 400)}"]
+    header = [f"# imported by btlang from {printable(source, 400)}"]
     if imported.cut:
         header.append("# PARTIAL: only the largest part btlang translates exactly; left out (line:column, why):")
-        header += [f"#   {_printable(c, 400)}" for c in imported.cut]
+        header += [f"#   {printable(c, 400)}" for c in imported.cut]
     if imported.todo:
         header.append("# TODO: give these leaves their regions and controllers (btlang check reports each TODO):")
-        header += [f"#   {_printable(t, 400)}" for t in imported.todo]
+        header += [f"#   {printable(t, 400)}" for t in imported.todo]
     if imported.ports:
         header.append("# PORTS on the file's leaves (btlang's leaves read the state itself): check that the regions "
                       "agree with what they wire")
-        header += [f"#   {_printable(t, 400)}" for t in imported.ports]
+        header += [f"#   {printable(t, 400)}" for t in imported.ports]
     body = yaml.safe_dump(imported.data, sort_keys=False, allow_unicode=True, width=100)
     return "\n".join(header) + "\n" + body

@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from btlang.interop.btcpp_parse import parse_xml
+from btlang.interop.btcpp_parse import parse_xml, printable
 from btlang.interop.btcpp_xml import bit_key, latch_conditions, latch_lines
 
 LATCH_ROOT = "btlang_tick"
@@ -87,3 +87,45 @@ def read_latch(importer: Any, root: Any) -> tuple[Any, dict[str, str]] | None:
         at = root.children[len(expected)] if len(root.children) > len(expected) + 1 else root
         raise importer._error(at, f"<{at.tag}> is not translated: {why}", hint)
     return root.children[-1], dict(latched)
+
+
+def ports_read_their_own_entries(importer: Any, e: Any, node_id: str, ports: dict[str, str]) -> None:
+    """A port named like one of the sidecar's states or inputs (or the memory bit) must be wired to
+    the entry of that name: wired elsewhere, BT.CPP's node reads another value than the leaf's regions."""
+    system = importer.sidecar.get("system") or {}
+    own = {str(n): "{" + str(n) + "}" for key in ("states", "inputs")
+           for n in (system.get(key) if isinstance(system.get(key), dict) else {})}
+    own["memory"] = "{" + f"{node_id}_bit" + "}"
+    for port, value in ports.items():
+        if port in own and value != own[port]:
+            raise importer._error(e, f"<{node_id}> wires its port {printable(port)} to {printable(value)}: BT.CPP's "
+                                     f"node would read that where the imported leaf reads {own[port][1:-1]}",
+                                  f"write {port}=\"{own[port]}\", or leave the port out (its default is that entry)")
+
+
+def latched_leaf(importer: Any, e: Any, name: str, node_id: str, given: dict[str, Any],
+                 path: tuple[str, ...]) -> str | None:
+    """The start value of the leaf's bit if the tree latches it (None if not); refuses what the latch
+    and this leaf cannot both mean."""
+    if not importer.latch_ids:
+        return None
+    conditions = {c for leaf in importer.latch_ids for c in latch_conditions(leaf)}
+    if name in conditions or node_id in conditions:
+        raise importer._error(e, f"<{node_id}> is named like a condition the tree's latch reads", "rename the leaf")
+    success = given.get("success")
+    switching = success.get("switching") if isinstance(success, dict) else None
+    if node_id not in importer.latch_ids:
+        if switching is not None:
+            raise importer._error(e, f"the tree latches memory bits, but not {node_id}'s, whose sidecar region "
+                                     "switches: its bit would never be set in BT.CPP", "export the spec again")
+        return None
+    if len(path) > 1:   # the latch writes the root blackboard; a SubTree has a blackboard of its own
+        raise importer._error(e, f"<{node_id}> is inside SubTree {path[-1]}, whose blackboard does not hold the bit "
+                                 "the tree latches", "export the spec again")
+    initial = importer.latched.pop(node_id, None) or importer.latch_initial[node_id]
+    if "success" in given and (not isinstance(switching, dict) or switching.get("initial", "inner") != initial):
+        raise importer._error(e, f"the tree latches {node_id}'s memory bit starting {initial}, but the sidecar "
+                                 "does not give it a switching success with that initial value: BT.CPP and the "
+                                 "imported spec would switch differently",
+                              f"success: {{switching: {{inner: ..., outer: ..., initial: {initial}}}}}")
+    return initial

@@ -29,6 +29,22 @@ def location(file: str, lines: list[str], line: int, col: int) -> Location:
     return Location(file, line, col, text)
 
 
+def _literal_space_in_a_value(raw: bytes, at: int) -> bool:
+    """Whether the start tag at byte ``at`` has a tab, CR or LF inside a quoted attribute value."""
+    quote = 0
+    for byte in raw[at:]:
+        if quote:
+            if byte == quote:
+                quote = 0
+            elif byte in b"\t\r\n":
+                return True
+        elif byte in b"\"'":
+            quote = byte
+        elif byte == ord(">"):
+            return False
+    return False
+
+
 def parse_xml(text: str, file: str) -> Element:
     """A light element tree with 1-based line:column positions; located errors on bad XML."""
     lines = text.splitlines()
@@ -42,8 +58,14 @@ def parse_xml(text: str, file: str) -> Element:
         raise SpecSyntaxError("DOCTYPE declarations (and so entities) are not read", location(
             file, lines, parser.CurrentLineNumber, parser.CurrentColumnNumber + 1))
 
+    raw = text.encode("utf-8")
+
     def start(tag: str, attrs: dict[str, str]) -> None:
         e = Element(tag, attrs, parser.CurrentLineNumber, parser.CurrentColumnNumber + 1)
+        if attrs and _literal_space_in_a_value(raw, parser.CurrentByteIndex):
+            raise SpecSyntaxError(f"<{tag}> has an attribute value with a literal tab or line break, which XML "
+                                  "parsers read differently (expat as a space, BT.CPP's as written): write &#9; or "
+                                  "&#10; instead", location(file, lines, e.line, e.col))
         if len(stack) >= MAX_DEPTH:
             raise SpecSyntaxError(f"the XML is nested more than {MAX_DEPTH} deep",
                                   location(file, lines, e.line, e.col))
@@ -63,3 +85,9 @@ def parse_xml(text: str, file: str) -> Element:
                               location(file, lines, err.lineno, err.offset + 1)) from None
     assert root
     return root[0]
+
+
+def printable(text: str, limit: int = 120) -> str:
+    """Text from the XML for a one-line comment or message: control characters (a newline would end
+    the comment and start YAML of the file author's choice) shown escaped, and cut short."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text)[:limit])

@@ -62,6 +62,7 @@ RELEASE = {"TryCatch": "from 4.9", "SequenceStar": "if USE_V3_COMPATIBLE_NAMES",
 UNKNOWN_CONTROL_WHY = "a control node btlang does not know; only ReactiveSequence and ReactiveFallback are memoryless"
 PRE_POST_WHY = "btlang has no blackboard, so it would import a tree that does something else"
 REMAP_WHY = "remapping wires blackboard entries, which btlang's leaves do not read (they read the state)"
+NO_ID_WHY = "a <BehaviorTree> without an ID, in a file with other elements: BT.CPP refuses it"
 INCLUDE_WHY = "<include> is not followed: import each file, or put the trees in one file"
 LISTED = ("listed in the written spec's comments (next to the leaf's TODO, and under PORTS); a port named like a "
           "state, an input or memory must read the entry of its own name, else it is refused")
@@ -81,7 +82,8 @@ no `main_tree_to_execute`, one tree | <root> | builds the only tree | read | the
 no `main_tree_to_execute`, several trees | <root> | refuses the file, unless the program names the tree | refused | no main_tree_to_execute: which one runs is not in the file
 `main_tree_to_execute` naming no tree | <root> | refuses the file | refused | names no BehaviorTree in the file
 `<include path="…"/>` | <root> | reads another file's trees (ros_pkg: a ROS package's) | refused | INCLUDE_WHY
-`ID` | <BehaviorTree> | the tree's name (missing: BehaviorTree_N) | read | the tree's name (missing: MainTree)
+`ID` | <BehaviorTree> | the tree's name | read | the tree's name
+no `ID`, other elements in the file | <BehaviorTree> | refuses the file (the file's only element gets BehaviorTree_N) | refused | NO_ID_WHY
 MODEL_KINDS
 `ID` of an entry | <TreeNodesModel> | a node's ports, for Groot2 (a SubTree's: defaults) | read | a leaf's kind
 `name` | any node | the instance name (logs, Groot2) | read | the node's name, made an identifier and unique
