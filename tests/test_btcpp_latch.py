@@ -362,3 +362,20 @@ def test_partial_on_a_tree_latched_file_is_refused(tmp_path: Path) -> None:
     path.write_text(to_btcpp_xml(spec, latch="tree"))
     with pytest.raises(SpecValidationError, match="imports whole or not at all"):
         import_btcpp(path, partial=True)
+
+
+def test_two_instances_of_a_latched_type_must_switch_alike(tmp_path: Path) -> None:
+    # BT.CPP latches one bit per node type, {a_bit}; instances with other ports may get other sidecar
+    # entries, but not other switching regions.
+    from btlang.errors import SpecValidationError
+
+    spec, sidecar = _two_switching(tmp_path)
+    xml = to_btcpp_xml(spec, latch="tree").replace('<c name="c"', '<a name="guard" x="{x}"')
+    import copy
+
+    sidecar["leaves"]["guard"] = dict(copy.deepcopy(sidecar["leaves"]["a"]),
+                                      success={"switching": {"inner": "A_in", "outer": "B_out"}})
+    with pytest.raises(SpecValidationError, match="appears as a and as guard with different success regions"):
+        _round_trip(tmp_path, xml, sidecar)
+    sidecar["leaves"]["guard"] = copy.deepcopy(sidecar["leaves"]["a"])
+    assert [leaf.name for leaf in load_spec(_round_trip(tmp_path, xml, sidecar)).leaves] == ["a", "b", "guard"]

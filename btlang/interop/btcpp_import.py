@@ -110,6 +110,7 @@ class _Importer:
         self.latched: dict[str, str] = {}   # leaves whose memory bit the tree latches: their start values
         self.latch_ids: set[str] = set()    # all of them, kept as the leaves are found
         self.latch_initial: dict[str, str] = {}
+        self.latch_regions: dict[str, tuple[str, Any]] = {}   # per latched node type: its first instance's success
         self.node_ids: set[str] = set(_node_ids(root))   # every node type the file names, in any tree or model
         self.ports: list[str] = []
         self.entries: dict[tuple[str, tuple[tuple[str, str], ...]], tuple[str, Any]] = {}  # (ID, ports) -> entry

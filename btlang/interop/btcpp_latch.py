@@ -123,6 +123,10 @@ def latched_leaf(importer: Any, e: Any, name: str, node_id: str, given: dict[str
         raise importer._error(e, f"<{node_id}> is inside SubTree {path[-1]}, whose blackboard does not hold the bit "
                                  "the tree latches", "export the spec again")
     initial = importer.latched.pop(node_id, None) or importer.latch_initial[node_id]
+    first = importer.latch_regions.setdefault(node_id, (name, success))
+    if first[1] != success:   # one latch, one bit per node type: every instance must switch the same way
+        raise importer._error(e, f"<{node_id}> appears as {first[0]} and as {name} with different success regions, "
+                                 f"but the tree latches one bit for {node_id}", "give both instances one region")
     if "success" in given and (not isinstance(switching, dict) or switching.get("initial", "inner") != initial):
         raise importer._error(e, f"the tree latches {node_id}'s memory bit starting {initial}, but the sidecar "
                                  "does not give it a switching success with that initial value: BT.CPP and the "
