@@ -194,3 +194,34 @@ def test_a_sidecar_system_that_is_not_one_is_a_located_error(tmp_path: Path) -> 
         with pytest.raises(SpecValidationError, match=re.escape(message)) as err:
             import_btcpp(xml, side)
         assert err.value.location.file == str(side) and err.value.location.line == 1
+
+
+def test_one_node_id_is_one_class_whatever_groot2_wrote_on_its_instances(tmp_path: Path) -> None:
+    # BT.CPP ignores _uid and _fullpath, and registers one class per ID: a condition, or an action.
+    side = tmp_path / "side.yaml"
+    side.write_text('system:\n  states: {x: {bounds: [-1, 1]}}\n  inputs: {u: {bounds: [-1, 1]}}\n'
+                    '  dynamics: {x: "u"}\ncontrollers: {c: "0"}\nleaves:\n'
+                    '  Go: {kind: condition, success: "x > 0.5"}\n'
+                    '  Go_2: {success: "x > 0.5", failure: "x < -0.5", controller: c}\n')
+    for body in ('<ReactiveFallback><Go/><Go _uid="99"/></ReactiveFallback>',
+                 '<ReactiveFallback><Go a="1"/><Go a="2"/></ReactiveFallback>'):
+        with pytest.raises(SpecValidationError, match="is an action here but a condition as Go"):
+            import_btcpp(_xml(tmp_path, body, model=""), side)
+    side.write_text("leaves:\n  Go: {kind: condition, success: 'true'}\n  Go_2: {kind: condition, success: 'false'}\n")
+    with pytest.raises(SpecValidationError, match="appears as Go and as Go_2"):
+        import_btcpp(_xml(tmp_path, '<ReactiveFallback><Go/><Go _fullpath="M/Go"/></ReactiveFallback>', model=""), side)
+
+
+def test_a_model_that_declares_one_id_twice_with_two_kinds_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(SpecValidationError, match="declares Go twice, as condition and as action"):
+        import_btcpp(_xml(tmp_path, "<Go/>", model='<Condition ID="Go"/><Action ID="Go"/>'))
+
+
+def test_partial_on_a_subtree_that_includes_itself_ends_with_a_located_refusal(tmp_path: Path) -> None:
+    path = tmp_path / "cycle.xml"
+    path.write_text('<root BTCPP_format="4" main_tree_to_execute="M">\n  <BehaviorTree ID="M">\n    <Inverter>\n'
+                    '      <SubTree ID="M"/>\n    </Inverter>\n  </BehaviorTree>\n'
+                    '  <TreeNodesModel><Condition ID="C"/></TreeNodesModel>\n</root>\n')
+    with pytest.raises(SpecValidationError) as err:
+        import_btcpp(path, partial=True)
+    assert err.value.location.line == 3

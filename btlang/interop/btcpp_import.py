@@ -29,6 +29,7 @@ from btlang.interop.btcpp_latch import latched_leaf, ports_read_their_own_entrie
 from btlang.interop.btcpp_parse import MAX_DEPTH, MAX_XML_BYTES, Element, location, parse_xml, printable
 
 MAX_NODES = 20_000
+IGNORED = ("_uid", "_fullpath")   # what BT.CPP writes into a saved tree for Groot2, and ignores reading one
 
 REACTIVE = {"ReactiveSequence": "sequence", "ReactiveFallback": "fallback"}
 WHY = {
@@ -110,6 +111,7 @@ class _Importer:
         self.latched: dict[str, str] = {}   # leaves whose memory bit the tree latches: their start values
         self.latch_ids: set[str] = set()    # all of them, kept as the leaves are found
         self.latch_initial: dict[str, str] = {}
+        self.kind_of_id: dict[str, tuple[str, str]] = {}   # node ID -> (first instance, its kind)
         self.latch_regions: dict[str, tuple[str, Any]] = {}   # per latched node type: its first instance's success
         self.node_ids: set[str] = set(_node_ids(root))   # every node type the file names, in any tree or model
         self.ports: list[str] = []
@@ -130,7 +132,11 @@ class _Importer:
             elif child.tag == "TreeNodesModel":
                 for model in child.children:
                     if model.tag in MODEL_KINDS and "ID" in model.attrs:
-                        self.kinds[model.attrs["ID"]] = MODEL_KINDS[model.tag]
+                        node_kind = MODEL_KINDS[model.tag]
+                        if self.kinds.setdefault(model.attrs["ID"], node_kind) != node_kind:
+                            raise self._error(model, f"the TreeNodesModel declares {model.attrs['ID']} twice, as "
+                                                     f"{self.kinds[model.attrs['ID']]} and as {node_kind}",
+                                              "keep one entry")
             elif child.tag == "include":
                 raise self._error(child, "<include> is not followed: import each file, or put the trees in one file")
         if not self.trees:
@@ -228,7 +234,7 @@ class _Importer:
             raise self._error(e, f"<{node_id} name=\"{printable(instance)}\"> is named like the node type "
                                  f"{printable(clash[0])}: the sidecar's entry for that name would describe another "
                                  "class", "rename the instance")
-        key = (node_id, tuple(sorted(ports.items())))
+        key = (node_id, tuple(sorted((k, v) for k, v in ports.items() if k not in IGNORED)))
         seen = self.entries.setdefault(key, (entry, self.leaf_specs.get(entry)))
         if seen[1] is not self.leaf_specs.get(entry):
             raise self._error(e, f"<{node_id}> appears as {seen[0]} and as {entry}, with the same ports but different "
@@ -252,6 +258,11 @@ class _Importer:
                                  f"TreeNodesModel but the sidecar makes it a{'n' if declared == 'action' else ''} "
                                  f"{declared}", "make the two agree")
         kind = kind_hint or declared
+        first = self.kind_of_id.setdefault(node_id, (name, kind))
+        if first[1] != kind:   # BT.CPP registers one class per ID: it is a condition or an action, not both
+            raise self._error(e, f"<{node_id}> is {'an' if kind == 'action' else 'a'} {kind} here but "
+                                 f"{'an' if first[1] == 'action' else 'a'} {first[1]} as {first[0]}: BT.CPP "
+                                 "registers one class per node ID", "make the two agree")
         out: dict[str, Any] = {kind: name}
         ports = {k: v for k, v in e.attrs.items() if k not in ("name", "ID")}
         self._same_class_same_entry(e, node_id, ports, entry)

@@ -27,7 +27,7 @@ def largest_translatable(importer: Any, root: Any, path: tuple[str, ...]) -> tup
     """(the translated subtree with the most leaves, the refusals met, as "line:col <Tag>: why",
     the XML element it translates). The importer's own refusal when nothing below the root
     translates either."""
-    state = ("names", "next_suffix", "todo", "count")
+    state = ("names", "next_suffix", "todo", "count", "entries", "ports", "kind_of_id")
     clean = {k: copy.copy(getattr(importer, k)) for k in state}
     best: tuple[int, Any, tuple[str, ...]] | None = None
     cut: list[str] = []
@@ -44,10 +44,13 @@ def largest_translatable(importer: Any, root: Any, path: tuple[str, ...]) -> tup
             if loc is not None and loc.line is not None and (loc.line, loc.column) == (element.line, element.col):
                 # The element itself is refused: look below it.
                 cut.append(f"{loc.line}:{loc.column} <{element.tag}>: {err.message}")
-                children = list(element.children)
+                children, below = list(element.children), where
                 if element.tag == "SubTree" and element.attrs.get("ID") in importer.trees:
-                    children = list(importer.trees[element.attrs["ID"]].children)
-                stack += [(child, where) for child in reversed(children)]
+                    tree_id = element.attrs["ID"]
+                    # A SubTree that includes itself has no part below it: its body holds the same SubTree.
+                    children = [] if tree_id in where else list(importer.trees[tree_id].children)
+                    below = where + (tree_id,)
+                stack += [(child, below) for child in reversed(children)]
             else:  # a node below it is refused: that node is found when its own turn comes
                 stack += [(child, where) for child in reversed(element.children)]
             first_error = first_error or err
