@@ -57,7 +57,7 @@ def talk_in(text: str) -> list[tuple[int, str, str]]:
 def test_the_patterns_catch_process_talk_and_leave_product_text_alone() -> None:
     # The detector's own fixtures, joined at run time so this file holds no such sentence itself.
     caught = [" ".join(words) for words in (
-        ("as measured in this", "session"), ("slower than the", "VM's usual speed"), ("fixed in", "#" + "14"),
+        ("as measured in this", "ses" + "sion"), ("slower than the", "V" + "M's usual speed"), ("fixed in", "#" + "14"),
         ("see", "issue", "30"), ("the", "issue", "asked for it"), ("CI's run", "took 428 s"),
         ("Dask was at 73 %", "before"), ("earlier", "versions drew these starts"),
         ("it ran for 200 s before,", "now compiles"))]

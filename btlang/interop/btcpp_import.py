@@ -108,9 +108,8 @@ class _Importer:
         self.names: set[str] = set()
         self.next_suffix: dict[str, int] = {}
         self.todo: list[str] = []
-        self.latched: dict[str, str] = {}   # leaves whose memory bit the tree latches: their start values
-        self.latch_ids: set[str] = set()    # all of them, kept as the leaves are found
-        self.latch_initial: dict[str, str] = {}
+        self.latch_initial: dict[str, str] = {}   # leaves whose memory bit the tree latches: their start values
+        self.latched: dict[str, str] = {}   # those not met yet in the tree
         self.kind_of_id: dict[str, tuple[str, str]] = {}   # node ID -> (first instance, its kind)
         self.latch_regions: dict[str, tuple[str, Any]] = {}   # per latched node type: its first instance's success
         self.node_ids: set[str] = set(_node_ids(root))   # every node type the file names, in any tree or model
@@ -341,7 +340,7 @@ def import_btcpp(path: str | Path, sidecar_path: str | Path | None = None, parti
                                     "or not at all", "import it without --partial")
     if latch is not None:
         part, importer.latched = latch
-        importer.latch_ids, importer.latch_initial = set(importer.latched), dict(importer.latched)
+        importer.latch_initial = dict(importer.latched)
     if partial:
         from btlang.interop.btcpp_partial import largest_translatable
 

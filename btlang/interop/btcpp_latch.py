@@ -107,14 +107,14 @@ def latched_leaf(importer: Any, e: Any, name: str, node_id: str, given: dict[str
                  path: tuple[str, ...]) -> str | None:
     """The start value of the leaf's bit if the tree latches it (None if not); refuses what the latch
     and this leaf cannot both mean."""
-    if not importer.latch_ids:
+    if not importer.latch_initial:
         return None
-    conditions = {c for leaf in importer.latch_ids for c in latch_conditions(leaf)}
+    conditions = {c for leaf in importer.latch_initial for c in latch_conditions(leaf)}
     if name in conditions or node_id in conditions:
         raise importer._error(e, f"<{node_id}> is named like a condition the tree's latch reads", "rename the leaf")
     success = given.get("success")
     switching = success.get("switching") if isinstance(success, dict) else None
-    if node_id not in importer.latch_ids:
+    if node_id not in importer.latch_initial:
         if switching is not None:
             raise importer._error(e, f"the tree latches memory bits, but not {node_id}'s, whose sidecar region "
                                      "switches: its bit would never be set in BT.CPP", "export the spec again")
@@ -122,7 +122,8 @@ def latched_leaf(importer: Any, e: Any, name: str, node_id: str, given: dict[str
     if len(path) > 1:   # the latch writes the root blackboard; a SubTree has a blackboard of its own
         raise importer._error(e, f"<{node_id}> is inside SubTree {path[-1]}, whose blackboard does not hold the bit "
                                  "the tree latches", "export the spec again")
-    initial = importer.latched.pop(node_id, None) or importer.latch_initial[node_id]
+    importer.latched.pop(node_id, None)
+    initial = importer.latch_initial[node_id]
     first = importer.latch_regions.setdefault(node_id, (name, success))
     if first[1] != success:   # one latch, one bit per node type: every instance must switch the same way
         raise importer._error(e, f"<{node_id}> appears as {first[0]} and as {name} with different success regions, "
