@@ -146,6 +146,8 @@ def periodic_in(e: Any, t: sp.Symbol) -> bool:
         if isinstance(e, sp.core.relational.Relational):
             return periodic_in(e.lhs - e.rhs, t)
         return all(periodic_in(a, t) for a in e.args)
+    if not isinstance(e, sp.Expr):
+        return all(periodic_in(a, t) for a in e.args)  # a tuple of expressions, a (value, condition) pair
 
     def structural(x: Any) -> bool:
         if isinstance(x, sp.sin | sp.cos):

@@ -18,8 +18,11 @@ coordinate leaves D. For each coordinate s that the proof reads, one of three th
 3. otherwise the proof holds *provided s stays in [lo, hi]*: an :class:`Assumption` the result
    carries until a proved check discharges it. It is never a pass on its own.
 
-Periodic coordinates (angles) never leave their domain: every function of them is periodic, or
-the regularity checks refuse it.
+A periodic coordinate (an angle) is one point of the circle only for what reads it 2π-periodically:
+such a proof covers every value of it, and it needs nothing. An expression that reads it otherwise
+(cos(θ/2), θ > 4, a law's branch on θ ≥ −4) tells θ from θ + 2π, while the box takes θ in
+[−π, π] and the loop does not wrap it: the proof then holds *provided θ stays in [−π, π]*, the
+same assumption as a bounded coordinate's, discharged the same way.
 
 :func:`widen` is the third tool: in negation normal form a predicate is monotone in its atoms,
 so setting every atom that reads s to *true* gives a superset that does not read s at all. A set
@@ -35,6 +38,7 @@ from typing import Any
 import sympy as sp
 
 from region_checker.evaluate import positive_definite
+from region_checker.regularity import periodic_in
 from region_checker.exact import rationalized, sign
 from region_checker.domain import Domain
 from region_checker.search import find_point
@@ -46,9 +50,12 @@ _RELATIONS = (sp.LessThan, sp.StrictLessThan, sp.GreaterThan, sp.StrictGreaterTh
 def domain_assumption(s: sp.Symbol, domain: Domain) -> Assumption:
     """"s stays in [lo, hi]", keyed by the coordinate and its exact bounds."""
     j = domain.symbols.index(s)
+    key = f"domain:{s.name}:{domain.lower[j]}:{domain.upper[j]}"
+    if domain.periodic and domain.periodic[j]:
+        return Assumption("domain", key, f"{s.name} stays in [−π, π] (an expression the proof reads is not proved "
+                                         f"2π-periodic in the angle {s.name})")
     lo, hi = domain.float_box
-    return Assumption("domain", f"domain:{s.name}:{domain.lower[j]}:{domain.upper[j]}",
-                      f"{s.name} stays in [{lo[j]:g}, {hi[j]:g}]")
+    return Assumption("domain", key, f"{s.name} stays in [{lo[j]:g}, {hi[j]:g}]")
 
 
 @functools.lru_cache(maxsize=1024)
@@ -187,7 +194,10 @@ def domain_scope(reads: Iterable[Any], invariant_set: Any, domain: Domain, seed:
     discharged: list[tuple[Assumption, str]] = []
     memo = bounded if bounded is not None else {}
     for j, s in enumerate(domain.symbols):
-        if s not in read or (domain.periodic and domain.periodic[j]):
+        if s not in read:
+            continue
+        angle = bool(domain.periodic and domain.periodic[j])
+        if angle and all(_periodic(e, s) for e in exprs):
             continue
         a = domain_assumption(s, domain)
         if invariant_set is not None:
@@ -196,11 +206,17 @@ def domain_scope(reads: Iterable[Any], invariant_set: Any, domain: Domain, seed:
             if memo[s]:
                 discharged.append((a, kept_by))
                 continue
-        if saturated(s, exprs, domain.lower[j], domain.upper[j]):
+        if not angle and saturated(s, exprs, domain.lower[j], domain.upper[j]):
             discharged.append((a, "read only through thresholds inside its bounds"))
             continue
         assumed.append(a)
     return tuple(assumed), tuple(discharged)
+
+
+@functools.lru_cache(maxsize=4096)
+def _periodic(e: Any, s: sp.Symbol) -> bool:
+    """:func:`periodic_in`, remembered: the same regions and rates are scoped by many claims."""
+    return periodic_in(e, s)
 
 
 def discharge_kept(result: Any, invariant_set: Any, domain: Domain, seed: int = 0,

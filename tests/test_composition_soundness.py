@@ -114,8 +114,15 @@ def test_a_certificate_that_jumps_where_an_angle_wraps_is_not_accepted() -> None
     assert "2π-periodic" in checks["fts:spin"].evidence()
 
 
-def test_without_the_periodicity_rule_the_angle_certificate_is_not_refused_as_such(monkeypatch) -> None:
+def test_without_the_periodicity_rule_the_angle_certificate_rests_on_the_angle_staying_in_its_period(
+        monkeypatch) -> None:
+    # Two layers refuse it: the contract's own rule, and the scope of every proof (a proof that
+    # reads an angle non-periodically holds provided it stays in [−π, π]). Without the first, the
+    # second still keeps it from passing; without both, nothing says so.
     monkeypatch.setattr(contracts_module, "periodic_in", lambda V, s: True)
+    checks = _verdicts(_report("angle_certificate.bt"))
+    assert not checks["fts:spin"].passes and "theta stays in [−π, π]" in checks["fts:spin"].evidence()
+    monkeypatch.setattr(scope_module, "_periodic", lambda e, s: True)
     checks = _verdicts(_report("angle_certificate.bt"))
     assert "2π-periodic" not in checks["fts:spin"].evidence()
 

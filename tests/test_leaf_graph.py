@@ -159,11 +159,11 @@ def test_a_safe_promise_whose_start_set_meets_O_is_refuted_with_a_verified_state
 
 
 @pytest.mark.parametrize("name, summary, code, x0", [
-    ("robot_door.bt", "8 proved", 0, "px=-8,py=-6"),
+    ("robot_door.bt", "9 proved", 0, "px=-8,py=-6"),
     # The docking tree's check is the slow one; its verdicts are the default run's elsewhere.
-    pytest.param("robot_dock.bt", "14 proved", 0, "px=-8,py=-6", marks=pytest.mark.slow),
-    ("undo_cycle.yaml", "8 proved, 1 unknown", 1, "x=-6"),
-    ("learned_leaf.yaml", "7 proved, 1 unknown", 1, "x=9.5"),
+    pytest.param("robot_dock.bt", "15 proved", 0, "px=-8,py=-6", marks=pytest.mark.slow),
+    ("undo_cycle.yaml", "9 proved, 1 unknown", 1, "x=-6"),
+    ("learned_leaf.yaml", "8 proved, 1 unknown", 1, "x=9.5"),
 ])
 def test_cli_checks_and_simulates_the_shipped_trees(name: str, summary: str, code: int, x0: str) -> None:
     import io

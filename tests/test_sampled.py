@@ -551,8 +551,15 @@ def test_periodic_expressions_of_an_angle_pass_the_angle_check(tmp_path: Path) -
     assert checks["angles-periodic"].result.passes
 
 
-def test_without_the_periodicity_check_the_angle_wall_would_be_proved(tmp_path: Path, monkeypatch) -> None:
+def test_without_the_periodicity_checks_the_angle_wall_would_be_proved(tmp_path: Path, monkeypatch) -> None:
+    # The sampled rule's own check, and the scope every proof gets (provided th stays in [−π, π]):
+    # either one keeps the wall from passing; without both it would.
+    import region_checker.scope as scope
+
     monkeypatch.setattr(sampled_safety, "not_periodic", lambda exprs, D: None)
+    result = next(c for c in check(_spec(ANGLE_WALL, tmp_path)).checks if c.key == "tree-safety").result
+    assert not result.passes and "th stays in [−π, π]" in result.evidence()
+    monkeypatch.setattr(scope, "_periodic", lambda e, s: True)
     result = next(c for c in check(_spec(ANGLE_WALL, tmp_path)).checks if c.key == "tree-safety").result
     assert result.passes
 

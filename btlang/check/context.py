@@ -60,7 +60,11 @@ class CheckContext:
             if b is None:
                 return None
             bounds[st.symbol] = b
-        periodic = {st.symbol for st in self.spec.states.values() if st.angle}
+        # An angle is a coordinate of the circle only where the checks see a whole period of it;
+        # a slice of it (guarantees.domain th in [0, 1]) is a bounded coordinate like any other, or
+        # a proof over the slice would be read as covering the whole circle.
+        periodic = {st.symbol for st in self.spec.states.values()
+                    if st.angle and sp.simplify(bounds[st.symbol][1] - bounds[st.symbol][0] - 2 * sp.pi) == 0}
         return Domain.of(bounds, periodic)
 
     @functools.cached_property

@@ -41,11 +41,14 @@ class WellFormedness(Stage):
             rep.add(f"nonempty:{name}", f"region {name} is non-empty", "—",
                     nonempty(pred, self.ctx.domain, f"{name} ≠ ∅", seed=self.ctx.seed))
         g = spec.guarantees
+        # Starts are states within the declared bounds: a start set that has none there makes every
+        # claim about it vacuous (x >= 5 with x in [-1, 1]), the default one, Oᶜ, too (O = x > -5).
         if g is not None and g.start is not None and g.start not in spec.regions.values():
-            # Starts are states within the declared bounds: a start set that has none there makes
-            # every claim about it vacuous (x >= 5 with x in [-1, 1]).
             rep.add("nonempty:B0", "the start set B₀ (guarantees.from) has a state within the declared bounds", "—",
                     nonempty(g.start, self.ctx.domain, "B₀ ≠ ∅", seed=self.ctx.seed))
+        elif g is not None and g.start is None and g.unsafe is not None and g.unsafe in spec.regions:
+            rep.add("nonempty:B0", "the start set B₀ = Oᶜ has a state within the declared bounds", "—",
+                    nonempty(sp.Not(spec.regions[g.unsafe]), self.ctx.domain, "Oᶜ ≠ ∅", seed=self.ctx.seed))
         rep.add("partition", "operating regions partition the state space", "Thm. (operating regions)",
                 self._partition())
         angles = [st for st in spec.states.values() if st.angle]
@@ -101,6 +104,13 @@ def _angle_readers(spec: Any) -> list[tuple[str, Any]]:
         out += [(f"the success region of {leaf.name}", part.predicate) for part in parts if part is not None]
         if leaf.failure is not None:
             out.append((f"the failure region of {leaf.name}", leaf.failure.predicate))
+        if leaf.fts is not None:
+            out.append((f"the contract start set of {leaf.name}", leaf.fts.start.predicate))
+            out += [(f"the contract of {leaf.name}", e) for e in (leaf.fts.certificate, leaf.fts.decrease, leaf.fts.rate)
+                    if e is not None]
+    g = spec.guarantees
+    if g is not None:
+        out += [(f"guarantees.{k}", e) for k, e in (("from", g.start), ("b5", g.b5)) if e is not None]
     for name, ctrl in spec.controllers.items():
         out += [(f"controller {name}", e) for e in getattr(ctrl, "outputs", {}).values()]
         out += [(f"an input of controller {name}", e) for e in getattr(ctrl, "inputs", ())]
