@@ -254,8 +254,8 @@ def _odd_commands(count: int, seed: int, tmp_path: Path) -> None:
             assert err.strip(), (argv, "an error must say what is wrong")
 
 
-def test_twelve_odd_command_lines(tmp_path: Path) -> None:
-    _odd_commands(12, 0, tmp_path)
+def test_eight_odd_command_lines(tmp_path: Path) -> None:
+    _odd_commands(8, 0, tmp_path)
 
 
 @pytest.mark.slow

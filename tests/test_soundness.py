@@ -22,7 +22,7 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from btlang.check import check
+from btlang.check import Checker, WellFormedness, check
 from btlang.lang.loader import load_text
 from btlang.lang.spec import resolve
 from region_checker import (Domain, Verdict, exp_stable, invariant, is_empty, lyapunov_decrease, nonempty,
@@ -177,7 +177,11 @@ def test_check_does_not_prove_a_region_that_only_floats_reach() -> None:
     text = (SPECS / "double_integrator.yaml").read_text()
     text = text.replace("x: {bounds: [-12, 12]}", "x: {bounds: [-12.1, 12.1]}")
     text = text.replace("  O: not K\n", "  O: not K\n  Q: x > 12.1 and abs(v) <= 6\n")
-    checks = _check(text)
+    path = SPECS / "double_integrator.yaml"
+    # The claim is well-formedness's; the stage runs alone (a whole check adds nothing it reads).
+    checker = Checker(resolve(load_text(text, str(path), "yaml", path)), samples=20)
+    WellFormedness(checker).run()
+    checks = {c.key: c for c in checker.report.checks}
     assert checks["nonempty:Q"].verdict is Verdict.REFUTED  # Q ∩ D is empty: x ≤ 12.1 there
 
 

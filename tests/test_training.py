@@ -190,12 +190,21 @@ def test_evaluate_measures_the_weights_on_fresh_trajectories_and_records_it(tmp_
     assert "the seed the weights were trained on" in err.getvalue()
 
 
-def test_the_dataset_depends_on_the_seed_not_on_the_worker_count() -> None:
+@pytest.fixture(scope="module")
+def four_walked_on_one_process() -> dict:
     """Two walks, two trajectories each (the first of a walk is the nominal start, the same for
-    every seed; the second is the seeded proposal), on one process and on two: the same pairs."""
+    every seed; the second is the seeded proposal), seed 3, on one process: the reference the
+    other executors must reproduce."""
     from btlang.learn.train import generate_dataset
 
-    one = generate_dataset(4, seed=3, workers=1)
+    return generate_dataset(4, seed=3, workers=1)
+
+
+def test_the_dataset_depends_on_the_seed_not_on_the_worker_count(four_walked_on_one_process: dict) -> None:
+    """The same walks on two processes: the same pairs; another seed: other pairs."""
+    from btlang.learn.train import generate_dataset
+
+    one = four_walked_on_one_process
     two = generate_dataset(4, seed=3, workers=2)
     assert one["trajectories"] == two["trajectories"] == 4
     assert one["sha256"] == two["sha256"]
@@ -203,14 +212,14 @@ def test_the_dataset_depends_on_the_seed_not_on_the_worker_count() -> None:
     assert generate_dataset(4, seed=4, workers=1)["sha256"] != one["sha256"]
 
 
-def test_walks_on_a_dask_cluster_give_the_same_data() -> None:
+def test_walks_on_a_dask_cluster_give_the_same_data(four_walked_on_one_process: dict) -> None:
     """The execution seam for train: the walks on a 2-worker Dask LocalCluster (loopback)."""
     pytest.importorskip("dask.distributed")
     from dask.distributed import Client, LocalCluster
 
     from btlang.learn.train import generate_dataset
 
-    local = generate_dataset(4, seed=3, workers=1)
+    local = four_walked_on_one_process
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster, Client(cluster) as client:
         remote = generate_dataset(4, seed=3, executor=client.get_executor())
