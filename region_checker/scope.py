@@ -54,8 +54,15 @@ def domain_assumption(s: sp.Symbol, domain: Domain) -> Assumption:
     if domain.periodic and domain.periodic[j]:
         return Assumption("domain", key, f"{s.name} stays in [−π, π] (an expression the proof reads is not proved "
                                          f"2π-periodic in the angle {s.name})")
-    lo, hi = domain.float_box
-    return Assumption("domain", key, f"{s.name} stays in [{lo[j]:g}, {hi[j]:g}]")
+    return Assumption("domain", key, f"{s.name} stays in [{_shown(domain.lower[j])}, {_shown(domain.upper[j])}]")
+
+
+def _shown(bound: Any) -> str:
+    """A bound as a short decimal when that is the bound exactly (-2, 0.7), else as the float that
+    reads back to it: a slice [−π, π + 10⁻⁹] must not read as [−π, π]."""
+    short = f"{float(bound):g}"
+    exact = bound if getattr(bound, "is_Rational", False) else sp.nsimplify(bound)
+    return short if sp.Rational(short) == exact else repr(float(bound))
 
 
 @functools.lru_cache(maxsize=1024)

@@ -179,3 +179,12 @@ guarantees {
     safety = next(c for c in report.checks if c.key == "tree-safety")
     assert not safety.result.passes and "th stays in [0, 1]" in safety.result.evidence()
     assert not report.holds
+
+
+def test_a_slice_a_hair_wider_than_a_period_reads_as_what_it_is() -> None:
+    """[−π, π + 10⁻⁹] is not a period (so it is a bounded coordinate), and its assumption must not
+    print as [−π, π]: a bound that no short decimal is shows all the digits that tell it apart."""
+    text = PUSHED_BEYOND_THE_PERIOD.replace("  unsafe O\n", "  unsafe O\n  domain th in [-pi, pi + 1/10^9]\n")
+    safety = _checks(text)["tree-safety"]
+    texts = [a.text for a in safety.result.assumptions]
+    assert "th stays in [-3.141592653589793, 3.141592654589793]" in texts, texts
