@@ -40,15 +40,13 @@ class WellFormedness(Stage):
         for name, pred in spec.regions.items():
             rep.add(f"nonempty:{name}", f"region {name} is non-empty", "—",
                     nonempty(pred, self.ctx.domain, f"{name} ≠ ∅", seed=self.ctx.seed))
-        g = spec.guarantees
         # Starts are states within the declared bounds: a start set that has none there makes every
         # claim about it vacuous (x >= 5 with x in [-1, 1]), the default one, Oᶜ, too (O = x > -5).
-        if g is not None and g.start is not None and g.start not in spec.regions.values():
-            rep.add("nonempty:B0", "the start set B₀ (guarantees.from) has a state within the declared bounds", "—",
-                    nonempty(g.start, self.ctx.domain, "B₀ ≠ ∅", seed=self.ctx.seed))
-        elif g is not None and g.start is None and g.unsafe is not None and g.unsafe in spec.regions:
-            rep.add("nonempty:B0", "the start set B₀ = Oᶜ has a state within the declared bounds", "—",
-                    nonempty(sp.Not(spec.regions[g.unsafe]), self.ctx.domain, "Oᶜ ≠ ∅", seed=self.ctx.seed))
+        start = _start_set(spec)
+        if start is not None:
+            title, short, predicate = start
+            rep.add("nonempty:B0", f"the start set {title} has a state within the declared bounds", "—",
+                    nonempty(predicate, self.ctx.domain, f"{short} ≠ ∅", seed=self.ctx.seed))
         rep.add("partition", "operating regions partition the state space", "Thm. (operating regions)",
                 self._partition())
         angles = [st for st in spec.states.values() if st.angle]
@@ -92,6 +90,19 @@ class WellFormedness(Stage):
         assignment = {str(a): bool(cols[a][bad]) for a in atoms}
         return Result("Ω partition", Verdict.REFUTED, "exact truth table", counterexample=assignment,
                       detail="an assignment of the atoms in no or several operating regions")
+
+
+def _start_set(spec: Any) -> tuple[str, str, Any] | None:
+    """(how the report names the start set, its short name, its predicate), when it needs its own
+    non-emptiness check: a start set that names a region has that region's check."""
+    g = spec.guarantees
+    if g is None:
+        return None
+    if g.start is not None:
+        return None if g.start in spec.regions.values() else ("B₀ (guarantees.from)", "B₀", g.start)
+    if g.unsafe in spec.regions:
+        return "B₀ = Oᶜ", "Oᶜ", sp.Not(spec.regions[g.unsafe])
+    return None
 
 
 def _angle_readers(spec: Any) -> list[tuple[str, Any]]:
