@@ -51,6 +51,11 @@ class Benchmark:
     competition: str                  # horizon and initial set the competition asks about
     spec: str | None                  # the tree, in specs/arch_comp
     box: tuple[tuple[float, float], ...] = ()   # the competition's initial box, in the spec's state order
+    # For a spec whose states are not the competition's: draws from its box, in the spec's states
+    # ((rng, n) → n × states), the box's volume in the spec's free states, and the states it fixes.
+    draw_box: Callable[[np.random.Generator, int], Array] | None = None
+    box_volume: float = 0.0
+    fixed: tuple[tuple[int, float], ...] = ()
     t_max: float = 0.0                # simulated time per run
     dt: float = 0.0                   # RK4 step (the tick period is the spec's)
     performance: str = ""             # what the figure measures
@@ -68,6 +73,20 @@ def _pendulum_figure(t: Array, X: Array, U: Array, dt: float) -> str:
     return f"{100 * (1 - _pendulum_window(t, X).mean()):.1f} % of runs meet the window"
 
 
+def _acc_box(rng: np.random.Generator, n: int) -> Array:
+    """The competition's box (D_rel ∈ [79, 100], v_l ∈ [32, 32.2], v_e ∈ [30, 30.2], γ = 0) in
+    acc.bt's states (p, v_l, γ_l, y, γ_e)."""
+    D, vl, ve = rng.uniform(79, 100, n), rng.uniform(32, 32.2, n), rng.uniform(30, 30.2, n)
+    zero = np.zeros(n)
+    return np.column_stack([D - 10 - 1.4 * ve, vl, zero, ve - vl, zero])
+
+
+def _acc_figure(t: Array, X: Array, U: Array, dt: float) -> str:
+    least = X[..., 0].min(axis=0)   # each run's least p = D_rel − D_safe
+    return (f"least D_rel − D_safe per run: median {np.median(least):.1f} m, worst {least.min():.1f} m; "
+            f"at {t[-1]:.0f} s (the lead stopped): median {np.median(X[-1, :, 0]):.1f} m")
+
+
 def _docking_figure(t: Array, X: Array, U: Array, dt: float) -> str:
     r = np.hypot(X[..., 0], X[..., 1])
     docked = r <= 1.0
@@ -80,7 +99,10 @@ def _docking_figure(t: Array, X: Array, U: Array, dt: float) -> str:
 
 
 BENCHMARKS = (
-    Benchmark("ACC", "5 s; x_l ∈ [90, 110], v_l ∈ [32, 32.2], x_e ∈ [10, 11], v_e ∈ [30, 30.2]", None),
+    # (D_rel, v_l, v_e) ↦ (p, v_l, y) = (D_rel − 10 − 1.4 v_e, v_l, v_e − v_l) has Jacobian determinant 1.
+    Benchmark("ACC", "5 s; x_l ∈ [90, 110], v_l ∈ [32, 32.2], x_e ∈ [10, 11], v_e ∈ [30, 30.2]", "acc.bt",
+              t_max=40.0, dt=0.05, performance="the gap margin once the lead has stopped", figure=_acc_figure,
+              draw_box=_acc_box, box_volume=21 * 0.2 * 0.2, fixed=((2, 0.0), (4, 0.0))),
     Benchmark("TORA", "20 s; x1 ∈ [0.6, 0.7], x2 ∈ [−0.7, −0.6], x3 ∈ [−0.4, −0.3], x4 ∈ [0.5, 0.6]", None),
     Benchmark("single pendulum", "1 s (θ ∈ [0, 1] on [0.5, 1] s); θ ∈ [1, 1.2], ω ∈ [0, 0.2]",
               "single_pendulum.bt", box=((1.0, 1.2), (0.0, 0.2)), t_max=1.0, dt=0.005,
@@ -115,13 +137,22 @@ def _draw(member: Callable[[Array], Array], lo: Array, hi: Array, n: int, rng: n
     return np.concatenate(out)[:n]
 
 
-def _volume_ratio(spec: Spec, B0: Callable[[Array], Array], box: Array, rng: np.random.Generator) -> float:
-    """vol(B₀)/vol(box) in the coordinates where the box has width (Monte Carlo, 4·10⁶ points)."""
+def _volume_ratio(spec: Spec, B0: Callable[[Array], Array], bench: Benchmark, rng: np.random.Generator) -> float:
+    """vol(B₀)/vol(box) in the coordinates where the box has width, B₀ sliced where the box fixes
+    the others (Monte Carlo, 4·10⁶ points)."""
     lo = np.array([s.bounds[0] for s in spec.states.values()], float)
     hi = np.array([s.bounds[1] for s in spec.states.values()], float)
+    if bench.draw_box is not None:
+        fixed, volume = dict(bench.fixed), bench.box_volume
+    else:
+        box = np.array(bench.box, float)
+        fixed = {j: float(box[j, 0]) for j in range(len(box)) if box[j, 1] <= box[j, 0]}
+        volume = float(np.prod([box[j, 1] - box[j, 0] for j in range(len(box)) if j not in fixed]))
     P = rng.uniform(lo, hi, (4_000_000, len(lo)))
-    free = box[:, 1] > box[:, 0]
-    return float(B0(P).mean() * np.prod((hi - lo)[free]) / np.prod((box[:, 1] - box[:, 0])[free]))
+    for j, v in fixed.items():
+        P[:, j] = v
+    free = [j for j in range(len(lo)) if j not in fixed]
+    return float(B0(P).mean() * np.prod((hi - lo)[free]) / volume)
 
 
 def _runs(sim: Simulator, X0: Array, bench: Benchmark, only: str | None) -> dict[str, object]:
@@ -154,13 +185,16 @@ def measure(bench: Benchmark, samples: int, seed: int) -> dict[str, object]:
     check_s = time.perf_counter() - start
     safety = next(c for c in report.checks if c.key == "tree-safety")
     rng = np.random.default_rng(seed)
-    box = np.array(bench.box, float)
     g = spec.guarantees
     assert g.unsafe is not None
     B0 = _predicate(spec, g.start if g.start is not None else sp.Not(spec.regions[g.unsafe]))
-    ratio = _volume_ratio(spec, B0, box, rng)
+    ratio = _volume_ratio(spec, B0, bench, rng)
     sim = Simulator(compile_tree(spec), unsafe=g.unsafe)
-    from_box = rng.uniform(box[:, 0], box[:, 1], (samples, len(box)))
+    if bench.draw_box is not None:
+        from_box = bench.draw_box(rng, samples)
+    else:
+        box = np.array(bench.box, float)
+        from_box = rng.uniform(box[:, 0], box[:, 1], (samples, len(box)))
     lo = np.array([s.bounds[0] for s in spec.states.values()], float)
     hi = np.array([s.bounds[1] for s in spec.states.values()], float)
     from_B0 = _draw(B0, lo, hi, samples, rng)

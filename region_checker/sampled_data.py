@@ -4,7 +4,8 @@ Three pieces, each sound with outward-rounded intervals:
 
 * :func:`apriori_box` — a box E that holds every solution over [0, h] from a box D, whatever the
   held input in its box U: the Picard test D + [0, h]·f(E, U) ⊆ E (Picard–Lindelöf: the solution
-  cannot leave E before h, so it stays in the image).
+  cannot leave E before h, so it stays in the image); :func:`apriori_boxes`, the same for many
+  boxes at once.
 * :func:`sup_abs` — an upper bound of |g| over a box, from intervals on a grid of sub-boxes.
 * :func:`smooth_on_box` — the functions a tick's bounds differentiate, proved analytic on the box.
 * :func:`certified_exit` — a one-tick exit made rigorous: the validated enclosure of the flow
@@ -47,31 +48,48 @@ def apriori_box(states: Sequence[sp.Symbol], dynamics: Sequence[Any], inputs: Se
                 lo: Array, hi: Array, u_lo: Array, u_hi: Array, h: float) -> tuple[Array, Array] | None:
     """A box holding every solution of ẋ = f(x, u) over [0, h] from a state of [lo, hi] under any
     constant u in [u_lo, u_hi]; None when the Picard test does not close."""
-    span = iv.const(0.0, h, 1)
+    E_lo, E_hi, closed = apriori_boxes(states, dynamics, inputs, np.asarray(lo, float)[None, :],
+                                       np.asarray(hi, float)[None, :], u_lo, u_hi, h)
+    return (E_lo[0], E_hi[0]) if closed[0] else None
+
+
+def apriori_boxes(states: Sequence[sp.Symbol], dynamics: Sequence[Any], inputs: Sequence[sp.Symbol],
+                  lo: Array, hi: Array, u_lo: Array, u_hi: Array, h: float) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """:func:`apriori_box` for each row of ``lo``/``hi`` (N × len(states)) at once: the enclosures
+    (N × len(states)) and whether each one's Picard test closed (a row that did not is no
+    enclosure: its values must not be used). The input box is one for all rows (``u_lo``/``u_hi``
+    of one row) or one per row (N rows)."""
+    n = len(lo)
+    span = iv.const(0.0, h, n)
     X = (np.asarray(lo, float), np.asarray(hi, float))
-    U = {u: (np.array([u_lo[k]]), np.array([u_hi[k]])) for k, u in enumerate(inputs)}
+    u_lo, u_hi = (np.broadcast_to(np.asarray(b, float), (n, len(inputs))) for b in (u_lo, u_hi))
+    U = {u: (u_lo[:, k].copy(), u_hi[:, k].copy()) for k, u in enumerate(inputs)}
 
     def image(box: tuple[Array, Array]) -> tuple[Array, Array]:
-        ev = IntervalEvaluator({**_boxes(states, *box), **U}, 1)
-        out_lo, out_hi = np.empty(len(states)), np.empty(len(states))
+        ev = IntervalEvaluator({**{s: (box[0][:, j].copy(), box[1][:, j].copy()) for j, s in enumerate(states)},
+                                **U}, n)
+        out_lo, out_hi = np.empty((n, len(states))), np.empty((n, len(states)))
         for j, fj in enumerate(dynamics):
-            step = iv.mul(span, ev.value(fj))
-            a, b = iv.add((X[0][j:j + 1], X[1][j:j + 1]), step)
-            out_lo[j], out_hi[j] = a[0], b[0]
+            a, b = iv.add((X[0][:, j], X[1][:, j]), iv.mul(span, ev.value(fj)))
+            out_lo[:, j], out_hi[:, j] = a, b
         return out_lo, out_hi
 
-    guess = image(X)
-    for attempt in range(PICARD_ATTEMPTS):
-        width = (guess[1] - guess[0]) * (0.1 * 2 ** attempt) + 1e-9 * (1 + np.abs(guess[0]) + np.abs(guess[1]))
-        trial = (guess[0] - width, guess[1] + width)
-        with np.errstate(all="ignore"):
+    closed = np.zeros(n, bool)
+    E_lo, E_hi = np.full((n, len(states)), -np.inf), np.full((n, len(states)), np.inf)
+    with np.errstate(all="ignore"):
+        guess = image(X)
+        for attempt in range(PICARD_ATTEMPTS):
+            width = (guess[1] - guess[0]) * (0.1 * 2 ** attempt) + 1e-9 * (1 + np.abs(guess[0]) + np.abs(guess[1]))
+            trial = (guess[0] - width, guess[1] + width)
             got = image(trial)
-        if not (np.all(np.isfinite(got[0])) and np.all(np.isfinite(got[1]))):
-            return None
-        if np.all(got[0] >= trial[0]) and np.all(got[1] <= trial[1]):
-            return got
-        guess = (np.minimum(trial[0], got[0]), np.maximum(trial[1], got[1]))
-    return None
+            finite = np.all(np.isfinite(got[0]) & np.isfinite(got[1]), axis=1)
+            now = ~closed & finite & np.all((got[0] >= trial[0]) & (got[1] <= trial[1]), axis=1)
+            E_lo[now], E_hi[now] = got[0][now], got[1][now]
+            closed |= now
+            if closed.all() or not (finite | closed).any():
+                break
+            guess = (np.minimum(trial[0], got[0]), np.maximum(trial[1], got[1]))
+    return E_lo, E_hi, closed
 
 
 def sup_abs(g: Any, symbols: Sequence[sp.Symbol], lo: Array, hi: Array, where: Any = None) -> float:

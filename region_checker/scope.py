@@ -6,8 +6,8 @@ solution only while the solution is in D — unless what the proof reads does no
 coordinate leaves D. For each coordinate s that the proof reads, one of three things holds:
 
 1. **bounded**: the proof's invariant set A = {h ≥ 0} has conjuncts that bound s within D's
-   bounds (exactly, by their constants), or lies strictly inside them (A ∩ {s ≥ hi} =
-   A ∩ {s ≤ lo} = ∅, proved). A solution that stays in A — which is what the proof shows — never
+   bounds (exactly, by their constants, or by linear conjuncts whose other coordinates it bounds
+   so), or lies strictly inside them (A ∩ {s ≥ hi} = A ∩ {s ≤ lo} = ∅, proved). A solution that stays in A — which is what the proof shows — never
    leaves s's bounds;
 2. **saturated**: every expression the proof reads uses s only through atoms whose value beyond
    a bound is the value at the bound: thresholds s ⋈ c and |s| ⋈ c with lo < ±c < hi (exactly),
@@ -162,29 +162,78 @@ def strictly_inside(A: Any, s: sp.Symbol, domain: Domain, seed: int = 0) -> bool
 
 
 def bounded_by_itself(A: Any, s: sp.Symbol, domain: Domain) -> bool:
-    """Does A, a conjunction, have conjuncts that bound s inside D's bounds (s ≤ c with c ≤ hi and
-    s ≥ c' with c' ≥ lo, or |s| ≤ c inside both), exactly? Then every point of A has s in
-    [lo, hi], inside D or not: a claim about A's points, or about solutions that stay in A,
-    never needs s outside the bounds."""
+    """Does A, a conjunction, bound s inside D's bounds by its own conjuncts, exactly? Then every
+    point of A has s in [lo, hi], inside D or not: a claim about A's points, or about solutions
+    that stay in A, never needs s outside the bounds.
+
+    A conjunct bounds s when it is s ≤ c or s ≥ c (any exact a·s + b ⋈ 0), |s| ≤ c, or linear in
+    s and in coordinates that A itself bounds that way: a·s + Σ b_k·x_k + c ≥ 0 with each x_k in
+    [l_k, u_k] gives a·s ≥ −c − Σ max(b_k·l_k, b_k·u_k), exact rational arithmetic (v_l + γ_l/2 ≤ 34
+    with γ_l ≥ −5 bounds v_l by 36.5)."""
     j = domain.symbols.index(s)
     lo, hi = domain.lower[j], domain.upper[j]
-    below = above = False
+    own = _own_bounds(A)
+    below, above = own.get(s, (None, None))
+    if below is None or above is None:
+        for g in _linear_atoms(A):
+            a = g.coeff(s, 1) if s in g.free_symbols else 0
+            others = g.free_symbols - {s}
+            if a == 0 or not others or any(own.get(x, (None, None))[0] is None or own.get(x, (None, None))[1] is None
+                                            for x in others):
+                continue
+            rest = g - a * s   # a·s + rest ≥ 0, rest linear in the others: its largest value bounds a·s
+            top = rest.xreplace({x: 0 for x in others}) + sum(
+                sp.Max(rest.coeff(x, 1) * own[x][0], rest.coeff(x, 1) * own[x][1]) for x in others)
+            bound = -top / a   # a > 0: s ≥ bound; a < 0: s ≤ bound
+            if sign(a) == 1:
+                below = bound if below is None or sign(bound - below) == 1 else below
+            elif sign(a) == -1:
+                above = bound if above is None or sign(above - bound) == 1 else above
+    return (below is not None and above is not None and sign(below - lo) in (0, 1)
+            and sign(hi - above) in (0, 1))
+
+
+def _linear_atoms(A: Any) -> list[Any]:
+    """The conjuncts of A that are linear inequalities with exact numbers as coefficients, as g
+    (the conjunct is g ≥ 0 or g > 0)."""
+    out = []
     for atom in sp.And.make_args(sp.to_nnf(A)):
         if not isinstance(atom, _RELATIONS):
             continue
         small, big = (atom.lhs, atom.rhs) if isinstance(atom, sp.LessThan | sp.StrictLessThan) else (atom.rhs, atom.lhs)
-        if small == sp.Abs(s) and big.is_number and sign(hi - big) in (0, 1) and sign(-big - lo) in (0, 1):
-            below = above = True
+        g = sp.expand(big - small)
+        syms = list(g.free_symbols)
+        if syms and g.is_polynomial(*syms) and sp.Poly(g, *syms).total_degree() == 1 and all(
+                c.is_number and not c.has(sp.Float) for c in sp.Poly(g, *syms).coeffs()):
+            out.append(g)
+    return out
+
+
+def _own_bounds(A: Any) -> dict[sp.Symbol, tuple[Any, Any]]:
+    """Exact bounds (lower, upper; None where there is none) that A's one-coordinate conjuncts put
+    on each coordinate: s ⋈ c with exact numbers, and |s| ≤ c."""
+    out: dict[sp.Symbol, tuple[Any, Any]] = {}
+
+    def tighten(x: sp.Symbol, low: Any, up: Any) -> None:
+        old_low, old_up = out.get(x, (None, None))
+        if low is not None and (old_low is None or sign(low - old_low) == 1):
+            old_low = low
+        if up is not None and (old_up is None or sign(old_up - up) == 1):
+            old_up = up
+        out[x] = (old_low, old_up)
+
+    for atom in sp.And.make_args(sp.to_nnf(A)):
+        if not isinstance(atom, _RELATIONS):
             continue
-        g = sp.expand(big - small)  # the atom is g ≥ 0 (or > 0): a·s + b with exact a ≠ 0 bounds s
-        if g.free_symbols != {s} or not g.is_polynomial(s) or sp.degree(g, s) != 1:
-            continue
-        a, b = g.coeff(s, 1), g.coeff(s, 0)
-        if sign(a) == 1 and sign(-b / a - lo) in (0, 1):
-            above = True  # s ≥ −b/a ≥ lo
-        elif sign(a) == -1 and sign(hi + b / a) in (0, 1):
-            below = True  # s ≤ −b/a ≤ hi
-    return below and above
+        small, big = (atom.lhs, atom.rhs) if isinstance(atom, sp.LessThan | sp.StrictLessThan) else (atom.rhs, atom.lhs)
+        if isinstance(small, sp.Abs) and isinstance(small.args[0], sp.Symbol) and big.is_number:
+            tighten(small.args[0], -big, big)
+    for g in _linear_atoms(A):
+        if len(g.free_symbols) == 1:
+            (x,) = g.free_symbols
+            a, b = g.coeff(x, 1), g.coeff(x, 0)
+            tighten(x, -b / a, None) if sign(a) == 1 else tighten(x, None, -b / a)
+    return out
 
 
 def domain_scope(reads: Iterable[Any], invariant_set: Any, domain: Domain, seed: int = 0,

@@ -150,19 +150,25 @@ def find_point(p: Any, domain: Domain, **options: Any) -> SearchOutcome:
 def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDArray[np.float64], *, max_boxes: int = 400_000, max_depth: int = 60,
                frontier_cap: int = 65_536, falsify_samples: int = 4096, seed: int = 0,
                deadline: float | None = None, discharge: Discharger | None = None,
+               prune: Discharger | None = None,
                split_weights: dict[sp.Symbol, float] | None = None) -> SearchOutcome:
-    """Is there x ∈ D with p(x)? Proves emptiness, finds a verified witness, or gives up."""
+    """Is there x ∈ D with p(x)? Proves emptiness, finds a verified witness, or gives up.
+
+    ``discharge`` drops boxes proved to hold no point of p. ``prune`` drops boxes that hold no
+    point the caller's claim is about, though they may hold points of p (p is then a sufficient
+    condition the caller can afford to relax box by box): it runs before witnesses are sought, so
+    a witness is never a point of a pruned box."""
     start = time.perf_counter()
     p = symbolic_stage(p)
     if p is sp.false:
         return SearchOutcome("empty", method="symbolic", seconds=time.perf_counter() - start)
     first = verify_box(p, domain, box_lo, box_hi)  # the box's simplest exact point
-    if first is not None:
+    if first is not None and not _pruned_at(prune, domain, first):
         return SearchOutcome("witness", first, method="simplest point of the domain, verified exactly",
                              seconds=time.perf_counter() - start)
     witness, samples = (falsify(p, domain, falsify_samples, seed, box=(box_lo, box_hi)) if falsify_samples
                         else (None, 0))
-    if witness is not None:
+    if witness is not None and not _pruned_at(prune, domain, witness):
         return SearchOutcome("witness", witness, samples=samples, method="sampling, verified exactly",
                              seconds=time.perf_counter() - start)
     lo0, hi0 = box_lo, box_hi
@@ -184,13 +190,19 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
             return SearchOutcome("unknown", boxes=explored, method=f"interval arithmetic: {err}",
                                  undecided_fraction=1.0, seconds=time.perf_counter() - start)
         explored += len(lo)
+        if prune is not None:
+            rows = np.flatnonzero(~certainly_false)
+            if len(rows):
+                pruned = rows[np.asarray(prune(lo[rows], hi[rows]), dtype=bool)]
+                certainly_false, certainly_true = certainly_false.copy(), certainly_true.copy()
+                certainly_false[pruned], certainly_true[pruned] = True, False
 
         def witness_among(rows: list[int]) -> SearchOutcome | None:
             nonlocal verified_tries
             for k in rows:
                 verified_tries += 1
                 w = verify_box(p, domain, lo[k], hi[k])
-                if w is not None:
+                if w is not None and not _pruned_at(prune, domain, w):
                     return SearchOutcome("witness", w, boxes=explored, depth=depth, samples=samples,
                                          method="interval branch-and-bound, verified exactly",
                                          seconds=time.perf_counter() - start)
@@ -242,6 +254,15 @@ def _find_point(p: Any, domain: Domain, box_lo: NDArray[np.float64], box_hi: NDA
         lo = np.vstack([lo, right_lo])
         hi = np.vstack([left_hi, hi])
         depth += 1
+
+
+def _pruned_at(prune: Discharger | None, domain: Domain, witness: dict[str, Any]) -> bool:
+    """Whether ``prune`` drops the point box of a witness: then it is no point of the claim, and
+    its box is split further instead (finer boxes are pruned where the point is)."""
+    if prune is None:
+        return False
+    x = np.array([float(witness[s.name]) for s in domain.symbols])
+    return bool(np.asarray(prune(x[None, :], x[None, :]), dtype=bool)[0])
 
 
 def cover(p: Any, domain: Domain, max_boxes: int = 4096, max_depth: int = 40) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

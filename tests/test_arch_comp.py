@@ -149,3 +149,127 @@ def test_our_own_exact_sample_and_hold_loop_with_onnxruntime_never_leaves_B0() -
         assert _in_B0(within, 1e-9).all() and not _speed_limit_broken(within).any()
         S = within[-1]
     assert network_ticks > 0.1 * 300 * len(edge)  # from the edges the backup brakes first
+
+
+# --- adaptive cruise control ---------------------------------------------------------------------
+MU = 1e-4
+
+
+def _acc_parts(S: np.ndarray) -> dict[str, np.ndarray]:
+    """acc.bt's quantities, written out again here: S = (p, v_l, γ_l, y, γ_e) along the last axis."""
+    p, vl, gl, y, ge = (S[..., k] for k in range(5))
+    ve = y + vl - (ge - gl) / 2
+    Qg = (y + np.sqrt(y**2 + 1)) ** 2 / (8 * 3.5)
+    sF = 7 - y
+    QF = (sF + np.sqrt(sF**2 + 1)) ** 2 / (8 * 1.8)
+    return {"p": p, "vl": vl, "gl": gl, "y": y, "ge": ge, "ve": ve, "w": ve + ge / 2, "D": p + 10 + 1.4 * ve,
+            "hG": p - 0.7 * (ge + 9) - Qg, "hF": 1480 - (p - 0.45 * ge - 0.25 * gl) - QF}
+
+
+def _acc_in(S: np.ndarray, hG: float, hF: float, w: tuple[float, float], ge: tuple[float, float], gl_hi: float,
+            lead: tuple[float, float], y: float, slack: float = 0.0) -> np.ndarray:
+    q = _acc_parts(S)
+    return ((q["hG"] >= hG - slack) & (q["hF"] >= hF - slack) & (q["w"] >= w[0] - slack) & (q["w"] <= w[1] + slack)
+            & (q["ge"] >= ge[0] - slack) & (q["ge"] <= ge[1] + slack) & (q["gl"] >= -5 - slack)
+            & (q["gl"] <= gl_hi + slack) & (q["vl"] + q["gl"] >= lead[0] - slack)
+            & (q["vl"] + q["gl"] / 2 <= lead[1] + slack) & (np.abs(q["y"]) <= y + slack))
+
+
+def _acc_B0(S: np.ndarray, slack: float = 0.0) -> np.ndarray:
+    return _acc_in(S, 0, 0, (-14, 49), (-6.5, 5), 2, (-3, 34), 15, slack)
+
+
+def _acc_core(S: np.ndarray) -> np.ndarray:
+    return _acc_in(S, 10, 15, (-13, 48), (-4.5, 5), 0.6, (-0.6, 33.5), 14)
+
+
+def _acc_backup(S: np.ndarray) -> np.ndarray:
+    q = _acc_parts(S)
+
+    def clip(v: np.ndarray) -> np.ndarray:
+        return np.clip(-6 + 9 * v, -6, 3)
+
+    return np.maximum(np.minimum.reduce([np.maximum(clip(q["hG"] - 100), clip(-12 - q["w"])), clip(47 - q["w"]),
+                                         clip(14 - q["y"])]), clip(-13 - q["y"]))
+
+
+def _acc_rhs(S: np.ndarray, a: np.ndarray) -> np.ndarray:
+    q = _acc_parts(S)
+    brake = q["vl"] / np.sqrt(q["vl"] ** 2 + 16)
+    return np.stack([q["vl"] - q["ve"] - 1.4 * q["ge"], q["gl"], -2 * q["gl"] - 4 * brake - MU * q["vl"] ** 2,
+                     a + 2 * brake + MU * (q["vl"] ** 2 - q["ve"] ** 2) / 2, -2 * q["ge"] + 2 * a - MU * q["ve"] ** 2],
+                    axis=-1)
+
+
+def _acc_box(rng: np.random.Generator, n: int) -> np.ndarray:
+    D, vl, ve = rng.uniform(79, 100, n), rng.uniform(32, 32.2, n), rng.uniform(30, 30.2, n)
+    return np.column_stack([D - 10 - 1.4 * ve, vl, np.zeros(n), ve - vl, np.zeros(n)])
+
+
+def _acc_loop(S: np.ndarray, ticks: int, tree: bool) -> tuple[bool, float, float]:
+    """Our own sample-and-hold loop: the ONNX reference evaluator computes the network's command
+    from the file, the tree's rule picks the leaf at each tick, the command is held for 0.1 s and
+    solve_ivp integrates all starts at once. Returns whether every start stayed in B₀ and the least
+    gap margin p (both at 11 points of every tick), and the network's share of the ticks."""
+    import onnx
+    from onnx.reference import ReferenceEvaluator
+
+    model = onnx.load(str(ARCH / "acc_controller_5_20.onnx"))
+    reference = ReferenceEvaluator(model)
+    constants = {t.name for t in model.graph.initializer}
+    name = next(i.name for i in model.graph.input if i.name not in constants)
+    n = len(S)
+    stayed, least_p, network_ticks = True, np.inf, 0
+    for _ in range(ticks):
+        q = _acc_parts(S)
+        features = np.column_stack([np.full(n, 30.0), np.full(n, 1.4), q["ve"], q["D"], q["vl"] - q["ve"]])
+        learned = np.array([reference.run(None, {name: f.reshape(1, 1, 1, 5).astype(np.float32)})[0].item()
+                            for f in features])
+        core = _acc_core(S) if tree else np.ones(n, bool)
+        a = np.clip(np.where(core, learned, _acc_backup(S)), -6, 3)
+        network_ticks += int(core.sum())
+        sol = solve_ivp(lambda _t, z: _acc_rhs(z.reshape(n, 5), a).ravel(), (0, 0.1), S.ravel(), rtol=1e-10,
+                        atol=1e-10, dense_output=True)
+        within = sol.sol(np.linspace(0, 0.1, 11)).T.reshape(11, n, 5)
+        stayed &= bool(_acc_B0(within).all())
+        least_p = min(least_p, float(within[..., 0].min()))
+        S = within[-1]
+    return stayed, least_p, network_ticks / (ticks * n)
+
+
+def test_acc_B0_holds_the_competitions_box_implies_the_property_and_is_far_larger() -> None:
+    rng = np.random.default_rng(3)
+    box = _acc_box(rng, 100_000)
+    assert _acc_B0(box).all() and _acc_core(box).all()   # the network runs from every start of the box
+    # B₀ ⊆ Oᶜ exactly: hG ≥ 0 and γ_e ≥ −6.5 give p ≥ 0.7·2.5 + Q ≥ 1.75.
+    lo, hi = np.array([-1, -5, -5, -15, -6.5]), np.array([1530, 36.5, 2, 15, 5])
+    P = rng.uniform(lo, hi, (2_000_000, 5))
+    inside = _acc_B0(P)
+    assert (P[inside, 0] >= 1.75).all()
+    # The volume in the states the box does not fix (γ_l = γ_e = 0): (D_rel, v_l, v_e) ↦ (p, v_l, y)
+    # has Jacobian determinant 1, so the box's volume there is 21·0.2·0.2.
+    P[:, 2] = P[:, 4] = 0
+    volume = _acc_B0(P).mean() * np.prod((hi - lo)[[0, 1, 3]])
+    assert volume >= 100 * 21 * 0.2 * 0.2
+
+
+def test_our_own_sample_and_hold_acc_loop_stays_in_B0_and_the_network_alone_does_not() -> None:
+    """The truth the proof claims, from starts near B₀'s boundary and from the competition's box;
+    and from the box, the network alone drives into the stopped lead (p < 0)."""
+    rng = np.random.default_rng(8)
+    P = rng.uniform([-1, -5, -5, -15, -6.5], [1530, 36.5, 2, 15, 5], (2_000_000, 5))
+    edge = P[_acc_B0(P) & ~_acc_B0(P, -0.3)][:24]   # within 0.3 of some constraint's boundary
+    starts = np.concatenate([edge, _acc_box(rng, 8)])
+    stayed, least_p, share = _acc_loop(starts, 150, tree=True)
+    assert stayed and least_p > 0 and share > 0.3
+    _, alone_p, _ = _acc_loop(_acc_box(rng, 4), 150, tree=False)
+    assert alone_p < 0
+
+
+@pytest.mark.slow
+def test_the_acc_tree_is_proved_safe_for_the_loop_that_ticks_every_tenth_of_a_second() -> None:
+    report = check(load_spec(ARCH / "acc.bt"), samples=10)
+    by_key = {c.key: c for c in report.checks}
+    assert by_key["tree-safety"].reading == "sampled" and by_key["tree-safety"].result.passes
+    assert by_key["B0⊂Oc"].result.passes
+    assert report.holds and report.exit_code == 0

@@ -388,8 +388,8 @@ def test_a_push_that_curves_out_within_a_tick_is_refuted(tmp_path: Path, h: floa
 
 # --- each side condition is needed ----------------------------------------------------------------
 def test_without_the_curvature_term_the_curving_push_would_be_proved(tmp_path: Path, monkeypatch) -> None:
-    real = sampled_safety._band_bounds
-    monkeypatch.setattr(sampled_safety, "_band_bounds", lambda *args: (real(*args)[0], 0.0))
+    real = sampled_safety.band_bounds
+    monkeypatch.setattr(sampled_safety, "band_bounds", lambda *args: (real(*args)[0], 0.0))
     monkeypatch.setattr(sampled_safety.SampledTreeSafety, "_refute", lambda *args: None)
     result = next(c for c in check(_spec(CURVE.format(h=0.1), tmp_path)).checks if c.key == "tree-safety").result
     assert result.verdict is Verdict.PROVED
@@ -397,8 +397,8 @@ def test_without_the_curvature_term_the_curving_push_would_be_proved(tmp_path: P
 
 def test_without_the_one_period_margin_the_network_would_be_proved(tmp_path: Path, monkeypatch) -> None:
     _pushing_network(tmp_path / "push.npz")
-    real = sampled_safety._band_bounds
-    monkeypatch.setattr(sampled_safety, "_band_bounds", lambda *args: (0.0, real(*args)[1]))
+    real = sampled_safety.band_bounds
+    monkeypatch.setattr(sampled_safety, "band_bounds", lambda *args: (0.0, real(*args)[1]))
     spec = _spec(NETWORK_WALL.format(a=0.85, h=0.3), tmp_path)
     result = next(c for c in check(spec).checks if c.key == "tree-safety").result
     assert result.passes
@@ -570,7 +570,7 @@ def _tick_bounds(field: str, h: float, u_bounds=(-1.0, 1.0), closed: bool = Fals
     (for the closed set 1 − x ≥ 0 when ``closed``, else the open 1 − x > 0)."""
     import sympy as sp
 
-    from btlang.check.sampled_safety import _TickBounds, _band_bounds
+    from btlang.check.sampled_safety import TickBounds, band_bounds
     from region_checker.sampled_data import apriori_box
     from region_checker.vector_field import lie_derivative
 
@@ -583,8 +583,8 @@ def _tick_bounds(field: str, h: float, u_bounds=(-1.0, 1.0), closed: bool = Fals
     g1 = lie_derivative(hj, {x: f})
     g2 = lie_derivative(g1, {x: f})
     lo, hi = np.array([E[0][0], u_bounds[0]]), np.array([E[1][0], u_bounds[1]])
-    F, M = _band_bounds(hj, g1, g2, [x, u], lo, hi, h)
-    bounds = _TickBounds(hj, g1, g2, {x: f}, [x, u], lo, hi, h, [u],
+    F, M = band_bounds(hj, g1, g2, [x, u], lo, hi, h)
+    bounds = TickBounds(hj, g1, g2, {x: f}, [x, u], lo, hi, h, [u],
                          [(sp.Rational(u_bounds[0]), sp.Rational(u_bounds[1]))], M, closed)
     return x, u, f, hj, bounds
 
@@ -639,7 +639,7 @@ def test_the_third_order_bound_looks_inside_the_tick_not_only_at_its_end() -> No
     comes back by its end. The bound must see the dip (its vertex), for every such tick state."""
     import sympy as sp
 
-    from btlang.check.sampled_safety import _TickBounds
+    from btlang.check.sampled_safety import TickBounds
 
     x, v, u = sp.symbols("x v u", real=True)
     field = {x: v, v: u}
@@ -649,7 +649,7 @@ def test_the_third_order_bound_looks_inside_the_tick_not_only_at_its_end() -> No
     lo, hi = np.array([-2.0, -2.0, -1.0]), np.array([1.5, 2.0, 1.0])
     h = 0.5
     for closed in (False, True):
-        bounds = _TickBounds(hj, g1, g2, field, [x, v, u], lo, hi, h, [u], [(sp.Integer(-1), sp.Integer(1))], 1.0,
+        bounds = TickBounds(hj, g1, g2, field, [x, v, u], lo, hi, h, [u], [(sp.Integer(-1), sp.Integer(1))], 1.0,
                              closed)
         held = [sp.Integer(-1)]                         # full braking at every tick
         third = bounds.third_order(-v, held)

@@ -30,22 +30,21 @@ state out of B₀ within one tick, certified by the validated enclosure of that 
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import numpy as np
 import sympy as sp
 
 from btlang.check.branches import branches_on
-from btlang.check.context import affine_in
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
+from btlang.check.tick_bounds import TickBounds, band_bounds
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
 from region_checker.cases import Atom, BudgetedCases
 from region_checker.evaluate import constant_interval, exact_truth, float_function
 from region_checker.regularity import periodic_in
-from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, smooth_on_box, sup_abs
+from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, smooth_on_box
 from region_checker.search import sample_region
 from region_checker.vector_field import lie_derivative
 
@@ -133,13 +132,13 @@ class SampledTreeSafety(Stage):
             symbols = list(coords) + inputs
             lo = np.concatenate([E[0], u_lo])
             hi = np.concatenate([E[1], u_hi])
-            F, M = _band_bounds(hj, g1, g2, symbols, lo, hi, h)
+            F, M = band_bounds(hj, g1, g2, symbols, lo, hi, h)
             if not (np.isfinite(F) and np.isfinite(M)):
                 return assumed_unknown(claim, f"no interval bound on the motion of {sp.sstr(hj)} over a tick")
             delta = sp.Rational(h) * sp.Rational(F)   # exact products of the floats: no rounding
             need = sp.Rational(h) * sp.Rational(M) / 2
             shell = sp.And(B0, hj <= delta)
-            bounds = _TickBounds(hj, g1, g2, open_field, symbols, lo, hi, h, inputs, u_exact, M, closed)
+            bounds = TickBounds(hj, g1, g2, open_field, symbols, lo, hi, h, inputs, u_exact, M, closed)
             failures = []
             for name, region, closed_loop, surely, held in leaves:
                 where = sp.And(shell, region)
@@ -177,7 +176,7 @@ class SampledTreeSafety(Stage):
                         detail=f"h = {h:g} s; " + "; ".join(details))
         return ctx.scoped(result, reads, relaxed(B0), kept_by="the proved invariant set keeps it inside")
 
-    def _shell(self, where: Any, hj: Any, closed_loop: dict[Any, Any] | None, need: Any, bounds: _TickBounds,
+    def _shell(self, where: Any, hj: Any, closed_loop: dict[Any, Any] | None, need: Any, bounds: TickBounds,
                held: list[Any] | None, atoms: list[Atom] | None) -> tuple[Result, str, list[Any]]:
         """The tick condition for one leaf on ``where`` (B₀ ∩ its region ∩ {h_j ≤ δ_j}): at each of
         its states one of the one-tick bounds keeps h_j's inequality (docs/checks.md). A leaf without
@@ -192,6 +191,7 @@ class SampledTreeSafety(Stage):
         if margin is not None:
             fine.append(margin)
         read = [where, *fine]
+        rate = None
         if closed_loop is not None and held is not None:
             rate = lie_derivative(hj, closed_loop)
             fine += [rate >= need, bounds.exact(rate)]
@@ -199,23 +199,30 @@ class SampledTreeSafety(Stage):
             if third is not None:
                 fine.append(third)
             read += [rate, *fine]  # every bound's predicate reads coordinates: all are in the scope
+        # Boxes of tick states whose own one-tick motion keeps h_j (tighter than the domain's
+        # constants where the motion is slower than its fastest).
+        local = bounds.local(rate, held if rate is not None else None, list(D.symbols))
+        # Split the coordinates whose motion moves h_j first: the shell is thin in h_j's own, the
+        # local bounds shrink with the box in each of them; the others usually matter only
+        # through the leaf's region (as in the continuous-time shell search).
+        moved = set(bounds.symbols) | hj.free_symbols
+        weights = {s: 1.0 if s in moved else 0.02 for s in D.symbols}
         if not fine:
-            return (is_empty(where, D, seed=self.ctx.seed, max_boxes=50_000, deadline=10.0),
+            return (is_empty(where, D, seed=self.ctx.seed, max_boxes=50_000, deadline=10.0, prune=local,
+                             split_weights=weights),
                     "runs no closed-form input (a network or a condition) and can be active within one period's "
                     "motion of the boundary", read)
         bad = sp.And(where, *[sp.Not(c) for c in fine])
         why = (f"has a held input not proved to keep {sp.sstr(hj)} ≥ 0 over a tick" if closed_loop is not None
                else "runs no closed-form input and is not proved one period's motion inside")
-        # Split the constraint's own coordinates first: the shell is thin in them, while the others
-        # usually matter only through the leaf's region (as in the continuous-time shell search).
-        weights = {s: 1.0 if s in hj.free_symbols else 0.02 for s in D.symbols}
-        result = is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, split_weights=weights)
+        result = is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, prune=local,
+                          split_weights=weights)
         if result.verdict is Verdict.PROVED or atoms is None or closed_loop is None or held is None:
             return result, why, read
         # The boxes intervals leave undecided, once more with the case analysis of the exact bound
         # (sympy per box: slower, so only where intervals alone did not decide).
-        discharge = BudgetedCases(bounds.exact_margin(lie_derivative(hj, closed_loop)), atoms, D.symbols, CASE_BOXES)
-        return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, discharge=discharge,
+        cases = BudgetedCases(bounds.exact_margin(lie_derivative(hj, closed_loop)), atoms, D.symbols, CASE_BOXES)
+        return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, prune=local, discharge=cases,
                         split_weights=weights), why, read
 
     def _leaves(self) -> list[LeafAtTick]:
@@ -325,94 +332,6 @@ def leaf_at_tick(ctx: Any, node: Any, possible: Any = sp.true, surely: Any = sp.
     field = ctx.field_under(node.controller, with_cost=True) if node.kind == "action" else None
     held = ctx.held_inputs(node.controller) if node.kind == "action" and node.controller else None
     return (node.name, possible, field or None, surely, held if field else None)
-
-
-def _band_bounds(hj: Any, g1: Any, g2: Any, symbols: list[Any], lo: np.ndarray, hi: np.ndarray,
-                 h: float) -> tuple[float, float]:
-    """F ≥ |ḣ_j| and M ≥ |ḧ_j| where the rule needs them, on E × U (the box [lo, hi]).
-
-    F bounds ḣ_j in the band {h_j ≤ δ} that a solution from {h_j > δ} must cross to reach
-    h_j = 0, with δ = h·F: first F₀ on all of E, then on the band {h_j ≤ h·F₀}, which contains the
-    band of the smaller δ. M bounds ḧ_j along a tick from the shell {h_j ≤ δ}, which stays in
-    {h_j ≤ δ + h·F₀}."""
-    F0 = sup_abs(g1, symbols, lo, hi)
-    if not np.isfinite(F0):
-        return F0, F0
-    F = min(F0, sup_abs(g1, symbols, lo, hi, where=sp.Le(hj, sp.Rational(h) * sp.Rational(F0))))
-    M = sup_abs(g2, symbols, lo, hi, where=sp.Le(hj, sp.Rational(h) * (sp.Rational(F) + sp.Rational(F0))))
-    return F, M
-
-
-class _TickBounds:
-    """The one-tick lower bounds on h_j(x(t)), t in [0, h], from a tick state x under a held input,
-    each a predicate of x that keeps h_j's inequality over the tick where it holds:
-
-    * the **input-box margin**, for any leaf (inputs affine in the dynamics): with A(x) the least
-      value of ḣ_j(x, u) over the input box (exact: the box's corner that each coefficient points
-      away from), h_j(x) + h·A(x) − h²·M/2 > 0. The Taylor bound h_j(x) + t·A − t²·M/2 is concave
-      in t, so on [0, h] it is above its values at t = 0 (h_j(x) itself) and t = h;
-    * the **exact first order**, for a closed-form leaf: the same with A = ḣ_j(x, u(x));
-    * the **third order**, for a closed-form leaf whose ḧ_j is C¹ in the state: with a = ḣ_j and
-      b = ḧ_j at the tick under its input, N ≥ |d³h_j/dt³| on the tick's box and
-      c = b/2 − N·h/6, the quadratic h_j(x) + a·t + c·t² is a lower bound (t³ ≤ h·t² on [0, h]),
-      positive on (0, h] when it is at t = h and, if its vertex lies inside, at the vertex.
-
-    Each bound is required > 0; where the set is closed (B₀ has no strict inequality), ≥ 0: a
-    concave lower bound on [0, h] is then ≥ min(h_j(x), its value at t = h) ≥ 0, so h_j ≥ 0 holds
-    over the tick, and a tick that ends on the boundary stays in the closed set."""
-
-    def __init__(self, hj: Any, g1: Any, g2: Any, open_field: dict[Any, Any], symbols: list[Any],
-                 lo: np.ndarray, hi: np.ndarray, h: float, inputs: list[Any], u_box: list[Any], M: float,
-                 closed: bool):
-        self.hj, self.g1, self.g2, self.field = hj, g1, g2, open_field
-        # ≥ 0 where the set is closed (h_j = 0 at the tick's end keeps h_j ≥ 0), > 0 where it is open.
-        self.positive = (lambda e: e >= 0) if closed else (lambda e: e > 0)
-        self.symbols, self.lo, self.hi = symbols, lo, hi
-        self.h, self.M = sp.Rational(h), sp.Rational(M)
-        self.inputs, self.u_box = inputs, u_box  # the exact input bounds
-        self._N: float | None = None
-
-    @functools.cached_property
-    def _margin(self) -> Any | None:
-        return self._build_margin()
-
-    def margin(self) -> Any | None:
-        """The input-box margin, or None when an input enters the dynamics non-affinely (built
-        once per constraint: every leaf asks for it)."""
-        return self._margin
-
-    def _build_margin(self) -> Any | None:
-        if not affine_in(self.g1, self.inputs):
-            return None
-        A = self.g1.xreplace({u: 0 for u in self.inputs})
-        for u, (a, b) in zip(self.inputs, self.u_box):
-            c = sp.diff(self.g1, u)
-            A += (a + b) / 2 * c - (b - a) / 2 * sp.Abs(c)
-        return self.positive(self.hj + self.h * A - self.h ** 2 * self.M / 2)
-
-    def exact_margin(self, rate: Any) -> Any:
-        """h_j(x) + h·ḣ_j(x, u(x)) − h²·M/2: the exact first order's value at the tick's end."""
-        return self.hj + self.h * rate - self.h ** 2 * self.M / 2
-
-    def exact(self, rate: Any) -> Any:
-        """The exact first order, with the leaf's own rate ḣ_j(x, u(x))."""
-        return self.positive(self.exact_margin(rate))
-
-    def third_order(self, rate: Any, held: list[Any]) -> Any | None:
-        """The third-order bound for a leaf holding the inputs ``held`` (None when ḧ_j is not C¹
-        or its derivative has no finite bound)."""
-        if not smooth_in(self.g2):
-            return None
-        if self._N is None:
-            self._N = sup_abs(lie_derivative(self.g2, self.field), self.symbols, self.lo, self.hi)
-        if not np.isfinite(self._N):
-            return None
-        b = self.g2.xreplace(dict(zip(self.inputs, held)))
-        a, h = rate, self.h
-        c = b / 2 - sp.Rational(self._N) * h / 6
-        at_end = self.positive(self.hj + a * h + c * h ** 2)
-        vertex_inside = sp.And(a < 0, c > 0, a + 2 * c * h > 0)
-        return sp.And(at_end, sp.Or(sp.Not(vertex_inside), self.positive(4 * c * self.hj - a ** 2)))
 
 
 def not_periodic(exprs: list[Any], D: Any) -> str | None:
