@@ -162,3 +162,49 @@ def test_linear_conjuncts_bound_a_coordinate_exactly(A, outside) -> None:
     for sense in (1, -1):
         lp = linprog([sense, 0], A_ub=A_ub, b_ub=b_ub, bounds=[(None, None), (None, None)])
         assert lp.status == 0 and -5 - 1e-9 <= lp.x[0] <= 36.5 + 1e-9
+
+
+# A gain that rises within the tick: z' = 2(10 − z), so z(t) = 10 + (z₀ − 10)e^{−2t} and a held
+# push u = 1 moves x by ∫₀^h z = h·10 + (z₀ − 10)(1 − e^{−2h})/2 = 0.0937 + 0.0906·z₀ in a tick
+# of 0.1 s — more than h·z₀, what the gain at the tick alone would allow. The network keeps
+# 0.1·z + c from the wall: c = 0.12 is enough (true), c = 0.05 is not where z₀ < 4.8 (false).
+RISING = GAIN.replace("state z in [1/2, 10]", "state z in [0, 11]").replace("z' = 1 - z", "z' = 2*(10 - z)") \
+    .replace("z >= 1/2 and z <= 10", "z >= 0 and z <= 11") \
+    .replace("region core = 1 - x >= {m}*z + 1/100 and x + 2 >= 11/100*z + 1/100",
+             "region core = 1 - x >= z/10 + {m} and x + 2 >= z/10 + 1/5")
+
+
+def _rising_reach(z0: float) -> float:
+    return H * 10 + (z0 - 10) * (1 - math.exp(-2 * H)) / 2
+
+
+def _rising_spec(tmp_path: Path, c: float):  # type: ignore[no-untyped-def]
+    _gain_spec(tmp_path, 0.11)   # writes the pushing network
+    path = tmp_path / "rising.bt"
+    text = RISING.format(m=c)
+    path.write_text(text)
+    return resolve(load_text(text, str(path), "bt", path))
+
+
+@pytest.mark.parametrize("c, safe", [(0.12, True), (0.05, False)])
+def test_the_motion_within_the_tick_counts_not_only_the_state_at_it(tmp_path: Path, c: float, safe: bool) -> None:
+    z = np.linspace(0, 11, 2201)
+    reach = np.array([_rising_reach(v) for v in z])
+    assert (reach < z / 10 + c).all() == safe     # the truth, from the closed form
+    assert (reach[z < 10] > H * z[z < 10]).all()  # below 10, more than the gain at the tick allows
+    result = _tree_safety(_rising_spec(tmp_path, c))
+    if safe:
+        assert result.verdict is Verdict.PROVED, result.evidence()
+    else:
+        assert result.verdict is Verdict.REFUTED, result.evidence()
+        ce = result.counterexample
+        assert 1 - ce["x"] >= ce["z"] / 10 + c - 1e-12 and ce["x"] + _rising_reach(ce["z"]) > 1
+
+
+def test_without_the_boxes_own_enclosure_the_rising_push_would_be_proved(tmp_path: Path, monkeypatch) -> None:
+    """With each box of tick states taken as its own enclosure (no motion within the tick), the
+    false claim above passes."""
+    monkeypatch.setattr(tick_bounds, "apriori_boxes",
+                        lambda states, dynamics, inputs, lo, hi, *rest: (lo, hi, np.ones(len(lo), bool)))
+    monkeypatch.setattr("btlang.check.sampled_safety.SampledTreeSafety._refute", lambda *args: None)
+    assert _tree_safety(_rising_spec(tmp_path, 0.05)).verdict is Verdict.PROVED
