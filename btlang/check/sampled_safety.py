@@ -48,6 +48,10 @@ from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, 
 from region_checker.search import sample_region
 from region_checker.vector_field import lie_derivative
 
+# A shell search's budget is its boxes; the seconds are only a guard against a runaway search, set
+# well above what the boxes take, so that a verdict does not depend on how loaded the machine is.
+SHELL_BOXES = 100_000
+SHELL_SECONDS = 90.0
 CASE_BOXES = 64        # boxes one shell's search may hand to the case analysis (sympy per box: costly)
 REFUTE_SAMPLES = 200   # candidate tick states per layer of a failing shell, for a certified one-tick exit
 REFUTE_LAYERS = 5      # the shell {h_j ≤ δ}, then {h_j ≤ δ/10}, … {h_j ≤ δ/10⁴}
@@ -208,22 +212,22 @@ class SampledTreeSafety(Stage):
         moved = set(bounds.symbols) | hj.free_symbols
         weights = {s: 1.0 if s in moved else 0.02 for s in D.symbols}
         if not fine:
-            return (is_empty(where, D, seed=self.ctx.seed, max_boxes=50_000, deadline=10.0, prune=local,
-                             split_weights=weights),
+            return (is_empty(where, D, seed=self.ctx.seed, max_boxes=SHELL_BOXES // 2, deadline=SHELL_SECONDS / 2,
+                             prune=local, split_weights=weights),
                     "runs no closed-form input (a network or a condition) and can be active within one period's "
                     "motion of the boundary", read)
         bad = sp.And(where, *[sp.Not(c) for c in fine])
         why = (f"has a held input not proved to keep {sp.sstr(hj)} ≥ 0 over a tick" if closed_loop is not None
                else "runs no closed-form input and is not proved one period's motion inside")
-        result = is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, prune=local,
+        result = is_empty(bad, D, seed=self.ctx.seed, max_boxes=SHELL_BOXES, deadline=SHELL_SECONDS, prune=local,
                           split_weights=weights)
         if result.verdict is Verdict.PROVED or atoms is None or closed_loop is None or held is None:
             return result, why, read
         # The boxes intervals leave undecided, once more with the case analysis of the exact bound
         # (sympy per box: slower, so only where intervals alone did not decide).
         cases = BudgetedCases(bounds.exact_margin(lie_derivative(hj, closed_loop)), atoms, D.symbols, CASE_BOXES)
-        return is_empty(bad, D, seed=self.ctx.seed, max_boxes=100_000, deadline=20.0, prune=local, discharge=cases,
-                        split_weights=weights), why, read
+        return is_empty(bad, D, seed=self.ctx.seed, max_boxes=SHELL_BOXES, deadline=SHELL_SECONDS, prune=local,
+                        discharge=cases, split_weights=weights), why, read
 
     def _leaves(self) -> list[LeafAtTick]:
         """Every leaf of the partition, where it can be and where it certainly is active at a tick."""
