@@ -896,3 +896,60 @@ def test_a_case_sympy_cannot_factor_is_left_undecided_not_a_crash(tmp_path: Path
 
     safety = next(c for c in json.loads(out.getvalue())["checks"] if c["key"] == "tree-safety")
     assert safety["verdict"] != "proved"
+
+
+# --- refutations the random starts alone would miss ------------------------------------------------
+def test_a_condition_that_ends_the_tick_is_refuted_by_the_input_it_holds(tmp_path: Path) -> None:
+    """Where ``ok`` fails the tick ends and holds sat(0) = 1/2 (the input box is [1/2, 1]): from
+    near the wall that push crosses it within the tick."""
+    text = """btlang 1
+state x in [-2, 2]
+input u in [1/2, 1]
+dynamics {
+  x' = u
+}
+region O = x >= 1
+controller k = 1/2
+period 1/10
+tree sequence {
+  condition ok success x < 1/2
+  action go(k) success false
+}
+guarantees {
+  unsafe O
+  from = x >= -2 and x < 1
+}
+"""
+    result = next(c for c in check(_spec(text, tmp_path)).checks if c.key == "tree-safety").result
+    assert result.verdict is Verdict.REFUTED, result.evidence()
+    x0 = result.counterexample["x"]
+    assert 1 / 2 <= x0 < 1   # where the condition fails, so sat(0) is held
+    assert held_run(lambda y, u: np.array([u[0]]), lambda y: np.array([0.5]), [x0], 0.1, 1,
+                    lambda y: 1 - y[0]) < 0
+
+
+def test_a_law_that_pushes_out_at_one_point_is_refuted_from_that_point(tmp_path: Path) -> None:
+    """sat(−x, 1) everywhere but x = 7/8, where u = 1: no random start finds the point, the shell
+    search's own witness does."""
+    text = """btlang 1
+state x in [-2, 2]
+input u in [-1, 1]
+dynamics {
+  x' = u
+}
+region O = x > 1 or x < -1
+controller k = if x < 7/8 or x > 7/8 then sat(-x, 1) else 1
+period 1/4
+tree sequence {
+  action go(k) success false
+}
+guarantees {
+  unsafe O
+  from = x >= -1 and x <= 1
+}
+"""
+    result = next(c for c in check(_spec(text, tmp_path)).checks if c.key == "tree-safety").result
+    assert result.verdict is Verdict.REFUTED, result.evidence()
+    assert result.counterexample["x"] == 0.875
+    assert held_run(lambda y, u: np.array([u[0]]), lambda y: np.array([1.0]), [0.875], 0.25, 1,
+                    lambda y: 1 - y[0]) < 0

@@ -165,8 +165,9 @@ class SampledTreeSafety(Stage):
                     return assumed_unknown(claim, f"leaf {name}: {wrapped}")
                 if ok.verdict is not Verdict.PROVED:
                     failures.append((name, why, where, surely, ok))
-            for name, _, where, surely, _ in failures:
-                refuted = self._refute(B0, hj, h, name, where, surely, inputs, delta, claim, set_name)
+            for name, _, where, surely, ok in failures:
+                refuted = self._refute(B0, hj, h, name, where, surely, inputs, delta, claim, set_name,
+                                       ok.counterexample)
                 if refuted is not None:
                     return refuted
             if failures:
@@ -240,32 +241,40 @@ class SampledTreeSafety(Stage):
 
     # --- refutation --------------------------------------------------------------------------
     def _refute(self, B0: Any, hj: Any, h: float, name: str, where: Any, surely: Any,
-                inputs: list[Any], delta: Any, claim: str, set_name: str) -> Result | None:
-        """A start of the set where ``name`` certainly runs and whose held input leaves it within h."""
+                inputs: list[Any], delta: Any, claim: str, set_name: str,
+                hint: dict[str, Any] | None = None) -> Result | None:
+        """A start of the set where ``name`` certainly runs and whose held input leaves it within h.
+        ``hint``: a state the shell search found breaking the bounds, tried first (an exit from a
+        single point, such as a law's switch, is not among random samples)."""
         ctx, spec = self.ctx, self.ctx.spec
         D = ctx.domain
         assert D is not None
         node = spec.node(name)
-        if node.kind != "action" or node.controller is None:
-            return None
-        # An exit starts close to the boundary: the shell, then thinner and thinner parts of it.
-        parts = [sample_region(sp.And(where, surely, hj <= sp.Rational(1, 10 ** m) * delta), D, REFUTE_SAMPLES,
-                               ctx.seed + 31 + m) for m in range(REFUTE_LAYERS)]
-        candidates = np.concatenate([c for c in parts if len(c)]) if any(len(c) for c in parts) else np.zeros((0, 1))
-        if len(candidates) == 0:
+        if not (node.kind == "action" and node.controller is not None or node.kind == "condition"):
             return None
         states = [st.symbol for st in spec.states.values()]
         assert list(D.symbols) == states
+        # An exit starts close to the boundary: the shell, then thinner and thinner parts of it.
+        parts = [sample_region(sp.And(where, surely, hj <= sp.Rational(1, 10 ** m) * delta), D, REFUTE_SAMPLES,
+                               ctx.seed + 31 + m) for m in range(REFUTE_LAYERS)]
+        if hint is not None and all(s.name in hint for s in states):
+            parts.insert(0, np.array([[float(hint[s.name]) for s in states]]))
+        candidates = np.concatenate([c for c in parts if len(c)]) if any(len(c) for c in parts) else np.zeros((0, 1))
+        if len(candidates) == 0:
+            return None
         sim = ctx.simulator()
         # The held input each candidate gets, as the interpreter computes it (to find the exit) ...
-        with np.errstate(invalid="ignore"):  # a law undefined somewhere gives NaN there, skipped below
-            raw = sim.controllers.rows(node.controller, candidates, None)
+        if node.kind == "condition":  # it ends the tick and holds sat(0)
+            raw = np.zeros((len(candidates), len(inputs)))
+        else:
+            with np.errstate(invalid="ignore"):  # a law undefined somewhere gives NaN there, skipped below
+                raw = sim.controllers.rows(node.controller, candidates, None)
         U = sim.plant.saturate(raw)
         dyn = [spec.dynamics[n] for n in spec.states]
         f = [float_function(states + inputs, e) for e in dyn]
         hfun = float_function(states, hj)
         # ... and, to prove it, the input exactly: the saturated closed form, or the network's value.
-        held = ctx.held_inputs(node.controller)
+        held = leaf_at_tick(ctx, node)[4] if node.kind == "condition" else ctx.held_inputs(node.controller)
         steps = 64
         bounds = [i.bounds for i in spec.inputs.values() if i.bounds is not None]  # all bounded (checked above)
         for x0, u, r in zip(candidates, U, raw):
