@@ -4,31 +4,33 @@ domain) and the same bounds taken over a box of tick states and its own motion
 
 The sampled rule (:mod:`btlang.check.sampled_safety`) bounds |ḣ_j| and |ḧ_j| once, over every
 solution of one tick from anywhere in the domain; its shell {h_j ≤ h·F_j} is then as wide as the
-fastest motion anywhere. A box B of tick states moves less. For the solutions of one tick from B
-under any held input in the input box U, the Picard test gives an enclosure E_B (intersected with
-the domain's E, which holds them too), and intervals over E_B × U give F_B ≥ |ḣ_j| and
-M_B ≥ |ḧ_j| along each of them. For x_k ∈ B ∩ B₀ and t ∈ [0, h]:
+fastest motion anywhere. A box B of tick states moves less. Let U_B be the inputs a tick from B can
+hold: the input box U, or for a closed-form leaf the interval of its saturated law over B (inside U).
+For the solutions of one tick from B under any held input in U_B, the Picard test gives an
+enclosure E_B (intersected with the domain's E, which holds them too), and intervals over
+E_B × U_B give F_B ≥ |ḣ_j| and M_B ≥ |ḧ_j| along each of them. For x_k ∈ B ∩ B₀ and t ∈ [0, h]:
 
 * h_j(x(t)) ≥ h_j(x_k) − t·F_B, so ``min_B h_j ≥ h·F_B`` keeps h_j ≥ 0 over the tick, whatever
-  the held input (a network's too);
+  the held input in U_B (a network's too);
 * h_j(x(t)) ≥ h_j(x_k) + t·ḣ_j(x_k, u_k) − t²·M_B/2, concave in t: its least value on [0, h] is at
   t = 0 (h_j(x_k) ≥ 0, x_k being in B₀) or at t = h. So ``min_B [h_j + h·ḣ_j(x, u(x))] ≥ h²·M_B/2``
-  keeps it for a closed-form leaf, and ``min_{B×U} [h_j + h·ḣ_j(x, u)] ≥ h²·M_B/2`` for any leaf;
+  keeps it for a closed-form leaf, and ``min_{B×U_B} [h_j + h·ḣ_j(x, u)] ≥ h²·M_B/2`` for any leaf;
 * ``min_B ḣ_j(x, u(x)) ≥ h·M_B/2`` makes the same bound ≥ h_j(x_k) on [0, h].
 
-Where B₀ is open (strict inequalities), each is required > 0 instead of ≥ 0 except the last
-(which keeps h_j(x(t)) ≥ h_j(x_k) > 0). A box whose Picard test does not close, or whose bounds are
-not finite, is not discharged. The domain's C² check on its E covers E_B ∩ E, where the solutions
-are. Each box is decided by outward-rounded intervals: a box discharged holds no tick state from
-which h_j's inequality fails within the tick.
+The two bounds that hold for any input are also taken slice by slice of U_B (INPUT_PIECES slices of
+a one-input box, each with its own E, F and M): the held input lies in one slice, and every slice
+must keep h_j. Where B₀ is open (strict inequalities), each is required > 0 instead of ≥ 0 except
+the rate one (which keeps h_j(x(t)) ≥ h_j(x_k) > 0). A box whose Picard test does not close, or
+whose bounds are not finite, is not discharged. The domain's C² check on its E covers E_B ∩ E,
+where the solutions are. Each box is decided by outward-rounded intervals: a box discharged holds
+no tick state from which h_j's inequality fails within the tick.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 import functools
 import itertools
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -46,7 +48,7 @@ INPUT_PIECES = 4  # slices of a one-input box that the local bounds take the mot
 
 
 def band_bounds(hj: Any, g1: Any, g2: Any, symbols: list[Any], lo: np.ndarray, hi: np.ndarray,
-                 h: float) -> tuple[float, float]:
+                h: float) -> tuple[float, float]:
     """F ≥ |ḣ_j| and M ≥ |ḧ_j| where the rule needs them, on E × U (the box [lo, hi]).
 
     F bounds ḣ_j in the band {h_j ≤ δ} that a solution from {h_j > δ} must cross to reach
