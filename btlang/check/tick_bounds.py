@@ -196,25 +196,33 @@ class LocalTickBounds:
             u_hi[:, k] = np.where(np.isnan(b), u_hi[:, k], np.minimum(u_hi[:, k], b))
         h = self.h
         keep = (lambda v: v >= 0) if self.closed else (lambda v: v > 0)
-        hj_lo = ticks.value(self.hj)[0]
-        # The closed-form leaf's own rate, with the motion under every input it can hold.
-        ok, F, M = self._motion(lo, hi, u_lo, u_hi)
+        hj_lo = np.broadcast_to(np.asarray(ticks.value(self.hj)[0], float), (n,))
         done = np.zeros(n, bool)
         if self.rate is not None and self.end is not None:
+            # The closed-form leaf's own rate, with the motion under every input it can hold.
+            ok, F, M = self._motion(lo, hi, u_lo, u_hi)
             need_end = _up(h * _up(h * M) / 2)      # ≥ h²·M/2
             done |= keep(_down(ticks.value(self.end)[0] - need_end))
             done |= ticks.value(self.rate)[0] >= _up(h * M) / 2
-        done &= ok
+            done &= ok
         # Any input held from the box, in pieces: each piece's motion and the input-box margin
-        # over B × the piece (the held input lies in one of them, so all must keep h_j).
-        every_piece = np.ones(n, bool)
-        for p_lo, p_hi in _pieces(u_lo, u_hi):
-            ok, F, M = self._motion(lo, hi, p_lo, p_hi)
+        # over B × the piece (the held input lies in one of them, so all must keep h_j). Only for
+        # the rows not decided above, and each piece only for the rows every earlier one kept.
+        rows = np.flatnonzero(~done)
+        alive = np.ones(len(rows), bool)
+        for p_lo, p_hi in _pieces(u_lo[rows], u_hi[rows]) if len(rows) else []:
+            k = np.flatnonzero(alive)
+            if not len(k):
+                break
+            r = rows[k]
+            ok, F, M = self._motion(lo[r], hi[r], p_lo[k], p_hi[k])
             need_end = _up(h * _up(h * M) / 2)
-            U = {u: (p_lo[:, k].copy(), p_hi[:, k].copy()) for k, u in enumerate(self.inputs)}
-            margin = IntervalEvaluator({**at_tick, **U}, n).value(self.end_any)[0]
-            every_piece &= ok & (keep(_down(hj_lo - _up(h * F))) | keep(_down(margin - need_end)))
-        return done | every_piece
+            boxes = {s: (lo[r, j].copy(), hi[r, j].copy()) for j, s in enumerate(self.symbols)}
+            boxes.update({u: (p_lo[k, j].copy(), p_hi[k, j].copy()) for j, u in enumerate(self.inputs)})
+            margin = IntervalEvaluator(boxes, len(r)).value(self.end_any)[0]
+            alive[k] = ok & (keep(_down(hj_lo[r] - _up(h * F))) | keep(_down(margin - need_end)))
+        done[rows[alive]] = True
+        return done
 
     def _motion(self, lo: Array, hi: Array, u_lo: Array, u_hi: Array
                 ) -> tuple[NDArray[np.bool_], Array, Array]:
