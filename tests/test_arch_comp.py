@@ -90,12 +90,18 @@ def _speed_limit_broken(S: np.ndarray) -> np.ndarray:
     return np.hypot(S[..., 2], S[..., 3]) > 0.2 + 2 * N_ORBIT * np.hypot(S[..., 0], S[..., 1])
 
 
-def test_the_docking_tree_is_proved_safe_for_the_loop_that_ticks_every_second() -> None:
-    report = check(load_spec(ARCH / "docking.bt"), samples=10)
+def _assert_proved_for_the_sampled_loop(name: str) -> None:
+    """Tree safety of specs/arch_comp/``name`` proved for the loop that ticks, from a B₀ that is
+    proved to lie in Oᶜ, and every guarantee holding."""
+    report = check(load_spec(ARCH / name), samples=10)
     by_key = {c.key: c for c in report.checks}
     assert by_key["tree-safety"].reading == "sampled" and by_key["tree-safety"].result.passes
     assert by_key["B0⊂Oc"].result.passes
     assert report.holds and report.exit_code == 0
+
+
+def test_the_docking_tree_is_proved_safe_for_the_loop_that_ticks_every_second() -> None:
+    _assert_proved_for_the_sampled_loop("docking.bt")
 
 
 def test_docking_B0_holds_the_competitions_box_and_is_over_a_hundred_times_larger() -> None:
@@ -268,8 +274,4 @@ def test_our_own_sample_and_hold_acc_loop_stays_in_B0_and_the_network_alone_does
 
 @pytest.mark.slow
 def test_the_acc_tree_is_proved_safe_for_the_loop_that_ticks_every_tenth_of_a_second() -> None:
-    report = check(load_spec(ARCH / "acc.bt"), samples=10)
-    by_key = {c.key: c for c in report.checks}
-    assert by_key["tree-safety"].reading == "sampled" and by_key["tree-safety"].result.passes
-    assert by_key["B0⊂Oc"].result.passes
-    assert report.holds and report.exit_code == 0
+    _assert_proved_for_the_sampled_loop("acc.bt")

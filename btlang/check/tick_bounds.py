@@ -163,7 +163,6 @@ class LocalTickBounds:
         self.h, self.E, self.closed = float(h), E, closed
         self.symbols = list(domain_symbols)
         self.index = [self.symbols.index(s) for s in coords]
-        self.discharged = 0  # boxes discharged so far (reported in the proof's detail)
         # h_j + h·ḣ_j with like terms collected: intervals then see h_j's own coordinates once
         # (h_j's rise and its rate's fall along a coordinate cancel instead of adding up).
         step = sp.Rational(self.h)
@@ -176,11 +175,9 @@ class LocalTickBounds:
             return np.zeros(0, bool)
         try:
             with np.errstate(all="ignore"):
-                done = self._decide(lo, hi)
+                return self._decide(lo, hi)
         except UnsupportedExpression:
             return np.zeros(n, bool)
-        self.discharged += int(done.sum())
-        return done
 
     def _decide(self, lo: Array, hi: Array) -> NDArray[np.bool_]:
         n = len(lo)
