@@ -266,6 +266,20 @@ def _to_float(raw: Any, upward: bool) -> float:
 
 def float_enclosure(e: Any) -> tuple[float, float]:
     """Floats lo ≤ e ≤ hi (outward rounded; ±inf only where e is beyond the float range)."""
+    try:
+        return _float_enclosure_cached(e)
+    except TypeError:  # not hashable: enclosed afresh
+        return _float_enclosure(e)
+
+
+@functools.lru_cache(maxsize=1 << 16)
+def _float_enclosure_cached(e: Any) -> tuple[float, float]:
+    # Interval evaluation meets the same constants in every sub-box pass; the enclosure is a
+    # function of the constant's value alone (equal keys are equal numbers), so it is kept.
+    return _float_enclosure(e)
+
+
+def _float_enclosure(e: Any) -> tuple[float, float]:
     box = enclose(e)
     lo_raw, hi_raw = box._mpi_
     return _to_float(lo_raw, upward=False), _to_float(hi_raw, upward=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
@@ -14,6 +15,15 @@ from btlang.lang.spec import Spec, resolve
 def spec_from_data(data: dict[str, Any]) -> Spec:
     doc = Document.model_validate(data)
     return resolve(LoadedDocument(doc, SourceMap("<test>", [""]), "yaml", None))
+
+
+def safety_checks(spec: Spec, samples: int | None = 20) -> dict[str, Any]:
+    """The checks of the safety stage alone (well-formedness and tree safety, for the spec's own
+    loop), by key: the same checks, with the same verdicts, as a full run's first stage, without
+    the contracts and convergence a test about safety does not read."""
+    from btlang.check import Checker
+
+    return {c.key: c for c in Checker(spec, samples=samples).run_safety().checks}
 
 
 def without_period(text: str) -> str:
@@ -67,3 +77,27 @@ def sized_tree(nodes: int, rng: np.random.Generator, shared_regions: tuple[str, 
         return {kind: [node(int(b), depth + 1) for b in sizes]}
 
     return node(nodes, 0)
+
+
+def _normalised(text: str) -> str:
+    # The run time is the one figure of check's output that differs from run to run.
+    lines = [re.sub(r"^(summary: .*)\(\d+(\.\d+)? s\)$", r"\1(T s)", line.rstrip()) for line in text.splitlines()]
+    return "\n".join(lines) + "\n"
+
+
+def _pattern(shown: str) -> re.Pattern[str]:
+    """What a shown output matches: ``...`` alone on a line is any lines, within a line any text."""
+    parts = []
+    for line in _normalised(shown).splitlines():
+        if line.strip() == "...":
+            parts.append(r"(?:[^\n]*\n)*?")
+        else:
+            parts.append(re.escape(line).replace(re.escape("..."), r"[^\n]*?") + r"\n")
+    return re.compile("".join(parts))
+
+
+def assert_shows(shown: str, printed: str) -> None:
+    """The output a docs block shows matches what btlang printed: a line ``...`` stands for any
+    lines, ``...`` within a line for any text; trailing spaces and the run time of the ``summary:``
+    line are not compared."""
+    assert _pattern(shown).fullmatch(_normalised(printed)), f"the block shows:\n{shown}\nbut btlang printed:\n{printed}"

@@ -14,7 +14,8 @@ from btlang.lang.loader import load_text
 from btlang.lang.spec import load_spec, resolve
 from region_checker import Verdict
 
-from conftest import SPECS
+from conftest import ROOT, SPECS
+from helpers import assert_shows
 
 SAMPLES = 40  # simulations per tested check in the default run (the CLI uses the spec's 200)
 
@@ -30,7 +31,8 @@ def repaired():
 
 @pytest.fixture(scope="module")
 def literal():
-    return check(load_spec(SPECS / "pendulum_paper.yaml"), samples=SAMPLES)
+    # At the spec's own sample count, as `btlang check` runs it: docs/pendulum.md shows that output.
+    return check(load_spec(SPECS / "pendulum_paper.yaml"))
 
 
 def test_double_integrator_passes_every_check() -> None:
@@ -87,6 +89,20 @@ def test_literal_paper_example_fails_where_the_errata_say(literal) -> None:
     assert v["C⊂Oc"] is Verdict.REFUTED
     for key in ("assumption1", "F1=O", "S3=C", "G⊂Oc"):
         assert v[key] is Verdict.PROVED
+
+
+def test_the_paper_example_prints_what_the_docs_show(literal) -> None:
+    """docs/pendulum.md's block for `btlang check specs/pendulum_paper.yaml`, against this report
+    rendered as the command renders it (the block's own run is in the slow docs tests)."""
+    from btlang.cli.check import check_text
+
+    page = (ROOT / "docs" / "pendulum.md").read_text()
+    command = "$ btlang check specs/pendulum_paper.yaml"
+    start = page.index("```console\n" + command) + len("```console\n")
+    block = page[start:page.index("```", start)]
+    first, _, shown = block.partition("\n")
+    assert "exit code 1" in first and literal.exit_code == 1
+    assert_shows(shown, check_text(literal))
 
 
 def test_counterexamples_are_real(literal) -> None:

@@ -27,8 +27,9 @@ The info strings, and how each kind of block is tested:
   run, for when the run itself is slow.
 - ``text``: a diagram; not run, and it may hold no command.
 
-A block whose run checks the repaired pendulum in full (15-20 s each) is marked slow: the ``console`` blocks
-of the paper's pendulum still run by default, and so does the compilation of the ``python`` block.
+A block whose run checks a pendulum spec in full (20-30 s each) is marked slow: the ``console`` block of the
+paper's pendulum is still compared by default (tests/test_check.py, from the report it computes), and the
+``python`` block still compiles.
 """
 
 from __future__ import annotations
@@ -47,14 +48,18 @@ import pytest
 
 from btlang.cli.arguments import EXIT_INVALID
 
+from helpers import assert_shows
+
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 KINDS = {"sh", "sh-manual", "console", "diagnostic", "bt", "yaml", "python", "text"}
 TIMEOUT = 600
 
-# Blocks whose run costs more than the default run's budget: the repaired pendulum's full check (the
-# paper's, which refutes early, runs by default).
-SLOW_MARKERS = ("btlang check specs/pendulum.yaml", 'btlang.load("specs/pendulum.yaml")')
+# Blocks whose run costs more than the default run's budget: the full checks of the two pendulum specs.
+# The paper's is compared with its block in the default run too, by tests/test_check.py, from the report
+# that file computes anyway (the same checks, rendered by the same function the command prints with).
+SLOW_MARKERS = ("btlang check specs/pendulum.yaml", 'btlang.load("specs/pendulum.yaml")',
+                "btlang check specs/pendulum_paper.yaml")
 
 # What a block's commands need that btlang does not depend on: (text in the block, module, why it is needed).
 EXTRAS = [("--btlog", "behaviortreepy", "the btcpp extra: pip install '.[btcpp]'"),
@@ -129,27 +134,6 @@ def _command(line: str) -> tuple[list[str], int]:
     return words[1:], int(expected.group(1)) if expected else 0
 
 
-def _normalised(text: str) -> str:
-    # The run time is the one figure of check's output that differs from run to run.
-    lines = [re.sub(r"^(summary: .*)\(\d+(\.\d+)? s\)$", r"\1(T s)", line.rstrip()) for line in text.splitlines()]
-    return "\n".join(lines) + "\n"
-
-
-def _pattern(shown: str) -> re.Pattern:
-    """What a shown output matches: ``...`` alone on a line is any lines, within a line any text."""
-    parts = []
-    for line in _normalised(shown).splitlines():
-        if line.strip() == "...":
-            parts.append(r"(?:[^\n]*\n)*?")
-        else:
-            parts.append(re.escape(line).replace(re.escape("..."), r"[^\n]*?") + r"\n")
-    return re.compile("".join(parts))
-
-
-def _assert_shows(shown: str, printed: str) -> None:
-    assert _pattern(shown).fullmatch(_normalised(printed)), f"the block shows:\n{shown}\nbut btlang printed:\n{printed}"
-
-
 def _code_lines(text: str) -> list[str]:
     return [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
 
@@ -220,7 +204,7 @@ def test_the_output_shown_is_what_btlang_prints(block: Block, tmp_path: Path) ->
     args, expected = _command(first[2:])
     done = _btlang(args, _workdir(tmp_path))
     assert done.returncode == expected, f"{first}\nexit code {done.returncode}\n{done.stderr}"
-    _assert_shows(shown, done.stdout)
+    assert_shows(shown, done.stdout)
 
 
 # The specs the diagnostics imply, by a phrase of their message: the line it names holds what the
@@ -271,7 +255,7 @@ def test_the_diagnostic_shown_is_what_btlang_prints(block: Block, tmp_path: Path
         _write_net_with_exp_at_node_3(spec.parent / "net.onnx")
     done = _btlang(["check", where.group(1)], cwd)
     assert done.returncode == EXIT_INVALID, done.stdout + done.stderr
-    _assert_shows(block.text, done.stderr)
+    assert_shows(block.text, done.stderr)
 
 
 def _fragment_problems(text: str) -> list[str]:

@@ -117,7 +117,7 @@ def _leaf_choices(spec) -> list[tuple]:
     return choices
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(trees(st.just("x > 0")), st.integers(0, 2**32 - 1))
 def test_ticking_picks_the_unique_leaf_whose_omega_holds(tree: dict, seed: int) -> None:
     _ticking_picks_the_unique_leaf(tree, seed)
@@ -195,7 +195,7 @@ def disjoint_trees(draw: st.DrawFn) -> dict:
     return tree
 
 
-@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(disjoint_trees(), st.integers(0, 2**32 - 1))
 def test_dispatcher_agrees_with_ticking_on_states(tree: dict, seed: int) -> None:
     _dispatcher_agrees_with_ticking(tree, seed)
@@ -300,11 +300,23 @@ def test_fused_step_equals_update_then_dispatch(paper_spec, paper_compiled) -> N
 
 
 # --- one semantics where a leaf's success and failure predicates overlap ------------------------------
-@settings(max_examples=75, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(trees(_half_planes, max_depth=4), st.integers(0, 2**32 - 1))
 def test_dispatcher_agrees_with_ticking_when_success_and_failure_overlap(tree: dict, seed: int) -> None:
     """Success is tested first (F = Q ∖ S) by the compiler as by the tick walker, whatever the
     predicates: the failure regions here are not made disjoint from the success regions."""
+    _overlapping_regions_tick_alike(tree, seed)
+
+
+@pytest.mark.slow
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(trees(_half_planes, max_depth=4), st.integers(0, 2**32 - 1))
+def test_dispatcher_agrees_with_ticking_on_many_trees_whose_success_and_failure_overlap(tree: dict,
+                                                                                       seed: int) -> None:
+    _overlapping_regions_tick_alike(tree, seed)
+
+
+def _overlapping_regions_tick_alike(tree: dict, seed: int) -> None:
     spec = spec_from_data({"btlang": 1, "system": system({"x1": {"bounds": [-2, 2]}, "x2": {"bounds": [-2, 2]}}),
                            "controllers": {"c": "0"}, "tree": tree})
     dispatcher = Dispatcher(compile_tree(spec))

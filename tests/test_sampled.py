@@ -30,7 +30,7 @@ from btlang.regions import compile_tree
 from btlang.sim.simulate import Simulator, substeps
 from region_checker import Verdict
 
-from helpers import without_period
+from helpers import safety_checks, without_period
 
 
 def _spec(text: str, tmp_path: Path | None = None, name: str = "case.bt"):
@@ -806,18 +806,18 @@ def test_a_tick_that_ends_on_the_boundary_keeps_a_closed_set_and_leaves_an_open_
     # closed set {x ≥ 0} (O = x < 0) is kept; the open set {x > 0} (O = x <= 0) is left at t = 1/2.
     for x0 in (Fraction(k, 8) for k in range(1, 17)):
         assert x0 * (1 - 2 * Fraction(1, 2)) == 0
-    closed = {c.key: c for c in check(_spec(_lands("x < 0"), tmp_path)).checks}["tree-safety"]
+    closed = safety_checks(_spec(_lands("x < 0"), tmp_path), samples=None)["tree-safety"]
     assert closed.result.verdict is Verdict.PROVED, closed.result.detail
-    opened = {c.key: c for c in check(_spec(_lands("x <= 0").replace("from = x >= 0", "from = x > 0"),
-                                            tmp_path)).checks}["tree-safety"]
+    opened = safety_checks(_spec(_lands("x <= 0").replace("from = x >= 0", "from = x > 0"), tmp_path),
+                           samples=None)["tree-safety"]
     assert not opened.result.passes, opened.result.detail
 
 
 def test_only_a_closed_set_may_be_met_at_the_tick_s_end(tmp_path: Path, monkeypatch) -> None:
     # The rule with every set taken as closed proves the open one: the strictness is what refuses it.
     monkeypatch.setattr(sampled_safety, "is_closed", lambda B0: True)
-    opened = {c.key: c for c in check(_spec(_lands("x <= 0").replace("from = x >= 0", "from = x > 0"),
-                                            tmp_path)).checks}["tree-safety"]
+    opened = safety_checks(_spec(_lands("x <= 0").replace("from = x >= 0", "from = x > 0"), tmp_path),
+                           samples=None)["tree-safety"]
     assert opened.result.verdict is Verdict.PROVED
 
 
@@ -847,11 +847,11 @@ def test_a_law_that_stops_exactly_at_the_boundary_is_proved_by_cases(tmp_path: P
     for _ in range(400):
         x = x + 0.05 * np.clip(2 - x, -1, 1)
         assert np.all((x >= -1) & (x <= 2))
-    result = {c.key: c for c in check(_spec(CORRIDOR, tmp_path)).checks}["tree-safety"].result
+    result = safety_checks(_spec(CORRIDOR, tmp_path), samples=None)["tree-safety"].result
     assert result.passes, result.detail
     # Without the case analysis of the exact bound, the same law is not proved.
     monkeypatch.setattr(sampled_safety, "BudgetedCases", lambda *args: lambda lo, hi: np.zeros(len(lo), bool))
-    result = {c.key: c for c in check(_spec(CORRIDOR, tmp_path)).checks}["tree-safety"].result
+    result = safety_checks(_spec(CORRIDOR, tmp_path), samples=None)["tree-safety"].result
     assert not result.passes
 
 

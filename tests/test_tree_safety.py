@@ -22,7 +22,7 @@ from region_checker import Verdict
 from region_checker.evaluate import exact_truth
 
 from conftest import SPECS
-from helpers import assert_reaches_goal_within, spec_from_data
+from helpers import assert_reaches_goal_within, safety_checks, spec_from_data
 
 ROBOT = SPECS / "robot_door.bt"
 
@@ -68,8 +68,7 @@ def test_simulate_runs_any_tree_whose_safety_is_not_refuted() -> None:
 
 def test_a_leaf_that_drives_into_a_wall_is_refuted_and_blocks_simulation(tmp_path) -> None:
     text = ROBOT.read_text().replace("ux = sat(goal_x - px, 1)", "ux = 1")
-    checks = _checks(_spec(text))
-    safety = checks["tree-safety"]
+    safety = safety_checks(_spec(text))["tree-safety"]
     assert safety.verdict is Verdict.REFUTED and "to_goal" in safety.result.detail
     spec = _spec(text)
     state = safety.result.counterexample
@@ -114,7 +113,7 @@ def test_random_trees_claimed_safe_never_enter_the_unsafe_region(seed: int) -> N
     claimed = 0
     for _ in range(15):
         spec = _spec(_random_tree(rng))
-        verdict = _checks(spec)["tree-safety"].verdict
+        verdict = safety_checks(spec)["tree-safety"].verdict
         if verdict is not Verdict.PROVED:
             continue
         claimed += 1
@@ -132,7 +131,7 @@ def test_two_hundred_random_trees_claimed_safe_never_enter_the_unsafe_region() -
     claimed = 0
     for _ in range(200):
         spec = _spec(_random_tree(rng))
-        if _checks(spec)["tree-safety"].verdict is not Verdict.PROVED:
+        if safety_checks(spec)["tree-safety"].verdict is not Verdict.PROVED:
             continue
         claimed += 1
         X0 = rng.uniform(-10, 10, (500, 1))
@@ -313,7 +312,7 @@ def test_a_start_set_inside_the_room_is_proved_invariant_and_convergent() -> Non
 def test_a_start_set_that_meets_the_unsafe_region_is_refuted_and_blocks_simulation(tmp_path) -> None:
     text = _with_start("abs(px) <= 11 and abs(py) <= 5")
     spec = _spec(text)
-    check_ = _checks(spec)["B0⊂Oc"]
+    check_ = safety_checks(spec)["B0⊂Oc"]
     assert check_.verdict is Verdict.REFUTED and check_.safety
     point = check_.result.counterexample
     assert exact_truth(spec.regions["O"], spec.state_symbols, [point["px"], point["py"]]) is True
@@ -455,10 +454,10 @@ def test_a_set_whose_edge_is_the_domain_s_bound_does_not_vouch_for_its_own_shell
         monkeypatch: pytest.MonkeyPatch) -> None:
     import region_checker.invariance as invariance
 
-    result = _checks(_spec(PUSH_OUT_OF_THE_DOMAIN))["tree-safety"].result
+    result = safety_checks(_spec(PUSH_OUT_OF_THE_DOMAIN))["tree-safety"].result
     assert not result.passes, result.evidence()
     # Mutation: the set itself, not its shells' hull, taken to keep x inside the domain.
     monkeypatch.setattr(invariance, "shell_hull", lambda h: invariance.sp.And(*[hk >= 0 for hk in h]))
     import btlang.check.tree_safety as tree_safety
     monkeypatch.setattr(tree_safety, "shell_hull", invariance.shell_hull)
-    assert _checks(_spec(PUSH_OUT_OF_THE_DOMAIN))["tree-safety"].result.passes  # the circular proof
+    assert safety_checks(_spec(PUSH_OUT_OF_THE_DOMAIN))["tree-safety"].result.passes  # the circular proof

@@ -21,7 +21,12 @@ def columns(fn: Callable[..., Any], X: Array, n: int) -> Array:
     # values for finiteness and says where, so numpy's own warning would only be noise on stderr.
     with np.errstate(all="ignore"):
         out = fn(*X.T)
-    return np.column_stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in out])
+    # Assigning each output to its column broadcasts a constant output the same way, without
+    # building a broadcast view per output per step (the simulator calls this every step).
+    table = np.empty((n, len(out)))
+    for j, c in enumerate(out):
+        table[:, j] = c
+    return table
 
 
 def _expression_controller(fn: Callable[..., Any]) -> Callable[[Array], Array]:

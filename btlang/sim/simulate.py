@@ -226,6 +226,8 @@ class Simulator:
     def _require_finite(self, values: Array, X: Array, active: NDArray[np.int64], only: str | None,
                         message: str) -> None:
         """Stop with an error naming the leaf and the state where ``values`` is NaN or infinite."""
+        if np.isfinite(values).all():  # the usual case, in one pass
+            return
         bad = ~np.all(np.isfinite(values), axis=1)
         if bad.any():
             self._stop(int(np.flatnonzero(bad)[0]), values, X, active, only, message)
