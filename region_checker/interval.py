@@ -40,8 +40,11 @@ def widen(lo: Array, hi: Array, ulps: int = TRANSCENDENTAL_ULPS) -> Interval:
     tiny = np.float64(5e-324)
     # Infinite bounds stay as they are (np.spacing(inf) is NaN, which would lose the bound).
     with np.errstate(invalid="ignore"):
-        lo = lo - np.where(np.isfinite(lo), ulps * np.abs(np.spacing(lo)) + tiny, 0.0)
-        hi = hi + np.where(np.isfinite(hi), ulps * np.abs(np.spacing(hi)) + tiny, 0.0)
+        finite_lo, finite_hi = np.isfinite(lo), np.isfinite(hi)
+        if finite_lo.all() and finite_hi.all():  # the usual case: the same widths, no masking
+            return clean(lo - (ulps * np.abs(np.spacing(lo)) + tiny), hi + (ulps * np.abs(np.spacing(hi)) + tiny))
+        lo = lo - np.where(finite_lo, ulps * np.abs(np.spacing(lo)) + tiny, 0.0)
+        hi = hi + np.where(finite_hi, ulps * np.abs(np.spacing(hi)) + tiny, 0.0)
     return clean(lo, hi)
 
 
@@ -56,8 +59,10 @@ def clean(lo: Array, hi: Array) -> Interval:
     becomes that float; likewise an upper bound of −∞. An infinite bound never decides a
     comparison in the direction it has lost.
     """
-    lo = np.where(np.isnan(lo), -INF, np.minimum(lo, FLOAT_MAX))
-    hi = np.where(np.isnan(hi), INF, np.maximum(hi, -FLOAT_MAX))
+    lo, hi = np.minimum(lo, FLOAT_MAX), np.maximum(hi, -FLOAT_MAX)   # both keep a NaN a NaN
+    nan_lo, nan_hi = np.isnan(lo), np.isnan(hi)
+    if nan_lo.any() or nan_hi.any():  # rare: mended in place, on fresh arrays
+        lo, hi = np.where(nan_lo, -INF, lo), np.where(nan_hi, INF, hi)
     return lo, hi
 
 
@@ -81,6 +86,17 @@ def neg(a: Interval) -> Interval:
 
 
 def mul(a: Interval, b: Interval) -> Interval:
+    with np.errstate(invalid="ignore", over="ignore"):
+        p0, p1, p2, p3 = a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]
+    lo, hi = np.minimum(np.minimum(p0, p1), np.minimum(p2, p3)), np.maximum(np.maximum(p0, p1), np.maximum(p2, p3))
+    if not (np.isnan(lo).any() or np.isnan(hi).any()):
+        # No product is NaN (np.minimum and np.maximum pass a NaN on), so no factor bound is: the
+        # general case below would give exactly these bounds, without its NaN bookkeeping.
+        return clean(down(lo), up(hi))
+    return _mul_with_nans(a, b)
+
+
+def _mul_with_nans(a: Interval, b: Interval) -> Interval:
     with np.errstate(invalid="ignore", over="ignore"):
         products = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
     # 0·∞ is NaN in IEEE but 0 for intervals (a real times 0 is 0). A NaN bound of a factor is

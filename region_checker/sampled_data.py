@@ -17,6 +17,7 @@ The inter-sample rule that uses them (btlang's sampled tree safety) is stated in
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Sequence
 from typing import Any
@@ -107,7 +108,7 @@ def sup_abs(g: Any, symbols: Sequence[sp.Symbol], lo: Array, hi: Array, where: A
             return float("inf")
     k = max(1, min(MAX_SPLITS, int(np.floor(MAX_SUP_BOXES ** (1 / max(n, 1)) + 1e-9))))
     edges = [np.linspace(lo[j], hi[j], k + 1) for j in range(n)]
-    grid = np.array(list(itertools.product(range(k), repeat=n)), dtype=np.int64).reshape(-1, n)
+    grid = _grid(k, n)
     blo = np.stack([edges[j][grid[:, j]] for j in range(n)], axis=1)
     bhi = np.stack([edges[j][grid[:, j] + 1] for j in range(n)], axis=1)
     # The grid's edges are floats inside [lo, hi]; the outer ones are lo and hi themselves.
@@ -151,6 +152,14 @@ def sup_abs(g: Any, symbols: Sequence[sp.Symbol], lo: Array, hi: Array, where: A
     except UnsupportedExpression:
         return float("inf")
     return best if np.isfinite(best) else float("inf")
+
+
+@functools.lru_cache(maxsize=64)
+def _grid(k: int, n: int) -> NDArray[np.int64]:
+    """The cells of a k-per-side grid in n coordinates, as rows of indices (read-only: shared)."""
+    grid = np.array(list(itertools.product(range(k), repeat=n)), dtype=np.int64).reshape(-1, n)
+    grid.flags.writeable = False
+    return grid
 
 
 def _sub_box_bounds(g: Any, symbols: Sequence[sp.Symbol], blo: Array, bhi: Array,
