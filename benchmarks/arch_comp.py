@@ -13,8 +13,10 @@ For each benchmark with a tree in specs/arch_comp/, at the benchmark's own contr
   share of ticks the network is the active leaf, and the benchmark's performance figure.
 
 The competition's side of the table (horizon, initial set) is its specification, as
-docs/networks.md and specs/arch_comp/SOURCES.md describe it; benchmarks without a tree yet are
-listed as such.
+docs/networks.md and specs/arch_comp/SOURCES.md describe it. A benchmark without a tree yet is
+listed as such, and its network alone (the plant and the network, in specs/arch_comp/) is
+simulated from the competition's box and from a wider set: where the network breaks the
+property by itself.
 """
 
 from __future__ import annotations
@@ -60,6 +62,11 @@ class Benchmark:
     dt: float = 0.0                   # RK4 step (the tick period is the spec's)
     performance: str = ""             # what the figure measures
     figure: Callable[[Array, Array, Array, float], str] | None = None   # (t, states, inputs, dt) → text
+    # Without a tree yet: the plant and the network alone (a spec whose tree is the network's leaf),
+    # simulated from the competition's box and from a wider set (its bounds and how the page names it).
+    alone: str | None = None
+    wide: tuple[tuple[float, float], ...] = ()
+    wide_label: str = ""
 
 
 def _pendulum_window(t: Array, X: Array) -> Array:
@@ -98,19 +105,50 @@ def _docking_figure(t: Array, X: Array, U: Array, dt: float) -> str:
             f"median thrust used {np.median(fuel):.1f} N·s")
 
 
+def _tora_figure(t: Array, X: Array, U: Array, dt: float) -> str:
+    # Settled: the cart within 0.1 of rest (x1 and x2 both in [-0.1, 0.1]) from some time to the end of the run.
+    away = (np.abs(X[:, :, 0]) > 0.1) | (np.abs(X[:, :, 1]) > 0.1)
+    last = np.where(away.any(axis=0), len(t) - 1 - np.argmax(away[::-1], axis=0), -1)
+    settled = last < len(t) - 1
+    when = np.where(settled, t[np.minimum(last + 1, len(t) - 1)], np.nan)
+    median = f", median {np.nanmedian(when):.1f} s" if settled.any() else ""
+    return (f"{100 * settled.mean():.1f} % of runs settle (x1, x2 ∈ [−0.1, 0.1] to the end) within {t[-1]:.0f} s"
+            f"{median}")
+
+
+ATTITUDE_BOX = ((-0.2, 0.0), (-0.5, -0.4), (0.0, 0.2), (-0.7, -0.6), (0.7, 0.8), (-0.4, -0.2))
+
+
+def _attitude_figure(t: Array, X: Array, U: Array, dt: float) -> str:
+    # How far a run stays from the unsafe box: the largest distance of a coordinate outside its range
+    # (negative inside the box), least over the run.
+    lo, hi = (np.array([b[k] for b in ATTITUDE_BOX]) for k in (0, 1))
+    margin = np.maximum(lo - X, X - hi).max(axis=2).min(axis=0)
+    return f"least distance to the unsafe box per run: median {np.median(margin):.3f}, worst {margin.min():.3f}"
+
+
 BENCHMARKS = (
     # (D_rel, v_l, v_e) ↦ (p, v_l, y) = (D_rel − 10 − 1.4 v_e, v_l, v_e − v_l) has Jacobian determinant 1.
     Benchmark("ACC", "5 s; x_l ∈ [90, 110], v_l ∈ [32, 32.2], x_e ∈ [10, 11], v_e ∈ [30, 30.2]", "acc.bt",
               t_max=40.0, dt=0.05, performance="the gap margin once the lead has stopped", figure=_acc_figure,
               draw_box=_acc_box, box_volume=21 * 0.2 * 0.2, fixed=((2, 0.0), (4, 0.0))),
-    Benchmark("TORA", "20 s; x1 ∈ [0.6, 0.7], x2 ∈ [−0.7, −0.6], x3 ∈ [−0.4, −0.3], x4 ∈ [0.5, 0.6]", None),
+    Benchmark("TORA", "20 s; x1 ∈ [0.6, 0.7], x2 ∈ [−0.7, −0.6], x3 ∈ [−0.4, −0.3], x4 ∈ [0.5, 0.6]", None,
+              box=((0.6, 0.7), (-0.7, -0.6), (-0.4, -0.3), (0.5, 0.6)), t_max=40.0, dt=0.05,
+              performance="settling time", figure=_tora_figure, alone="tora_network.bt",
+              wide=((-2, 2),) * 4, wide_label="the safe box [−2, 2]⁴"),
     Benchmark("single pendulum", "1 s (θ ∈ [0, 1] on [0.5, 1] s); θ ∈ [1, 1.2], ω ∈ [0, 0.2]",
               "single_pendulum.bt", box=((1.0, 1.2), (0.0, 0.2)), t_max=1.0, dt=0.005,
               performance="the competition's window", figure=_pendulum_figure),
     Benchmark("spacecraft docking", "bounded; x, y ∈ [70, 106], ẋ, ẏ ∈ [−0.28, 0.28]", "docking.bt",
               box=((70, 106), (70, 106), (-0.28, 0.28), (-0.28, 0.28)), t_max=1500.0, dt=0.5,
               performance="docking time and thrust", figure=_docking_figure),
-    Benchmark("attitude control", "3 s; a box of width 0.01 in each of the six states", None),
+    Benchmark("attitude control", "3 s; a box of width 0.01 in each of the six states", None,
+              box=((-0.45, -0.44), (-0.55, -0.54), (0.65, 0.66), (-0.75, -0.74), (0.85, 0.86), (-0.65, -0.64)),
+              t_max=3.0, dt=0.01, performance="distance to the unsafe box", figure=_attitude_figure,
+              alone="attitude_network.bt",
+              wide=((-0.645, -0.245), (-0.745, -0.345), (0.455, 0.855), (-0.945, -0.545), (0.655, 1.055),
+                    (-0.845, -0.445)),
+              wide_label="the box 40× wider (width 0.4, same centre)"),
 )
 
 
@@ -205,6 +243,20 @@ def measure(bench: Benchmark, samples: int, seed: int) -> dict[str, object]:
     return out
 
 
+def measure_alone(bench: Benchmark, samples: int, seed: int) -> dict[str, object]:
+    """The network alone, from the competition's box and from the wider set: no tree to compare."""
+    assert bench.alone is not None
+    spec = load_spec(ARCH / bench.alone)
+    assert spec.guarantees is not None and spec.guarantees.unsafe is not None
+    sim = Simulator(compile_tree(spec), unsafe=spec.guarantees.unsafe)
+    rng = np.random.default_rng(seed)
+    out: dict[str, object] = {"alone": bench.alone}
+    for where, bounds in (("box", bench.box), ("wide", bench.wide)):
+        b = np.array(bounds, float)
+        out[where] = _runs(sim, rng.uniform(b[:, 0], b[:, 1], (samples, len(b))), bench, "network")
+    return out
+
+
 def render(results: dict[str, dict[str, object]], samples: int) -> str:
     lines = ["# The ARCH-COMP networks in trees", "",
              "Written by `python benchmarks/arch_comp.py`: each published network of specs/arch_comp/ "
@@ -212,12 +264,14 @@ def render(results: dict[str, dict[str, object]], samples: int) -> str:
              "The competition's tools try to prove the property of network and plant over a bounded horizon "
              "from its initial box; btlang proves the tree's sampled loop safe for all time from the spec's "
              "start set B₀, with nothing proved about the network (docs/checks.md, \"Safety of the sampled "
-             "loop\").", "", f"Machine: {describe()}.", "",
+             "loop\"). A benchmark without a tree yet has its network alone simulated (the plant and the network, "
+             "`*_network.bt`; docs/networks.md says what a tree for it must face).", "",
+             f"Machine: {describe()}.", "",
              "| benchmark | competition: horizon; initial set | btlang: horizon; start set | tree safety (sampled loop) "
              "| every guarantee | B₀ / box volume |", "|---|---|---|---|---|---:|"]
     for bench in BENCHMARKS:
         r = results.get(bench.name)
-        if r is None:
+        if r is None or "alone" in r:
             lines.append(f"| {bench.name} | {bench.competition} | no tree yet | — | — | — |")
             continue
         lines.append(f"| {bench.name} | {bench.competition} | all time, ticked every {r['period']:g} s; B₀ "
@@ -235,11 +289,18 @@ def render(results: dict[str, dict[str, object]], samples: int) -> str:
         r = results.get(bench.name)
         if r is None:
             continue
+        if "alone" in r:  # no tree yet: the network alone (`<spec>`), from the box and the wider set
+            for where, label in (("box", "competition's box"), ("wide", bench.wide_label)):
+                alone = r[where]  # type: ignore[index]
+                lines.append(f"| {bench.name} (`{r['alone']}`) | {label} | {100 * alone['entered']:.2f} % "
+                             f"| no tree yet | — | {alone['figure']} | — |")
+            continue
         for where, label in (("box", "competition's box"), ("B0", "B₀")):
             alone, tree = r[where]["network"], r[where]["tree"]  # type: ignore[index]
             lines.append(f"| {bench.name} | {label} | {100 * alone['entered']:.2f} % | {100 * tree['entered']:.2f} % "
                          f"| {100 * tree['network']:.1f} % | {alone['figure']} | {tree['figure']} |")
-    lines += ["", "Check times: " + "; ".join(f"{name} {r['check_s']:.1f} s" for name, r in results.items()) + ".", ""]
+    checked = [f"{name} {r['check_s']:.1f} s" for name, r in results.items() if "check_s" in r]
+    lines += ["", "Check times: " + "; ".join(checked) + "." if checked else "No check run.", ""]
     return "\n".join(lines)
 
 
@@ -252,10 +313,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     results = {}
     for bench in BENCHMARKS:
-        if bench.spec is None or (args.only and bench.name != args.only):
+        if (bench.spec is None and bench.alone is None) or (args.only and bench.name != args.only):
             continue
         start = time.perf_counter()
-        results[bench.name] = measure(bench, args.samples, args.seed)
+        results[bench.name] = measure(bench, args.samples, args.seed) if bench.spec is not None \
+            else measure_alone(bench, args.samples, args.seed)
         print(f"{bench.name}: {time.perf_counter() - start:.0f} s", file=sys.stderr)
     text = render(results, args.samples)
     write_output(text, None if args.only else args.out, sys.stdout)

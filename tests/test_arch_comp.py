@@ -275,3 +275,103 @@ def test_our_own_sample_and_hold_acc_loop_stays_in_B0_and_the_network_alone_does
 @pytest.mark.slow
 def test_the_acc_tree_is_proved_safe_for_the_loop_that_ticks_every_tenth_of_a_second() -> None:
     _assert_proved_for_the_sampled_loop("acc.bt")
+
+
+# --- no tree yet: the TORA and attitude networks alone -------------------------------------------------
+def _session(name: str):  # type: ignore[no-untyped-def]
+    options = ort.SessionOptions()
+    options.log_severity_level = 3   # the attitude file's initializers listed as inputs: a warning only
+    return ort.InferenceSession(str(ARCH / name), options, providers=["CPUExecutionProvider"])
+
+
+def _tora_alone(session, x0: np.ndarray, ticks: int) -> float:  # type: ignore[no-untyped-def]
+    """Our own loop of the TORA network alone (onnxruntime, u = f − 10 held for 1 s, solve_ivp
+    between ticks): the largest |state| over the run, looked at densely within each tick."""
+    x, worst = np.array(x0, float), float(np.abs(x0).max())
+    for _ in range(ticks):
+        u = float(session.run(None, {"input": x.reshape(1, 1, 1, 4).astype(np.float32)})[0].reshape(-1)[0]) - 10
+        sol = solve_ivp(lambda _t, y: [y[1], -y[0] + 0.1 * np.sin(y[2]), y[3], u], (0, 1), x, rtol=1e-10,
+                        atol=1e-12, dense_output=True)
+        worst = max(worst, float(np.abs(sol.sol(np.linspace(0, 1, 101))).max()))
+        x = sol.y[:, -1]
+    return worst
+
+
+def _attitude_rhs(y: np.ndarray, u: np.ndarray) -> list[float]:
+    w1, w2, w3, p1, p2, p3 = y
+    n = p1 * p1 + p2 * p2 + p3 * p3
+    return [0.25 * (u[0] + w2 * w3), 0.5 * (u[1] - 3 * w1 * w3), u[2] + 2 * w1 * w2,
+            0.5 * (w2 * (n - p3) + w3 * (n + p2) + w1 * (n + 1)), 0.5 * (w1 * (n + p3) + w3 * (n - p1) + w2 * (n + 1)),
+            0.5 * (w1 * (n - p2) + w2 * (n + p1) + w3 * (n + 1))]
+
+
+def test_the_networks_without_a_tree_are_not_claimed_safe() -> None:
+    for name in ("tora_network.bt", "attitude_network.bt"):
+        report = check(load_spec(ARCH / name), samples=20)
+        safety = next(c for c in report.checks if c.key == "tree-safety")
+        assert not safety.result.passes and not report.holds, name
+
+
+def test_the_tora_network_alone_leaves_the_safe_box_from_starts_btlang_finds() -> None:
+    """btlang's simulation of the network alone finds starts in [−2, 2]⁴ from which it breaks the
+    property; our own loop confirms one. From the competition's box it does not (what the
+    competition's tools prove for 20 s)."""
+    spec = load_spec(ARCH / "tora_network.bt")
+    sim = Simulator(compile_tree(spec), unsafe="O")
+    rng = np.random.default_rng(3)
+    X0 = rng.uniform(-2, 2, (200, 4))
+    run = sim.run(X0, 20.0, 0.05, only="network")
+    assert 0.05 < run.entered_unsafe.mean() < 0.95
+    session = _session("tora_controller.onnx")
+    assert _tora_alone(session, X0[np.flatnonzero(run.entered_unsafe)[0]], 20) > 2
+    box = rng.uniform([0.6, -0.7, -0.4, 0.5], [0.7, -0.6, -0.3, 0.6], (6, 4))
+    assert max(_tora_alone(session, x, 20) for x in box) < 2
+    assert not sim.run(box, 20.0, 0.05, only="network").entered_unsafe.any()
+
+
+def test_the_attitude_network_alone_keeps_out_of_the_unsafe_box_from_the_competitions_box() -> None:
+    session = _session("attitude_control_3_64.onnx")
+    lo = np.array([-0.45, -0.55, 0.65, -0.75, 0.85, -0.65])
+    unsafe_lo = np.array([-0.2, -0.5, 0.0, -0.7, 0.7, -0.4])
+    unsafe_hi = np.array([0.0, -0.4, 0.2, -0.6, 0.8, -0.2])
+    least = np.inf
+    for x in np.random.default_rng(5).uniform(lo, lo + 0.01, (6, 6)):
+        for _ in range(30):   # 3 s
+            u = session.run(None, {"x": x[None, :].astype(np.float32)})[0][0].astype(float)
+            sol = solve_ivp(lambda _t, y: _attitude_rhs(y, u), (0, 0.1), x, rtol=1e-10, atol=1e-12, dense_output=True)
+            S = sol.sol(np.linspace(0, 0.1, 11)).T
+            least = min(least, float(np.maximum(unsafe_lo - S, S - unsafe_hi).max(axis=1).min()))
+            x = sol.y[:, -1]
+    assert least > 0   # some coordinate is outside the unsafe box's range at every instant looked at
+
+
+def test_no_plane_in_psi_separates_the_unsafe_box_from_the_attitude_networks_path() -> None:
+    """docs/networks.md: the network's path in ψ and the straight line to the origin pass the
+    unsafe box on opposite sides, so no plane in ψ alone has the box on one side and the start box,
+    the origin and the path (6 s of our own loop) on the other; in ω alone one exists."""
+    import itertools
+
+    from scipy.optimize import linprog
+
+    session = _session("attitude_control_3_64.onnx")
+    lo = np.array([-0.45, -0.55, 0.65, -0.75, 0.85, -0.65])
+    points = [np.zeros(6), *(np.array(c) for c in itertools.product(*zip(lo, lo + 0.01)))]
+    x = lo + 0.005
+    for _ in range(60):
+        u = session.run(None, {"x": x[None, :].astype(np.float32)})[0][0].astype(float)
+        sol = solve_ivp(lambda _t, y: _attitude_rhs(y, u), (0, 0.1), x, rtol=1e-10, atol=1e-12, dense_output=True)
+        points += list(sol.sol(np.linspace(0, 0.1, 5)).T)
+        x = sol.y[:, -1]
+    path = np.array(points)
+    box = np.array(list(itertools.product((-0.2, 0.0), (-0.5, -0.4), (0.0, 0.2), (-0.7, -0.6), (0.7, 0.8),
+                                          (-0.4, -0.2))))
+
+    def separable(coords: list[int]) -> bool:
+        # a·p ≤ c on the path, a·b ≥ c + 1 on the box's corners (the box is their hull): (a, c) free.
+        k = len(coords)
+        A = np.vstack([np.hstack([path[:, coords], -np.ones((len(path), 1))]),
+                       np.hstack([-box[:, coords], np.ones((len(box), 1))])])
+        b = np.concatenate([np.zeros(len(path)), -np.ones(len(box))])
+        return linprog(np.zeros(k + 1), A_ub=A, b_ub=b, bounds=[(None, None)] * (k + 1)).status == 0
+
+    assert not separable([3, 4, 5]) and separable([0, 1, 2]) and separable(list(range(6)))
