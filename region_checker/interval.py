@@ -61,7 +61,7 @@ def clean(lo: Array, hi: Array) -> Interval:
     """
     lo, hi = np.minimum(lo, FLOAT_MAX), np.maximum(hi, -FLOAT_MAX)   # both keep a NaN a NaN
     nan_lo, nan_hi = np.isnan(lo), np.isnan(hi)
-    if nan_lo.any() or nan_hi.any():  # rare: mended in place, on fresh arrays
+    if nan_lo.any() or nan_hi.any():  # rare: mended where needed
         lo, hi = np.where(nan_lo, -INF, lo), np.where(nan_hi, INF, hi)
     return lo, hi
 

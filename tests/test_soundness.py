@@ -67,6 +67,54 @@ def test_2_overflow_never_proves() -> None:
     assert float_enclosure(sp.Integer(10) ** 400) == (FLOAT_MAX, np.inf)
 
 
+def test_products_and_widening_are_the_definitions_bit_for_bit_on_special_values() -> None:
+    """The interval product and the outward widening skip their NaN/infinity masking when no bound
+    needs it: on arrays full of signed zeros, subnormals, huge values, infinities and NaNs, both
+    must give exactly the bounds of their definitions, written out here independently."""
+    from region_checker import interval as iv
+
+    rng = np.random.default_rng(11)
+    special = np.array([0.0, -0.0, 5e-324, -5e-324, 1e308, -1e308, np.inf, -np.inf, np.nan, 1.0, -2.5])
+    n = 50_000
+
+    def draw() -> np.ndarray:
+        return np.where(rng.random(n) < 0.5, rng.choice(special, n), rng.normal(size=n) * 10.0 ** rng.integers(-300, 300, n))
+
+    def bounds(nan_share: float) -> tuple[np.ndarray, np.ndarray]:
+        x, y = draw(), draw()
+        lo, hi = np.fmin(x, y), np.fmax(x, y)   # NaN only where both are; then some more NaN bounds
+        return np.where(rng.random(n) < nan_share, np.nan, lo), np.where(rng.random(n) < nan_share, np.nan, hi)
+
+    def same(a: np.ndarray, b: np.ndarray) -> bool:
+        return bool(np.array_equal(a, b, equal_nan=True) and np.array_equal(np.signbit(a), np.signbit(b)))
+
+    for nan_share in (0.0, 0.001):
+        a, b = bounds(nan_share), bounds(nan_share)
+        with np.errstate(invalid="ignore", over="ignore"):
+            products = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
+        unknown = np.isnan(a[0]) | np.isnan(a[1]) | np.isnan(b[0]) | np.isnan(b[1])
+        products = np.where(np.isnan(products), 0.0, products)   # 0·∞ = 0 for intervals
+        lo = np.where(unknown, -np.inf, np.nextafter(products.min(axis=0), -np.inf))
+        hi = np.where(unknown, np.inf, np.nextafter(products.max(axis=0), np.inf))
+        lo = np.where(np.isnan(lo), -np.inf, np.minimum(lo, FLOAT_MAX))
+        hi = np.where(np.isnan(hi), np.inf, np.maximum(hi, -FLOAT_MAX))
+        got = iv.mul(a, b)
+        assert same(got[0], lo) and same(got[1], hi)
+        finite = np.isfinite(a[0]) & np.isfinite(a[1]) & np.isfinite(b[0]) & np.isfinite(b[1])
+        got = iv.mul((a[0][finite], a[1][finite]), (b[0][finite], b[1][finite]))   # the fast path
+        assert same(got[0], lo[finite]) and same(got[1], hi[finite])
+        for part in (finite, slice(None)):
+            x, y = a[0][part], a[1][part]
+            tiny = np.float64(5e-324)
+            with np.errstate(invalid="ignore"):
+                wlo = x - np.where(np.isfinite(x), 4 * np.abs(np.spacing(x)) + tiny, 0.0)
+                whi = y + np.where(np.isfinite(y), 4 * np.abs(np.spacing(y)) + tiny, 0.0)
+            wlo = np.where(np.isnan(wlo), -np.inf, np.minimum(wlo, FLOAT_MAX))
+            whi = np.where(np.isnan(whi), np.inf, np.maximum(whi, -FLOAT_MAX))
+            got = iv.widen(x, y, 4)
+            assert same(got[0], wlo) and same(got[1], whi)
+
+
 def test_3_disguised_zero_constants() -> None:
     assert sign(Z) == 0 and sign(Z + R(1, 10**40)) == 1
     assert is_empty(x * Z <= 0, Domain.of({x: (1, 2)})).verdict is Verdict.REFUTED
