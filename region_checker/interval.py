@@ -168,11 +168,18 @@ def atan(a: Interval) -> Interval:
 
 
 def _contains_point(lo: Array, hi: Array, offset: float, period: float) -> NDArray[np.bool_]:
-    """Does [lo, hi] contain offset + k·period for some integer k? Errs towards yes."""
-    k = np.ceil((lo - offset) / period - 1e-9)
+    """Does [lo, hi] contain offset + k·period for some integer k? Errs towards yes.
+
+    The quotient (lo − offset)/period carries rounding errors that grow with it (the subtraction,
+    the division, and offset and period being floats near multiples of π), so the first candidate
+    k is taken low by a margin that grows with |q| too; a smaller k only makes the answer yes more
+    often. Beyond 2⁴⁰ the floats are too coarse to place a multiple of π: always yes."""
+    q = (lo - offset) / period
+    k = np.ceil(q - 1e-9 - 8 * np.finfo(float).eps * np.abs(q))
     point = offset + k * period
     slack = 1e-9 * (1.0 + np.abs(point))
-    return point <= hi + slack
+    coarse = ~(np.maximum(np.abs(lo), np.abs(hi)) < 2.0 ** 40)
+    return (point <= hi + slack) | coarse
 
 
 def _periodic(a: Interval, fn: Callable[[Array], Array], peak: float, trough: float) -> Interval:
@@ -203,6 +210,7 @@ def tan(a: Interval) -> Interval:
     pole = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo >= PI_LO) | _contains_point(lo, hi, math.pi / 2, math.pi)
     with np.errstate(invalid="ignore"):
         rlo, rhi = widen(np.tan(lo), np.tan(hi))
+    pole |= ~(rlo <= rhi)   # tan rises between poles: a fall from lo to hi means one lies between
     return np.where(pole, -INF, rlo), np.where(pole, INF, rhi)
 
 

@@ -67,6 +67,35 @@ def test_2_overflow_never_proves() -> None:
     assert float_enclosure(sp.Integer(10) ** 400) == (FLOAT_MAX, np.inf)
 
 
+def test_sin_cos_and_tan_keep_their_peaks_and_poles_at_large_arguments() -> None:
+    """Around an exact peak or trough of sin and cos (π/2 + kπ, 2kπ, in mpmath) and an exact pole
+    of tan, at arguments from 10³ to 10¹², the enclosure of the floats on either side holds the
+    value there (±1, or both infinities): a quotient (x − offset)/period rounded without a margin
+    that grows with it skips the point above 10⁸ or so."""
+    import mpmath
+
+    from region_checker import interval as iv
+
+    mpmath.mp.prec = 200
+    rng = np.random.default_rng(4)
+    for magnitude in (1e3, 1e6, 1e8, 3e8, 1e9, 6e9, 1e12):
+        for k in rng.integers(int(magnitude / 7), int(magnitude / 6), 40):
+            for fn, offset, period, want in ((iv.sin, mpmath.pi / 2, 2 * mpmath.pi, 1.0),
+                                             (iv.sin, -mpmath.pi / 2, 2 * mpmath.pi, -1.0),
+                                             (iv.cos, 0, 2 * mpmath.pi, 1.0), (iv.cos, mpmath.pi, 2 * mpmath.pi, -1.0),
+                                             (iv.tan, mpmath.pi / 2, mpmath.pi, np.inf)):
+                point = offset + int(k) * period
+                x = float(point)
+                lo = np.array([np.nextafter(x, -np.inf) if x >= point else x])
+                hi = np.array([np.nextafter(x, np.inf) if x <= point else x])
+                assert mpmath.mpf(lo[0]) <= point <= mpmath.mpf(hi[0])
+                rlo, rhi = fn((lo, hi))
+                if want == np.inf:
+                    assert rlo[0] == -np.inf and rhi[0] == np.inf, (magnitude, k)
+                else:
+                    assert rlo[0] <= want <= rhi[0], (fn.__name__, magnitude, k)
+
+
 def test_products_and_widening_are_the_definitions_bit_for_bit_on_special_values() -> None:
     """The interval product and the outward widening skip their NaN/infinity masking when no bound
     needs it: on arrays full of signed zeros, subnormals, huge values, infinities and NaNs, both
