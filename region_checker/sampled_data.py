@@ -59,30 +59,43 @@ def apriori_boxes(states: Sequence[sp.Symbol], dynamics: Sequence[Any], inputs: 
     """:func:`apriori_box` for each row of ``lo``/``hi`` (N × len(states)) at once: the enclosures
     (N × len(states)) and whether each one's Picard test closed (a row that did not is no
     enclosure: its values must not be used). The input box is one for all rows (``u_lo``/``u_hi``
-    of one row) or one per row (N rows)."""
+    of one row) or one per row (N rows).
+
+    Any trial box E with D + [0, h]·f(E, U) ⊆ E is an enclosure, however it was found; two ways
+    of guessing one are tried. First the image grown by a widening that doubles per attempt,
+    which closes fast where the motion is of one scale. The rows it leaves open are tried again
+    with the image of the last trial, widened by a fixed tenth: a coordinate that barely moves by
+    itself but is pushed by the others' spread (ẇ₃ = u₃ + 2 w₁ w₂ at a state where ẇ₃ ≈ 0)
+    needs a width that its own width times a growing factor never reaches."""
     n = len(lo)
-    span = iv.const(0.0, h, n)
     X = (np.asarray(lo, float), np.asarray(hi, float))
     u_lo, u_hi = (np.broadcast_to(np.asarray(b, float), (n, len(inputs))) for b in (u_lo, u_hi))
-    U = {u: (u_lo[:, k].copy(), u_hi[:, k].copy()) for k, u in enumerate(inputs)}
 
-    def image(box: tuple[Array, Array]) -> tuple[Array, Array]:
+    def image(box: tuple[Array, Array], rows: NDArray[np.int64]) -> tuple[Array, Array]:
+        m = len(rows)
+        U = {u: (u_lo[rows, k].copy(), u_hi[rows, k].copy()) for k, u in enumerate(inputs)}
         ev = IntervalEvaluator({**{s: (box[0][:, j].copy(), box[1][:, j].copy()) for j, s in enumerate(states)},
-                                **U}, n)
-        out_lo, out_hi = np.empty((n, len(states))), np.empty((n, len(states)))
+                                **U}, m)
+        span = iv.const(0.0, h, m)
+        out_lo, out_hi = np.empty((m, len(states))), np.empty((m, len(states)))
         for j, fj in enumerate(dynamics):
-            a, b = iv.add((X[0][:, j], X[1][:, j]), iv.mul(span, ev.value(fj)))
+            a, b = iv.add((X[0][rows, j], X[1][rows, j]), iv.mul(span, ev.value(fj)))
             out_lo[:, j], out_hi[:, j] = a, b
         return out_lo, out_hi
 
+    def widened(box: tuple[Array, Array], factor: float) -> tuple[Array, Array]:
+        width = (box[1] - box[0]) * factor + 1e-9 * (1 + np.abs(box[0]) + np.abs(box[1]))
+        return box[0] - width, box[1] + width
+
     closed = np.zeros(n, bool)
     E_lo, E_hi = np.full((n, len(states)), -np.inf), np.full((n, len(states)), np.inf)
+    everyone = np.arange(n)
     with np.errstate(all="ignore"):
-        guess = image(X)
+        first = image(X, everyone)
+        guess = first
         for attempt in range(PICARD_ATTEMPTS):
-            width = (guess[1] - guess[0]) * (0.1 * 2 ** attempt) + 1e-9 * (1 + np.abs(guess[0]) + np.abs(guess[1]))
-            trial = (guess[0] - width, guess[1] + width)
-            got = image(trial)
+            trial = widened(guess, 0.1 * 2 ** attempt)
+            got = image(trial, everyone)
             finite = np.all(np.isfinite(got[0]) & np.isfinite(got[1]), axis=1)
             now = ~closed & finite & np.all((got[0] >= trial[0]) & (got[1] <= trial[1]), axis=1)
             E_lo[now], E_hi[now] = got[0][now], got[1][now]
@@ -90,6 +103,19 @@ def apriori_boxes(states: Sequence[sp.Symbol], dynamics: Sequence[Any], inputs: 
             if closed.all() or not (finite | closed).any():
                 break
             guess = (np.minimum(trial[0], got[0]), np.maximum(trial[1], got[1]))
+        rows = np.flatnonzero(~closed & np.all(np.isfinite(first[0]) & np.isfinite(first[1]), axis=1))
+        guess = (first[0][rows], first[1][rows])
+        for _ in range(PICARD_ATTEMPTS):
+            if not len(rows):
+                break
+            trial = widened(guess, 0.1)
+            got = image(trial, rows)
+            finite = np.all(np.isfinite(got[0]) & np.isfinite(got[1]), axis=1)
+            now = finite & np.all((got[0] >= trial[0]) & (got[1] <= trial[1]), axis=1)
+            E_lo[rows[now]], E_hi[rows[now]] = got[0][now], got[1][now]
+            closed[rows[now]] = True
+            going = finite & ~now
+            rows, guess = rows[going], (got[0][going], got[1][going])
     return E_lo, E_hi, closed
 
 

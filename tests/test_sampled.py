@@ -395,6 +395,49 @@ def test_without_the_curvature_term_the_curving_push_would_be_proved(tmp_path: P
     assert result.verdict is Verdict.PROVED
 
 
+ONNX_WALL = NETWORK_WALL.replace('controller pusher = mlp "push.npz" inputs [x]',
+                                 'controller pusher = onnx "{onnx}" inputs [x, 0] outputs {{ u = {out} }}')
+
+
+@pytest.mark.parametrize("out, safe", [
+    ("clip(f0, -1/5, 1/5)", True),            # any held push is at most 1/5: from x <= 19/20, x + t/5 < 1
+    ("min(max(f0, -1/5), 1/5)", True),        # the same map spelled with min and max
+    ("f0", False),                            # the input box: a push of 1 from 19/20 crosses within 1/20 s
+    ("3*clip(f0, -1/5, 1/5)", False),         # pushes up to 3/5: from 19/20 the wall at 1/12 s
+    ("clip(f0 + x, -1/5, 1/5)", False),       # reads the state: its range is not taken
+    ("max(f0, 2)", False),                    # above the bounds: it always holds 1, into the wall
+    ("min(f0, -2)", True),                    # below them: it always holds -1, away from the wall
+])
+def test_a_network_whose_output_map_bounds_its_push_may_run_closer(tmp_path: Path, out: str, safe: bool) -> None:
+    """A network leaf's held input lies in the range of its output map over every real output.
+    The truth, by exact algebra (x' = u held): from x <= a = 19/20 a push u <= p keeps
+    x(t) = x + u·t < 1 over a tick of 1/10 s exactly when a + p/10 < 1, i.e. p < 1/2; a network
+    that outputs 1 everywhere (the pushing network) reaches p under each map that allows it. A map
+    whose range lies beyond the bounds holds the bound it saturates to, for every output: 1 (into
+    the wall: unsafe) or -1 (away from it: from x >= -3/2, where the recovery leaf takes over,
+    x - t stays above -2 over a tick)."""
+    onnx_file = Path(__file__).resolve().parent.parent / "specs" / "arch_comp" / "single_pendulum_controller.onnx"
+    spec = _spec(ONNX_WALL.format(a=0.95, h=0.1, onnx=onnx_file, out=out), tmp_path)
+    result = safety_checks(spec)["tree-safety"].result
+    assert result.passes is safe, result.detail
+
+
+@pytest.mark.parametrize("out, drift, unsafe", [("max(f0, 2)", "u - 2", "x < -1"), ("min(f0, -3)", "u + 2", "x > 1")])
+def test_an_output_map_beyond_the_input_bounds_holds_the_bound_it_saturates_to(tmp_path: Path, out: str,
+                                                                               drift: str, unsafe: str) -> None:
+    """The map's range lies wholly above (below) the bounds [-1, 1]: the loop holds 1 (-1) at every
+    tick, whatever the network outputs, so x' = -1 on B₀ = [-1, 2] (x' = 1 on B₀ = [-2, 1]) and, by
+    exact algebra, the state leaves B₀ at once from its end -1 (1). Taking the range as a box cut
+    to the bounds would give an empty box, and its margin would prove the loop safe."""
+    onnx_file = Path(__file__).resolve().parent.parent / "specs" / "arch_comp" / "single_pendulum_controller.onnx"
+    text = (f'btlang 1\nstate x in [-2, 2]\ninput u in [-1, 1]\ndynamics {{\n  x\' = {drift}\n}}\n'
+            f'region O = {unsafe}\ncontroller net = onnx "{onnx_file}" inputs [x, x] outputs {{ u = {out} }}\n'
+            f'period 0.1\ntree sequence {{\n  action run(net) success false\n}}\n'
+            f'guarantees {{\n  unsafe O\n  from = not O\n}}\n')
+    result = safety_checks(_spec(text, tmp_path))["tree-safety"].result
+    assert result.verdict is Verdict.REFUTED, result.detail
+
+
 def test_without_the_one_period_margin_the_network_would_be_proved(tmp_path: Path, monkeypatch) -> None:
     _pushing_network(tmp_path / "push.npz")
     real = sampled_safety.band_bounds
@@ -562,6 +605,38 @@ def test_without_the_periodicity_checks_the_angle_wall_would_be_proved(tmp_path:
     monkeypatch.setattr(scope, "_periodic", lambda e, s: True)
     result = next(c for c in check(_spec(ANGLE_WALL, tmp_path)).checks if c.key == "tree-safety").result
     assert result.passes
+
+
+# --- the one-tick enclosure ------------------------------------------------------------------------
+def test_the_enclosure_of_a_point_whose_slow_coordinate_is_pushed_by_the_others_holds_its_flow() -> None:
+    """ẇ₃ = u₃ + 2 w₁ w₂ at a state where ẇ₃ ≈ 0 while w₁, w₂ move: a widening proportional to each
+    coordinate's own width never covers w₃'s spread, so the first guess fails on the point box and
+    its neighbours; the second (the last image, widened by a tenth) closes. Each box must hold the
+    exact flow from its corners and centre under its held input (solve_ivp, 101 looks), and the
+    boxes of states that move fast still close as they did."""
+    import itertools
+
+    import sympy as sp
+
+    from region_checker.sampled_data import apriori_boxes
+
+    w1, w2, w3, u1, u2, u3 = sp.symbols("w1 w2 w3 u1 u2 u3")
+    field = [sp.Rational(1, 4) * (u1 + w2 * w3), sp.Rational(1, 2) * (u2 - 3 * w1 * w3), u3 + 2 * w1 * w2]
+    x = np.array([-0.457825, -0.372221, -0.0846486])
+    u = np.array([0.82004847, 0.70567884, -0.30964304])
+    widths = np.array([0.0, 1e-6, 1e-3, 0.05, 0.3])
+    lo, hi = x - widths[:, None] / 2, x + widths[:, None] / 2
+    E_lo, E_hi, closed = apriori_boxes([w1, w2, w3], field, [u1, u2, u3], lo, hi, u, u, 0.1)
+    assert closed.all()
+
+    def rhs(_t: float, w: np.ndarray) -> list[float]:
+        return [0.25 * (u[0] + w[1] * w[2]), 0.5 * (u[1] - 3 * w[0] * w[2]), u[2] + 2 * w[0] * w[1]]
+
+    for k in range(len(widths)):
+        for start in [*itertools.product(*zip(lo[k], hi[k])), x]:
+            sol = solve_ivp(rhs, (0, 0.1), np.array(start, float), rtol=1e-11, atol=1e-13, dense_output=True)
+            path = sol.sol(np.linspace(0, 0.1, 101)).T
+            assert (path >= E_lo[k] - 1e-12).all() and (path <= E_hi[k] + 1e-12).all(), widths[k]
 
 
 # --- the one-tick bounds, against the flow they bound ---------------------------------------------------

@@ -42,7 +42,9 @@ from btlang.check.tick_bounds import TickBounds, band_bounds
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
 from region_checker.cases import Atom, BudgetedCases
-from region_checker.evaluate import constant_interval, exact_truth, float_function
+from btlang.lang.model import OnnxControllerSpec
+from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, constant_interval, exact_truth,
+                                     float_function)
 from region_checker.regularity import periodic_in
 from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, smooth_on_box
 from region_checker.search import sample_region
@@ -144,7 +146,7 @@ class SampledTreeSafety(Stage):
             shell = sp.And(B0, hj <= delta)
             bounds = TickBounds(hj, g1, g2, open_field, symbols, lo, hi, h, inputs, u_exact, M, closed)
             failures = []
-            for name, region, closed_loop, surely, held in leaves:
+            for name, region, closed_loop, surely, held, box in leaves:
                 where = sp.And(shell, region)
                 weights = {s: 1.0 if s in hj.free_symbols else 0.02 for s in D.symbols}
                 if not_periodic([where], D) is None and is_empty(
@@ -157,7 +159,12 @@ class SampledTreeSafety(Stage):
                 decided: list[Any] = []
                 if closed_loop is not None and held is not None:
                     closed_loop, held, decided = branches_on(where, closed_loop, held, D, ctx.seed, weights)
-                ok, why, read = self._shell(where, hj, closed_loop, need, bounds, held,
+                # A network whose output map keeps its input in a smaller box: its bounds over that
+                # box (F and M stay the input box's, which hold for it too).
+                mine = bounds if box is None else TickBounds(
+                    hj, g1, g2, open_field, symbols, np.concatenate([E[0], [constant_interval(b[0])[0] for b in box]]),
+                    np.concatenate([E[1], [constant_interval(b[1])[1] for b in box]]), h, inputs, box, M, closed)
+                ok, why, read = self._shell(where, hj, closed_loop, need, mine, held,
                                             [Atom(c) for c in hs] + [Atom(delta - hj)] if closed else None)
                 reads += [*read, *decided]
                 wrapped = not_periodic([*read, *decided], D)
@@ -327,7 +334,9 @@ def period_bounds(spec: Any) -> tuple[float, float]:
 # A leaf as the sampled rule sees it: (name, where it can be active at a tick, its closed-loop field
 # or None, where it certainly is active, the inputs it holds or None); the field and the inputs are
 # None for a leaf without a closed-form input (a network) or without an input (a condition).
-LeafAtTick = tuple[str, Any, "dict[Any, Any] | None", Any, "list[Any] | None"]
+# (name, where it can be active, its closed-loop field, where it certainly is, its held input as a
+# closed form, and for a network the box its output map keeps the held input in: None = the input box)
+LeafAtTick = tuple[str, Any, "dict[Any, Any] | None", Any, "list[Any] | None", "list[tuple[Any, Any]] | None"]
 
 
 def leaf_at_tick(ctx: Any, node: Any, possible: Any = sp.true, surely: Any = sp.true) -> LeafAtTick:
@@ -341,10 +350,42 @@ def leaf_at_tick(ctx: Any, node: Any, possible: Any = sp.true, surely: Any = sp.
         held = [sp.Min(sp.Max(sp.Integer(0), i.bounds[0]), i.bounds[1]) for i in inputs]
         subs = {i.symbol: u for i, u in zip(inputs, held)}
         field = {st.symbol: ctx.spec.dynamics[n].xreplace(subs) for n, st in ctx.spec.states.items()}
-        return (node.name, possible, field, surely, held)
+        return (node.name, possible, field, surely, held, None)
     field = ctx.field_under(node.controller, with_cost=True) if node.kind == "action" else None
     held = ctx.held_inputs(node.controller) if node.kind == "action" and node.controller else None
-    return (node.name, possible, field or None, surely, held if field else None)
+    box = network_held_box(ctx.spec, node.controller) if node.kind == "action" and not field else None
+    return (node.name, possible, field or None, surely, held if field else None, box)
+
+
+def network_held_box(spec: Any, controller: str | None) -> list[tuple[Any, Any]] | None:
+    """The exact box a network leaf's held input lies in, when its output map bounds an input
+    whatever the network outputs (``u = clip(f1, -0.8, 0.8)``): the interval of each input's map
+    over every real output (outward-rounded floats, as exact numbers), saturated into the input's
+    bounds as the held input is (``max(f0, 2)`` with bounds [-1, 1] holds 1). Only a
+    map of the outputs alone counts (one that reads the state would make its range depend on the
+    domain); None when no input's range is narrower than its bounds, or any input is unbounded."""
+    ctrl = spec.controllers.get(controller) if controller else None
+    if not isinstance(ctrl, OnnxControllerSpec) or any(i.bounds is None for i in spec.inputs.values()):
+        return None
+    everything = {f: (np.array([-np.inf]), np.array([np.inf])) for f in ctrl.results}
+    box, narrower = [], False
+    for name, inp in spec.inputs.items():
+        lo, hi = inp.bounds
+        expr = ctrl.output_map.get(name)
+        if expr is not None and expr.free_symbols <= set(ctrl.results):
+            try:
+                a, b = (float(np.asarray(v, float).reshape(-1)[0]) for v in IntervalEvaluator(everything, 1).value(expr))
+            except UnsupportedExpression:
+                a, b = -np.inf, np.inf
+            # The loop holds sat(map(f)): the map's range saturated into the bounds (clip is
+            # monotone), so a range beyond a bound leaves that bound alone, not an empty box.
+            a_, b_ = (min(max(sp.Rational(v), lo), hi) if np.isfinite(v) else None for v in (a, b))
+            if a_ is not None and a_ > lo:
+                lo, narrower = a_, True
+            if b_ is not None and b_ < hi:
+                hi, narrower = b_, True
+        box.append((lo, hi))
+    return box if narrower else None
 
 
 def not_periodic(exprs: list[Any], D: Any) -> str | None:
