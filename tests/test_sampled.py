@@ -407,6 +407,9 @@ ONNX_WALL = NETWORK_WALL.replace('controller pusher = mlp "push.npz" inputs [x]'
     ("clip(f0 + x, -1/5, 1/5)", False),       # reads the state: its range is not taken
     ("max(f0, 2)", False),                    # above the bounds: it always holds 1, into the wall
     ("min(f0, -2)", True),                    # below them: it always holds -1, away from the wall
+    ("clip(f0**2 - 3*f0, -1/5, 1/5)", True),  # whole powers and products: defined for every output
+    # undefined for some outputs: the interpreter's NaN takes the else branch, a push of 1
+    ("if log(1 - (f0 - 1)**2) <= 1 then 1/5 else 1", False),
 ])
 def test_a_network_whose_output_map_bounds_its_push_may_run_closer(tmp_path: Path, out: str, safe: bool) -> None:
     """A network leaf's held input lies in the range of its output map over every real output.
