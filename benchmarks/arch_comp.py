@@ -67,6 +67,10 @@ class Benchmark:
     alone: str | None = None
     wide: tuple[tuple[float, float], ...] = ()
     wide_label: str = ""
+    # Starts of B₀ in a narrower box than the declared state bounds, and how the page names them
+    # (attitude: B₀ bounds the angular velocity only; the attitude's box is the simulation's choice).
+    B0_draw_box: tuple[tuple[float, float], ...] = ()
+    B0_label: str = "B₀"
 
 
 def _pendulum_window(t: Array, X: Array) -> Array:
@@ -124,7 +128,9 @@ def _attitude_figure(t: Array, X: Array, U: Array, dt: float) -> str:
     # (negative inside the box), least over the run.
     lo, hi = (np.array([b[k] for b in ATTITUDE_BOX]) for k in (0, 1))
     margin = np.maximum(lo - X, X - hi).max(axis=2).min(axis=0)
-    return f"least distance to the unsafe box per run: median {np.median(margin):.3f}, worst {margin.min():.3f}"
+    attitude = np.linalg.norm(X[-1, :, 3:], axis=1)
+    return (f"least distance to the unsafe box per run: median {np.median(margin):.3f}, worst {margin.min():.3f}; "
+            f"‖p‖ at {t[-1]:.0f} s: median {np.median(attitude):.2f}")
 
 
 BENCHMARKS = (
@@ -142,13 +148,11 @@ BENCHMARKS = (
     Benchmark("spacecraft docking", "bounded; x, y ∈ [70, 106], ẋ, ẏ ∈ [−0.28, 0.28]", "docking.bt",
               box=((70, 106), (70, 106), (-0.28, 0.28), (-0.28, 0.28)), t_max=1500.0, dt=0.5,
               performance="docking time and thrust", figure=_docking_figure),
-    Benchmark("attitude control", "3 s; a box of width 0.01 in each of the six states", None,
+    Benchmark("attitude control", "3 s; a box of width 0.01 in each of the six states", "attitude.bt",
               box=((-0.45, -0.44), (-0.55, -0.54), (0.65, 0.66), (-0.75, -0.74), (0.85, 0.86), (-0.65, -0.64)),
-              t_max=3.0, dt=0.01, performance="distance to the unsafe box", figure=_attitude_figure,
-              alone="attitude_network.bt",
-              wide=((-0.645, -0.245), (-0.745, -0.345), (0.455, 0.855), (-0.945, -0.545), (0.655, 1.055),
-                    (-0.845, -0.445)),
-              wide_label="the box 40× wider (width 0.4, same centre)"),
+              t_max=10.0, dt=0.01, performance="distance to the unsafe box, attitude reached", figure=_attitude_figure,
+              B0_draw_box=((-0.5, 0.5), (-0.7, 0.7), (-0.8, 0.8), (-0.25, 0.25), (-0.25, 0.25), (-0.25, 0.25)),
+              B0_label="B₀ (ω), attitude in [−0.25, 0.25]³"),
 )
 
 
@@ -235,6 +239,8 @@ def measure(bench: Benchmark, samples: int, seed: int) -> dict[str, object]:
         from_box = rng.uniform(box[:, 0], box[:, 1], (samples, len(box)))
     lo = np.array([s.bounds[0] for s in spec.states.values()], float)
     hi = np.array([s.bounds[1] for s in spec.states.values()], float)
+    if bench.B0_draw_box:
+        lo, hi = (np.array([b[k] for b in bench.B0_draw_box], float) for k in (0, 1))
     from_B0 = _draw(B0, lo, hi, samples, rng)
     out: dict[str, object] = {"spec": bench.spec, "period": spec.period, "safety": safety.verdict.value,
                               "holds": report.holds, "check_s": check_s, "ratio": ratio}
@@ -295,7 +301,7 @@ def render(results: dict[str, dict[str, object]], samples: int) -> str:
                 lines.append(f"| {bench.name} (`{r['alone']}`) | {label} | {100 * alone['entered']:.2f} % "
                              f"| no tree yet | — | {alone['figure']} | — |")
             continue
-        for where, label in (("box", "competition's box"), ("B0", "B₀")):
+        for where, label in (("box", "competition's box"), ("B0", bench.B0_label)):
             alone, tree = r[where]["network"], r[where]["tree"]  # type: ignore[index]
             lines.append(f"| {bench.name} | {label} | {100 * alone['entered']:.2f} % | {100 * tree['entered']:.2f} % "
                          f"| {100 * tree['network']:.1f} % | {alone['figure']} | {tree['figure']} |")

@@ -277,6 +277,190 @@ def test_the_acc_tree_is_proved_safe_for_the_loop_that_ticks_every_tenth_of_a_se
     _assert_proved_for_the_sampled_loop("acc.bt")
 
 
+# --- attitude control ----------------------------------------------------------------------------
+ATT_D = np.array([-0.2, -0.98, 0.018])           # the cone's axis and two directions across it (attitude.bt)
+ATT_A = np.array([-0.98, 0.2, 0.0])
+ATT_B = np.array([-0.004, -0.017, -1.0])
+ATT_W = np.array([0.5, 0.7, 0.8])                 # B₀'s faces
+ATT_CORE_W = np.array([0.4, 0.59, 0.64])
+ATT_NETWORK_U = np.array([3.0, 0.8, 0.8])          # the network's torques: its output map clips two
+ATT_U = np.array([3.0, 2.5, 1.5])
+ATT_BOX_LO = np.array([-0.45, -0.55, 0.65, -0.75, 0.85, -0.65])   # the competition's box: width 0.01
+UNSAFE_LO = np.array([-0.2, -0.5, 0.0, -0.7, 0.7, -0.4])
+UNSAFE_HI = np.array([0.0, -0.4, 0.2, -0.6, 0.8, -0.2])
+
+
+def _att_cone(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """hc (the cone constraint, > 0 outside the cone) and (qa² + qb²)/pS² at angular velocities W."""
+    qa, qb = W @ ATT_A, W @ ATT_B
+    pS = np.sqrt(qa**2 + qb**2 + 0.26**2)
+    return 0.32 + 0.76 * (pS - 0.26) - W @ ATT_D, (qa**2 + qb**2) / pS**2
+
+
+def _att_margin(W: np.ndarray) -> np.ndarray:
+    """The least of B₀'s constraints at angular velocities W (≥ 0 exactly on B₀)."""
+    return np.minimum(_att_cone(W)[0], (ATT_W - np.abs(W)).min(axis=-1))
+
+
+def _att_core(W: np.ndarray) -> np.ndarray:
+    """The network's region of attitude.bt: its bound of the cone's rate under any torque it can
+    hold, twice over, and the faces' margins."""
+    qa, qb = W @ ATT_A, W @ ATT_B
+    pS = np.sqrt(qa**2 + qb**2 + 0.26**2)
+    slope = np.abs(0.76 * (qa[:, None] * ATT_A + qb[:, None] * ATT_B) / pS[:, None] - ATT_D)
+    a = np.abs(W) + np.array([0.09, 0.1, 0.15])
+    fastest = np.column_stack([0.25 * (3 + a[:, 1] * a[:, 2]), 0.5 * (0.8 + 3 * a[:, 0] * a[:, 2]),
+                               0.8 + 2 * a[:, 0] * a[:, 1]])
+    return ((_att_cone(W)[0] >= 0.2 * (slope * fastest).sum(axis=1))
+            & (np.abs(W) <= ATT_CORE_W).all(axis=-1))
+
+
+def _att_backup(W: np.ndarray) -> np.ndarray:
+    beta = 0.2 * np.clip(1 - _att_cone(W)[0] / 0.3, 0, 1)
+    a = -0.9 * W - beta[:, None] * ATT_D[None, :]
+    w1, w2, w3 = W.T
+    return np.clip(np.column_stack([4 * a[:, 0] - w2 * w3, 2 * a[:, 1] + 3 * w1 * w3, a[:, 2] - 2 * w1 * w2]),
+                   -ATT_U, ATT_U)
+
+
+def _att_ticks(S: np.ndarray, U: np.ndarray, looks: int = 21) -> np.ndarray:
+    """Our own sample-and-hold step for many states at once: one solve_ivp over the stacked system
+    with each row's torque held for 0.1 s; the states at ``looks`` times within the tick."""
+    n = len(S)
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        Y = y.reshape(n, 6)
+        return np.array([_attitude_rhs(Y[k], U[k]) for k in range(n)]).reshape(-1)
+
+    sol = solve_ivp(rhs, (0, 0.1), S.reshape(-1), rtol=1e-10, atol=1e-12, dense_output=True)
+    return np.stack([sol.sol(t).reshape(n, 6) for t in np.linspace(0, 0.1, looks)])
+
+
+@pytest.mark.slow
+def test_the_attitude_tree_is_proved_safe_for_the_loop_that_ticks_every_tenth_of_a_second() -> None:
+    _assert_proved_for_the_sampled_loop("attitude.bt")
+
+
+def test_attitude_B0_holds_the_competitions_box_and_lies_outside_the_unsafe_box() -> None:
+    """hc is convex (a norm of an affine map, minus a linear term): on O's velocity box it is
+    largest at a corner, and all eight are inside the cone; on the competition's box its least
+    value, found by a convex minimisation, is positive, and the box is within B₀'s faces."""
+    import itertools
+
+    from scipy.optimize import minimize
+
+    corners = np.array(list(itertools.product(*zip(UNSAFE_LO[:3], UNSAFE_HI[:3]))))
+    assert (_att_cone(corners)[0] < 0).all()
+    box = [(lo, lo + 0.01) for lo in ATT_BOX_LO[:3]]
+    least = minimize(lambda w: float(_att_cone(w[None, :])[0][0]), ATT_BOX_LO[:3] + 0.005, bounds=box)
+    assert least.success and least.fun > 0.05
+    assert (np.abs(ATT_BOX_LO[:3]) + 0.01 <= ATT_W).all()
+    spec = load_spec(ARCH / "attitude.bt")
+    assert not any(s.name.startswith("p") for s in spec.guarantees.start.free_symbols)  # B₀ bounds ω only
+
+
+def test_our_own_sample_and_hold_attitude_loop_never_leaves_B0_from_its_boundary() -> None:
+    """The truth the proof claims, at the states where it is tight: starts on the cone and on
+    B₀'s faces (attitudes anywhere in [−1, 1]³), one tick of our own loop under the leaf the tree
+    picks there (the backup: the network's region lies inside), and from states of the network's
+    region nearest the boundary under every corner of the input box, as the proof allows any
+    torque of it (the input box, the two torques its output map clips within 0.8). The flow is
+    looked at 21 times within each tick."""
+    import itertools
+
+    rng = np.random.default_rng(11)
+    W = rng.uniform(-ATT_W, ATT_W, (4000, 3))
+    W = W[_att_margin(W) >= 0][:120]
+    lo, hi = np.zeros(len(W)), np.full(len(W), 3.0)
+    for _ in range(60):   # along the axis onto the cone
+        mid = (lo + hi) / 2
+        out = _att_cone(W + mid[:, None] * ATT_D)[0] >= 0
+        lo, hi = np.where(out, mid, lo), np.where(out, hi, mid)
+    cone = W + lo[:, None] * ATT_D
+    face = rng.uniform(-ATT_W, ATT_W, (120, 3))
+    axis = rng.integers(0, 3, 120)
+    face[np.arange(120), axis] = rng.choice([-1.0, 1.0], 120) * ATT_W[axis]
+    edge = np.vstack([cone[_att_margin(cone) >= -1e-12], face[_att_cone(face)[0] >= 0]])
+    assert len(edge) > 150 and not _att_core(edge).any()
+    S = np.column_stack([edge, rng.uniform(-1, 1, (len(edge), 3))])
+    assert _att_margin(_att_ticks(S, _att_backup(edge))[..., :3]).min() >= -1e-9
+    inner = rng.uniform(-ATT_W, ATT_W, (20_000, 3))
+    inner = inner[_att_core(inner)]
+    inner = inner[np.argsort(_att_margin(inner))[:15]]   # the network's states nearest B₀'s boundary
+    S = np.column_stack([inner, rng.uniform(-1, 1, (len(inner), 3))])
+    for corner in itertools.product((-1.0, 1.0), repeat=3):
+        U = np.tile(np.array(corner) * ATT_NETWORK_U, (len(S), 1))
+        assert _att_margin(_att_ticks(S, U)[..., :3]).min() >= -1e-9, corner
+
+
+def test_the_attitude_tree_lets_the_network_fly_from_the_competitions_box() -> None:
+    """Our own loop of the tree from the competition's box (onnxruntime for the network): it
+    never comes near the unsafe box, the network is the active leaf for most ticks, and the
+    attitude ends closer to the origin than it starts."""
+    session = _session("attitude_control_3_64.onnx")
+    S = np.random.default_rng(2).uniform(ATT_BOX_LO, ATT_BOX_LO + 0.01, (6, 6))
+    network_ticks, ticks = 0, 100   # 10 s
+    for _ in range(ticks):
+        core = _att_core(S[:, :3])
+        learned = np.array([session.run(None, {"x": x[None, :].astype(np.float32)})[0][0] for x in S], float)
+        U = np.where(core[:, None], np.clip(learned, -ATT_NETWORK_U, ATT_NETWORK_U), _att_backup(S[:, :3]))
+        network_ticks += int(core.sum())
+        within = _att_ticks(S, U, looks=5)
+        assert (np.maximum(UNSAFE_LO - within, within - UNSAFE_HI).max(axis=-1) > 0).all()
+        assert _att_margin(within[..., :3]).min() >= -1e-9
+        S = within[-1]
+    assert network_ticks > 0.75 * ticks * len(S)
+    assert (np.linalg.norm(S[:, 3:], axis=1) < 0.5 * np.linalg.norm(ATT_BOX_LO[3:])).all()
+
+
+def test_attitudes_can_escape_in_finite_time_under_the_backup_and_the_tree_not_the_network() -> None:
+    """docs/networks.md: B₀ does not bound the attitude, and the competition's kinematics let it grow
+    without bound in finite time while the body turns. From B₀'s angular velocities with attitudes in
+    [−1, 1]³, 10 s of our own loop (RK4, 10 substeps per tick; the network as btlang imports it,
+    which the ONNX tests hold to onnxruntime, its torques clipped as in the tree): a few runs of the
+    tree escape, many more of the backup alone, which damps the spin and never steers the attitude;
+    every run of the tree keeps B₀ while it exists."""
+    from btlang.onnx_import import load_onnx
+
+    network = load_onnx(ARCH / "attitude_control_3_64.onnx")
+    rng = np.random.default_rng(3)
+    W = rng.uniform(-ATT_W, ATT_W, (4000, 3))
+    W = W[_att_margin(W) >= 0][:600]
+    start = np.column_stack([W, rng.uniform(-1, 1, (len(W), 3))])
+
+    def rhs(S: np.ndarray, U: np.ndarray) -> np.ndarray:
+        w1, w2, w3, p1, p2, p3 = S.T
+        n = p1 * p1 + p2 * p2 + p3 * p3
+        return np.column_stack([0.25 * (U[:, 0] + w2 * w3), 0.5 * (U[:, 1] - 3 * w1 * w3), U[:, 2] + 2 * w1 * w2,
+                                0.5 * (w2 * (n - p3) + w3 * (n + p2) + w1 * (n + 1)),
+                                0.5 * (w1 * (n + p3) + w3 * (n - p1) + w2 * (n + 1)),
+                                0.5 * (w1 * (n - p2) + w2 * (n + p1) + w3 * (n + 1))])
+
+    escaped = {}
+    for who in ("tree", "backup", "network"):
+        S, gone = start.copy(), np.zeros(len(start), bool)
+        for _ in range(100):
+            live = ~gone
+            X = S[live]
+            learned = np.clip(np.asarray(network(X), float), -ATT_NETWORK_U, ATT_NETWORK_U)
+            core = _att_core(X[:, :3]) if who == "tree" else np.full(len(X), who == "network")
+            U = np.where(core[:, None], learned, _att_backup(X[:, :3]))
+            with np.errstate(all="ignore"):
+                for _ in range(10):
+                    k1 = rhs(X, U)
+                    k2 = rhs(X + 0.005 * k1, U)
+                    k3 = rhs(X + 0.005 * k2, U)
+                    k4 = rhs(X + 0.01 * k3, U)
+                    X = X + 0.01 / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                    if who == "tree":
+                        finite = np.isfinite(X).all(axis=1) & (np.abs(X[:, 3:]).max(axis=1) < 1e3)
+                        assert (_att_margin(X[finite, :3]) >= -1e-9).all()
+            S[live] = X
+            gone |= ~(np.isfinite(S).all(axis=1) & (np.abs(S[:, 3:]).max(axis=1) < 1e3))
+        escaped[who] = gone.mean()
+    assert 0 < escaped["tree"] and 5 * max(escaped["tree"], escaped["network"]) < escaped["backup"], escaped
+
+
 # --- no tree yet: the TORA and attitude networks alone -------------------------------------------------
 def _session(name: str):  # type: ignore[no-untyped-def]
     options = ort.SessionOptions()
