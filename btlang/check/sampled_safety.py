@@ -39,10 +39,10 @@ from btlang.check.branches import branches_on
 from btlang.check.facts import SafetyFacts, Stage
 from btlang.check.report import assumed_unknown
 from btlang.check.tick_bounds import TickBounds, band_bounds
+from btlang.lang.model import OnnxControllerSpec
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
 from region_checker.cases import Atom, BudgetedCases
-from btlang.lang.model import OnnxControllerSpec
 from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, constant_interval, exact_truth,
                                      float_function)
 from region_checker.regularity import periodic_in
@@ -332,10 +332,9 @@ def period_bounds(spec: Any) -> tuple[float, float]:
 
 
 # A leaf as the sampled rule sees it: (name, where it can be active at a tick, its closed-loop field
-# or None, where it certainly is active, the inputs it holds or None); the field and the inputs are
-# None for a leaf without a closed-form input (a network) or without an input (a condition).
-# (name, where it can be active, its closed-loop field, where it certainly is, its held input as a
-# closed form, and for a network the box its output map keeps the held input in: None = the input box)
+# or None, where it certainly is active, the inputs it holds or None, and for a network the box its
+# output map keeps its held input in, or None for the input box); the field and the inputs are None
+# for a leaf without a closed-form input (a network) or without an input (a condition).
 LeafAtTick = tuple[str, Any, "dict[Any, Any] | None", Any, "list[Any] | None", "list[tuple[Any, Any]] | None"]
 
 
@@ -375,7 +374,8 @@ def network_held_box(spec: Any, controller: str | None) -> list[tuple[Any, Any]]
         expr = ctrl.output_map.get(name)
         if expr is not None and expr.free_symbols <= set(ctrl.results) and _total(expr):
             try:
-                a, b = (float(np.asarray(v, float).reshape(-1)[0]) for v in IntervalEvaluator(everything, 1).value(expr))
+                a, b = (float(np.asarray(v, float).reshape(-1)[0])
+                        for v in IntervalEvaluator(everything, 1).value(expr))
             except UnsupportedExpression:
                 a, b = -np.inf, np.inf
             # The loop holds sat(map(f)): the map's range saturated into the bounds (clip is
