@@ -233,12 +233,18 @@ class IntervalEvaluator:
         raise UnsupportedExpression(f"no interval enclosure for {type(e).__name__}")
 
     def _piecewise(self, e: sp.Piecewise) -> iv.Interval:
-        """Hull of the branches that can be taken (first true condition wins)."""
+        """Hull of the branches that can be taken (first true condition wins). A condition that may
+        be undefined somewhere (a log, a root, a quotient) is never decided: where it is NaN, the
+        interpreter's comparison is false and takes a later branch, while intervals enclose only
+        where it is defined."""
         lo = np.full(self.n, np.inf)
         hi = np.full(self.n, -np.inf)
         earlier_surely_true = np.zeros(self.n, dtype=bool)
         for value, cond in e.args:
-            t, f = self.truth(cond)
+            if defined_everywhere(cond):
+                t, f = self.truth(cond)
+            else:
+                t, f = np.zeros(self.n, dtype=bool), np.zeros(self.n, dtype=bool)
             possible = ~f & ~earlier_surely_true
             if possible.any():
                 vlo, vhi = self.value(value)
@@ -325,3 +331,26 @@ def exact_truth(p: Any, symbols: Sequence[sp.Symbol], point: Sequence[Any]) -> b
     """Is ``p`` true at ``point``? Certified (mpmath interval arithmetic, then exact algebra);
     None when it cannot be decided. Floats are taken at their exact binary values."""
     return point_truth(p, symbols, point)
+
+
+_TOTAL = (sp.Add, sp.Mul, sp.Min, sp.Max, sp.Abs, sp.sign, sp.sin, sp.cos, sp.tanh, sp.atan, sp.atan2, sp.Piecewise,
+          sp.functions.elementary.piecewise.ExprCondPair, sp.And, sp.Or, sp.Not, sp.Xor, sp.core.relational.Relational, sp.logic.boolalg.BooleanAtom)
+
+
+def defined_everywhere(e: Any) -> bool:
+    """Whether ``e`` is built only from operations defined at every real argument — sums,
+    products, whole non-negative powers, min, max, abs, sign, sin, cos, tanh, atan, atan2,
+    if-then-else, comparisons and connectives — so that a float evaluation is never NaN for
+    finite arguments that do not overflow. A log, a root, a fractional or negative power, tan, exp
+    (which overflows to ∞, and ∞ − ∞ is NaN) or anything else: not known to be."""
+    if not isinstance(e, sp.Basic):
+        return isinstance(e, bool)
+    if e.is_Number:
+        return bool(e.is_finite)
+    if e.is_Symbol or isinstance(e, sp.logic.boolalg.BooleanAtom) or e is sp.pi:
+        return True
+    if isinstance(e, sp.Pow):
+        return bool(e.exp.is_Integer and e.exp >= 0) and defined_everywhere(e.base)
+    if isinstance(e, _TOTAL):
+        return all(defined_everywhere(a) for a in e.args)
+    return False

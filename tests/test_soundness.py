@@ -96,6 +96,23 @@ def test_sin_cos_and_tan_keep_their_peaks_and_poles_at_large_arguments() -> None
                     assert rlo[0] <= want <= rhi[0], (fn.__name__, magnitude, k)
 
 
+def test_an_if_then_else_on_a_condition_undefined_somewhere_is_never_decided() -> None:
+    """log(1/4 − x²) is NaN for |x| > 1/2, where the interpreter's comparison is false and takes the
+    else branch (3 > 2 holds at x = 0.6); intervals enclose the log only where it is defined
+    (≤ log(1/4) < 0), so deciding the condition on them would make the region empty. Neither
+    the interval hull nor a branch decision may do so."""
+    from btlang.check.branches import decided_on
+    from region_checker.evaluate import float_function
+
+    x = sp.Symbol("x", real=True)
+    value = sp.Piecewise((1, sp.log(sp.Rational(1, 4) - x**2) <= 0), (3, True))
+    region = value > 2
+    assert bool(float_function([x], region)(0.6))   # the interpreter's truth at a state of the box
+    D = Domain.of({x: (sp.Rational(2, 5), sp.Rational(3, 5))})
+    assert is_empty(region, D).verdict is not Verdict.PROVED
+    assert decided_on(value, x >= sp.Rational(2, 5), D, seed=0)[0] == value   # left undecided
+
+
 def test_products_and_widening_are_the_definitions_bit_for_bit_on_special_values() -> None:
     """The interval product and the outward widening skip their NaN/infinity masking when no bound
     needs it: on arrays full of signed zeros, subnormals, huge values, infinities and NaNs, both

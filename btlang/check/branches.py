@@ -22,6 +22,7 @@ from typing import Any
 import sympy as sp
 
 from region_checker import Verdict, is_empty
+from region_checker.evaluate import defined_everywhere
 
 # A decision is a small region claim; a condition that needs more is left undecided.
 DECIDE_BOXES = 100_000
@@ -38,9 +39,13 @@ def decided_on(expr: Any, where: Any, domain: Any, seed: int, weights: dict[Any,
     decided: list[Any] = []
 
     def always(cond: Any) -> bool:
-        """Every state of ``where`` meets ``cond`` (proved)."""
+        """Every state of ``where`` meets ``cond`` (proved). A condition that may be undefined
+        somewhere (a log, a root) is never decided: where it is NaN, the interpreter's comparison
+        is false, which the region claim, over where it is defined, does not see."""
         if cond is sp.true:
             return True
+        if not defined_everywhere(cond):
+            return False
         if cond not in cache:
             cache[cond] = is_empty(sp.And(where, sp.Not(cond)), domain, seed=seed, max_boxes=DECIDE_BOXES,
                                    deadline=DECIDE_SECONDS, split_weights=weights).verdict

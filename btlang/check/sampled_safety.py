@@ -43,8 +43,8 @@ from btlang.lang.model import OnnxControllerSpec
 from btlang.regions.constraints import as_constraints, relaxed
 from region_checker import Result, Verdict, disjoint, is_empty
 from region_checker.cases import Atom, BudgetedCases
-from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, constant_interval, exact_truth,
-                                     float_function)
+from region_checker.evaluate import (IntervalEvaluator, UnsupportedExpression, constant_interval, defined_everywhere,
+                                     exact_truth, float_function)
 from region_checker.regularity import periodic_in
 from region_checker.sampled_data import apriori_box, certified_exit, smooth_in, smooth_on_box
 from region_checker.search import sample_region
@@ -361,7 +361,7 @@ def network_held_box(spec: Any, controller: str | None) -> list[tuple[Any, Any]]
     whatever the network outputs (``u = clip(f1, -0.8, 0.8)``): the interval of each input's map
     over every real output (outward-rounded floats, as exact numbers), saturated into the input's
     bounds as the held input is (``max(f0, 2)`` with bounds [-1, 1] holds 1). Only a map of the
-    outputs alone, built from operations defined everywhere (:func:`_total`), counts: one that
+    outputs alone, built from operations defined everywhere (``defined_everywhere``), counts: one that
     reads the state would make its range depend on the domain. None when no input's range is
     narrower than its bounds, or any input is unbounded."""
     ctrl = spec.controllers.get(controller) if controller else None
@@ -372,7 +372,7 @@ def network_held_box(spec: Any, controller: str | None) -> list[tuple[Any, Any]]
     for name, inp in spec.inputs.items():
         lo, hi = inp.bounds
         expr = ctrl.output_map.get(name)
-        if expr is not None and expr.free_symbols <= set(ctrl.results) and _total(expr):
+        if expr is not None and expr.free_symbols <= set(ctrl.results) and defined_everywhere(expr):
             try:
                 a, b = (float(np.asarray(v, float).reshape(-1)[0])
                         for v in IntervalEvaluator(everything, 1).value(expr))
@@ -387,21 +387,6 @@ def network_held_box(spec: Any, controller: str | None) -> list[tuple[Any, Any]]
                 hi, narrower = b_, True
         box.append((lo, hi))
     return box if narrower else None
-
-
-def _total(expr: Any) -> bool:
-    """Whether ``expr`` is built only from operations defined at every real argument (sums,
-    products, whole powers, min and max — clip, sat — abs, sin, cos, tanh, atan): its interval over
-    every real output is then its range. Anything else — a log, a root, a quotient, an if-then-else
-    — may be undefined for some outputs, where the interpreter's NaN takes a branch the interval,
-    which keeps only where it is defined, does not see: such a map keeps the declared bounds."""
-    if expr.is_Number or expr.is_Symbol:
-        return bool(expr.is_finite) if expr.is_Number else True
-    if isinstance(expr, sp.Pow):
-        return bool(expr.exp.is_Integer and expr.exp >= 1) and _total(expr.base)
-    if isinstance(expr, (sp.Add, sp.Mul, sp.Min, sp.Max, sp.Abs, sp.sin, sp.cos, sp.tanh, sp.atan)):
-        return all(_total(a) for a in expr.args)
-    return False
 
 
 def not_periodic(exprs: list[Any], D: Any) -> str | None:
