@@ -107,7 +107,8 @@ def test_an_if_then_else_on_a_condition_undefined_somewhere_is_never_decided() -
     x = sp.Symbol("x", real=True)
     value = sp.Piecewise((1, sp.log(sp.Rational(1, 4) - x**2) <= 0), (3, True))
     region = value > 2
-    assert bool(float_function([x], region)(0.6))   # the interpreter's truth at a state of the box
+    with np.errstate(invalid="ignore"):   # the log of a negative number: NaN, as in the interpreter
+        assert bool(float_function([x], region)(0.6))   # the interpreter's truth at a state of the box
     D = Domain.of({x: (sp.Rational(2, 5), sp.Rational(3, 5))})
     assert is_empty(region, D).verdict is not Verdict.PROVED
     assert decided_on(value, x >= sp.Rational(2, 5), D, seed=0)[0] == value   # left undecided
