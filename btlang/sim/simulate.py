@@ -29,6 +29,7 @@ from btlang.sim.controllers import ControllerBank, columns
 Array = NDArray[np.float64]
 
 SUBSTEP_TOLERANCE = 1e-9  # a period within this relative distance of n·dt takes n steps of dt
+DYNAMICS_NOT_FINITE = "the dynamics became non-finite under leaf '{who}'"
 
 
 def substeps(period: float | None, dt: float) -> tuple[int, float]:
@@ -236,7 +237,12 @@ class Simulator:
               message: str) -> None:
         who = only or self.leaves[int(active[k])].name
         state = dict(zip(self.plant.states, X[k].round(6).tolist()))
-        raise SimulationError(message.format(who=who, value=values[k].tolist()) + f" at state {state}")
+        # A state that leaves every float within a step has escaped in finite time (or met a
+        # singularity of the dynamics): say how a Monte Carlo can keep to starts where it does not.
+        hint = (": within one step the state left every float bound (an escape in finite time, or a singularity "
+                "of the dynamics); a Monte Carlo can draw its starts from a region where that does not happen "
+                "(--starts)") if message == DYNAMICS_NOT_FINITE else ""
+        raise SimulationError(message.format(who=who, value=values[k].tolist()) + f" at state {state}{hint}")
 
     def run(self, X0: Array, t_max: float, dt: float = 0.01, only: str | None = None,
             record: bool = False, stop_in_goal: bool = False,
@@ -363,7 +369,7 @@ class Simulator:
             if bad >= 0 and (result.bad_state < 0 or bad < result.bad_state):
                 result.bad_state = bad
         if result.bad_state >= 0:
-            self._stop(result.bad_state, X_next, X, active, None, "the dynamics became non-finite under leaf '{who}'")
+            self._stop(result.bad_state, X_next, X, active, None, DYNAMICS_NOT_FINITE)
         return result.memory, active, U, X_next
 
     def hold(self, X: Array, U: Array, dt: float, active: NDArray[np.int64]) -> Array:
@@ -372,7 +378,7 @@ class Simulator:
         return self._rk4(X, U, dt, active, None)
 
     def _rk4(self, X: Array, U: Array, dt: float, active: NDArray[np.int64], only: str | None) -> Array:
-        message = "the dynamics became non-finite under leaf '{who}'"
+        message = DYNAMICS_NOT_FINITE
         if self._rk4_kernel is not None:
             out, bad = self._rk4_kernel(X, U, dt)
             if bad >= 0:
