@@ -151,6 +151,7 @@ BENCHMARKS = (
     Benchmark("attitude control", "3 s; a box of width 0.01 in each of the six states", "attitude.bt",
               box=((-0.45, -0.44), (-0.55, -0.54), (0.65, 0.66), (-0.75, -0.74), (0.85, 0.86), (-0.65, -0.64)),
               t_max=10.0, dt=0.01, performance="distance to the unsafe box, attitude reached", figure=_attitude_figure,
+              # B₀ within this box is the spec's region calm (B₀ at attitudes |pᵢ| ≤ 0.25).
               B0_draw_box=((-0.5, 0.5), (-0.7, 0.7), (-0.8, 0.8), (-0.25, 0.25), (-0.25, 0.25), (-0.25, 0.25)),
               B0_label="B₀ (ω), attitude in [−0.25, 0.25]³"),
 )

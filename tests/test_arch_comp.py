@@ -290,6 +290,18 @@ UNSAFE_LO = np.array([-0.2, -0.5, 0.0, -0.7, 0.7, -0.4])
 UNSAFE_HI = np.array([0.0, -0.4, 0.2, -0.6, 0.8, -0.2])
 
 
+def _attitude_rhs(S: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """The competition's attitude dynamics for rows of states S under rows of torques U (one row
+    each: a state and its torque)."""
+    w1, w2, w3, p1, p2, p3 = np.asarray(S, float).T
+    U = np.asarray(U, float).reshape(-1, 3)
+    n = p1 * p1 + p2 * p2 + p3 * p3
+    return np.stack([0.25 * (U[:, 0] + w2 * w3), 0.5 * (U[:, 1] - 3 * w1 * w3), U[:, 2] + 2 * w1 * w2,
+                     0.5 * (w2 * (n - p3) + w3 * (n + p2) + w1 * (n + 1)),
+                     0.5 * (w1 * (n + p3) + w3 * (n - p1) + w2 * (n + 1)),
+                     0.5 * (w1 * (n - p2) + w2 * (n + p1) + w3 * (n + 1))], axis=-1)
+
+
 def _att_cone(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """hc (the cone constraint, > 0 outside the cone) and (qa² + qb²)/pS² at angular velocities W."""
     qa, qb = W @ ATT_A, W @ ATT_B
@@ -329,8 +341,7 @@ def _att_ticks(S: np.ndarray, U: np.ndarray, looks: int = 21) -> np.ndarray:
     n = len(S)
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
-        Y = y.reshape(n, 6)
-        return np.array([_attitude_rhs(Y[k], U[k]) for k in range(n)]).reshape(-1)
+        return _attitude_rhs(y.reshape(n, 6), U).reshape(-1)
 
     sol = solve_ivp(rhs, (0, 0.1), S.reshape(-1), rtol=1e-10, atol=1e-12, dense_output=True)
     return np.stack([sol.sol(t).reshape(n, 6) for t in np.linspace(0, 0.1, looks)])
@@ -428,14 +439,6 @@ def test_attitudes_can_escape_in_finite_time_under_the_backup_and_the_tree_not_t
     W = W[_att_margin(W) >= 0][:600]
     start = np.column_stack([W, rng.uniform(-1, 1, (len(W), 3))])
 
-    def rhs(S: np.ndarray, U: np.ndarray) -> np.ndarray:
-        w1, w2, w3, p1, p2, p3 = S.T
-        n = p1 * p1 + p2 * p2 + p3 * p3
-        return np.column_stack([0.25 * (U[:, 0] + w2 * w3), 0.5 * (U[:, 1] - 3 * w1 * w3), U[:, 2] + 2 * w1 * w2,
-                                0.5 * (w2 * (n - p3) + w3 * (n + p2) + w1 * (n + 1)),
-                                0.5 * (w1 * (n + p3) + w3 * (n - p1) + w2 * (n + 1)),
-                                0.5 * (w1 * (n - p2) + w2 * (n + p1) + w3 * (n + 1))])
-
     escaped = {}
     for who in ("tree", "backup", "network"):
         S, gone = start.copy(), np.zeros(len(start), bool)
@@ -447,10 +450,10 @@ def test_attitudes_can_escape_in_finite_time_under_the_backup_and_the_tree_not_t
             U = np.where(core[:, None], learned, _att_backup(X[:, :3]))
             with np.errstate(all="ignore"):
                 for _ in range(10):
-                    k1 = rhs(X, U)
-                    k2 = rhs(X + 0.005 * k1, U)
-                    k3 = rhs(X + 0.005 * k2, U)
-                    k4 = rhs(X + 0.01 * k3, U)
+                    k1 = _attitude_rhs(X, U)
+                    k2 = _attitude_rhs(X + 0.005 * k1, U)
+                    k3 = _attitude_rhs(X + 0.005 * k2, U)
+                    k4 = _attitude_rhs(X + 0.01 * k3, U)
                     X = X + 0.01 / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
                     if who == "tree":
                         finite = np.isfinite(X).all(axis=1) & (np.abs(X[:, 3:]).max(axis=1) < 1e3)
@@ -479,14 +482,6 @@ def _tora_alone(session, x0: np.ndarray, ticks: int) -> float:  # type: ignore[n
         worst = max(worst, float(np.abs(sol.sol(np.linspace(0, 1, 101))).max()))
         x = sol.y[:, -1]
     return worst
-
-
-def _attitude_rhs(y: np.ndarray, u: np.ndarray) -> list[float]:
-    w1, w2, w3, p1, p2, p3 = y
-    n = p1 * p1 + p2 * p2 + p3 * p3
-    return [0.25 * (u[0] + w2 * w3), 0.5 * (u[1] - 3 * w1 * w3), u[2] + 2 * w1 * w2,
-            0.5 * (w2 * (n - p3) + w3 * (n + p2) + w1 * (n + 1)), 0.5 * (w1 * (n + p3) + w3 * (n - p1) + w2 * (n + 1)),
-            0.5 * (w1 * (n - p2) + w2 * (n + p1) + w3 * (n + 1))]
 
 
 def test_the_networks_without_a_tree_are_not_claimed_safe() -> None:
@@ -522,7 +517,8 @@ def test_the_attitude_network_alone_keeps_out_of_the_unsafe_box_from_the_competi
     for x in np.random.default_rng(5).uniform(lo, lo + 0.01, (6, 6)):
         for _ in range(30):   # 3 s
             u = session.run(None, {"x": x[None, :].astype(np.float32)})[0][0].astype(float)
-            sol = solve_ivp(lambda _t, y: _attitude_rhs(y, u), (0, 0.1), x, rtol=1e-10, atol=1e-12, dense_output=True)
+            sol = solve_ivp(lambda _t, y: _attitude_rhs(y[None, :], u)[0], (0, 0.1), x, rtol=1e-10, atol=1e-12,
+                            dense_output=True)
             S = sol.sol(np.linspace(0, 0.1, 11)).T
             least = min(least, float(np.maximum(unsafe_lo - S, S - unsafe_hi).max(axis=1).min()))
             x = sol.y[:, -1]
@@ -543,7 +539,8 @@ def test_no_plane_in_psi_separates_the_unsafe_box_from_the_attitude_networks_pat
     x = lo + 0.005
     for _ in range(60):
         u = session.run(None, {"x": x[None, :].astype(np.float32)})[0][0].astype(float)
-        sol = solve_ivp(lambda _t, y: _attitude_rhs(y, u), (0, 0.1), x, rtol=1e-10, atol=1e-12, dense_output=True)
+        sol = solve_ivp(lambda _t, y: _attitude_rhs(y[None, :], u)[0], (0, 0.1), x, rtol=1e-10, atol=1e-12,
+                        dense_output=True)
         points += list(sol.sol(np.linspace(0, 0.1, 5)).T)
         x = sol.y[:, -1]
     path = np.array(points)
