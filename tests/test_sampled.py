@@ -692,18 +692,24 @@ def test_every_one_tick_bound_keeps_the_constraint_along_the_real_flow(field: st
     for name, p in predicates.items():
         assert p is not None, name
         truth = sp.lambdify(x, p)
-        for x0, uk in ((x0, uk) for x0 in starts for uk in ((-1.0, 1.0) if name == "margin" else (None,))):
-            uk = float(u_of(x0)) if uk is None else uk
-            if not bool(truth(x0)) or x0 > 1:
-                continue
-            sol = solve_ivp(lambda _t, y: [float(rhs(y[0], uk))], (0, h), [x0], rtol=1e-11, atol=1e-13,
-                            dense_output=True)
-            xs = sol.sol(np.linspace(0, h, 201))[0]
-            if closed:
-                assert np.all(1 - xs >= -1e-9), (name, x0, uk, float(np.min(1 - xs)))
-            else:
-                assert np.all(1 - xs > 0), (name, x0, uk, float(np.min(1 - xs)))
-            checked += 1
+        x0s = starts[np.array([bool(truth(x0)) for x0 in starts]) & (starts <= 1)]
+        if name == "margin":  # any held input of the box: both of its ends
+            x0s, uks = np.concatenate([x0s, x0s]), np.concatenate([np.full(len(x0s), -1.0), np.full(len(x0s), 1.0)])
+        else:
+            uks = np.array([float(u_of(x0)) for x0 in x0s])
+        if len(x0s) == 0:
+            continue
+        # Every start at once: the components are independent, so one stacked system with the
+        # tolerance of each row's own solve.
+        sol = solve_ivp(lambda _t, y: np.broadcast_to(rhs(y, uks), y.shape), (0, h), x0s, rtol=1e-11,
+                        atol=1e-13, dense_output=True)
+        xs = sol.sol(np.linspace(0, h, 201))
+        worst = np.argmin(np.min(1 - xs, axis=1))
+        if closed:
+            assert np.all(1 - xs >= -1e-9), (name, x0s[worst], uks[worst], float(np.min(1 - xs)))
+        else:
+            assert np.all(1 - xs > 0), (name, x0s[worst], uks[worst], float(np.min(1 - xs)))
+        checked += len(x0s)
     assert checked > 100
 
 

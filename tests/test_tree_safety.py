@@ -107,11 +107,12 @@ def _random_tree(rng: np.random.Generator) -> str:
     return "\n".join(lines) + "\n"
 
 
-@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("seed", range(2))
 def test_random_trees_claimed_safe_never_enter_the_unsafe_region(seed: int) -> None:
+    """A small version of the slow two hundred trees below."""
     rng = np.random.default_rng(seed)
     claimed = 0
-    for _ in range(15):
+    for _ in range(10):
         spec = _spec(_random_tree(rng))
         verdict = safety_checks(spec)["tree-safety"].verdict
         if verdict is not Verdict.PROVED:
