@@ -85,7 +85,9 @@ class Run:
     ``times`` (T,), ``states`` (T, N, n) in the order of :attr:`state_names`, ``inputs`` (T, N, m)
     in the order of :attr:`input_names`, ``leaves`` (T, N) the name of the active leaf at each tick;
     per start: ``time_to_goal`` (NaN where never reached), ``reached_goal``, ``entered_unsafe``,
-    ``in_goal_at_end`` and the ``final`` state. ``batch`` is the simulator's full result."""
+    ``in_goal_at_end``, ``escape_time`` (when its state left every float bound within a step, NaN
+    where never; the run is frozen from then on) and the ``final`` state. ``batch`` is the
+    simulator's full result."""
 
     times: NDArray[np.float64]
     states: NDArray[np.float64]
@@ -110,6 +112,10 @@ class Run:
     @property
     def in_goal_at_end(self) -> NDArray[np.bool_]:
         return self.batch.in_goal_at_end
+
+    @property
+    def escape_time(self) -> NDArray[np.float64]:
+        return self.batch.escape_time
 
     @property
     def final(self) -> NDArray[np.float64]:

@@ -163,7 +163,8 @@ def test_a_large_campaign_summarizes_in_bounded_memory(n: int) -> None:
     run = {"time_to_goal": np.where(rng.random(n) < 0.9, rng.exponential(5.0, n), np.nan),
            "in_goal_at_end": rng.random(n) < 0.9, "entered_unsafe": np.zeros(n, dtype=bool),
            "min_margin": rng.random(n), "final_cost": np.full(n, np.nan),
-           "switches": np.zeros(n, dtype=np.int64), "max_switches_per_second": np.zeros(n, dtype=np.int64)}
+           "switches": np.zeros(n, dtype=np.int64), "max_switches_per_second": np.zeros(n, dtype=np.int64),
+           "escape_time": np.full(n, np.nan)}
     other = dict(run, in_goal_at_end=rng.random(n) < 0.8)
     tracemalloc.start()
     summary, _ = summarize({"tree": run, "model_based alone": other}, {"tree": None, "model_based alone": "u"}, 1,
@@ -309,3 +310,16 @@ def test_a_manifest_label_reaches_the_terminal_only_printable(campaign: Path, tm
     out = io.StringIO()
     assert main(["report", str(folder)], out, io.StringIO()) == 0
     assert "\x1b" not in out.getvalue() and "\\x1b[2J" in out.getvalue()
+
+
+def test_a_campaign_of_an_older_format_is_refused_with_what_to_do(campaign: Path, tmp_path: Path) -> None:
+    from btlang.sim.campaign_store import FORMAT
+
+    folder = _copy(campaign, tmp_path)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["format"] = FORMAT - 1  # its chunks lack a field this btlang reads
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    err = io.StringIO()
+    assert main(["report", str(folder)], io.StringIO(), err) == 2
+    assert f"older format ({FORMAT - 1}; this btlang reads {FORMAT}): run it again into a new folder" in err.getvalue()
+    assert "Traceback" not in err.getvalue()

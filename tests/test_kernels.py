@@ -211,7 +211,6 @@ def _one_state(controller: str, dynamics: str = "u") -> object:
 @pytest.mark.parametrize("controller, dynamics, message", [
     ("log(x - 1)", "u", r"the controller of leaf 'broken' gave \[nan\] at state \{'x': 0.0\}"),
     ("1/x", "u", r"the controller of leaf 'broken' gave \[inf\] at state \{'x': 0.0\}"),
-    ("0", "1/(x - 0)", r"the dynamics became non-finite under leaf 'broken' at state \{'x': 0.0\}"),
 ])
 def test_a_non_finite_value_stops_both_backends_with_the_same_error(controller: str, dynamics: str,
                                                                       message: str) -> None:
@@ -221,6 +220,32 @@ def test_a_non_finite_value_stops_both_backends_with_the_same_error(controller: 
         sim = Simulator(compile_tree(spec), backend=backend)
         with pytest.raises(SimulationError, match=message):
             sim.run(X0, 1.0, 0.01)
+
+
+@pytest.mark.parametrize("dynamics, exact_escape", [
+    # ẋ = x²: x(t) = x₀/(1 − x₀t) escapes at t = 1/x₀ from x₀ > 0 and exists for all time from x₀ ≤ 0.
+    ("x**2", [1.0, 2.0, np.nan, np.nan]),
+    # ẋ = 1/x from 0: no solution at all (the field is infinite there); from x₀ ≠ 0, x₀·sqrt(1 + 2t/x₀²).
+    ("1/(x - 0)", [np.nan, np.nan, np.nan, 0.0]),
+])
+def test_a_run_that_escapes_is_counted_and_frozen_the_same_on_both_backends(dynamics: str,
+                                                                             exact_escape: list[float]) -> None:
+    spec = _one_state("0", dynamics)
+    X0 = np.array([[1.0], [0.5], [-1.0], [0.0]])
+    exact = np.array(exact_escape)
+    results = [Simulator(compile_tree(spec), backend=b).run(X0, 3.0, 0.01) for b in ("numpy", "numba")]
+    for res in results:
+        gone = ~np.isnan(exact)
+        assert np.array_equal(np.isnan(res.escape_time), ~gone), res.escape_time
+        # RK4 leaves the floats a few steps after the exact escape, never before it.
+        assert np.all((res.escape_time[gone] >= exact[gone]) & (res.escape_time[gone] <= exact[gone] + 0.1))
+        assert np.isfinite(res.final).all()  # frozen at the last finite state
+        # The time a leaf ran stops with the run.
+        ran = res.leaf_time["broken"]
+        assert np.allclose(ran[gone], res.escape_time[gone] - 0.01) and np.allclose(ran[~gone], 3.0)
+        if dynamics == "x**2":  # the run that exists: -1/(1 + t) at t = 3
+            assert res.final[2, 0] == pytest.approx(-0.25, abs=1e-7)
+    assert np.array_equal(results[0].escape_time, results[1].escape_time, equal_nan=True)
 
 
 def _cli(*argv: str) -> tuple[int, str, str]:

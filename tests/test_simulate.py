@@ -100,13 +100,14 @@ def test_event_integrator_is_for_single_runs() -> None:
     assert code == 2 and "--integrator events runs one trajectory" in err and not out
 
 
-def test_monte_carlo_200_starts_all_reach_goal_none_enter_unsafe() -> None:
-    code, out, err = run("simulate", str(SPECS / "pendulum.yaml"), "--samples", "200", "--t-max", "150",
+@pytest.mark.parametrize("samples", [100, pytest.param(1000, marks=pytest.mark.slow)])
+def test_monte_carlo_starts_all_reach_goal_none_enter_unsafe(samples: int) -> None:
+    code, out, err = run("simulate", str(SPECS / "pendulum.yaml"), "--samples", str(samples), "--t-max", "150",
                          "--format", "json", "--seed", "1")
     assert code == 0, err
     tree = json.loads(out)["runs"]["tree"]
     assert tree["entered_unsafe"] == 0
-    assert tree["reached_goal"] == 200 and tree["in_goal_at_end"] == 200
+    assert tree["reached_goal"] == samples and tree["in_goal_at_end"] == samples
 
 
 def test_interpreter_follows_the_tick_walker(repaired_sim) -> None:
@@ -202,3 +203,51 @@ def test_monte_carlo_reports_progress_on_long_campaigns() -> None:
     assert "\r" not in err
     assert [line for line in err.splitlines() if line.startswith("[simulate] tree")] == \
         [f"[simulate] tree: {q}%" for q in (0, 25, 50, 75, 100)]
+
+
+BLOWUP = """btlang 1
+
+state x in [-2, 2]
+input u in [-1, 1]
+
+dynamics {
+  x' = x**2
+}
+
+region O = x < -3
+
+controller hold = { u = 0 }
+
+tree sequence {
+  action drift(hold) success false
+}
+
+guarantees {
+  unsafe O
+}
+"""
+
+
+def test_a_monte_carlo_counts_the_runs_that_escape_and_a_campaign_keeps_them(tmp_path: Path) -> None:
+    """ẋ = x² escapes at t = 1/x₀ from x₀ > 0: over 3 s, the starts above 1/3 (and a few just
+    below, RK4 leaving the floats a few steps late is never early) escape; the rest end finite.
+    The batch goes on past the first, and a campaign's files keep the count for `btlang report`."""
+    spec = tmp_path / "blowup.bt"
+    spec.write_text(BLOWUP)
+    argv = ["simulate", str(spec), "--samples", "200", "--t-max", "3", "--seed", "3", "--workers", "1"]
+    code, out, err = run(*argv, "--format", "json")
+    assert code == 0, err
+    escaped = json.loads(out)["runs"]["tree"]["escaped"]
+    # Starts are uniform on [-2, 2]: those in (1/3, 2] escape, a share of 5/12 of them.
+    assert 60 <= escaped <= 110, escaped
+    folder = tmp_path / "campaign"
+    code, text, err = run(*argv, "--campaign", str(folder))
+    assert code == 0, err
+    line = next(ln for ln in text.splitlines() if ln.startswith("escaped"))
+    assert line.endswith(f"tree {escaped}/200") and "finite escape time" in line
+    report = io.StringIO()
+    assert main(["report", str(folder)], report, io.StringIO()) == 0
+    assert line in report.getvalue().splitlines()
+    code, single, err = run("simulate", str(spec), "--x0", "x=1", "--t-max", "3")
+    assert code == 0, err
+    assert "escaped: by t = 1.0" in single  # the exact escape time is 1

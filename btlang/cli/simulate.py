@@ -219,7 +219,7 @@ def monte_carlo(args: argparse.Namespace, stdout: TextIO, spec, checker, report,
                                len(chunks), period=spec.period)
     if store is not None:
         lines.append(f"campaign folder: {args.campaign} (`btlang report {args.campaign}` prints this again)")
-    text = json_document("btlang.summary/1", summary) if args.format == "json" else "\n".join(lines) + "\n"
+    text = json_document("btlang.summary/2", summary) if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK
 
@@ -298,7 +298,7 @@ def cmd_report(args: argparse.Namespace, stdout: TextIO) -> int:
         write_output(data, str(path), stdout, "--plot")
     if figures:
         lines.append(f"figures written to {', '.join(str(p) for p, _ in figures)}")
-    text = json_document("btlang.summary/1", summary) if args.format == "json" else "\n".join(lines) + "\n"
+    text = json_document("btlang.summary/2", summary) if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK if complete else EXIT_FAILED
 
@@ -349,6 +349,10 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
              "  time per leaf: " + ", ".join(f"{n} {t[0]:.1f} s" for n, t in res.leaf_time.items() if t[0] > 0),
              f"  switches: {int(res.switches[0])} (max {int(res.max_switches_per_second[0])} in any 1 s)",
              "  final state: " + ", ".join(f"{n}={v:.4g}" for n, v in zip(names, res.final[0]))]
+    escaped = bool(np.isfinite(res.escape_time[0]))
+    if escaped:
+        lines.insert(3, f"  escaped: by t = {res.escape_time[0]:.4g} s the state left every float bound within one "
+                        "step (a finite escape time, or a singularity of the dynamics); the run stops there")
     if start_note:
         lines.insert(1, start_note)
     if spec.period is not None:
@@ -379,12 +383,13 @@ def single_run(args: argparse.Namespace, stdout: TextIO, spec, sim, label: str) 
                "reached_goal": bool(reached),
                "time_to_goal": float(res.time_to_goal[0]) if reached else None,
                "entered_unsafe": bool(res.entered_unsafe[0]), "switches": int(res.switches[0]),
+               "escape_time": float(res.escape_time[0]) if escaped else None,
                "smallest_margin_to_unsafe": float(res.min_margin[0]) if np.isfinite(res.min_margin[0]) else None,
                "final_cost": {n: float(res.final[0, j]) for j, (n, st) in enumerate(spec.states.items()) if st.cost},
                "time_per_leaf": {n: float(t[0]) for n, t in res.leaf_time.items()},
                "max_abs": {n: float(v[0]) for n, v in res.max_abs.items()},
                "final": dict(zip(names, res.final[0].tolist()))}
-    text = json_document("btlang.simulate/1", summary) if args.format == "json" else "\n".join(lines) + "\n"
+    text = json_document("btlang.simulate/2", summary) if args.format == "json" else "\n".join(lines) + "\n"
     write_output(text, args.out, stdout)
     return EXIT_OK
 

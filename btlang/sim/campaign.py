@@ -85,6 +85,7 @@ def _run_chunk(spec_path: str, starts: str | None, chunk: Chunk, t_max: float, d
             "entered_unsafe": res.entered_unsafe, "min_margin": res.min_margin,
             "final_cost": res.final[:, cost[0]] if cost else np.full(len(X0), np.nan),
             "switches": res.switches, "max_switches_per_second": res.max_switches_per_second,
+            "escape_time": res.escape_time,
         }
     return out
 
@@ -290,6 +291,7 @@ def summarize(merged: dict[str, dict[str, Array]], runs: dict[str, str | None], 
             "time_to_goal_mean": float(tg.mean()) if len(tg) else None,
             "time_to_goal_max": float(tg.max()) if len(tg) else None,
             "entered_unsafe": int(res["entered_unsafe"].sum()),
+            "escaped": int((~np.isnan(res["escape_time"])).sum()),
             "final_cost_mean": float(np.mean(res["final_cost"])),
             "time_to_goal_percentiles": ({p: float(np.percentile(tg, p)) for p in (10, 50, 90)} if len(tg) else None),
             "smallest_margin_to_unsafe": float(np.nanmin(margins)) if np.isfinite(margins).any() else None,
@@ -315,6 +317,10 @@ def summarize(merged: dict[str, dict[str, Array]], runs: dict[str, str | None], 
                          f"entered O {ci['entered_unsafe'][0]:.3f}–{ci['entered_unsafe'][1]:.3f}"
                          + (f"; tree − this, reached G: {paired['value']:+.3f} [{paired['low']:+.3f}, "
                             f"{paired['high']:+.3f}]" if paired is not None else ""))
+    escapes = {name: row["escaped"] for name, row in summary.items() if row["escaped"]}
+    if escapes:  # such a run's solution does not exist for all time: the rows above stop with it
+        lines.append("escaped (the state left every float bound within one step: a finite escape time or a "
+                     "singularity; each run frozen there): " + ", ".join(f"{name} {k}/{n}" for name, k in escapes.items()))
     lines.append("95 % intervals (rates: Clopper–Pearson; quantiles: order statistics; differences: paired bootstrap):")
     lines += intervals
     return {"period": period, "label": label.strip(), "starts": n, "chunks": chunks, "runs": summary}, lines

@@ -33,7 +33,7 @@ from btlang.version import __version__
 
 MANIFEST = "manifest.json"
 LOCK = ".lock"
-FORMAT = 1
+FORMAT = 2  # 2: every run also records when its state escaped (escape_time)
 # What makes two campaigns the same: their chunks then hold the same numbers.
 IDENTITY = ("format", "spec_sha256", "files_sha256", "seed", "samples", "chunk_size", "starts", "t_max", "dt",
             "runs")
@@ -41,7 +41,7 @@ IDENTITY = ("format", "spec_sha256", "files_sha256", "seed", "samples", "chunk_s
 
 # What one chunk holds, per run: every array has one value per start.
 RUN_FIELDS = {"time_to_goal": "f", "in_goal_at_end": "b", "entered_unsafe": "b", "min_margin": "f",
-              "final_cost": "f", "switches": "iu", "max_switches_per_second": "iu"}
+              "final_cost": "f", "switches": "iu", "max_switches_per_second": "iu", "escape_time": "f"}
 
 
 def chunk_bytes_limit(size: int, runs: int) -> int:
@@ -182,6 +182,9 @@ class CampaignDir:
             manifest = json.loads((root / MANIFEST).read_text())
         except (OSError, ValueError) as err:
             raise BtlangError(f"{root}: no readable campaign manifest ({MANIFEST}): {err}") from None
+        if isinstance(manifest, dict) and type(manifest.get("format")) is int and manifest["format"] < FORMAT:
+            raise BtlangError(f"{root / MANIFEST}: a campaign of an older format ({manifest['format']}; this btlang "
+                              f"reads {FORMAT}): run it again into a new folder")
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT or "chunks" not in manifest:
             raise BtlangError(f"{root / MANIFEST}: not a btlang campaign manifest (format {FORMAT})")
         runs = manifest.get("runs")

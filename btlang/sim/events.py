@@ -154,4 +154,4 @@ def run_events(sim: Any, x0: Array, t_max: float, dt: float, only: str | None = 
              "leaf": np.array(trace_leaf)[:, None], "memory": np.array(trace_m)[:, None, :],
              "events": events, "chattering": chattering, "t_stop": t}
     return BatchResult(t_max, dt, x[None, :], time_to_goal, entered, min_margin, switches, np.array([max_rate]),
-                       leaf_time, sim._mask(sim._goal, x[None, :]), max_abs, trace)
+                       leaf_time, sim._mask(sim._goal, x[None, :]), max_abs, np.array([np.nan]), trace)

@@ -94,6 +94,7 @@ class BatchResult:
     leaf_time: dict[str, Array]
     in_goal_at_end: NDArray[np.bool_]
     max_abs: dict[str, Array]
+    escape_time: Array             # when the run's state left every float bound (NaN: never); frozen after
     trace: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -237,11 +238,9 @@ class Simulator:
               message: str) -> None:
         who = only or self.leaves[int(active[k])].name
         state = dict(zip(self.plant.states, X[k].round(6).tolist()))
-        # A state that leaves every float within a step has escaped in finite time (or met a
-        # singularity of the dynamics): say how a Monte Carlo can keep to starts where it does not.
+        # run() counts such rows instead (the solution ends); the paths that cannot go on say why.
         hint = (": within one step the state left every float bound (an escape in finite time, or a singularity "
-                "of the dynamics); a Monte Carlo can draw its starts from a region where that does not happen "
-                "(--starts)") if message == DYNAMICS_NOT_FINITE else ""
+                "of the dynamics)") if message == DYNAMICS_NOT_FINITE else ""
         raise SimulationError(message.format(who=who, value=values[k].tolist()) + f" at state {state}{hint}")
 
     def run(self, X0: Array, t_max: float, dt: float = 0.01, only: str | None = None,
@@ -268,6 +267,8 @@ class Simulator:
         rate = np.zeros(n, dtype=np.int64)
         max_rate = np.zeros(n, dtype=np.int64)
         leaf_time = {leaf.name: np.zeros(n) for leaf in self.spec.leaves}
+        escape_time = np.full(n, np.nan)
+        running: NDArray[np.bool_] | None = None  # the rows not escaped, once one has
         max_abs = {s: np.abs(X[:, j]).copy() for j, s in enumerate(self.plant.states)}
         previous = None
         trace_t, trace_x, trace_u, trace_leaf, trace_m = [], [], [], [], []
@@ -288,9 +289,12 @@ class Simulator:
                 break
             tick = step % per_tick == 0
             if tick:
-                M, active, U, X_next = self.step(X, M, dt, only)
+                M, active, U, X_next = self.step(X, M, dt, only, escapes=True)
             else:  # between ticks: the leaf and its input are held
-                X_next = self._rk4(X, U, dt, active, only)
+                X_next = self._rk4(X, U, dt, active, only, escapes=True)
+            if not np.isfinite(X_next).all():
+                self._freeze_escapes(X, X_next, t + dt, escape_time)
+                running = np.isnan(escape_time)
             if only is None:
                 if previous is not None and tick:
                     changed = active != previous
@@ -304,7 +308,9 @@ class Simulator:
                 present = self._present(active)
                 for leaf_id in present:
                     times = leaf_time[self.leaves[int(leaf_id)].name]
-                    if len(present) == 1:
+                    if running is not None:  # a frozen run's time belongs to no leaf
+                        times[(active == leaf_id) & running] += dt
+                    elif len(present) == 1:
                         times += dt
                     else:
                         times[active == leaf_id] += dt
@@ -323,14 +329,27 @@ class Simulator:
             trace = {"t": np.array(trace_t), "x": np.array(trace_x), "u": np.array(trace_u),
                      "leaf": np.array(trace_leaf), "memory": np.array(trace_m)}
         return BatchResult(t_max, dt, X, time_to_goal, entered, min_margin, switches, max_rate,
-                           leaf_time, self._goal_and_unsafe(X)[0].copy(), max_abs, trace)
+                           leaf_time, self._goal_and_unsafe(X)[0].copy(), max_abs, escape_time, trace)
 
-    def step(self, X: Array, M: NDArray[np.bool_], dt: float, only: str | None = None
+    @staticmethod
+    def _freeze_escapes(X: Array, X_next: Array, t_end: float, escape_time: Array) -> None:
+        """Rows whose step left every float bound: the solution ends within the step, by a finite
+        escape time or at a singularity of the dynamics (both end a maximal solution; a float
+        cannot tell them apart once the field overflows). Each is frozen at its last finite state,
+        its escape time the step's end, and the batch goes on: a Monte Carlo counts such runs
+        instead of stopping at the first."""
+        rows = np.flatnonzero(~np.all(np.isfinite(X_next), axis=1))
+        fresh = rows[np.isnan(escape_time[rows])]
+        escape_time[fresh] = t_end
+        X_next[rows] = X[rows]
+
+    def step(self, X: Array, M: NDArray[np.bool_], dt: float, only: str | None = None, escapes: bool = False
              ) -> tuple[NDArray[np.bool_], NDArray[np.int64], Array, Array]:
         """One BT tick for the batch: (memory bits, active leaf ids, saturated inputs, next state).
 
         ``only`` drives the plant with that controller alone (active ids are -1; the memory bits
-        still follow their regions). A NaN or Inf input or next state raises SimulationError."""
+        still follow their regions). A NaN or Inf input raises SimulationError, and so does a
+        non-finite next state unless ``escapes`` (the caller then handles those rows)."""
         if only is not None or self._step_kernel is None:
             if only is None:
                 M, active = self.dispatcher.step(X, M)
@@ -338,7 +357,7 @@ class Simulator:
                 M = self.dispatcher.update_memory(X, M)
                 active = np.full(len(X), -1)
             U = self.inputs(X, active, only)
-            return M, active, U, self._rk4(X, U, dt, active, only)
+            return M, active, U, self._rk4(X, U, dt, active, only, escapes)
         result = self._step_kernel(X, M, dt)
         active, U, X_next = result.active, result.U, result.X_next
         bad_input, rows = result.bad_input, result.pending
@@ -368,7 +387,7 @@ class Simulator:
             _, bad = self._rk4_kernel(X, U, dt, rows=rows, out=X_next)  # type: ignore[misc]
             if bad >= 0 and (result.bad_state < 0 or bad < result.bad_state):
                 result.bad_state = bad
-        if result.bad_state >= 0:
+        if result.bad_state >= 0 and not escapes:
             self._stop(result.bad_state, X_next, X, active, None, DYNAMICS_NOT_FINITE)
         return result.memory, active, U, X_next
 
@@ -377,14 +396,17 @@ class Simulator:
         leaves in the error if the dynamics become non-finite)."""
         return self._rk4(X, U, dt, active, None)
 
-    def _rk4(self, X: Array, U: Array, dt: float, active: NDArray[np.int64], only: str | None) -> Array:
+    def _rk4(self, X: Array, U: Array, dt: float, active: NDArray[np.int64], only: str | None,
+             escapes: bool = False) -> Array:
+        """One RK4 step; a non-finite result stops, unless ``escapes`` (the caller handles it)."""
         message = DYNAMICS_NOT_FINITE
         if self._rk4_kernel is not None:
             out, bad = self._rk4_kernel(X, U, dt)
-            if bad >= 0:
+            if bad >= 0 and not escapes:
                 self._stop(bad, out, X, active, only, message)
             return out
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # checked just below
             out = self.plant.rk4(X, U, dt)
-        self._require_finite(out, X, active, only, message)
+        if not escapes:
+            self._require_finite(out, X, active, only, message)
         return out
