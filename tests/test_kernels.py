@@ -248,6 +248,21 @@ def test_a_run_that_escapes_is_counted_and_frozen_the_same_on_both_backends(dyna
     assert np.array_equal(results[0].escape_time, results[1].escape_time, equal_nan=True)
 
 
+def test_an_escaped_run_stays_frozen_when_its_law_cannot_be_evaluated_at_its_last_state() -> None:
+    """With a period the escape happens between ticks, at a state where the next tick's law is NaN
+    (sin of an overflowed square): that run is frozen and stops nothing; a live run's NaN still does."""
+    data = {"btlang": 1, "system": system({"x": {"bounds": [-2, 2]}}), "controllers": {"c": "sin(x**2)"},
+            "tree": {"action": "broken", "controller": "c", "success": "x > 5"}, "period": 1}
+    data["system"]["dynamics"] = {"x": "x**2 + 0*u"}
+    spec = spec_from_data(data)
+    X0 = np.array([[1.0], [0.3], [0.9]])  # exact escapes at 1, 10/3 (after the run ends) and 10/9
+    for backend in ("numpy", "numba"):
+        res = Simulator(compile_tree(spec), backend=backend).run(X0, 3.0, 0.01)
+        assert np.isnan(res.escape_time[1]) and res.final[1, 0] == pytest.approx(0.3 / (1 - 0.9), rel=1e-6)
+        assert 1.0 <= res.escape_time[0] <= 1.1 and 10 / 9 <= res.escape_time[2] <= 10 / 9 + 0.1
+        assert np.isfinite(res.final).all()
+
+
 def _cli(*argv: str) -> tuple[int, str, str]:
     out, err = io.StringIO(), io.StringIO()
     return main(list(argv), stdout=out, stderr=err), out.getvalue(), err.getvalue()

@@ -204,7 +204,11 @@ class Simulator:
         present: NDArray[np.int64] = np.flatnonzero(counts)
         return present
 
-    def inputs(self, X: Array, active: NDArray[np.int64], only: str | None = None) -> Array:
+    def inputs(self, X: Array, active: NDArray[np.int64], only: str | None = None,
+               frozen: NDArray[np.bool_] | None = None) -> Array:
+        """The saturated inputs of the active leaves (or of ``only``) at the rows of X. A NaN or Inf
+        stops with the leaf and the state, except on ``frozen`` rows (runs that escaped: their
+        state may be too large for a law to evaluate, and it moves no more)."""
         U = np.zeros((len(X), len(self.plant.inputs)))
         # A controller undefined at a state (log of a negative, 1/0) is stopped just below, naming
         # the leaf and the state: numpy's own RuntimeWarning would only repeat it, without either.
@@ -222,15 +226,18 @@ class Simulator:
                     else:
                         rows = np.flatnonzero(active == leaf_id)
                         U[rows] = self.controllers.rows(leaf.controller, X, rows)
-        self._require_finite(U, X, active, only, "the controller of leaf '{who}' gave {value}")
+        self._require_finite(U, X, active, only, "the controller of leaf '{who}' gave {value}", frozen)
         return self.plant.saturate(U)
 
     def _require_finite(self, values: Array, X: Array, active: NDArray[np.int64], only: str | None,
-                        message: str) -> None:
-        """Stop with an error naming the leaf and the state where ``values`` is NaN or infinite."""
+                        message: str, frozen: NDArray[np.bool_] | None = None) -> None:
+        """Stop with an error naming the leaf and the state where ``values`` is NaN or infinite
+        (on a row not ``frozen``)."""
         if np.isfinite(values).all():  # the usual case, in one pass
             return
         bad = ~np.all(np.isfinite(values), axis=1)
+        if frozen is not None:
+            bad &= ~frozen
         if bad.any():
             self._stop(int(np.flatnonzero(bad)[0]), values, X, active, only, message)
 
@@ -251,7 +258,8 @@ class Simulator:
         Without a period in the spec the tree ticks at every step ``dt`` (the tick interpreter's
         approximation of the continuous-time loop). With a period h the tree ticks at t = 0, h, 2h,
         …: each tick's input is held for :func:`substeps` RK4 steps of h / n ≤ ``dt``, and the
-        monitors (goal, unsafe, margin) look at every step, between ticks too."""
+        monitors (goal, unsafe, margin) look at every step, between ticks too. A run whose step
+        leaves every float bound is frozen there (``escape_time``) and the others go on."""
         X = np.array(X0, dtype=float, copy=True)
         n = len(X)
         M = self.dispatcher.initial_memory(X)
@@ -288,10 +296,13 @@ class Simulator:
             if step == steps or (stop_in_goal and done.all()):
                 break
             tick = step % per_tick == 0
+            frozen = None if running is None else ~running
             if tick:
-                M, active, U, X_next = self.step(X, M, dt, only, escapes=True)
+                M, active, U, X_next = self.step(X, M, dt, only, escapes=True, frozen=frozen)
             else:  # between ticks: the leaf and its input are held
                 X_next = self._rk4(X, U, dt, active, only, escapes=True)
+            if frozen is not None:  # an escaped run moves no more, whatever its new input
+                X_next[frozen] = X[frozen]
             if not np.isfinite(X_next).all():
                 self._freeze_escapes(X, X_next, t + dt, escape_time)
                 running = np.isnan(escape_time)
@@ -343,20 +354,21 @@ class Simulator:
         escape_time[fresh] = t_end
         X_next[rows] = X[rows]
 
-    def step(self, X: Array, M: NDArray[np.bool_], dt: float, only: str | None = None, escapes: bool = False
-             ) -> tuple[NDArray[np.bool_], NDArray[np.int64], Array, Array]:
+    def step(self, X: Array, M: NDArray[np.bool_], dt: float, only: str | None = None, escapes: bool = False,
+             frozen: NDArray[np.bool_] | None = None) -> tuple[NDArray[np.bool_], NDArray[np.int64], Array, Array]:
         """One BT tick for the batch: (memory bits, active leaf ids, saturated inputs, next state).
 
         ``only`` drives the plant with that controller alone (active ids are -1; the memory bits
         still follow their regions). A NaN or Inf input raises SimulationError, and so does a
-        non-finite next state unless ``escapes`` (the caller then handles those rows)."""
+        non-finite next state unless ``escapes`` (the caller then handles those rows); ``frozen``
+        rows (escaped runs) are exempt from the input check."""
         if only is not None or self._step_kernel is None:
             if only is None:
                 M, active = self.dispatcher.step(X, M)
             else:
                 M = self.dispatcher.update_memory(X, M)
                 active = np.full(len(X), -1)
-            U = self.inputs(X, active, only)
+            U = self.inputs(X, active, only, frozen)
             return M, active, U, self._rk4(X, U, dt, active, only, escapes)
         result = self._step_kernel(X, M, dt)
         active, U, X_next = result.active, result.U, result.X_next
@@ -377,6 +389,9 @@ class Simulator:
             if not np.isfinite(mine).all():
                 first = int(rows[np.flatnonzero(~np.all(np.isfinite(mine), axis=1))[0]])
                 bad_input = first if bad_input < 0 else min(bad_input, first)
+        if bad_input >= 0 and frozen is not None:  # the first bad row may be an escaped run's
+            live = np.flatnonzero(~np.all(np.isfinite(U), axis=1) & ~frozen)
+            bad_input = int(live[0]) if len(live) else -1
         if bad_input >= 0:
             self._stop(bad_input, U, X, active, None, "the controller of leaf '{who}' gave {value}")
         if len(rows):
