@@ -301,7 +301,7 @@ def test_train_quick_writes_an_onnx_file_that_is_the_trained_network(tmp_path: P
     spec = Path(__file__).resolve().parent.parent / "specs" / "pendulum.yaml"
     out = io.StringIO()
     assert main(["train", str(spec), "--quick", "--out", str(tmp_path / "w.npz"), "--onnx", str(tmp_path / "w.onnx"),
-                 "--closed-loop", "2", "--quiet"], out, io.StringIO()) == 0
+                 "--closed-loop", "0", "--iterations", "20", "--quiet"], out, io.StringIO()) == 0  # any weights do
     assert "the network as ONNX" in out.getvalue()
     mlp = load_mlp(tmp_path / "w.npz").with_scale(2.0)
     X = np.random.default_rng(1).normal(size=(500, mlp.n_inputs))

@@ -319,8 +319,9 @@ def summarize(merged: dict[str, dict[str, Array]], runs: dict[str, str | None], 
                             f"{paired['high']:+.3f}]" if paired is not None else ""))
     escapes = {name: row["escaped"] for name, row in summary.items() if row["escaped"]}
     if escapes:  # such a run's solution does not exist for all time: the rows above stop with it
+        counts = ", ".join(f"{name} {k}/{n}" for name, k in escapes.items())
         lines.append("escaped (the state left every float bound within one step: a finite escape time or a "
-                     "singularity; each run frozen there): " + ", ".join(f"{name} {k}/{n}" for name, k in escapes.items()))
+                     f"singularity; each run frozen there): {counts}")
     lines.append("95 % intervals (rates: Clopper–Pearson; quantiles: order statistics; differences: paired bootstrap):")
     lines += intervals
     return {"period": period, "label": label.strip(), "starts": n, "chunks": chunks, "runs": summary}, lines
