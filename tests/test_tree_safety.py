@@ -361,6 +361,45 @@ def test_a_law_without_rest_points_in_B_minus_S_stays_tested() -> None:
     assert result.verdict is Verdict.TESTED, result.evidence()
 
 
+ESCAPING = """btlang 1
+
+state x in [-2, 2]
+input u in [-1, 1]
+
+dynamics {
+  x' = x**2 + 1 + u
+}
+
+region O = x < -3
+region G = abs(x) < 0.1
+
+controller pull = { u = 0 }
+
+tree sequence {
+  action drift(pull) success G
+    fts(from = not O)
+}
+
+guarantees {
+  unsafe O
+  goal G
+}
+"""
+
+
+def test_a_tested_reach_claim_whose_starts_escape_is_evidence_against_not_a_crash() -> None:
+    """ẋ = x² + 1 has no rest point, so the claim goes to simulation. From x₀ > 0.1 the exact
+    solution tan(t + atan x₀) rises without bound (it escapes at t = π/2 − atan x₀) and never enters
+    G = {|x| < 0.1}; from x₀ < −0.1 it crosses G at speed ≥ 1. The check says the claim is not
+    tested, with a start that escapes, instead of stopping at the first overflow."""
+    result = _checks(_spec(ESCAPING))["fts:drift"].result
+    assert result.verdict is Verdict.UNKNOWN and "did not arrive" in result.detail, result.evidence()
+    x0 = result.counterexample["x"]
+    assert x0 > 0.1 and np.pi / 2 - np.arctan(x0) < 120  # escapes within the horizon, never in G
+    failed, n = (int(w) for w in result.detail.split(" sampled starts")[0].split()[-3::2])
+    assert 0 < failed < n  # the starts below −0.1 arrive, those above 0.1 do not
+
+
 def test_the_swing_up_alone_is_at_rest_at_downright_rest_and_check_says_so() -> None:
     """The shipped model-based law before its repair: 5·E·ω·cos θ − 0.05 y − 0.3 v is 0 at downright
     rest, inside S1' and outside G, so "reaches G from S1'" is refuted at θ = π exactly."""

@@ -40,8 +40,9 @@ def reach_times(sim: Any, symbols: list[Any], starts: NDArray[np.float64], contr
                 stay_in: Any, horizon: float, dt: float = REACH_DT,
                 halved: bool = False) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """RK4 under ``controller`` from each start until it is in ``target`` (its time, NaN if never
-    within ``horizon``) or leaves ``stay_in`` first (escaped). Each row is integrated on its own
-    terms: the result for a start does not depend on the others in the array.
+    within ``horizon``, or if its solution leaves every float bound first) or leaves ``stay_in``
+    first (escaped). Each row is integrated on its own terms: the result for a start does not
+    depend on the others in the array.
 
     With ``halved`` every start is also run at step dt/2, in the same array (the cost is per
     iteration, not per row): each iteration advances the first half of the rows by dt and the
@@ -85,7 +86,12 @@ def reach_times(sim: Any, symbols: list[Any], starts: NDArray[np.float64], contr
         Xa = X[alive]
         m = len(alive)
         U = sim.inputs(Xa, np.full(m, -1), only=controller)
-        X[alive] = sim._rk4(Xa, U, step[alive] if halved else dt, np.full(m, -1), controller)
+        X_next = sim._rk4(Xa, U, step[alive] if halved else dt, np.full(m, -1), controller, escapes=True)
+        # A step that leaves every float bound ends the solution (a finite escape time, or a
+        # singularity): that start never arrives, and it is integrated no further.
+        ended = ~np.all(np.isfinite(X_next), axis=1)
+        X[alive] = X_next
+        alive = alive[~ended]
     return t_hit, escaped
 
 
