@@ -201,9 +201,11 @@ def test_unbounded_inputs_and_a_tree_without_guarantees_run_the_same() -> None:
     _compare(spec, X0, 4.0)
 
 
-def _one_state(controller: str, dynamics: str = "u") -> object:
+def _one_state(controller: str, dynamics: str = "u", period: float | None = None) -> object:
     data = {"btlang": 1, "system": system({"x": {"bounds": [-2, 2]}}), "controllers": {"c": controller},
             "tree": {"action": "broken", "controller": "c", "success": "x > 5"}}
+    if period is not None:
+        data["period"] = period
     data["system"]["dynamics"] = {"x": dynamics}
     return spec_from_data(data)
 
@@ -250,11 +252,9 @@ def test_a_run_that_escapes_is_counted_and_frozen_the_same_on_both_backends(dyna
 
 def test_an_escaped_run_stays_frozen_when_its_law_cannot_be_evaluated_at_its_last_state() -> None:
     """With a period the escape happens between ticks, at a state where the next tick's law is NaN
-    (sin of an overflowed square): that run is frozen and stops nothing; a live run's NaN still does."""
-    data = {"btlang": 1, "system": system({"x": {"bounds": [-2, 2]}}), "controllers": {"c": "sin(x**2)"},
-            "tree": {"action": "broken", "controller": "c", "success": "x > 5"}, "period": 1}
-    data["system"]["dynamics"] = {"x": "x**2 + 0*u"}
-    spec = spec_from_data(data)
+    (sin of an overflowed square): that run is frozen and stops nothing (a live run's NaN still
+    stops the batch: the test above)."""
+    spec = _one_state("sin(x**2)", "x**2 + 0*u", period=1)
     X0 = np.array([[1.0], [0.3], [0.9]])  # exact escapes at 1, 10/3 (after the run ends) and 10/9
     for backend in ("numpy", "numba"):
         res = Simulator(compile_tree(spec), backend=backend).run(X0, 3.0, 0.01)

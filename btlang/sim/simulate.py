@@ -276,7 +276,7 @@ class Simulator:
         max_rate = np.zeros(n, dtype=np.int64)
         leaf_time = {leaf.name: np.zeros(n) for leaf in self.spec.leaves}
         escape_time = np.full(n, np.nan)
-        running: NDArray[np.bool_] | None = None  # the rows not escaped, once one has
+        frozen: NDArray[np.bool_] | None = None  # the rows that escaped, once one has
         max_abs = {s: np.abs(X[:, j]).copy() for j, s in enumerate(self.plant.states)}
         previous = None
         trace_t, trace_x, trace_u, trace_leaf, trace_m = [], [], [], [], []
@@ -296,7 +296,6 @@ class Simulator:
             if step == steps or (stop_in_goal and done.all()):
                 break
             tick = step % per_tick == 0
-            frozen = None if running is None else ~running
             if tick:
                 M, active, U, X_next = self.step(X, M, dt, only, escapes=True, frozen=frozen)
             else:  # between ticks: the leaf and its input are held
@@ -305,7 +304,7 @@ class Simulator:
                 X_next[frozen] = X[frozen]
             if not np.isfinite(X_next).all():
                 self._freeze_escapes(X, X_next, t + dt, escape_time)
-                running = np.isnan(escape_time)
+                frozen = ~np.isnan(escape_time)
             if only is None:
                 if previous is not None and tick:
                     changed = active != previous
@@ -319,8 +318,8 @@ class Simulator:
                 present = self._present(active)
                 for leaf_id in present:
                     times = leaf_time[self.leaves[int(leaf_id)].name]
-                    if running is not None:  # a frozen run's time belongs to no leaf
-                        times[(active == leaf_id) & running] += dt
+                    if frozen is not None:  # a frozen run's time belongs to no leaf
+                        times[(active == leaf_id) & ~frozen] += dt
                     elif len(present) == 1:
                         times += dt
                     else:
